@@ -1,0 +1,195 @@
+//! Orientation fields, the angular distance between them and the paper's difference metric.
+
+use crate::grid::{Grid, Mask};
+use serde::{Deserialize, Serialize};
+use std::f32::consts::PI;
+
+/// A per-pixel 2D hair orientation with a confidence.
+///
+/// `angle` follows the crate convention (direction (cos θ, sin θ), y down). An undirected field
+/// (`directed == false`, e.g. a Gabor filter bank) holds θ in [0, π); a directed field (root →
+/// tip growth direction, e.g. a HairStep strand map) holds θ in [0, 2π). Confidence is in
+/// [0, 1]; 0 means "no orientation here" (outside hair, or no response).
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrientationField {
+    pub angle: Grid<f32>,
+    pub confidence: Grid<f32>,
+    pub directed: bool,
+}
+
+impl OrientationField {
+    /// A field of zeros (angle 0, confidence 0).
+    pub fn empty(width: usize, height: usize, directed: bool) -> Self {
+        OrientationField {
+            angle: Grid::new(width, height, 0.0),
+            confidence: Grid::new(width, height, 0.0),
+            directed,
+        }
+    }
+
+    pub fn width(&self) -> usize {
+        self.angle.width()
+    }
+    pub fn height(&self) -> usize {
+        self.angle.height()
+    }
+
+    /// The same field with directions folded into [0, π).
+    pub fn undirected(&self) -> OrientationField {
+        OrientationField {
+            angle: self.angle.map(|&a| wrap(a, PI)),
+            confidence: self.confidence.clone(),
+            directed: false,
+        }
+    }
+}
+
+/// `a` reduced into [0, period).
+pub fn wrap(a: f32, period: f32) -> f32 {
+    let r = a.rem_euclid(period);
+    if r >= period {
+        0.0
+    } else {
+        r
+    }
+}
+
+/// The angular distance of DESIGN §1: for undirected angles `|a − b| mod π` folded to
+/// [0, π/2]; for directed ones `|a − b| mod 2π` folded to [0, π].
+pub fn angular_distance(a: f32, b: f32, directed: bool) -> f32 {
+    let period = if directed { 2.0 * PI } else { PI };
+    let d = (a - b).abs().rem_euclid(period);
+    d.min(period - d).max(0.0)
+}
+
+/// The largest value [`angular_distance`] can take.
+pub fn max_distance(directed: bool) -> f32 {
+    if directed {
+        PI
+    } else {
+        PI / 2.0
+    }
+}
+
+/// How a pixel of the current mask is scored when the aligned target has no hair there.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MismatchRule {
+    /// The maximum distance (π/2 undirected, π directed): the paper counts such pixels.
+    #[default]
+    Max,
+    /// Left out of the map and of the mean.
+    Ignore,
+}
+
+/// The difference map Δθ over the current mask (paper eq. 3) and its mean (eq. 4).
+#[derive(Clone, Debug, PartialEq)]
+pub struct DifferenceMap {
+    /// Radians at pixels that count, NaN elsewhere.
+    pub values: Grid<f32>,
+    /// Mean of the finite values, radians (the paper's metric). 0 when no pixel counts.
+    pub score: f64,
+    /// Whether the directed (2π-periodic) distance was used.
+    pub directed: bool,
+    /// Pixels of the current mask where the target had no hair.
+    pub mismatched: usize,
+}
+
+impl DifferenceMap {
+    /// Compares `current` with the aligned `target` over `current_mask`.
+    ///
+    /// The directed distance is used only when both fields are directed; otherwise both are
+    /// compared as undirected. Panics if the grids differ in size (a caller's bug, not input).
+    pub fn compute(
+        current: &OrientationField,
+        current_mask: &Mask,
+        target: &OrientationField,
+        target_mask: &Mask,
+        rule: MismatchRule,
+    ) -> DifferenceMap {
+        assert!(
+            current.angle.same_size(current_mask)
+                && target.angle.same_size(target_mask)
+                && current.angle.same_size(&target.angle),
+            "difference map: fields and masks must be the same size"
+        );
+        let directed = current.directed && target.directed;
+        let mut sum = 0.0f64;
+        let mut n = 0usize;
+        let mut mismatched = 0usize;
+        let mut values = Grid::new(current.width(), current.height(), f32::NAN);
+        for i in 0..current_mask.len() {
+            if !current_mask.data()[i] {
+                continue;
+            }
+            let d = if target_mask.data()[i] {
+                angular_distance(current.angle.data()[i], target.angle.data()[i], directed)
+            } else {
+                mismatched += 1;
+                match rule {
+                    MismatchRule::Max => max_distance(directed),
+                    MismatchRule::Ignore => continue,
+                }
+            };
+            values.data_mut()[i] = d;
+            sum += d as f64;
+            n += 1;
+        }
+        DifferenceMap {
+            values,
+            score: if n == 0 { 0.0 } else { sum / n as f64 },
+            directed,
+            mismatched,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn field(w: usize, h: usize, a: f32, directed: bool) -> OrientationField {
+        OrientationField {
+            angle: Grid::new(w, h, a),
+            confidence: Grid::new(w, h, 1.0),
+            directed,
+        }
+    }
+
+    #[test]
+    fn distance_wraps_at_the_boundaries() {
+        let eps = 1e-5;
+        // undirected: 0 and just under π are the same orientation
+        assert!(angular_distance(0.01, PI - 0.01, false) < 0.02 + eps);
+        assert!((angular_distance(0.0, PI / 2.0, false) - PI / 2.0).abs() < eps);
+        // directed: 0 and just under 2π are neighbours, 0 and π are opposite
+        assert!(angular_distance(0.01, 2.0 * PI - 0.01, true) < 0.02 + eps);
+        assert!((angular_distance(0.0, PI, true) - PI).abs() < eps);
+        // the same pair, undirected, is identical
+        assert!(angular_distance(0.0, PI, false) < eps);
+    }
+
+    #[test]
+    fn identical_fields_score_zero_and_rotation_scores_its_angle() {
+        let mask = Grid::new(10, 10, true);
+        let a = field(10, 10, 0.3, false);
+        let d = DifferenceMap::compute(&a, &mask, &a, &mask, MismatchRule::Max);
+        assert_eq!(d.score, 0.0);
+        let b = field(10, 10, 0.3 + 0.4, false);
+        let d = DifferenceMap::compute(&a, &mask, &b, &mask, MismatchRule::Max);
+        assert!((d.score - 0.4).abs() < 1e-5);
+    }
+
+    #[test]
+    fn mismatch_rule_counts_or_ignores_missing_target_hair() {
+        let mask = Grid::new(4, 1, true);
+        let target_mask = Grid::from_vec(4, 1, vec![true, true, false, false]).unwrap();
+        let a = field(4, 1, 0.0, false);
+        let max = DifferenceMap::compute(&a, &mask, &a, &target_mask, MismatchRule::Max);
+        assert!((max.score - (PI as f64 / 2.0) / 2.0).abs() < 1e-6);
+        assert_eq!(max.mismatched, 2);
+        let ignore = DifferenceMap::compute(&a, &mask, &a, &target_mask, MismatchRule::Ignore);
+        assert_eq!(ignore.score, 0.0);
+        assert!(ignore.values.data()[2].is_nan());
+    }
+}

@@ -1,0 +1,386 @@
+//! One trait per stage kind, and the way an implementation makes itself known (a [`Plugin`]).
+//!
+//! Built-in plugins and dynamically loaded ones register the same [`Plugin`] value with the
+//! runner's registry and are driven through the same traits.
+
+use crate::grid::{Mask, RgbImage};
+use crate::observation::{Observation, RootHint};
+use crate::orientation::{DifferenceMap, OrientationField};
+use crate::strand::Strand;
+use crate::trajectory::Trajectory;
+use crate::{Similarity, Vec2};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::any::Any;
+use std::fmt;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// An error from a stage. The runner adds where it happened (stage, method, trial, iteration).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StageError {
+    /// A plugin option is wrong; `key` is its path inside the stage's table (e.g. `eps` or
+    /// `kernel.sigma`), so the runner can point at the file, line and column.
+    #[error("option `{key}`: {message}")]
+    Options { key: String, message: String },
+    /// The data given to the stage is unusable (e.g. no face found, wrong image size).
+    #[error("{0}")]
+    Input(String),
+    /// The stage failed while working (I/O, a device, a model).
+    #[error("{0}")]
+    Runtime(String),
+    /// The run was interrupted (Ctrl-C) while the stage was working.
+    #[error("interrupted")]
+    Interrupted,
+}
+
+impl StageError {
+    pub fn input(msg: impl fmt::Display) -> Self {
+        StageError::Input(msg.to_string())
+    }
+    pub fn runtime(msg: impl fmt::Display) -> Self {
+        StageError::Runtime(msg.to_string())
+    }
+    pub fn option(key: impl Into<String>, msg: impl fmt::Display) -> Self {
+        StageError::Options {
+            key: key.into(),
+            message: msg.to_string(),
+        }
+    }
+}
+
+/// Deserializes a stage's options table strictly (the options struct should use
+/// `#[serde(deny_unknown_fields)]` and defaults), reporting the failing key's path.
+pub fn parse_options<T: DeserializeOwned>(table: &toml::Table) -> Result<T, StageError> {
+    let de = toml::Value::Table(table.clone());
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let key = e.path().to_string();
+        let message = e.into_inner().to_string();
+        // toml's messages can carry a trailing newline and a redundant "for key" suffix
+        let message = message.trim().to_string();
+        StageError::Options {
+            key: if key == "." { String::new() } else { key },
+            message,
+        }
+    })
+}
+
+/// The stage kinds of DESIGN §3.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum StageKind {
+    World,
+    Segmenter,
+    Aligner,
+    Orientation,
+    Selector,
+    Arm,
+}
+
+impl StageKind {
+    pub const ALL: [StageKind; 6] = [
+        StageKind::World,
+        StageKind::Segmenter,
+        StageKind::Aligner,
+        StageKind::Orientation,
+        StageKind::Selector,
+        StageKind::Arm,
+    ];
+
+    /// The name used in experiment files and `hairloop list`.
+    pub fn name(self) -> &'static str {
+        match self {
+            StageKind::World => "world",
+            StageKind::Segmenter => "segmenter",
+            StageKind::Aligner => "aligner",
+            StageKind::Orientation => "orientation",
+            StageKind::Selector => "selector",
+            StageKind::Arm => "arm",
+        }
+    }
+}
+
+impl fmt::Display for StageKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// One documented option of a plugin (shown by `hairloop list`, mirrored in experiments/README.md).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct OptionDoc {
+    pub key: String,
+    /// The default, written as TOML.
+    pub default: String,
+    pub doc: String,
+}
+
+impl OptionDoc {
+    pub fn new(key: &str, default: &str, doc: &str) -> Self {
+        OptionDoc {
+            key: key.into(),
+            default: default.into(),
+            doc: doc.into(),
+        }
+    }
+}
+
+/// Who a plugin is.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PluginInfo {
+    pub name: String,
+    pub kind: StageKind,
+    /// One line.
+    pub description: String,
+    pub version: String,
+    pub options: Vec<OptionDoc>,
+}
+
+/// What every stage is built with, besides its options.
+#[derive(Clone)]
+pub struct StageContext {
+    /// This stage's seed for this (method, trial): derived, so trials replay exactly.
+    pub seed: u64,
+    /// Folder of the experiment file: relative paths in options (models, frames) resolve here.
+    pub base_dir: PathBuf,
+    /// This trial's own folder inside the run folder, for stages that record files
+    /// (e.g. the dry-run arm's poses); `None` when nothing may be written (e.g. `check`).
+    pub output_dir: Option<PathBuf>,
+    /// Set when the run is interrupted: long stage work should poll it and stop.
+    pub cancel: Arc<AtomicBool>,
+    /// State a world shares with stages that act on it (the simulator's hair for arm `sim`).
+    pub world_state: Option<Arc<dyn Any + Send + Sync>>,
+}
+
+impl fmt::Debug for StageContext {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("StageContext")
+            .field("seed", &self.seed)
+            .field("base_dir", &self.base_dir)
+            .field("output_dir", &self.output_dir)
+            .field("world_state", &self.world_state.is_some())
+            .finish()
+    }
+}
+
+impl StageContext {
+    /// A context for tests and one-off tools: seed given, nothing written, never cancelled.
+    pub fn detached(seed: u64) -> Self {
+        StageContext {
+            seed,
+            base_dir: PathBuf::from("."),
+            output_dir: None,
+            cancel: Arc::new(AtomicBool::new(false)),
+            world_state: None,
+        }
+    }
+
+    pub fn is_cancelled(&self) -> bool {
+        self.cancel.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// Camera and scene: the source of observations and of the target.
+pub trait World: Send {
+    /// The current state of the head.
+    fn capture(&mut self) -> Result<Observation, StageError>;
+    /// A target image by name; `None` = the experiment's target. Names come from
+    /// [`World::target_names`].
+    fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError>;
+    /// Targets this world can show, the experiment's own first (for comparison panels).
+    fn target_names(&self) -> Vec<String>;
+    /// State shared with stages acting on this world (see [`StageContext::world_state`]).
+    fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
+        None
+    }
+}
+
+/// Hair segmentation of an observation (before the runner's erosion).
+pub trait Segmenter: Send {
+    fn segment(&mut self, observation: &Observation) -> Result<Mask, StageError>;
+}
+
+/// Face alignment (paper eq. 1): the transform taking target pixels to current pixels.
+pub trait Aligner: Send {
+    fn align(
+        &mut self,
+        target: &Observation,
+        current: &Observation,
+    ) -> Result<Similarity, StageError>;
+}
+
+/// An orientation map of the hair in an image.
+pub trait OrientationExtractor: Send {
+    fn extract(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError>;
+}
+
+/// A current strand traced through a significant-difference region.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurrentStrand {
+    /// Root first (`strand.points[0]` is `p_root`).
+    pub strand: Strand,
+    /// Rank of the region it passes through (0 = the largest summed difference).
+    pub region: usize,
+    /// Summed difference of that region, radians × pixels.
+    pub region_score: f64,
+}
+
+/// Everything a strand selector sees in one iteration.
+#[derive(Clone, Copy, Debug)]
+pub struct SelectionInput<'a> {
+    pub current: &'a OrientationField,
+    pub current_mask: &'a Mask,
+    /// The aligned target's field and mask, in the current frame.
+    pub target: &'a OrientationField,
+    pub target_mask: &'a Mask,
+    pub difference: &'a DifferenceMap,
+    /// Current strands near differences, most significant region first.
+    pub candidates: &'a [CurrentStrand],
+    pub root_hint: &'a RootHint,
+    /// How many target paths are wanted (`strokes_per_iteration`).
+    pub count: usize,
+    /// This iteration's seed.
+    pub seed: u64,
+}
+
+/// A target path chosen for one stroke.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Selection {
+    /// Where the comb engages: `p_root` of the current strand, or the target strand's own root.
+    pub root: Vec2,
+    /// The path to comb along, starting at or near `root`.
+    pub path: Strand,
+    /// Region rank addressed, if the selection came from one.
+    pub region: Option<usize>,
+    /// Number of target strands averaged into `path`.
+    pub cluster_size: usize,
+    /// True when the selector fell back (no cluster: nearest target strand).
+    pub fallback: bool,
+    /// Target strands considered (for pictures), and the chosen cluster's members.
+    pub considered: Vec<Strand>,
+    pub cluster: Vec<Strand>,
+}
+
+/// Chooses target paths for the strokes of one iteration.
+pub trait StrandSelector: Send {
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError>;
+}
+
+/// What an arm reports after a trajectory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Execution {
+    pub waypoints_done: usize,
+    /// Seconds the motion took (simulated or measured).
+    pub seconds: f64,
+}
+
+/// Executes checked trajectories.
+pub trait Arm: Send {
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError>;
+    /// Stops any motion at once. Called on errors and on interrupt; must be safe to call twice.
+    fn stop(&mut self) -> Result<(), StageError>;
+}
+
+type Make<T> = Arc<dyn Fn(&toml::Table, &StageContext) -> Result<Box<T>, StageError> + Send + Sync>;
+
+/// How a plugin builds its stage from options.
+#[derive(Clone)]
+pub enum Factory {
+    World(Make<dyn World>),
+    Segmenter(Make<dyn Segmenter>),
+    Aligner(Make<dyn Aligner>),
+    Orientation(Make<dyn OrientationExtractor>),
+    Selector(Make<dyn StrandSelector>),
+    Arm(Make<dyn Arm>),
+}
+
+impl Factory {
+    pub fn kind(&self) -> StageKind {
+        match self {
+            Factory::World(_) => StageKind::World,
+            Factory::Segmenter(_) => StageKind::Segmenter,
+            Factory::Aligner(_) => StageKind::Aligner,
+            Factory::Orientation(_) => StageKind::Orientation,
+            Factory::Selector(_) => StageKind::Selector,
+            Factory::Arm(_) => StageKind::Arm,
+        }
+    }
+}
+
+type Validate = Arc<dyn Fn(&toml::Table) -> Result<(), StageError> + Send + Sync>;
+
+/// A registered implementation of one stage kind.
+#[derive(Clone)]
+pub struct Plugin {
+    pub info: PluginInfo,
+    /// Checks options without building anything (no device opened, no model loaded).
+    pub validate: Validate,
+    pub factory: Factory,
+}
+
+impl fmt::Debug for Plugin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Plugin").field("info", &self.info).finish()
+    }
+}
+
+impl Plugin {
+    /// A plugin whose options are the serde type `O` (strict, with defaults): validation is
+    /// parsing `O`; the factory receives the parsed options.
+    pub fn new<O, T: ?Sized>(
+        info: PluginInfo,
+        wrap: fn(Make<T>) -> Factory,
+        make: impl Fn(O, &StageContext) -> Result<Box<T>, StageError> + Send + Sync + 'static,
+    ) -> Plugin
+    where
+        O: DeserializeOwned + 'static,
+    {
+        let factory = wrap(Arc::new(move |table: &toml::Table, ctx: &StageContext| {
+            make(parse_options::<O>(table)?, ctx)
+        }));
+        Plugin {
+            info,
+            validate: Arc::new(|table: &toml::Table| parse_options::<O>(table).map(|_| ())),
+            factory,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(Deserialize, Debug)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Opts {
+        #[serde(default)]
+        eps: f64,
+        #[serde(default)]
+        inner: Inner,
+    }
+    #[derive(Deserialize, Debug, Default)]
+    #[serde(deny_unknown_fields)]
+    #[allow(dead_code)]
+    struct Inner {
+        #[serde(default)]
+        size: u32,
+    }
+
+    #[test]
+    fn option_errors_name_the_key_path() {
+        let t: toml::Table = toml::from_str("eps = 1.0\n[inner]\nsize = \"big\"").unwrap();
+        match parse_options::<Opts>(&t) {
+            Err(StageError::Options { key, .. }) => assert_eq!(key, "inner.size"),
+            other => panic!("{other:?}"),
+        }
+        let t: toml::Table = toml::from_str("epz = 1.0").unwrap();
+        match parse_options::<Opts>(&t) {
+            Err(StageError::Options { message, .. }) => {
+                assert!(message.contains("epz"), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}
