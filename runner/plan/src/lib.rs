@@ -1,0 +1,1 @@
+//! hairloop-plan (being written).

@@ -1,0 +1,1 @@
+//! hairloop-trajectory (being written).
