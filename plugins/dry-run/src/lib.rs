@@ -1,0 +1,1 @@
+//! hairloop arm `dry-run` (being written).

@@ -1,0 +1,1 @@
+//! hairloop arm `mycobot` (being written).
