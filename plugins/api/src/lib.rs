@@ -16,6 +16,7 @@ pub mod orientation;
 pub mod seed;
 pub mod stage;
 pub mod strand;
+pub mod trace;
 pub mod trajectory;
 
 pub use camera::{Intrinsics, Landmarks};
@@ -30,6 +31,7 @@ pub use stage::{
     StageError, StageKind, StrandSelector, World,
 };
 pub use strand::{Strand, Stroke, StrokeOrigin};
+pub use trace::TraceParams;
 pub use trajectory::{Phase, Pose, Trajectory, Waypoint};
 
 /// A 2D point or vector in image pixels.

@@ -7,6 +7,7 @@ use crate::grid::{Mask, RgbImage};
 use crate::observation::{Observation, RootHint};
 use crate::orientation::{DifferenceMap, OrientationField};
 use crate::strand::Strand;
+use crate::trace::TraceParams;
 use crate::trajectory::Trajectory;
 use crate::{Similarity, Vec2};
 use serde::de::DeserializeOwned;
@@ -242,6 +243,8 @@ pub struct SelectionInput<'a> {
     pub count: usize,
     /// This iteration's seed.
     pub seed: u64,
+    /// How strands are traced (`[planning.trace]`), for selectors that trace target strands.
+    pub trace: &'a TraceParams,
 }
 
 /// A target path chosen for one stroke.

@@ -1,0 +1,538 @@
+//! Strand tracing on an orientation field (DESIGN §1, "Strand tracing").
+//!
+//! From a seed the field is integrated both ways with a midpoint (RK2) rule. An undirected
+//! field's sign is chosen by continuity with the previous step; a directed field's sign is
+//! its own (root → tip). Integration stops outside the mask, at low confidence, at a sharp
+//! turn, or at the maximum length; the strand is returned root first, resampled at even
+//! arc length.
+
+use crate::grid::Mask;
+use crate::observation::RootHint;
+use crate::orientation::OrientationField;
+use crate::stage::{OptionDoc, StageError};
+use crate::strand::Strand;
+use crate::Vec2;
+use serde::{Deserialize, Serialize};
+
+/// How strands are traced (the `[planning.trace]` table).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TraceParams {
+    /// Integration step, pixels. Default 2.
+    pub step_px: f64,
+    /// Longest strand kept, pixels (measured from the root). Default 250.
+    pub max_length_px: f64,
+    /// Shorter traces are discarded, pixels. Default 10.
+    pub min_length_px: f64,
+    /// Tracing stops where the field's confidence falls below this, [0, 1]. Default 0.05.
+    pub min_confidence: f32,
+    /// Tracing stops where the direction turns more than this in one step, radians. Default 0.6.
+    pub max_turn_rad: f64,
+    /// Spacing of the returned strand's points, pixels. Default 2.
+    pub spacing_px: f64,
+}
+
+impl Default for TraceParams {
+    fn default() -> Self {
+        TraceParams {
+            step_px: 2.0,
+            max_length_px: 250.0,
+            min_length_px: 10.0,
+            min_confidence: 0.05,
+            max_turn_rad: 0.6,
+            spacing_px: 2.0,
+        }
+    }
+}
+
+impl TraceParams {
+    /// Range checks; the error's key is the field name (callers nesting the table prefix it).
+    pub fn validate(&self) -> Result<(), StageError> {
+        let in_range = |key: &str, v: f64, lo: f64, hi: f64| {
+            if v >= lo && v <= hi {
+                Ok(())
+            } else {
+                Err(StageError::option(
+                    key,
+                    format!("{v} is out of range: expected {lo} to {hi}"),
+                ))
+            }
+        };
+        in_range("step_px", self.step_px, 0.1, 20.0)?;
+        in_range("max_length_px", self.max_length_px, 1.0, 100_000.0)?;
+        in_range("min_length_px", self.min_length_px, 0.0, 100_000.0)?;
+        in_range("min_confidence", self.min_confidence as f64, 0.0, 1.0)?;
+        in_range(
+            "max_turn_rad",
+            self.max_turn_rad,
+            0.01,
+            std::f64::consts::PI,
+        )?;
+        in_range("spacing_px", self.spacing_px, 0.1, 100.0)?;
+        if self.min_length_px > self.max_length_px {
+            return Err(StageError::option(
+                "min_length_px",
+                format!(
+                    "{} is longer than max_length_px ({})",
+                    self.min_length_px, self.max_length_px
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// One entry per option, defaults written as TOML.
+    pub fn option_docs() -> Vec<OptionDoc> {
+        vec![
+            OptionDoc::new("step_px", "2.0", "integration step, pixels"),
+            OptionDoc::new(
+                "max_length_px",
+                "250.0",
+                "longest strand kept, pixels from the root",
+            ),
+            OptionDoc::new(
+                "min_length_px",
+                "10.0",
+                "shorter traces are discarded, pixels",
+            ),
+            OptionDoc::new(
+                "min_confidence",
+                "0.05",
+                "stop where the field confidence is lower",
+            ),
+            OptionDoc::new(
+                "max_turn_rad",
+                "0.6",
+                "stop where the direction turns more than this in one step",
+            ),
+            OptionDoc::new(
+                "spacing_px",
+                "2.0",
+                "spacing of the strand's points, pixels",
+            ),
+        ]
+    }
+}
+
+/// The two halves of a trace, each starting next to the seed.
+struct Halves {
+    seed: Vec2,
+    rootward: Vec<Vec2>,
+    tipward: Vec<Vec2>,
+}
+
+impl OrientationField {
+    /// The strand through `seed`, root first (the root decided by the field's direction when
+    /// directed, else by `hint`), resampled every `params.spacing_px`. `None` when the seed is
+    /// outside `mask` or the field, has too little confidence, or the trace is shorter than
+    /// `params.min_length_px` (also when `mask` and the field differ in size).
+    pub fn trace(
+        &self,
+        seed: Vec2,
+        mask: &Mask,
+        params: &TraceParams,
+        hint: &RootHint,
+    ) -> Option<Strand> {
+        let halves = self.trace_halves(seed, mask, params, hint)?;
+        let mut points: Vec<Vec2> = halves.rootward.iter().rev().copied().collect();
+        points.push(halves.seed);
+        points.extend(halves.tipward);
+        finish(truncate(points, params.max_length_px), params)
+    }
+
+    /// The part of the strand through `seed` from the seed to the tip (root first = the seed):
+    /// target strands that start where the comb will engage. `None` as for [`Self::trace`].
+    pub fn trace_tipward(
+        &self,
+        seed: Vec2,
+        mask: &Mask,
+        params: &TraceParams,
+        hint: &RootHint,
+    ) -> Option<Strand> {
+        let halves = self.trace_halves(seed, mask, params, hint)?;
+        let mut points = vec![halves.seed];
+        points.extend(halves.tipward);
+        finish(points, params)
+    }
+
+    fn trace_halves(
+        &self,
+        seed: Vec2,
+        mask: &Mask,
+        params: &TraceParams,
+        hint: &RootHint,
+    ) -> Option<Halves> {
+        if !self.angle.same_size(mask) || !self.angle.same_size(&self.confidence) {
+            return None;
+        }
+        if !inside(mask, seed) {
+            return None;
+        }
+        let (d0, conf) = self.sample(seed)?;
+        if conf < params.min_confidence {
+            return None;
+        }
+        let forward = self.march(seed, d0, 1.0, mask, params);
+        let backward = self.march(seed, -d0, -1.0, mask, params);
+        let (rootward, tipward) = if self.directed {
+            // the field points root → tip, so marching against it reaches the root
+            (backward, forward)
+        } else {
+            let end_f = forward.last().copied().unwrap_or(seed);
+            let end_b = backward.last().copied().unwrap_or(seed);
+            if hint.is_rootward(&end_f, &end_b) {
+                (forward, backward)
+            } else {
+                (backward, forward)
+            }
+        };
+        Some(Halves {
+            seed,
+            rootward,
+            tipward,
+        })
+    }
+
+    /// Integrates from `start` (not included) along `dir` until a stop rule fires; `sign` is
+    /// +1 along a directed field's growth direction, −1 against it (unused when undirected).
+    fn march(
+        &self,
+        start: Vec2,
+        dir: Vec2,
+        sign: f64,
+        mask: &Mask,
+        params: &TraceParams,
+    ) -> Vec<Vec2> {
+        let h = params.step_px;
+        let cos_max_turn = params.max_turn_rad.cos();
+        let max_steps = (params.max_length_px / h).ceil() as usize;
+        let mut points = Vec::new();
+        let mut p = start;
+        let mut prev = dir;
+        for _ in 0..max_steps {
+            let Some(d1) = self.step_direction(p, prev, sign, params) else {
+                break;
+            };
+            let mid = p + d1 * (h / 2.0);
+            if !inside(mask, mid) {
+                break;
+            }
+            let Some(d2) = self.step_direction(mid, d1, sign, params) else {
+                break;
+            };
+            if d2.dot(&prev) < cos_max_turn {
+                break;
+            }
+            let next = p + d2 * h;
+            if !inside(mask, next) {
+                break;
+            }
+            points.push(next);
+            p = next;
+            prev = d2;
+        }
+        points
+    }
+
+    /// The unit direction at `p` continuing `prev`, or `None` at low confidence.
+    fn step_direction(&self, p: Vec2, prev: Vec2, sign: f64, params: &TraceParams) -> Option<Vec2> {
+        let (d, conf) = self.sample(p)?;
+        if conf < params.min_confidence {
+            return None;
+        }
+        if self.directed {
+            // a directed field that reverses under us is a sharp turn, which the caller stops at
+            Some(d * sign)
+        } else if d.dot(&prev) < 0.0 {
+            Some(-d)
+        } else {
+            Some(d)
+        }
+    }
+
+    /// Bilinear, confidence-weighted direction and the confidence at a sub-pixel point.
+    /// Undirected angles are averaged as doubled-angle vectors so θ and θ + π agree.
+    fn sample(&self, p: Vec2) -> Option<(Vec2, f32)> {
+        let (w, h) = (self.width(), self.height());
+        if w == 0 || h == 0 {
+            return None;
+        }
+        if !(p.x > -0.5 && p.y > -0.5 && p.x < w as f64 - 0.5 && p.y < h as f64 - 0.5) {
+            return None;
+        }
+        let x = p.x.clamp(0.0, (w - 1) as f64);
+        let y = p.y.clamp(0.0, (h - 1) as f64);
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let x1 = (x0 + 1).min(w - 1);
+        let y1 = (y0 + 1).min(h - 1);
+        let factor = if self.directed { 1.0 } else { 2.0 };
+        let mut sum = Vec2::zeros();
+        let mut conf = 0.0f64;
+        for (cx, cy, weight) in [
+            (x0, y0, (1.0 - fx) * (1.0 - fy)),
+            (x1, y0, fx * (1.0 - fy)),
+            (x0, y1, (1.0 - fx) * fy),
+            (x1, y1, fx * fy),
+        ] {
+            if weight <= 0.0 {
+                continue;
+            }
+            let c = *self.confidence.get(cx, cy) as f64;
+            let a = *self.angle.get(cx, cy) as f64 * factor;
+            if !(c.is_finite() && a.is_finite()) {
+                continue;
+            }
+            conf += weight * c;
+            sum += Vec2::new(a.cos(), a.sin()) * (weight * c.max(0.0));
+        }
+        if sum.norm() < 1e-9 {
+            return None;
+        }
+        let angle = sum.y.atan2(sum.x) / factor;
+        Some((Vec2::new(angle.cos(), angle.sin()), conf as f32))
+    }
+}
+
+fn inside(mask: &Mask, p: Vec2) -> bool {
+    matches!(mask.at(p), Some(true))
+}
+
+/// The polyline cut at arc length `max_len` from its first point.
+fn truncate(points: Vec<Vec2>, max_len: f64) -> Vec<Vec2> {
+    let mut out = Vec::with_capacity(points.len());
+    let mut len = 0.0;
+    for (i, &p) in points.iter().enumerate() {
+        if i > 0 {
+            let prev = points[i - 1];
+            let seg = (p - prev).norm();
+            if len + seg > max_len {
+                if seg > 0.0 {
+                    out.push(prev + (p - prev) * ((max_len - len) / seg));
+                }
+                break;
+            }
+            len += seg;
+        }
+        out.push(p);
+    }
+    out
+}
+
+fn finish(points: Vec<Vec2>, params: &TraceParams) -> Option<Strand> {
+    let strand = Strand::new(points);
+    if strand.points.len() < 2 || strand.length() < params.min_length_px.max(1e-9) {
+        return None;
+    }
+    Some(strand.resample_spacing(params.spacing_px))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::Grid;
+    use std::f32::consts::PI;
+
+    fn field(
+        w: usize,
+        h: usize,
+        directed: bool,
+        angle: impl Fn(usize, usize) -> f32,
+    ) -> OrientationField {
+        OrientationField {
+            angle: Grid::from_fn(w, h, angle),
+            confidence: Grid::new(w, h, 1.0),
+            directed,
+        }
+    }
+
+    #[test]
+    fn vertical_field_traces_down_with_the_root_on_top() {
+        let f = field(64, 100, false, |_, _| PI / 2.0);
+        let mask = Grid::new(64, 100, true);
+        let s = f
+            .trace(
+                Vec2::new(30.0, 50.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Up,
+            )
+            .unwrap();
+        let (root, tip) = (s.root().unwrap(), s.tip().unwrap());
+        assert!(root.y < 3.0 && tip.y > 96.0, "root {root} tip {tip}");
+        assert!(s.points.iter().all(|p| (p.x - 30.0).abs() < 1e-3));
+        // even spacing
+        for w in s.points.windows(2) {
+            assert!(((w[1] - w[0]).norm() - 2.0).abs() < 0.1);
+        }
+    }
+
+    #[test]
+    fn tracing_stops_at_the_mask_edge() {
+        let f = field(64, 100, false, |_, _| PI / 2.0);
+        // hair only between rows 20 and 70
+        let mask = Grid::from_fn(64, 100, |_, y| (20..=70).contains(&y));
+        let s = f
+            .trace(
+                Vec2::new(30.0, 40.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Up,
+            )
+            .unwrap();
+        for p in &s.points {
+            assert!(*mask.at(*p).unwrap(), "point {p} left the mask");
+        }
+        let (root, tip) = (s.root().unwrap(), s.tip().unwrap());
+        // within one step of each edge
+        assert!((root.y - 20.0).abs() <= 2.5, "root {root}");
+        assert!((tip.y - 70.0).abs() <= 2.5, "tip {tip}");
+    }
+
+    #[test]
+    fn directed_field_root_is_upstream_whatever_the_hint() {
+        // growth points up (θ = −π/2 ≡ 3π/2): the root is the lower end
+        let f = field(40, 80, true, |_, _| 1.5 * PI);
+        let mask = Grid::new(40, 80, true);
+        let s = f
+            .trace(
+                Vec2::new(20.0, 40.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Up,
+            )
+            .unwrap();
+        assert!(s.root().unwrap().y > s.tip().unwrap().y);
+        let tip_part = f
+            .trace_tipward(
+                Vec2::new(20.0, 40.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Up,
+            )
+            .unwrap();
+        assert!((tip_part.root().unwrap() - Vec2::new(20.0, 40.0)).norm() < 1e-9);
+        assert!(tip_part.tip().unwrap().y < 3.0);
+    }
+
+    #[test]
+    fn undirected_sign_is_kept_across_the_angle_wrap() {
+        // angles alternate between just above 0 and just below π by column parity: the same
+        // near-horizontal orientation, written both ways; the trace must not fold back
+        let f = field(200, 20, false, |x, _| {
+            if x.is_multiple_of(2) {
+                0.02
+            } else {
+                PI - 0.02
+            }
+        });
+        let mask = Grid::new(200, 20, true);
+        let s = f
+            .trace(
+                Vec2::new(100.0, 10.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Toward(Vec2::new(0.0, 10.0)),
+            )
+            .unwrap();
+        assert!(s.root().unwrap().x < 3.0, "{:?}", s.root());
+        assert!(s.tip().unwrap().x > 196.0, "{:?}", s.tip());
+    }
+
+    #[test]
+    fn circular_field_follows_the_circle_and_stops_at_sharp_turns() {
+        // tangent field around (50, 50): traced strands stay at their radius
+        let c = Vec2::new(50.0, 50.0);
+        let f = field(100, 100, false, |x, y| {
+            let d = Vec2::new(x as f64, y as f64) - c;
+            crate::orientation::wrap((d.y.atan2(d.x) + std::f64::consts::FRAC_PI_2) as f32, PI)
+        });
+        let mask = Grid::new(100, 100, true);
+        let params = TraceParams {
+            max_length_px: 100.0,
+            ..TraceParams::default()
+        };
+        let s = f
+            .trace(Vec2::new(80.0, 50.0), &mask, &params, &RootHint::Up)
+            .unwrap();
+        for p in &s.points {
+            assert!(((p - c).norm() - 30.0).abs() < 1.0, "drifted to {p}");
+        }
+        assert!(s.length() <= 100.0 + 1e-6);
+        // a field that reverses (vertical then horizontal) is a 90° turn: stop at the seam
+        let seam = field(60, 60, false, |_, y| if y < 30 { PI / 2.0 } else { 0.0 });
+        let s = seam
+            .trace(
+                Vec2::new(30.0, 10.0),
+                &Grid::new(60, 60, true),
+                &params,
+                &RootHint::Up,
+            )
+            .unwrap();
+        assert!(s.tip().unwrap().y < 32.0 && (s.tip().unwrap().x - 30.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn refuses_seeds_outside_low_confidence_and_short_traces() {
+        let mut f = field(30, 30, false, |_, _| 0.0);
+        let mask = Grid::new(30, 30, true);
+        let p = TraceParams::default();
+        assert!(f
+            .trace(Vec2::new(-5.0, 3.0), &mask, &p, &RootHint::Up)
+            .is_none());
+        assert!(f
+            .trace(
+                Vec2::new(5.0, 5.0),
+                &Grid::new(30, 30, false),
+                &p,
+                &RootHint::Up
+            )
+            .is_none());
+        assert!(f
+            .trace(
+                Vec2::new(5.0, 5.0),
+                &Grid::new(10, 10, true),
+                &p,
+                &RootHint::Up
+            )
+            .is_none());
+        let short = TraceParams {
+            min_length_px: 40.0,
+            ..p.clone()
+        };
+        assert!(f
+            .trace(Vec2::new(5.0, 5.0), &mask, &short, &RootHint::Up)
+            .is_none());
+        f.confidence = Grid::new(30, 30, 0.0);
+        assert!(f
+            .trace(Vec2::new(5.0, 5.0), &mask, &p, &RootHint::Up)
+            .is_none());
+    }
+
+    #[test]
+    fn params_validate_and_name_the_key() {
+        assert!(TraceParams::default().validate().is_ok());
+        let bad = TraceParams {
+            step_px: 0.0,
+            ..TraceParams::default()
+        };
+        match bad.validate() {
+            Err(StageError::Options { key, .. }) => assert_eq!(key, "step_px"),
+            other => panic!("{other:?}"),
+        }
+        let bad = TraceParams {
+            max_turn_rad: f64::NAN,
+            ..TraceParams::default()
+        };
+        assert!(
+            matches!(bad.validate(), Err(StageError::Options { key, .. }) if key == "max_turn_rad")
+        );
+        let t: toml::Table = toml::from_str("step_px = 1.5").unwrap();
+        let p: TraceParams = crate::parse_options(&t).unwrap();
+        assert_eq!(p.step_px, 1.5);
+        assert_eq!(p.max_length_px, 250.0);
+        let t: toml::Table = toml::from_str("stepsize = 1.5").unwrap();
+        assert!(crate::parse_options::<TraceParams>(&t).is_err());
+        assert_eq!(TraceParams::option_docs().len(), 6);
+    }
+}
