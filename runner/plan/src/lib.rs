@@ -1,1 +1,384 @@
-//! hairloop-plan (being written).
+//! `hairloop-plan`: one planning step of the closed loop (paper §III-C, DESIGN §1).
+//!
+//! [`plan`] finds the significant-difference regions, traces current strands through them
+//! (their roots are the `p_root` of the paper), asks the strand selector plugin for target
+//! paths, and turns each path into a comb [`Stroke`] (comb-length root shift, Bezier
+//! smoothing, even resampling). [`draw_overlay`] draws what it did.
+
+mod overlay;
+mod regions;
+pub mod stroke;
+
+pub use overlay::draw_overlay;
+pub use regions::{significant_regions, Region};
+
+use hairloop_api::{
+    derive_seed, CurrentStrand, DifferenceMap, Mask, OptionDoc, OrientationField, RootHint,
+    Selection, SelectionInput, StageError, StrandSelector, Stroke, StrokeOrigin, TraceParams, Vec2,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// The experiment file's `[planning]` table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlanningConfig {
+    /// A pixel's difference is significant above this, radians. Default π/6.
+    pub threshold: f64,
+    /// Smallest significant region kept, pixels (8-connected). Default 50.
+    pub min_region_area: usize,
+    /// Most regions considered per iteration, largest summed difference first. Default 8.
+    pub max_regions: usize,
+    /// Current strands traced per region (the strongest difference pixel, then random ones).
+    /// Default 4.
+    pub seeds_per_region: usize,
+    /// Strokes planned per iteration. Default 1.
+    pub strokes_per_iteration: usize,
+    /// The stroke starts this far before the root, against the strand (eq. 6), pixels. Default 20.
+    pub comb_length_px: f64,
+    /// Degree of the least-squares Bezier curve smoothing the stroke (eq. 7). Default 5.
+    pub bezier_degree: usize,
+    /// Spacing of the stroke's points, pixels. Default 2.
+    pub stroke_spacing_px: f64,
+    /// Strand tracing (`[planning.trace]`).
+    pub trace: TraceParams,
+}
+
+impl Default for PlanningConfig {
+    fn default() -> Self {
+        PlanningConfig {
+            threshold: std::f64::consts::FRAC_PI_6,
+            min_region_area: 50,
+            max_regions: 8,
+            seeds_per_region: 4,
+            strokes_per_iteration: 1,
+            comb_length_px: 20.0,
+            bezier_degree: 5,
+            stroke_spacing_px: 2.0,
+            trace: TraceParams::default(),
+        }
+    }
+}
+
+impl PlanningConfig {
+    /// Range checks; keys are relative to `[planning]` (e.g. `trace.step_px`).
+    pub fn validate(&self) -> Result<(), StageError> {
+        fn check(
+            key: &str,
+            ok: bool,
+            value: impl std::fmt::Display,
+            expected: &str,
+        ) -> Result<(), StageError> {
+            if ok {
+                Ok(())
+            } else {
+                Err(StageError::option(
+                    key,
+                    format!("{value} is out of range: expected {expected}"),
+                ))
+            }
+        }
+        let pi = std::f64::consts::PI;
+        check(
+            "threshold",
+            self.threshold > 0.0 && self.threshold <= pi,
+            self.threshold,
+            "0 < threshold ≤ π radians",
+        )?;
+        check(
+            "min_region_area",
+            (1..=10_000_000).contains(&self.min_region_area),
+            self.min_region_area,
+            "1 to 10000000 pixels",
+        )?;
+        check(
+            "max_regions",
+            (1..=1000).contains(&self.max_regions),
+            self.max_regions,
+            "1 to 1000",
+        )?;
+        check(
+            "seeds_per_region",
+            (1..=1000).contains(&self.seeds_per_region),
+            self.seeds_per_region,
+            "1 to 1000",
+        )?;
+        check(
+            "strokes_per_iteration",
+            (1..=100).contains(&self.strokes_per_iteration),
+            self.strokes_per_iteration,
+            "1 to 100",
+        )?;
+        check(
+            "comb_length_px",
+            (0.0..=1000.0).contains(&self.comb_length_px),
+            self.comb_length_px,
+            "0 to 1000 pixels",
+        )?;
+        check(
+            "bezier_degree",
+            (1..=15).contains(&self.bezier_degree),
+            self.bezier_degree,
+            "1 to 15",
+        )?;
+        check(
+            "stroke_spacing_px",
+            (0.1..=100.0).contains(&self.stroke_spacing_px),
+            self.stroke_spacing_px,
+            "0.1 to 100 pixels",
+        )?;
+        self.trace.validate().map_err(|e| match e {
+            StageError::Options { key, message } => StageError::Options {
+                key: format!("trace.{key}"),
+                message,
+            },
+            other => other,
+        })
+    }
+
+    /// One entry per key of `[planning]`, defaults written as TOML.
+    pub fn option_docs() -> Vec<OptionDoc> {
+        let mut docs = vec![
+            OptionDoc::new(
+                "threshold",
+                "0.5235987755982988",
+                "significant difference above this, radians (π/6)",
+            ),
+            OptionDoc::new(
+                "min_region_area",
+                "50",
+                "smallest significant region kept, pixels",
+            ),
+            OptionDoc::new("max_regions", "8", "most regions considered per iteration"),
+            OptionDoc::new("seeds_per_region", "4", "current strands traced per region"),
+            OptionDoc::new(
+                "strokes_per_iteration",
+                "1",
+                "strokes planned per iteration",
+            ),
+            OptionDoc::new(
+                "comb_length_px",
+                "20.0",
+                "stroke starts this far before the root, pixels",
+            ),
+            OptionDoc::new(
+                "bezier_degree",
+                "5",
+                "degree of the least-squares Bezier smoothing",
+            ),
+            OptionDoc::new(
+                "stroke_spacing_px",
+                "2.0",
+                "spacing of the stroke's points, pixels",
+            ),
+        ];
+        docs.extend(TraceParams::option_docs().into_iter().map(|d| OptionDoc {
+            key: format!("trace.{}", d.key),
+            ..d
+        }));
+        docs
+    }
+}
+
+/// What one planning step works on, all in the current camera frame.
+#[derive(Clone, Copy, Debug)]
+pub struct PlanInput<'a> {
+    pub current: &'a OrientationField,
+    /// The (eroded) current hair mask.
+    pub current_mask: &'a Mask,
+    /// The aligned target's field and mask.
+    pub target: &'a OrientationField,
+    pub target_mask: &'a Mask,
+    pub difference: &'a DifferenceMap,
+    pub root_hint: &'a RootHint,
+    /// This iteration's seed.
+    pub seed: u64,
+}
+
+/// The result of one planning step.
+#[derive(Clone, Debug, Default)]
+pub struct Plan {
+    /// Significant regions, most significant first.
+    pub regions: Vec<Region>,
+    /// Current strands traced through them (root first), region by region.
+    pub candidates: Vec<CurrentStrand>,
+    /// What the selector chose, one per stroke.
+    pub selections: Vec<Selection>,
+    /// The comb strokes, in execution order, each with its [`StrokeOrigin`].
+    pub strokes: Vec<Stroke>,
+}
+
+impl Plan {
+    /// How many selections fell back (no DBSCAN cluster: nearest target strand).
+    pub fn fallbacks(&self) -> usize {
+        self.selections.iter().filter(|s| s.fallback).count()
+    }
+}
+
+/// One planning step. No significant region means nothing to comb: an empty plan, and the
+/// selector is not asked. Errors: bad `cfg` values (`StageError::Options`), grids of different
+/// sizes (`StageError::Input`), the selector's own errors, or a selection with non-finite points.
+pub fn plan(
+    input: &PlanInput<'_>,
+    selector: &mut dyn StrandSelector,
+    cfg: &PlanningConfig,
+) -> Result<Plan, StageError> {
+    cfg.validate()?;
+    check_sizes(input)?;
+    let regions = significant_regions(
+        input.difference,
+        cfg.threshold,
+        cfg.min_region_area,
+        cfg.max_regions,
+    );
+    if regions.is_empty() {
+        return Ok(Plan::default());
+    }
+    let candidates = trace_candidates(input, &regions, cfg);
+    let selection_input = SelectionInput {
+        current: input.current,
+        current_mask: input.current_mask,
+        target: input.target,
+        target_mask: input.target_mask,
+        difference: input.difference,
+        candidates: &candidates,
+        root_hint: input.root_hint,
+        count: cfg.strokes_per_iteration,
+        seed: derive_seed(input.seed, "plan/select"),
+        trace: &cfg.trace,
+    };
+    let mut selections = selector.select(&selection_input)?;
+    selections.truncate(cfg.strokes_per_iteration);
+    let mut strokes = Vec::with_capacity(selections.len());
+    for (i, s) in selections.iter().enumerate() {
+        let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
+        if !finite(&s.root) || !s.path.points.iter().all(finite) {
+            return Err(StageError::runtime(format!(
+                "strand selector returned a non-finite point in selection {i}"
+            )));
+        }
+        let Some(raw) =
+            stroke::raw_stroke(s.root, &s.path, cfg.comb_length_px, cfg.stroke_spacing_px)
+        else {
+            continue; // a path without length cannot be combed
+        };
+        strokes.push(Stroke {
+            path: stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px),
+            origin: StrokeOrigin {
+                region: s.region,
+                root: Some(s.root),
+                cluster_size: s.cluster_size,
+                fallback: s.fallback,
+            },
+        });
+    }
+    Ok(Plan {
+        regions,
+        candidates,
+        selections,
+        strokes,
+    })
+}
+
+fn check_sizes(input: &PlanInput<'_>) -> Result<(), StageError> {
+    let (w, h) = (
+        input.difference.values.width(),
+        input.difference.values.height(),
+    );
+    let grids = [
+        (
+            "current field",
+            input.current.width(),
+            input.current.height(),
+        ),
+        (
+            "current field confidence",
+            input.current.confidence.width(),
+            input.current.confidence.height(),
+        ),
+        (
+            "current mask",
+            input.current_mask.width(),
+            input.current_mask.height(),
+        ),
+        ("target field", input.target.width(), input.target.height()),
+        (
+            "target field confidence",
+            input.target.confidence.width(),
+            input.target.confidence.height(),
+        ),
+        (
+            "target mask",
+            input.target_mask.width(),
+            input.target_mask.height(),
+        ),
+    ];
+    for (name, gw, gh) in grids {
+        if (gw, gh) != (w, h) {
+            return Err(StageError::input(format!(
+                "planning: the {name} is {gw}×{gh} but the difference map is {w}×{h}"
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Current strands through each region: seeded at its strongest pixel, then at random pixels
+/// of it; within a region, the strand crossing the most difference first.
+fn trace_candidates(
+    input: &PlanInput<'_>,
+    regions: &[Region],
+    cfg: &PlanningConfig,
+) -> Vec<CurrentStrand> {
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "plan/current-seeds"));
+    let values = &input.difference.values;
+    let w = values.width();
+    let mut out = Vec::new();
+    for region in regions {
+        let strongest = *region
+            .pixels
+            .iter()
+            .max_by(|&&a, &&b| {
+                values.data()[a]
+                    .total_cmp(&values.data()[b])
+                    .then(b.cmp(&a))
+            })
+            .expect("regions are never empty");
+        let mut found: Vec<(f64, CurrentStrand)> = Vec::new();
+        for k in 0..cfg.seeds_per_region {
+            let i = if k == 0 {
+                strongest
+            } else {
+                region.pixels[rng.gen_range(0..region.pixels.len())]
+            };
+            let seed = Vec2::new((i % w) as f64, (i / w) as f64);
+            let Some(strand) =
+                input
+                    .current
+                    .trace(seed, input.current_mask, &cfg.trace, input.root_hint)
+            else {
+                continue;
+            };
+            let crossed: f64 = strand
+                .points
+                .iter()
+                .filter_map(|p| values.at(*p))
+                .filter(|v| v.is_finite())
+                .map(|&v| v as f64)
+                .sum();
+            found.push((
+                crossed,
+                CurrentStrand {
+                    strand,
+                    region: region.rank,
+                    region_score: region.score,
+                },
+            ));
+        }
+        // stable: equal scores keep seeding order
+        found.sort_by(|a, b| b.0.total_cmp(&a.0));
+        out.extend(found.into_iter().map(|(_, c)| c));
+    }
+    out
+}
