@@ -1,0 +1,302 @@
+//! Strand selector `root-centric` (paper §III-C-2, eq. 5; DESIGN §1).
+//!
+//! For a current strand's root `p_root`: target strands are seeded on the aligned target
+//! field within a radius of `p_root` and traced tipward; each becomes a feature (end point,
+//! unit direction end − root), standardised; DBSCAN groups them; the largest cluster's
+//! strands, resampled to equal point counts, are averaged pointwise into the representative
+//! strand `S_rep`. Without a cluster the nearest target strand is used and the selection is
+//! marked as a fallback.
+
+pub mod dbscan;
+
+use hairloop_api::{
+    derive_seed, CurrentStrand, Factory, OptionDoc, Plugin, PluginInfo, Selection, SelectionInput,
+    StageError, StageKind, Strand, StrandSelector, Vec2,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Smallest spread used when standardising end points, pixels: parallel strands whose ends
+/// coincide must not be split by rounding noise.
+const POSITION_SPREAD_FLOOR_PX: f64 = 1.0;
+/// Smallest spread used when standardising unit directions.
+const DIRECTION_SPREAD_FLOOR: f64 = 0.05;
+
+/// Options of selector `root-centric`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RootCentricOptions {
+    /// Target strands are seeded within this distance of `p_root`, pixels. Default 15.
+    pub seed_radius_px: f64,
+    /// Seeds drawn per radius tried. Default 48.
+    pub seeds: usize,
+    /// Weight of the standardised direction against the standardised end point. Default 1.
+    pub direction_weight: f64,
+    /// DBSCAN neighbourhood radius in standardised feature units. Default 0.5.
+    pub eps: f64,
+    /// DBSCAN core size (the point itself included). Default 5.
+    pub min_points: usize,
+    /// Times the seed radius doubles while fewer than `min_points` target strands are found
+    /// (e.g. no target hair right at `p_root`). Default 2.
+    pub radius_doublings: usize,
+}
+
+impl Default for RootCentricOptions {
+    fn default() -> Self {
+        RootCentricOptions {
+            seed_radius_px: 15.0,
+            seeds: 48,
+            direction_weight: 1.0,
+            eps: 0.5,
+            min_points: 5,
+            radius_doublings: 2,
+        }
+    }
+}
+
+impl RootCentricOptions {
+    pub fn validate(&self) -> Result<(), StageError> {
+        let bad = |key: &str, v: &dyn std::fmt::Display, expected: &str| {
+            Err(StageError::option(
+                key,
+                format!("{v} is out of range: expected {expected}"),
+            ))
+        };
+        if !(self.seed_radius_px > 0.0 && self.seed_radius_px <= 1000.0) {
+            return bad(
+                "seed_radius_px",
+                &self.seed_radius_px,
+                "0 < radius ≤ 1000 pixels",
+            );
+        }
+        if !(1..=10_000).contains(&self.seeds) {
+            return bad("seeds", &self.seeds, "1 to 10000");
+        }
+        if !(self.direction_weight >= 0.0 && self.direction_weight <= 100.0) {
+            return bad("direction_weight", &self.direction_weight, "0 to 100");
+        }
+        if !(self.eps > 0.0 && self.eps <= 100.0) {
+            return bad("eps", &self.eps, "0 < eps ≤ 100");
+        }
+        if !(1..=10_000).contains(&self.min_points) {
+            return bad("min_points", &self.min_points, "1 to 10000");
+        }
+        if self.radius_doublings > 8 {
+            return bad("radius_doublings", &self.radius_doublings, "0 to 8");
+        }
+        Ok(())
+    }
+}
+
+/// The registration of `root-centric`.
+pub fn plugins() -> Vec<Plugin> {
+    let info = PluginInfo {
+        name: "root-centric".into(),
+        kind: StageKind::Selector,
+        description: "target strands seeded at the current root, DBSCAN, mean of the largest cluster (paper §III-C-2)".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        options: vec![
+            OptionDoc::new("seed_radius_px", "15.0", "target strands are seeded within this distance of the current root, pixels"),
+            OptionDoc::new("seeds", "48", "seeds drawn per radius tried"),
+            OptionDoc::new("direction_weight", "1.0", "weight of the standardised direction against the standardised end point"),
+            OptionDoc::new("eps", "0.5", "DBSCAN neighbourhood radius, standardised feature units"),
+            OptionDoc::new("min_points", "5", "DBSCAN core size, the point itself included"),
+            OptionDoc::new("radius_doublings", "2", "times the radius doubles while fewer than min_points strands are found"),
+        ],
+    };
+    let mut plugin = Plugin::new::<RootCentricOptions, dyn StrandSelector>(
+        info,
+        Factory::Selector,
+        |options, _ctx| {
+            options.validate()?;
+            Ok(Box::new(RootCentric::new(options)))
+        },
+    );
+    // range checks at validation time too, not only when the stage is built
+    plugin.validate =
+        Arc::new(|table| hairloop_api::parse_options::<RootCentricOptions>(table)?.validate());
+    vec![plugin]
+}
+
+/// The selector.
+#[derive(Clone, Debug)]
+pub struct RootCentric {
+    options: RootCentricOptions,
+}
+
+impl RootCentric {
+    pub fn new(options: RootCentricOptions) -> Self {
+        RootCentric { options }
+    }
+
+    /// The selection for one current strand, `None` when no target strand could be traced
+    /// near its root.
+    pub fn select_for(
+        &self,
+        input: &SelectionInput<'_>,
+        current: &CurrentStrand,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<Selection> {
+        let p_root = current.strand.root()?;
+        let strands = self.seed_target_strands(input, p_root, rng);
+        if strands.is_empty() {
+            return None;
+        }
+        let features = self.features(&strands);
+        let labels = dbscan::dbscan(&features, self.options.eps, self.options.min_points);
+        let largest = largest_cluster(&labels);
+        let spacing = input.trace.spacing_px;
+        let (path, cluster, fallback) = match largest {
+            Some(c) => {
+                let members: Vec<Strand> = strands
+                    .iter()
+                    .zip(&labels)
+                    .filter(|(_, l)| **l == Some(c))
+                    .map(|(s, _)| s.clone())
+                    .collect();
+                let mut lengths: Vec<f64> = members.iter().map(Strand::length).collect();
+                lengths.sort_by(f64::total_cmp);
+                let median = lengths[lengths.len() / 2];
+                let n = ((median / spacing).round() as usize + 1).max(2);
+                let rep = Strand::mean(&members, n)?;
+                (rep, members, false)
+            }
+            None => {
+                let nearest = strands
+                    .iter()
+                    .min_by(|a, b| {
+                        let da = (a.points[0] - p_root).norm();
+                        let db = (b.points[0] - p_root).norm();
+                        da.total_cmp(&db)
+                    })?
+                    .clone();
+                (nearest.clone(), vec![nearest], true)
+            }
+        };
+        Some(Selection {
+            root: p_root,
+            path,
+            region: Some(current.region),
+            cluster_size: cluster.len(),
+            fallback,
+            considered: strands,
+            cluster,
+        })
+    }
+
+    /// Target strands from seeds uniform in a disk around `p_root`, traced tipward from the
+    /// seed; the disk grows while too few are found.
+    fn seed_target_strands(
+        &self,
+        input: &SelectionInput<'_>,
+        p_root: Vec2,
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Strand> {
+        let mut strands = Vec::new();
+        let mut radius = self.options.seed_radius_px;
+        for _ in 0..=self.options.radius_doublings {
+            for _ in 0..self.options.seeds {
+                // uniform in the disk: radius ∝ √u
+                let r = radius * rng.gen::<f64>().sqrt();
+                let a = std::f64::consts::TAU * rng.gen::<f64>();
+                let seed = p_root + Vec2::new(a.cos(), a.sin()) * r;
+                if !matches!(input.target_mask.at(seed), Some(true)) {
+                    continue;
+                }
+                if let Some(s) = input.target.trace_tipward(
+                    seed,
+                    input.target_mask,
+                    input.trace,
+                    input.root_hint,
+                ) {
+                    strands.push(s);
+                }
+            }
+            if strands.len() >= self.options.min_points {
+                break;
+            }
+            radius *= 2.0;
+        }
+        strands
+    }
+
+    /// (end x, end y, w·ux, w·uy): end points and unit directions each standardised as a group
+    /// (centred, divided by their RMS spread), so neither the image scale nor a bundle's
+    /// elongation decides the clustering; `w` then weighs direction against position.
+    fn features(&self, strands: &[Strand]) -> Vec<[f64; 4]> {
+        let ends: Vec<Vec2> = strands
+            .iter()
+            .map(|s| s.tip().unwrap_or_default())
+            .collect();
+        let dirs: Vec<Vec2> = strands
+            .iter()
+            .zip(&ends)
+            .map(|(s, e)| {
+                let d = e - s.points[0];
+                if d.norm() > 1e-9 {
+                    d.normalize()
+                } else {
+                    Vec2::zeros()
+                }
+            })
+            .collect();
+        let ends = standardise(&ends, POSITION_SPREAD_FLOOR_PX);
+        let dirs = standardise(&dirs, DIRECTION_SPREAD_FLOOR);
+        let w = self.options.direction_weight;
+        ends.iter()
+            .zip(&dirs)
+            .map(|(e, d)| [e.x, e.y, w * d.x, w * d.y])
+            .collect()
+    }
+}
+
+fn standardise(v: &[Vec2], floor: f64) -> Vec<Vec2> {
+    let n = v.len().max(1) as f64;
+    let mean = v.iter().fold(Vec2::zeros(), |a, p| a + p) / n;
+    let spread = (v.iter().map(|p| (p - mean).norm_squared()).sum::<f64>() / n).sqrt();
+    let scale = spread.max(floor);
+    v.iter().map(|p| (p - mean) / scale).collect()
+}
+
+/// The cluster with the most members; ties go to the one found first.
+fn largest_cluster(labels: &[Option<usize>]) -> Option<usize> {
+    let count = labels.iter().flatten().max().map_or(0, |m| m + 1);
+    let mut sizes = vec![0usize; count];
+    for l in labels.iter().flatten() {
+        sizes[*l] += 1;
+    }
+    (0..count).fold(None, |best: Option<usize>, c| match best {
+        Some(b) if sizes[b] >= sizes[c] => Some(b),
+        _ => Some(c),
+    })
+}
+
+impl StrandSelector for RootCentric {
+    /// One selection per stroke wanted: the best candidate of each region in rank order first,
+    /// then further candidates; candidates with no target strand near their root are skipped.
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "root-centric"));
+        let mut order: Vec<usize> = Vec::with_capacity(input.candidates.len());
+        let mut seen_regions = Vec::new();
+        for (i, c) in input.candidates.iter().enumerate() {
+            if !seen_regions.contains(&c.region) {
+                seen_regions.push(c.region);
+                order.push(i);
+            }
+        }
+        let firsts = order.clone();
+        order.extend((0..input.candidates.len()).filter(|i| !firsts.contains(i)));
+        let mut out = Vec::new();
+        for i in order {
+            if out.len() >= input.count {
+                break;
+            }
+            if let Some(s) = self.select_for(input, &input.candidates[i], &mut rng) {
+                out.push(s);
+            }
+        }
+        Ok(out)
+    }
+}
