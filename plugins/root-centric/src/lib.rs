@@ -300,3 +300,224 @@ impl StrandSelector for RootCentric {
         Ok(out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hairloop_api::{
+        DifferenceMap, Grid, Mask, MismatchRule, OrientationField, RootHint, TraceParams,
+    };
+    use std::f32::consts::PI;
+
+    const W: usize = 200;
+    const H: usize = 200;
+
+    fn field(directed: bool, angle: impl Fn(usize, usize) -> f32) -> OrientationField {
+        OrientationField {
+            angle: Grid::from_fn(W, H, angle),
+            confidence: Grid::new(W, H, 1.0),
+            directed,
+        }
+    }
+
+    fn candidate(root: Vec2, region: usize) -> CurrentStrand {
+        CurrentStrand {
+            strand: Strand::new(vec![root, root + Vec2::new(0.0, 30.0)]),
+            region,
+            region_score: 1.0,
+        }
+    }
+
+    /// Runs the selector on `target` for current strands rooted at `roots`.
+    fn select(
+        options: RootCentricOptions,
+        target: &OrientationField,
+        roots: &[(Vec2, usize)],
+        count: usize,
+        seed: u64,
+    ) -> Vec<Selection> {
+        let mask: Mask = Grid::new(W, H, true);
+        let current = field(false, |_, _| 0.0);
+        let difference = DifferenceMap::compute(&current, &mask, target, &mask, MismatchRule::Max);
+        let candidates: Vec<CurrentStrand> = roots
+            .iter()
+            .map(|&(r, region)| candidate(r, region))
+            .collect();
+        let trace = TraceParams::default();
+        let input = SelectionInput {
+            current: &current,
+            current_mask: &mask,
+            target,
+            target_mask: &mask,
+            difference: &difference,
+            candidates: &candidates,
+            root_hint: &RootHint::Up,
+            count,
+            seed,
+            trace: &trace,
+        };
+        RootCentric::new(options).select(&input).unwrap()
+    }
+
+    fn direction(s: &Strand) -> Vec2 {
+        (s.tip().unwrap() - s.root().unwrap()).normalize()
+    }
+
+    #[test]
+    fn constant_field_gives_a_representative_along_it() {
+        let theta = PI / 3.0;
+        let target = field(false, |_, _| theta);
+        let root = Vec2::new(60.0, 40.0);
+        let s = select(RootCentricOptions::default(), &target, &[(root, 0)], 1, 1);
+        assert_eq!(s.len(), 1);
+        let s = &s[0];
+        assert!(!s.fallback);
+        assert_eq!(s.root, root);
+        assert_eq!(s.region, Some(0));
+        // nearly every strand seeded joins the one cluster
+        assert!(
+            s.cluster_size * 10 >= s.considered.len() * 9,
+            "{} of {}",
+            s.cluster_size,
+            s.considered.len()
+        );
+        let want = Vec2::new((theta as f64).cos(), (theta as f64).sin());
+        let got = direction(&s.path);
+        assert!(got.dot(&want) > (0.02f64).cos(), "direction {got}");
+        // it starts where the comb engages: within the seed radius of the root
+        assert!((s.path.root().unwrap() - root).norm() <= 15.0);
+        assert!(s.path.length() > 100.0);
+    }
+
+    #[test]
+    fn the_larger_of_two_bundles_is_chosen() {
+        let down = Vec2::new(0.0, 1.0);
+        let down_right = Vec2::new(1.0, 1.0).normalize();
+        let root = Vec2::new(60.0, 40.0);
+        for (boundary, want) in [(66usize, down), (54usize, down_right)] {
+            // directed: left of the boundary hair grows down, right of it down-right
+            let target = field(true, |x, _| if x < boundary { PI / 2.0 } else { PI / 4.0 });
+            let s = &select(RootCentricOptions::default(), &target, &[(root, 0)], 1, 3)[0];
+            assert!(!s.fallback);
+            assert!(
+                s.cluster_size * 2 > s.considered.len(),
+                "{} of {}",
+                s.cluster_size,
+                s.considered.len()
+            );
+            let got = direction(&s.path);
+            assert!(
+                got.dot(&want) > 0.99,
+                "boundary {boundary}: direction {got}"
+            );
+            for m in &s.cluster {
+                assert!(direction(m).dot(&want) > 0.95);
+            }
+        }
+    }
+
+    #[test]
+    fn no_cluster_falls_back_to_the_nearest_target_strand() {
+        let target = field(false, |_, _| PI / 2.0);
+        let root = Vec2::new(100.0, 30.0);
+        let options = RootCentricOptions {
+            min_points: 1000, // more than could ever be seeded: no core point
+            radius_doublings: 0,
+            ..RootCentricOptions::default()
+        };
+        let s = &select(options, &target, &[(root, 2)], 1, 5)[0];
+        assert!(s.fallback);
+        assert_eq!(s.cluster_size, 1);
+        let nearest = s
+            .considered
+            .iter()
+            .map(|t| (t.points[0] - root).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(((s.path.points[0] - root).norm() - nearest).abs() < 1e-12);
+    }
+
+    #[test]
+    fn one_stroke_per_region_first_and_replayable_by_seed() {
+        let target = field(false, |x, _| if x < 100 { 1.2 } else { 1.9 });
+        let roots = [
+            (Vec2::new(40.0, 30.0), 0),
+            (Vec2::new(45.0, 30.0), 0),
+            (Vec2::new(160.0, 30.0), 1),
+        ];
+        let a = select(RootCentricOptions::default(), &target, &roots, 2, 9);
+        assert_eq!(
+            a.iter().map(|s| s.region).collect::<Vec<_>>(),
+            vec![Some(0), Some(1)]
+        );
+        assert_eq!(a[1].root, roots[2].0);
+        let b = select(RootCentricOptions::default(), &target, &roots, 2, 9);
+        assert_eq!(a, b);
+        let three = select(RootCentricOptions::default(), &target, &roots, 3, 9);
+        assert_eq!(three[2].root, roots[1].0);
+    }
+
+    #[test]
+    fn no_target_hair_near_the_root_selects_nothing() {
+        let mask_left: Mask = Grid::from_fn(W, H, |x, _| x < 20);
+        let target = field(false, |_, _| PI / 2.0);
+        let current = field(false, |_, _| 0.0);
+        let full: Mask = Grid::new(W, H, true);
+        let difference =
+            DifferenceMap::compute(&current, &full, &target, &mask_left, MismatchRule::Max);
+        let candidates = vec![candidate(Vec2::new(150.0, 100.0), 0)];
+        let trace = TraceParams::default();
+        let input = SelectionInput {
+            current: &current,
+            current_mask: &full,
+            target: &target,
+            target_mask: &mask_left,
+            difference: &difference,
+            candidates: &candidates,
+            root_hint: &RootHint::Up,
+            count: 1,
+            seed: 0,
+            trace: &trace,
+        };
+        // radius 15 → 30 → 60 never reaches x < 20 from x = 150
+        assert!(RootCentric::new(RootCentricOptions::default())
+            .select(&input)
+            .unwrap()
+            .is_empty());
+    }
+
+    #[test]
+    fn options_are_strict_and_range_checked() {
+        let p = &plugins()[0];
+        assert_eq!(p.info.name, "root-centric");
+        assert_eq!(p.info.kind, StageKind::Selector);
+        assert_eq!(p.info.options.len(), 6);
+        let ok: toml::Table = toml::from_str("eps = 0.8\nmin_points = 4").unwrap();
+        assert!((p.validate)(&ok).is_ok());
+        let unknown: toml::Table = toml::from_str("epsilon = 0.8").unwrap();
+        assert!(matches!(
+            (p.validate)(&unknown),
+            Err(StageError::Options { .. })
+        ));
+        let range: toml::Table = toml::from_str("eps = -1.0").unwrap();
+        match (p.validate)(&range) {
+            Err(StageError::Options { key, .. }) => assert_eq!(key, "eps"),
+            other => panic!("{other:?}"),
+        }
+        let wrong_type: toml::Table = toml::from_str("seeds = \"many\"").unwrap();
+        match (p.validate)(&wrong_type) {
+            Err(StageError::Options { key, .. }) => assert_eq!(key, "seeds"),
+            other => panic!("{other:?}"),
+        }
+        let Factory::Selector(make) = &p.factory else {
+            panic!("not a selector")
+        };
+        assert!(make(&ok, &hairloop_api::StageContext::detached(1)).is_ok());
+        assert!(make(&range, &hairloop_api::StageContext::detached(1)).is_err());
+        // every documented default is the real default
+        for doc in &p.info.options {
+            let t: toml::Table = toml::from_str(&format!("{} = {}", doc.key, doc.default)).unwrap();
+            let parsed: RootCentricOptions = hairloop_api::parse_options(&t).unwrap();
+            assert_eq!(parsed, RootCentricOptions::default(), "{}", doc.key);
+        }
+    }
+}
