@@ -1,0 +1,436 @@
+//! The renderer: a shaded head with simple face features (cached per view), then z-buffered,
+//! anti-aliased strand polylines with per-strand colour and Kajiya–Kay-like shading, then
+//! camera noise. Also produces the ground truth: hair mask, directed orientation, arc length.
+
+use crate::hair::Hair;
+use crate::head::{self, HeadPose, BROW, EYE, MOUTH, NOSE_HEIGHT, NOSE_TIP_ELEVATION, RADII};
+use hairloop_api::{Intrinsics, Landmarks, Vec2, Vec3};
+use rand::RngCore;
+use rand_chacha::ChaCha8Rng;
+use std::f32::consts::TAU;
+
+/// Colours and light of one rendering.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Appearance {
+    /// Linear-ish RGB in 0..255.
+    pub hair: [f32; 3],
+    pub skin: [f32; 3],
+    /// Unit direction towards the light, camera frame.
+    pub light: Vec3,
+}
+
+/// The head without hair, as seen from the camera: shaded RGB and depth (∞ where empty).
+#[derive(Clone, Debug)]
+pub struct FaceLayer {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<[f32; 3]>,
+    pub depth: Vec<f32>,
+}
+
+/// A rendered frame before noise: colour, depth and the per-pixel truth of the visible hair.
+#[derive(Clone, Debug)]
+pub struct Frame {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<[f32; 3]>,
+    /// Metres; ∞ where nothing was hit.
+    pub depth: Vec<f32>,
+    pub hair: Vec<bool>,
+    /// Directed image angle (root → tip) of the visible strand, [0, 2π).
+    pub angle: Vec<f32>,
+    /// Arc length from the visible strand's root, millimetres.
+    pub arc: Vec<f32>,
+}
+
+fn smoothstep(e0: f64, e1: f64, x: f64) -> f64 {
+    let t = ((x - e0) / (e1 - e0)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+fn mix(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
+}
+
+/// Height of the nose above the ellipsoid at face coordinates (u, v) in metres
+/// (u = azimuth × half width, v = elevation × half height).
+fn nose_height(u: f64, v: f64) -> f64 {
+    let tip = NOSE_TIP_ELEVATION * RADII[1];
+    let bridge = 0.05 * RADII[1];
+    let along = if v >= tip {
+        ((bridge - v) / (bridge - tip)).clamp(0.0, 1.0).powf(1.6)
+    } else {
+        (-((v - tip) / 0.005).powi(2)).exp()
+    };
+    let width = 0.006 + 0.005 * along;
+    NOSE_HEIGHT * along * (-(u / width).powi(2)).exp()
+}
+
+/// Skin albedo (0..1 per channel) at surface coordinates, with eyes, brows, nostrils and lips,
+/// and the scalp's colour above the hairline.
+fn albedo(phi: f64, lambda: f64, look: &Appearance) -> [f64; 3] {
+    let skin = look.skin.map(|c| c as f64 / 255.0);
+    let hair = look.hair.map(|c| c as f64 / 255.0);
+    let u = phi * RADII[0];
+    let v = lambda * RADII[1];
+    if lambda > head::hairline(phi) - 0.015 || phi.abs() > 1.5 && lambda > -0.2 {
+        // painted scalp of a mannequin: dark, hair-tinted
+        let t = smoothstep(
+            head::hairline(phi) - 0.015,
+            head::hairline(phi) + 0.03,
+            lambda,
+        );
+        return mix(skin, hair.map(|c| c * 0.55), 0.45 + 0.45 * t);
+    }
+    let mut c = skin;
+    // eyes
+    let (eu, ev) = (EYE.0 * RADII[0], EYE.1 * RADII[1]);
+    let du = u.abs() - eu;
+    let dv = v - ev;
+    let (au, av) = (0.0125, 0.0055);
+    let lid = av * (1.0 - (du / au).powi(2)).max(0.0).sqrt();
+    if du.abs() < au + 0.002 && dv.abs() < av + 0.003 {
+        let inside = smoothstep(0.0006, -0.0003, dv.abs() - lid);
+        let r = (du * du + dv * dv).sqrt();
+        let mut eye = [0.93, 0.91, 0.88];
+        eye = mix(eye, [0.28, 0.19, 0.12], smoothstep(0.0052, 0.0046, r));
+        eye = mix(eye, [0.03, 0.03, 0.03], smoothstep(0.0023, 0.0018, r));
+        c = mix(c, eye, inside);
+        // upper lid line
+        let line = smoothstep(0.0009, 0.0003, (dv - lid).abs()) * (lid > 0.0) as u8 as f64;
+        c = mix(c, [0.15, 0.1, 0.08], line * 0.9);
+    }
+    // brows: an arched band, thinning towards the temple
+    let (bu, bv) = (BROW.0 * RADII[0], BROW.1 * RADII[1]);
+    let du = u.abs() - bu;
+    if du.abs() < 0.023 {
+        let t = du / 0.021;
+        let centre = bv + 0.003 * (1.0 - t * t);
+        let half = 0.0022 * (1.0 - 0.5 * ((t + 1.0) / 2.0)).max(0.2);
+        let w = smoothstep(half + 0.0005, half - 0.0003, (v - centre).abs())
+            * smoothstep(1.08, 0.95, t.abs());
+        c = mix(c, hair.map(|x| x * 0.6), w * 0.95);
+    }
+    // nostrils
+    let nv = NOSE_TIP_ELEVATION * RADII[1] - 0.0045;
+    let nd = ((u.abs() - 0.0055) / 0.0028).powi(2) + ((v - nv) / 0.0016).powi(2);
+    if nd < 1.5 {
+        c = mix(c, [0.25, 0.13, 0.1], smoothstep(1.2, 0.8, nd) * 0.85);
+    }
+    // lips
+    let (mu, mv) = (MOUTH.0 * RADII[0], MOUTH.1 * RADII[1]);
+    let lips = (u / mu).powi(2) + ((v - mv) / 0.0058).powi(2);
+    if lips < 1.3 {
+        c = mix(c, [0.72, 0.36, 0.36], smoothstep(1.1, 0.85, lips));
+        let line =
+            smoothstep(0.0009, 0.0002, (v - mv).abs()) * smoothstep(1.0, 0.8, (u / mu).abs());
+        c = mix(c, [0.35, 0.14, 0.14], line);
+    }
+    c
+}
+
+/// Renders the head (ellipsoid with a nose bump, and a neck) into a colour and depth layer.
+pub fn render_face(k: &Intrinsics, pose: &HeadPose, look: &Appearance) -> FaceLayer {
+    let (w, h) = (k.width, k.height);
+    let mut rgb = vec![[0.0f32; 3]; w * h];
+    let mut depth = vec![f32::INFINITY; w * h];
+    let r = Vec3::new(RADII[0], RADII[1], RADII[2]);
+    let origin = pose.to_local(&Vec3::zeros());
+    let o = origin.component_div(&r);
+    let light_local = pose.dir_to_local(&look.light);
+    let skin = look.skin.map(|c| c as f64 / 255.0);
+    for y in 0..h {
+        for x in 0..w {
+            let idx = y * w + x;
+            let ray = Vec3::new((x as f64 - k.cx) / k.fx, (y as f64 - k.cy) / k.fy, 1.0);
+            // background: a soft vertical gradient
+            let g = 0.55 + 0.2 * (y as f64 / h as f64);
+            let mut colour = [g * 0.82, g * 0.86, g * 0.9];
+            let dl = pose.dir_to_local(&ray) / pose.scale;
+            let d = dl.component_div(&r);
+            let a = d.dot(&d);
+            let b = o.dot(&d);
+            let c = o.dot(&o) - 1.0;
+            let disc = b * b - a * c;
+            let mut hit = None;
+            if disc >= 0.0 {
+                let t = (-b - disc.sqrt()) / a;
+                if t > 0.0 {
+                    hit = Some((t, origin + dl * t, false));
+                }
+            }
+            // the neck: a vertical cylinder below the head
+            if hit.is_none() {
+                if let Some(t) = neck_hit(&origin, &dl) {
+                    hit = Some((t, origin + dl * t, true));
+                }
+            }
+            if let Some((t, p, is_neck)) = hit {
+                let (n, albedo) = if is_neck {
+                    let n = Vec3::new(p.x, 0.0, p.z - NECK_Z).normalize();
+                    let shadow = 0.55 + 0.45 * smoothstep(0.125, 0.09, p.y);
+                    (n, skin.map(|c| c * shadow))
+                } else {
+                    let (phi, lambda) = head::coords(&p);
+                    let mut n = head::normal(&p);
+                    let (u, v) = (phi * RADII[0], lambda * RADII[1]);
+                    if u.abs() < 0.02 && v < 0.01 && v > -0.035 {
+                        // nose bump: tilt the normal by the height field's slope
+                        let e = 0.0004;
+                        let hu = (nose_height(u + e, v) - nose_height(u - e, v)) / (2.0 * e);
+                        let hv = (nose_height(u, v + e) - nose_height(u, v - e)) / (2.0 * e);
+                        let (side, down) = head::tangents(phi, lambda);
+                        n = (n - side * hu + down * hv).normalize();
+                    }
+                    (n, albedo(phi, lambda, look))
+                };
+                let lambert = n.dot(&light_local).max(0.0);
+                let shade = 0.32 + 0.68 * lambert;
+                colour = albedo.map(|c| c * shade);
+                depth[idx] = (t * ray.z) as f32;
+            }
+            rgb[idx] = colour.map(|c| (c * 255.0) as f32);
+        }
+    }
+    FaceLayer {
+        width: w,
+        height: h,
+        rgb,
+        depth,
+    }
+}
+
+const NECK_Z: f64 = 0.012;
+const NECK_RADIUS: f64 = 0.05;
+
+fn neck_hit(o: &Vec3, d: &Vec3) -> Option<f64> {
+    let (ox, oz) = (o.x, o.z - NECK_Z);
+    let a = d.x * d.x + d.z * d.z;
+    let b = ox * d.x + oz * d.z;
+    let c = ox * ox + oz * oz - NECK_RADIUS * NECK_RADIUS;
+    let disc = b * b - a * c;
+    if disc < 0.0 || a < 1e-12 {
+        return None;
+    }
+    let t = (-b - disc.sqrt()) / a;
+    let y = o.y + d.y * t;
+    (t > 0.0 && y > 0.07 && y < 0.3).then_some(t)
+}
+
+/// Renders the hair over `face`. With `colour == false` only the truth layers are produced.
+pub fn render_hair(
+    k: &Intrinsics,
+    pose: &HeadPose,
+    look: &Appearance,
+    hair: &Hair,
+    face: &FaceLayer,
+    width_px: f64,
+    colour: bool,
+) -> Frame {
+    let (w, h) = (k.width, k.height);
+    let mut f = Frame {
+        width: w,
+        height: h,
+        rgb: if colour { face.rgb.clone() } else { Vec::new() },
+        depth: face.depth.clone(),
+        hair: vec![false; w * h],
+        angle: vec![0.0; w * h],
+        arc: vec![f32::NAN; w * h],
+    };
+    let n = hair.particles;
+    let hw = (width_px / 2.0) as f32;
+    let reach = hw + 0.5;
+    let light = look.light;
+    let base = look.hair;
+    let mut pts: Vec<(f32, f32, f32)> = Vec::with_capacity(n);
+    let mut cam: Vec<Vec3> = Vec::with_capacity(n);
+    for i in 0..hair.strands {
+        let strand = hair.strand(i);
+        pts.clear();
+        cam.clear();
+        for p in strand {
+            let c = pose.to_camera(p);
+            let px = k.project(&c);
+            pts.push((px.x as f32, px.y as f32, c.z as f32));
+            cam.push(c);
+        }
+        let tone = hair.tone[i];
+        let seg_mm = (hair.seg_len[i] * 1000.0 * pose.scale) as f32;
+        for j in 0..n - 1 {
+            let (ax, ay, az) = pts[j];
+            let (bx, by, bz) = pts[j + 1];
+            let (ex, ey) = (bx - ax, by - ay);
+            let len2 = ex * ex + ey * ey;
+            let angle = {
+                let a = ey.atan2(ex);
+                if a < 0.0 {
+                    a + TAU
+                } else {
+                    a
+                }
+            };
+            let rgb = if colour {
+                strand_colour(
+                    &cam[j],
+                    &cam[j + 1],
+                    &strand[j + 1],
+                    pose,
+                    &light,
+                    base,
+                    tone,
+                )
+            } else {
+                [0.0; 3]
+            };
+            let x0 = (ax.min(bx) - reach).floor().max(0.0) as i64;
+            let x1 = (ax.max(bx) + reach).ceil().min(w as f32 - 1.0) as i64;
+            let y0 = (ay.min(by) - reach).floor().max(0.0) as i64;
+            let y1 = (ay.max(by) + reach).ceil().min(h as f32 - 1.0) as i64;
+            if x0 > x1 || y0 > y1 {
+                continue;
+            }
+            let inv = if len2 > 1e-9 { 1.0 / len2 } else { 0.0 };
+            let arc0 = seg_mm * j as f32;
+            for y in y0..=y1 {
+                let py = y as f32 - ay;
+                let row = y as usize * w;
+                for x in x0..=x1 {
+                    let px = x as f32 - ax;
+                    let t = ((px * ex + py * ey) * inv).clamp(0.0, 1.0);
+                    let dx = px - t * ex;
+                    let dy = py - t * ey;
+                    let d2 = dx * dx + dy * dy;
+                    if d2 >= reach * reach {
+                        continue;
+                    }
+                    let idx = row + x as usize;
+                    let z = az + t * (bz - az);
+                    if z >= f.depth[idx] {
+                        continue;
+                    }
+                    let d = d2.sqrt();
+                    let cover = (reach - d).min(1.0);
+                    if colour {
+                        // a round strand: brighter along its middle
+                        let q = (d / hw.max(0.5)).min(1.0);
+                        let profile = 1.0 - 0.38 * q * q;
+                        let dst = &mut f.rgb[idx];
+                        for c in 0..3 {
+                            dst[c] += (rgb[c] * profile - dst[c]) * cover;
+                        }
+                    }
+                    if cover >= 0.5 {
+                        f.depth[idx] = z;
+                        f.hair[idx] = true;
+                        f.angle[idx] = angle;
+                        f.arc[idx] = arc0 + t * seg_mm;
+                    }
+                }
+            }
+        }
+    }
+    f
+}
+
+/// Kajiya–Kay-like colour of a segment from camera-frame `a` to `b`; `local_b` (head frame) gives
+/// the height above the scalp for a little self-shadowing of the under layers.
+fn strand_colour(
+    a: &Vec3,
+    b: &Vec3,
+    local_b: &Vec3,
+    pose: &HeadPose,
+    light: &Vec3,
+    base: [f32; 3],
+    tone: f32,
+) -> [f32; 3] {
+    let t = (b - a).normalize();
+    let view = (-(a + b) * 0.5).normalize();
+    let tl = t.dot(light);
+    let diffuse = (1.0 - tl * tl).max(0.0).sqrt();
+    let half = (light + view).normalize();
+    let th = t.dot(&half);
+    let spec = (1.0 - th * th).max(0.0).sqrt().powi(48);
+    // light reaching the hair also depends on which way the head surface faces
+    let n = pose.dir_to_camera(&head::normal(local_b));
+    let facing = 0.35 + 0.65 * n.dot(light).max(0.0);
+    let height = head::height(local_b);
+    let occlusion = 0.62 + 0.38 * (height / 0.004).clamp(0.0, 1.0);
+    let k = ((0.28 + 0.72 * diffuse * facing) * occlusion) as f32 * tone;
+    let s = (spec * facing * occlusion) as f32 * 70.0;
+    [
+        base[0] * k + s,
+        base[1] * k + s * 0.95,
+        base[2] * k + s * 0.85,
+    ]
+}
+
+/// The landmarks of the head at `pose`, in pixels.
+pub fn landmarks(k: &Intrinsics, pose: &HeadPose) -> Landmarks {
+    let mut points: Vec<(&str, Vec2)> = head::face_features()
+        .iter()
+        .map(|f| (f.name, k.project(&pose.to_camera(&head::feature_point(f)))))
+        .collect();
+    // image-left/right convention: swap a pair if the head is turned so far they cross
+    for (l, r) in [
+        (Landmarks::LEFT_EYE, Landmarks::RIGHT_EYE),
+        (Landmarks::LEFT_BROW, Landmarks::RIGHT_BROW),
+        (Landmarks::MOUTH_LEFT, Landmarks::MOUTH_RIGHT),
+    ] {
+        let li = points.iter().position(|p| p.0 == l).unwrap_or(0);
+        let ri = points.iter().position(|p| p.0 == r).unwrap_or(0);
+        if points[li].1.x > points[ri].1.x {
+            let (a, b) = (points[li].1, points[ri].1);
+            points[li].1 = b;
+            points[ri].1 = a;
+        }
+    }
+    let mut out = Landmarks::default();
+    for (name, p) in points {
+        out.insert(name, p);
+    }
+    out
+}
+
+/// Quantises a frame to 8-bit RGB with camera noise, and its depth with depth noise
+/// (0 where nothing was hit).
+pub fn finish(
+    frame: &Frame,
+    rgb_sigma: f64,
+    depth_sigma: f64,
+    rng: &mut ChaCha8Rng,
+) -> (Vec<[u8; 3]>, Vec<f32>) {
+    let n = frame.width * frame.height;
+    let mut rgb = Vec::with_capacity(n);
+    let mut depth = Vec::with_capacity(n);
+    let (rs, ds) = (rgb_sigma as f32, depth_sigma as f32);
+    // three 10-bit uniforms per 32-bit draw; their sum (Irwin–Hall) is close to normal
+    let noise3 = |r: u32| -> [f32; 3] {
+        let u = |s: u32| ((r >> s) & 1023) as f32 / 1023.0;
+        [u(0), u(10), u(20)]
+    };
+    let next = |rng: &mut ChaCha8Rng| rng.next_u32();
+    for i in 0..n {
+        let c = frame.rgb[i];
+        let a = noise3(next(rng));
+        let b = noise3(next(rng));
+        let mut out = [0u8; 3];
+        for k in 0..3 {
+            // two uniforms per channel: triangular noise scaled to unit variance (√6)
+            let g = (a[k] + b[k] - 1.0) * 2.449_489_7;
+            out[k] = (c[k] + g * rs).round().clamp(0.0, 255.0) as u8;
+        }
+        rgb.push(out);
+        let z = frame.depth[i];
+        depth.push(if z.is_finite() {
+            let e = noise3(next(rng));
+            (z + (e[0] + e[1] + e[2] - 1.5) * 2.0 * ds).max(0.0)
+        } else {
+            0.0
+        });
+    }
+    (rgb, depth)
+}

@@ -1,0 +1,371 @@
+//! World `sim` (camera and mannequin) and arm `sim` (the comb moved through the simulated hair).
+
+use crate::comb::{self, StrokeReport};
+use crate::hair::{Hair, Physics};
+use crate::head::HeadPose;
+use crate::options::{TargetViewOptions, ViewOptions, WorldOptions};
+use crate::render::{self, Appearance, FaceLayer, Frame};
+use crate::style::Style;
+use hairloop_api::{
+    derive_seed, Arm, Execution, Grid, GroundTruth, Intrinsics, Observation, OrientationField,
+    RootHint, StageError, TargetTruth, Trajectory, Vec3, World,
+};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use std::any::Any;
+use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
+
+/// The simulated mannequin's state, shared by world `sim` and arm `sim`.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub options: WorldOptions,
+    /// Where the mannequin's head is in the camera frame.
+    pub pose: HeadPose,
+    pub hair: Hair,
+    pub physics: Physics,
+    /// Strokes executed so far.
+    pub strokes: usize,
+}
+
+/// How world `sim` shares its scene (see [`World::shared_state`]).
+pub type SharedScene = Arc<Mutex<Scene>>;
+
+fn view_pose(v: &ViewOptions) -> HeadPose {
+    HeadPose::new(v.shift, v.rotation_deg, v.scale)
+}
+
+fn appearance(hair: [u8; 3], skin: [u8; 3], light: [f64; 3]) -> Appearance {
+    Appearance {
+        hair: hair.map(|c| c as f32),
+        skin: skin.map(|c| c as f32),
+        light: Vec3::from(light).normalize(),
+    }
+}
+
+fn target_look(o: &WorldOptions) -> (HeadPose, Appearance) {
+    let t: &TargetViewOptions = &o.target_view;
+    let pose = if t.same_pose {
+        view_pose(&o.view)
+    } else {
+        HeadPose::new(t.shift, t.rotation_deg, t.scale)
+    };
+    let look = if t.same_appearance {
+        appearance(o.view.hair_color, o.view.skin_color, o.view.light)
+    } else {
+        appearance(t.hair_color, t.skin_color, t.light)
+    };
+    (pose, look)
+}
+
+/// Hair laid out in `style` and settled under gravity.
+fn settled(o: &WorldOptions, style: Style, noise_deg: f64, noise_seed: u64, ph: &Physics) -> Hair {
+    let mut hair = Hair::layout(&o.hair, style, noise_deg, noise_seed);
+    hair.relax_all(o.physics.settle_iterations * 4, ph);
+    hair
+}
+
+fn parse_style(name: &str, what: &str) -> Result<Style, StageError> {
+    Style::parse(name).map_err(|m| StageError::input(format!("world `sim`: {what}: {m}")))
+}
+
+impl Scene {
+    /// The mannequin in its initial style; `seed` varies the initial brushing per trial.
+    pub fn new(options: WorldOptions, seed: u64) -> Result<Scene, StageError> {
+        options.check()?;
+        let style = parse_style(&options.initial, "initial")?;
+        let pose = view_pose(&options.view);
+        let physics = Physics::new(&options.physics, pose.dir_to_local(&Vec3::y()));
+        let hair = settled(
+            &options,
+            style,
+            options.hair.initial_noise_deg,
+            derive_seed(seed, "sim/initial-brushing"),
+            &physics,
+        );
+        Ok(Scene {
+            options,
+            pose,
+            hair,
+            physics,
+            strokes: 0,
+        })
+    }
+
+    /// Moves the comb along `trajectory` (camera-frame poses), with execution noise from `rng`.
+    pub fn execute(
+        &mut self,
+        trajectory: &Trajectory,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<StrokeReport, StageError> {
+        let report = comb::execute(
+            &mut self.hair,
+            &self.physics,
+            self.options.physics.plasticity,
+            self.options.physics.settle_iterations,
+            &self.options.comb,
+            &self.pose,
+            trajectory,
+            rng,
+        )?;
+        self.strokes += 1;
+        Ok(report)
+    }
+
+    /// Further relaxation of every strand (e.g. to check that combed hair stays combed).
+    pub fn settle(&mut self, iterations: usize) {
+        self.hair.relax_all(iterations, &self.physics);
+    }
+
+    /// The hair of `style` as the target is laid out (no per-trial noise) and settled.
+    pub fn style_hair(&self, style: Style) -> Hair {
+        settled(&self.options, style, 0.0, 0, &self.physics)
+    }
+}
+
+/// The pinhole camera of the options.
+pub fn intrinsics(o: &WorldOptions) -> Intrinsics {
+    let f = o.focal * o.width as f64;
+    Intrinsics {
+        fx: f,
+        fy: f,
+        cx: (o.width as f64 - 1.0) / 2.0,
+        cy: (o.height as f64 - 1.0) / 2.0,
+        width: o.width,
+        height: o.height,
+    }
+}
+
+/// World `sim`.
+pub struct SimWorld {
+    scene: SharedScene,
+    camera: Intrinsics,
+    look: Appearance,
+    face: FaceLayer,
+    target_pose: HeadPose,
+    target_look: Appearance,
+    target_face: FaceLayer,
+    /// The experiment target's truth from the mannequin's own camera and pose.
+    target_truth: TargetTruth,
+    targets: BTreeMap<String, Observation>,
+    seed: u64,
+    rng: ChaCha8Rng,
+}
+
+fn truth_field(frame: &Frame) -> (hairloop_api::Mask, OrientationField) {
+    let (w, h) = (frame.width, frame.height);
+    let mask = Grid::from_vec(w, h, frame.hair.clone()).expect("frame size");
+    let angle = Grid::from_vec(w, h, frame.angle.clone()).expect("frame size");
+    let confidence = mask.map(|&m| m as u8 as f32);
+    (
+        mask,
+        OrientationField {
+            angle,
+            confidence,
+            directed: true,
+        },
+    )
+}
+
+impl SimWorld {
+    pub fn new(options: WorldOptions, seed: u64) -> Result<SimWorld, StageError> {
+        let scene = Scene::new(options, seed)?;
+        let o = scene.options.clone();
+        let camera = intrinsics(&o);
+        let look = appearance(o.view.hair_color, o.view.skin_color, o.view.light);
+        let face = render::render_face(&camera, &scene.pose, &look);
+        let (target_pose, target_look) = target_look(&o);
+        let target_face = if target_pose == scene.pose && target_look == look {
+            face.clone()
+        } else {
+            render::render_face(&camera, &target_pose, &target_look)
+        };
+        let target_hair = scene.style_hair(parse_style(&o.target, "target")?);
+        let frame = render::render_hair(
+            &camera,
+            &scene.pose,
+            &look,
+            &target_hair,
+            &face,
+            o.hair.width_px,
+            false,
+        );
+        let (hair_mask, orientation) = truth_field(&frame);
+        Ok(SimWorld {
+            scene: Arc::new(Mutex::new(scene)),
+            camera,
+            look,
+            face,
+            target_pose,
+            target_look,
+            target_face,
+            target_truth: TargetTruth {
+                hair_mask,
+                orientation,
+            },
+            targets: BTreeMap::new(),
+            seed,
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, "sim/camera-noise")),
+        })
+    }
+
+    /// The scene, for tools and tests that act on the hair directly.
+    pub fn scene(&self) -> SharedScene {
+        self.scene.clone()
+    }
+
+    pub fn intrinsics(&self) -> Intrinsics {
+        self.camera
+    }
+
+    fn observe(
+        &self,
+        hair: &Hair,
+        pose: &HeadPose,
+        look: &Appearance,
+        face: &FaceLayer,
+        width_px: f64,
+        noise: (f64, f64),
+        rng: &mut ChaCha8Rng,
+        target: Option<TargetTruth>,
+    ) -> Observation {
+        let frame = render::render_hair(&self.camera, pose, look, hair, face, width_px, true);
+        let (rgb, depth) = render::finish(&frame, noise.0, noise.1, rng);
+        let (w, h) = (frame.width, frame.height);
+        let (hair_mask, orientation) = truth_field(&frame);
+        let arc = Grid::from_vec(w, h, frame.arc).expect("frame size");
+        Observation {
+            rgb: Grid::from_vec(w, h, rgb).expect("frame size"),
+            depth: Grid::from_vec(w, h, depth).expect("frame size"),
+            intrinsics: self.camera,
+            landmarks: Some(render::landmarks(&self.camera, pose)),
+            ground_truth: Some(GroundTruth {
+                hair_mask,
+                orientation,
+                target,
+            }),
+            root_hint: RootHint::Map(arc),
+        }
+    }
+}
+
+fn lock(scene: &SharedScene) -> Result<std::sync::MutexGuard<'_, Scene>, StageError> {
+    scene.lock().map_err(|_| {
+        StageError::runtime("world `sim`: the scene is unusable after a crash in another stage")
+    })
+}
+
+impl World for SimWorld {
+    fn capture(&mut self) -> Result<Observation, StageError> {
+        let scene = self.scene.clone();
+        let scene = lock(&scene)?;
+        let o = &scene.options;
+        let noise = (o.noise.rgb, o.noise.depth);
+        let mut rng = self.rng.clone();
+        let obs = self.observe(
+            &scene.hair,
+            &scene.pose,
+            &self.look,
+            &self.face,
+            o.hair.width_px,
+            noise,
+            &mut rng,
+            Some(self.target_truth.clone()),
+        );
+        self.rng = rng;
+        Ok(obs)
+    }
+
+    fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError> {
+        let scene = self.scene.clone();
+        let scene = lock(&scene)?;
+        let name = name.unwrap_or(&scene.options.target).to_string();
+        if let Some(obs) = self.targets.get(&name) {
+            return Ok(obs.clone());
+        }
+        let style = parse_style(&name, "target")?;
+        let hair = scene.style_hair(style);
+        let o = &scene.options;
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(derive_seed(self.seed, &format!("sim/target/{name}")));
+        let obs = self.observe(
+            &hair,
+            &self.target_pose,
+            &self.target_look,
+            &self.target_face,
+            o.hair.width_px,
+            (o.noise.rgb, o.noise.depth),
+            &mut rng,
+            None,
+        );
+        self.targets.insert(name, obs.clone());
+        Ok(obs)
+    }
+
+    fn target_names(&self) -> Vec<String> {
+        let scene = match self.scene.lock() {
+            Ok(s) => s,
+            Err(_) => return Vec::new(),
+        };
+        let mut names = vec![scene.options.target.clone()];
+        for c in &scene.options.compare {
+            if !names.contains(c) {
+                names.push(c.clone());
+            }
+        }
+        names
+    }
+
+    fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
+        Some(self.scene.clone())
+    }
+}
+
+/// Arm `sim`: executes trajectories by moving the comb through the shared scene.
+pub struct SimArm {
+    scene: SharedScene,
+    rng: ChaCha8Rng,
+    /// What the last stroke did (for tests and tools).
+    pub last: Option<StrokeReport>,
+}
+
+impl SimArm {
+    /// Finds world `sim`'s scene in the shared state; execution noise is seeded by `seed`.
+    pub fn new(
+        world_state: Option<Arc<dyn Any + Send + Sync>>,
+        seed: u64,
+    ) -> Result<SimArm, StageError> {
+        let missing = || {
+            StageError::input("arm `sim` needs world `sim` (it combs the simulated hair); choose `kind = \"sim\"` for the world too")
+        };
+        let state = world_state.ok_or_else(missing)?;
+        let scene = state.downcast::<Mutex<Scene>>().map_err(|_| missing())?;
+        Ok(SimArm {
+            scene,
+            rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, "sim/execution-noise")),
+            last: None,
+        })
+    }
+}
+
+impl Arm for SimArm {
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
+        let mut scene = lock(&self.scene)?;
+        let report = scene.execute(trajectory, &mut self.rng)?;
+        let speed = if trajectory.speed.is_finite() && trajectory.speed > 0.0 {
+            trajectory.speed
+        } else {
+            0.02
+        };
+        let seconds = report.path_length / speed;
+        self.last = Some(report);
+        Ok(Execution {
+            waypoints_done: trajectory.waypoints.len(),
+            seconds,
+        })
+    }
+
+    fn stop(&mut self) -> Result<(), StageError> {
+        Ok(())
+    }
+}
