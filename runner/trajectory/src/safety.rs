@@ -1,0 +1,230 @@
+//! Checks a whole trajectory before any motion; the first broken rule refuses it.
+
+use crate::config::SafetyConfig;
+use crate::refusal::{Frame, Refusal, Rule};
+use hairloop_api::{Landmarks, Observation, Phase, Trajectory, Vec2, Vec3};
+
+/// The line the face zone starts at, in image pixels: points below it (larger y) are face.
+#[derive(Clone, Copy, Debug)]
+struct FaceLine {
+    a: Vec2,
+    b: Vec2,
+}
+
+impl FaceLine {
+    /// The brow line, or the eye line lifted by a third of the eye distance when brows are
+    /// not known, raised by `margin` pixels.
+    fn from_landmarks(lm: &Landmarks, margin: f64) -> Option<FaceLine> {
+        let (a, b) = match (lm.get(Landmarks::LEFT_BROW), lm.get(Landmarks::RIGHT_BROW)) {
+            (Some(a), Some(b)) => (a, b),
+            _ => {
+                let a = lm.get(Landmarks::LEFT_EYE)?;
+                let b = lm.get(Landmarks::RIGHT_EYE)?;
+                let lift = (b - a).norm() / 3.0;
+                (a - Vec2::new(0.0, lift), b - Vec2::new(0.0, lift))
+            }
+        };
+        if (b.x - a.x).abs() < 1.0 {
+            return None;
+        }
+        let up = Vec2::new(0.0, margin);
+        Some(FaceLine {
+            a: a - up,
+            b: b - up,
+        })
+    }
+
+    /// The zone's edge height at column `x` (the line extended beyond the brows).
+    fn y_at(&self, x: f64) -> f64 {
+        self.a.y + (self.b.y - self.a.y) * (x - self.a.x) / (self.b.x - self.a.x)
+    }
+
+    fn contains(&self, px: &Vec2) -> bool {
+        px.y > self.y_at(px.x)
+    }
+}
+
+fn phase_name(p: Phase) -> &'static str {
+    match p {
+        Phase::Approach => "approach",
+        Phase::Contact => "contact",
+        Phase::Retreat => "retreat",
+    }
+}
+
+fn outside_box(p: &Vec3, min: &[f64; 3], max: &[f64; 3]) -> Option<String> {
+    for i in 0..3 {
+        if p[i] < min[i] || p[i] > max[i] {
+            return Some(format!(
+                "{} = {:.4} m is outside [{}, {}]",
+                ["x", "y", "z"][i],
+                p[i],
+                min[i],
+                max[i]
+            ));
+        }
+    }
+    None
+}
+
+/// Checks every pose of `trajectory` against `safety`; the trajectory is refused whole at the
+/// first pose that breaks a rule, naming the pose, where it is and the rule.
+pub fn check(
+    trajectory: &Trajectory,
+    obs: &Observation,
+    safety: &SafetyConfig,
+) -> Result<(), Refusal> {
+    let index = trajectory.stroke;
+    let refuse = |rule, detail: String| Refusal::new(index, rule, detail);
+    if !trajectory.speed.is_finite() || trajectory.speed <= 0.0 {
+        return Err(refuse(
+            Rule::Speed,
+            format!("speed {} m/s is not a positive number", trajectory.speed),
+        ));
+    }
+    if trajectory.speed > safety.max_speed_m_s {
+        return Err(refuse(
+            Rule::Speed,
+            format!(
+                "speed {} m/s exceeds max_speed_m_s = {}",
+                trajectory.speed, safety.max_speed_m_s
+            ),
+        ));
+    }
+    if trajectory.waypoints.is_empty() {
+        return Err(refuse(
+            Rule::Stroke,
+            "the trajectory has no waypoints".into(),
+        ));
+    }
+    let face = if safety.face_keep_out {
+        match obs
+            .landmarks
+            .as_ref()
+            .and_then(|lm| FaceLine::from_landmarks(lm, safety.face_margin_px))
+        {
+            Some(line) => Some(line),
+            None => {
+                return Err(refuse(
+                    Rule::Face,
+                    "no brow or eye landmarks in the observation to place the face keep-out zone; \
+                     set `face_keep_out = false` in [safety] only if the comb cannot reach the face"
+                        .into(),
+                ))
+            }
+        }
+    } else {
+        None
+    };
+    let max_tilt_cos = safety.max_tilt_deg.to_radians().cos();
+    let reach_center = Vec3::from(safety.reach_center_m);
+    let mut prev: Option<(Phase, Vec3)> = None;
+    for (i, wp) in trajectory.waypoints.iter().enumerate() {
+        let flange = wp.base.translation.vector;
+        let tip_cam = wp.camera.translation.vector;
+        // the comb's tine tips in the base frame: base ∘ tool offset = camera→base ∘ camera
+        let finite = flange.iter().chain(tip_cam.iter()).all(|v| v.is_finite())
+            && wp.base.rotation.coords.iter().all(|v| v.is_finite())
+            && wp.camera.rotation.coords.iter().all(|v| v.is_finite());
+        if !finite {
+            return Err(Refusal {
+                pose: Some(i),
+                ..refuse(
+                    Rule::NonFinite,
+                    "the pose has a NaN or infinite value".into(),
+                )
+            });
+        }
+        let phase = phase_name(wp.phase);
+        if let Some(why) = outside_box(&flange, &safety.workspace_min_m, &safety.workspace_max_m) {
+            return Err(refuse(
+                Rule::Workspace,
+                format!("{phase} pose: flange {why} (workspace box)"),
+            )
+            .at(i, Frame::Base, flange));
+        }
+        let r = (flange - reach_center).norm();
+        if r > safety.reach_radius_m {
+            return Err(refuse(
+                Rule::Reach,
+                format!(
+                    "{phase} pose: flange {:.4} m from the reach centre, beyond reach_radius_m = {}",
+                    r, safety.reach_radius_m
+                ),
+            )
+            .at(i, Frame::Base, flange));
+        }
+        for b in &safety.keep_out {
+            if b.contains(&flange) {
+                return Err(refuse(
+                    Rule::KeepOut,
+                    format!("{phase} pose: flange inside keep-out box `{}`", b.name),
+                )
+                .at(i, Frame::Base, flange));
+            }
+        }
+        if tip_cam.z <= 0.0 {
+            return Err(refuse(
+                Rule::Tilt,
+                format!("{phase} pose: the comb is behind the camera"),
+            )
+            .at(i, Frame::Camera, tip_cam));
+        }
+        if let Some(line) = &face {
+            let px = obs.intrinsics.project(&tip_cam);
+            if line.contains(&px) {
+                return Err(refuse(
+                    Rule::Face,
+                    format!(
+                        "{phase} pose: the comb at pixel ({:.1}, {:.1}) is below the brow line \
+                         (y {:.1} there, face_margin_px = {})",
+                        px.x,
+                        px.y,
+                        line.y_at(px.x),
+                        safety.face_margin_px
+                    ),
+                )
+                .at(i, Frame::Camera, tip_cam));
+            }
+        }
+        let tool_z = wp.camera.rotation * Vec3::z();
+        if tool_z.z < max_tilt_cos {
+            return Err(refuse(
+                Rule::Tilt,
+                format!(
+                    "{phase} pose: the comb's z axis is {:.1}° from the optical axis, more than max_tilt_deg = {}",
+                    tool_z.z.clamp(-1.0, 1.0).acos().to_degrees(),
+                    safety.max_tilt_deg
+                ),
+            )
+            .at(i, Frame::Camera, tip_cam));
+        }
+        if let Some((prev_phase, p)) = prev {
+            let step = (tip_cam - p).norm();
+            let contact_to_contact = prev_phase == Phase::Contact && wp.phase == Phase::Contact;
+            let limit = if contact_to_contact {
+                safety.max_step_m
+            } else {
+                safety.max_approach_m
+            };
+            if step > limit {
+                return Err(refuse(
+                    Rule::Step,
+                    format!(
+                        "{phase} pose: {:.1} mm from the previous pose, more than {} = {} m",
+                        step * 1000.0,
+                        if contact_to_contact {
+                            "max_step_m"
+                        } else {
+                            "max_approach_m"
+                        },
+                        limit
+                    ),
+                )
+                .at(i, Frame::Camera, tip_cam));
+            }
+        }
+        prev = Some((wp.phase, tip_cam));
+    }
+    Ok(())
+}
