@@ -142,7 +142,7 @@ impl PlanningConfig {
         let mut docs = vec![
             OptionDoc::new(
                 "threshold",
-                "0.5235987755982988",
+                "0.5235987755982989",
                 "significant difference above this, radians (π/6)",
             ),
             OptionDoc::new(
@@ -381,4 +381,198 @@ fn trace_candidates(
         out.extend(found.into_iter().map(|(_, c)| c));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hairloop_api::{Grid, MismatchRule, Strand};
+    use std::f32::consts::PI;
+
+    /// Combs each candidate straight down from its root (a known answer for the strokes).
+    struct Down;
+    impl StrandSelector for Down {
+        fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+            Ok(input
+                .candidates
+                .iter()
+                .take(input.count)
+                .map(|c| {
+                    let root = c.strand.points[0];
+                    Selection {
+                        root,
+                        path: Strand::new(
+                            (0..30)
+                                .map(|i| root + Vec2::new(0.0, 2.0 * i as f64))
+                                .collect(),
+                        ),
+                        region: Some(c.region),
+                        cluster_size: 7,
+                        ..Selection::default()
+                    }
+                })
+                .collect())
+        }
+    }
+
+    struct Frame {
+        current: OrientationField,
+        target: OrientationField,
+        mask: Mask,
+        difference: DifferenceMap,
+        hint: RootHint,
+    }
+
+    /// Current hair horizontal, target vertical in a block; the same elsewhere.
+    fn frame() -> Frame {
+        let (w, h) = (120, 100);
+        let block = |x: usize, y: usize| (30..70).contains(&x) && (20..60).contains(&y);
+        let current = OrientationField {
+            angle: Grid::from_fn(w, h, |x, y| if block(x, y) { 0.0 } else { PI / 2.0 }),
+            confidence: Grid::new(w, h, 1.0),
+            directed: false,
+        };
+        let target = OrientationField {
+            angle: Grid::new(w, h, PI / 2.0),
+            ..current.clone()
+        };
+        let mask = Grid::new(w, h, true);
+        let difference = DifferenceMap::compute(&current, &mask, &target, &mask, MismatchRule::Max);
+        Frame {
+            current,
+            target,
+            mask,
+            difference,
+            hint: RootHint::Toward(Vec2::new(0.0, 40.0)),
+        }
+    }
+
+    fn input(f: &Frame) -> PlanInput<'_> {
+        PlanInput {
+            current: &f.current,
+            current_mask: &f.mask,
+            target: &f.target,
+            target_mask: &f.mask,
+            difference: &f.difference,
+            root_hint: &f.hint,
+            seed: 3,
+        }
+    }
+
+    #[test]
+    fn plan_traces_through_the_region_and_builds_strokes() {
+        let f = frame();
+        let cfg = PlanningConfig {
+            strokes_per_iteration: 2,
+            ..PlanningConfig::default()
+        };
+        let p = plan(&input(&f), &mut Down, &cfg).unwrap();
+        assert_eq!(p.regions.len(), 1);
+        assert_eq!(p.regions[0].area, 40 * 40);
+        assert_eq!(p.candidates.len(), 4);
+        for c in &p.candidates {
+            // horizontal strands across the block, rooted toward the hint on the left
+            let (root, tip) = (c.strand.root().unwrap(), c.strand.tip().unwrap());
+            assert!(root.x < 31.0 && tip.x > 68.0, "root {root} tip {tip}");
+        }
+        assert_eq!(p.strokes.len(), 2);
+        for (s, sel) in p.strokes.iter().zip(&p.selections) {
+            // comb_length (20 px) before the root, against the path (which runs down)
+            let start = s.path[0];
+            assert!(
+                (start - (sel.root - Vec2::new(0.0, 20.0))).norm() < 1e-6,
+                "start {start}"
+            );
+            assert_eq!(s.origin.root, Some(sel.root));
+            assert_eq!(s.origin.region, Some(0));
+            assert_eq!(s.origin.cluster_size, 7);
+            assert!((s.path.last().unwrap() - (sel.root + Vec2::new(0.0, 58.0))).norm() < 1e-6);
+        }
+        assert_eq!(p.fallbacks(), 0);
+        // replayable
+        let again = plan(&input(&f), &mut Down, &cfg).unwrap();
+        assert_eq!(again.strokes, p.strokes);
+    }
+
+    #[test]
+    fn no_significant_difference_plans_nothing() {
+        let mut f = frame();
+        f.difference =
+            DifferenceMap::compute(&f.target, &f.mask, &f.target, &f.mask, MismatchRule::Max);
+        let p = plan(&input(&f), &mut Down, &PlanningConfig::default()).unwrap();
+        assert!(p.regions.is_empty() && p.strokes.is_empty() && p.selections.is_empty());
+    }
+
+    #[test]
+    fn mismatched_sizes_are_an_input_error() {
+        let f = frame();
+        let small: Mask = Grid::new(10, 10, true);
+        let mut i = input(&f);
+        i.target_mask = &small;
+        match plan(&i, &mut Down, &PlanningConfig::default()) {
+            Err(StageError::Input(m)) => assert!(m.contains("target mask"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn a_selector_returning_nan_is_an_error_not_a_stroke() {
+        struct Nan;
+        impl StrandSelector for Nan {
+            fn select(&mut self, _: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+                Ok(vec![Selection {
+                    root: Vec2::new(f64::NAN, 0.0),
+                    path: Strand::new(vec![Vec2::zeros(), Vec2::new(0.0, 5.0)]),
+                    ..Selection::default()
+                }])
+            }
+        }
+        let f = frame();
+        assert!(matches!(
+            plan(&input(&f), &mut Nan, &PlanningConfig::default()),
+            Err(StageError::Runtime(_))
+        ));
+    }
+
+    #[test]
+    fn config_is_strict_with_defaults_and_named_range_errors() {
+        let t: toml::Table =
+            toml::from_str("strokes_per_iteration = 3\n[trace]\nstep_px = 1.0").unwrap();
+        let c: PlanningConfig = hairloop_api::parse_options(&t).unwrap();
+        assert_eq!(c.strokes_per_iteration, 3);
+        assert_eq!(c.trace.step_px, 1.0);
+        assert_eq!(c.comb_length_px, 20.0);
+        assert!(c.validate().is_ok());
+        let t: toml::Table = toml::from_str("[trace]\nstep = 1.0").unwrap();
+        assert!(matches!(
+            hairloop_api::parse_options::<PlanningConfig>(&t),
+            Err(StageError::Options { .. })
+        ));
+        let cases = [
+            ("threshold = 0.0", "threshold"),
+            ("min_region_area = 0", "min_region_area"),
+            ("strokes_per_iteration = 0", "strokes_per_iteration"),
+            ("comb_length_px = -1.0", "comb_length_px"),
+            ("bezier_degree = 40", "bezier_degree"),
+            ("[trace]\nmin_confidence = 2.0", "trace.min_confidence"),
+        ];
+        for (text, want) in cases {
+            let c: PlanningConfig =
+                hairloop_api::parse_options(&toml::from_str(text).unwrap()).unwrap();
+            match c.validate() {
+                Err(StageError::Options { key, .. }) => assert_eq!(key, want, "{text}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+        // every documented default parses to the real default
+        for doc in PlanningConfig::option_docs() {
+            let text = match doc.key.split_once('.') {
+                Some((table, key)) => format!("[{table}]\n{key} = {}", doc.default),
+                None => format!("{} = {}", doc.key, doc.default),
+            };
+            let c: PlanningConfig =
+                hairloop_api::parse_options(&toml::from_str(&text).unwrap()).unwrap();
+            assert_eq!(c, PlanningConfig::default(), "{}", doc.key);
+        }
+    }
 }
