@@ -230,7 +230,9 @@ impl<L: Link> MyCobot<L> {
                     self.opts.reply_timeout_ms
                 )));
             }
-            let _ = self.link.set_read_timeout((deadline - now).min(Duration::from_millis(20)));
+            let _ = self
+                .link
+                .set_read_timeout((deadline - now).min(Duration::from_millis(20)));
             match self.link.read(&mut buf) {
                 Ok(n) => self.parser.push(&buf[..n]),
                 Err(e)

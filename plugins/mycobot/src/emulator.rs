@@ -39,6 +39,23 @@ pub enum FaultKind {
 impl FaultKind {
     pub const NAMES: [&'static str; 6] =
         ["drop", "garbage", "noise", "delay", "no-reply", "power-off"];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            FaultKind::Drop => "drop",
+            FaultKind::Garbage => "garbage",
+            FaultKind::Noise => "noise",
+            FaultKind::Delay => "delay",
+            FaultKind::NoReply => "no-reply",
+            FaultKind::PowerOff => "power-off",
+        }
+    }
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}@{}", self.kind.name(), self.after_moves)
+    }
 }
 
 /// A fault and when it strikes: once `after_moves` motion commands (SEND_COORDS or
@@ -231,15 +248,16 @@ impl EmulatorCore {
         } else {
             1.0
         };
-        let mut now = [0.0; 6];
-        for i in 0..6 {
-            let rotational = !m.coords || i >= 3;
-            now[i] = if rotational {
-                m.from[i] + angle_diff(m.from[i], m.to[i]) * t
+        let coords = m.coords;
+        let (from, to) = (m.from, m.to);
+        let mut now: [f64; 6] = std::array::from_fn(|i| {
+            let rotational = !coords || i >= 3;
+            if rotational {
+                from[i] + angle_diff(from[i], to[i]) * t
             } else {
-                m.from[i] + (m.to[i] - m.from[i]) * t
-            };
-        }
+                from[i] + (to[i] - from[i]) * t
+            }
+        });
         let done = t >= 1.0;
         if done {
             now = m.to;
@@ -261,8 +279,9 @@ impl EmulatorCore {
         let (lin, rot) = (self.cfg.full_speed_mm_s * s, self.cfg.full_speed_deg_s * s);
         let mut duration: f64 = 0.0;
         if coords {
-            let d = ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2) + (to[2] - from[2]).powi(2))
-                .sqrt();
+            let d =
+                ((to[0] - from[0]).powi(2) + (to[1] - from[1]).powi(2) + (to[2] - from[2]).powi(2))
+                    .sqrt();
             duration = duration.max(d / lin);
         }
         let first_rot = if coords { 3 } else { 0 };
@@ -610,7 +629,14 @@ mod tests {
         });
         assert_eq!(core.handle(&protocol::bare(cmd::IS_MOVING)).len(), 1);
         core.handle(&protocol::send_coords(&[0.0; 6], 50, protocol::Mode::Linear).unwrap());
-        assert!(core.handle(&protocol::bare(cmd::IS_MOVING)).is_empty(), "dropped");
-        assert_eq!(core.handle(&protocol::bare(cmd::IS_MOVING)).len(), 1, "once");
+        assert!(
+            core.handle(&protocol::bare(cmd::IS_MOVING)).is_empty(),
+            "dropped"
+        );
+        assert_eq!(
+            core.handle(&protocol::bare(cmd::IS_MOVING)).len(),
+            1,
+            "once"
+        );
     }
 }

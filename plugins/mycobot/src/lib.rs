@@ -26,15 +26,51 @@ pub fn plugins() -> Vec<Plugin> {
         description: "myCobot 280 M5 over its serial protocol (SEND_COORDS, linear mode)".into(),
         version: env!("CARGO_PKG_VERSION").into(),
         options: vec![
-            OptionDoc::new("port", &format!("{:?}", d.port), "serial device of the robot (or the emulator's pty)"),
-            OptionDoc::new("baud", &d.baud.to_string(), "baud rate (the M5 uses 115200)"),
-            OptionDoc::new("speed", &d.speed.to_string(), "highest speed byte sent, 1–100 (% of full speed)"),
-            OptionDoc::new("full_speed_mm_s", &format!("{:.1}", d.full_speed_mm_s), "tool speed at speed 100, to turn the trajectory's speed into a speed byte"),
-            OptionDoc::new("reply_timeout_ms", &d.reply_timeout_ms.to_string(), "longest wait for any reply"),
-            OptionDoc::new("move_timeout_s", &format!("{:.1}", d.move_timeout_s), "longest wait for one waypoint to be reached"),
-            OptionDoc::new("poll_interval_ms", &d.poll_interval_ms.to_string(), "time between IS_IN_POSITION / IS_MOVING polls"),
-            OptionDoc::new("position_tolerance_mm", &format!("{:.1}", d.position_tolerance_mm), "largest GET_COORDS readback error accepted"),
-            OptionDoc::new("power_on", &d.power_on.to_string(), "send POWER_ON if the servos are off (else refuse)"),
+            OptionDoc::new(
+                "port",
+                &format!("{:?}", d.port),
+                "serial device of the robot (or the emulator's pty)",
+            ),
+            OptionDoc::new(
+                "baud",
+                &d.baud.to_string(),
+                "baud rate (the M5 uses 115200)",
+            ),
+            OptionDoc::new(
+                "speed",
+                &d.speed.to_string(),
+                "highest speed byte sent, 1–100 (% of full speed)",
+            ),
+            OptionDoc::new(
+                "full_speed_mm_s",
+                &format!("{:.1}", d.full_speed_mm_s),
+                "tool speed at speed 100, to turn the trajectory's speed into a speed byte",
+            ),
+            OptionDoc::new(
+                "reply_timeout_ms",
+                &d.reply_timeout_ms.to_string(),
+                "longest wait for any reply",
+            ),
+            OptionDoc::new(
+                "move_timeout_s",
+                &format!("{:.1}", d.move_timeout_s),
+                "longest wait for one waypoint to be reached",
+            ),
+            OptionDoc::new(
+                "poll_interval_ms",
+                &d.poll_interval_ms.to_string(),
+                "time between IS_IN_POSITION / IS_MOVING polls",
+            ),
+            OptionDoc::new(
+                "position_tolerance_mm",
+                &format!("{:.1}", d.position_tolerance_mm),
+                "largest GET_COORDS readback error accepted",
+            ),
+            OptionDoc::new(
+                "power_on",
+                &d.power_on.to_string(),
+                "send POWER_ON if the servos are off (else refuse)",
+            ),
         ],
     };
     let mut plugin = Plugin::new(info, Factory::Arm, |opts: MyCobotOptions, ctx| {

@@ -81,7 +81,9 @@ impl std::fmt::Display for EncodeError {
 fn to_i16(v: f64, scale: f64, what: &str) -> Result<[u8; 2], EncodeError> {
     let s = (v * scale).round();
     if !s.is_finite() || s < i16::MIN as f64 || s > i16::MAX as f64 {
-        return Err(EncodeError(format!("{what} = {v} does not fit the protocol's int16")));
+        return Err(EncodeError(format!(
+            "{what} = {v} does not fit the protocol's int16"
+        )));
     }
     Ok((s as i16).to_be_bytes())
 }
@@ -276,15 +278,18 @@ mod tests {
         assert_eq!(
             f.encode(),
             vec![
-                0xFE, 0xFE, 0x10, 0x25, 0x05, 0xDC, 0xFE, 0x07, 0x07, 0xD0, 0xBB, 0xA4, 0x00,
-                0x00, 0xDC, 0xD8, 0x32, 0x01, 0xFA
+                0xFE, 0xFE, 0x10, 0x25, 0x05, 0xDC, 0xFE, 0x07, 0x07, 0xD0, 0xBB, 0xA4, 0x00, 0x00,
+                0xDC, 0xD8, 0x32, 0x01, 0xFA
             ]
         );
     }
 
     #[test]
     fn queries_and_replies_round_trip() {
-        assert_eq!(bare(cmd::IS_MOVING).encode(), vec![0xFE, 0xFE, 0x02, 0x2B, 0xFA]);
+        assert_eq!(
+            bare(cmd::IS_MOVING).encode(),
+            vec![0xFE, 0xFE, 0x02, 0x2B, 0xFA]
+        );
         assert_eq!(bare(cmd::STOP).encode(), vec![0xFE, 0xFE, 0x02, 0x29, 0xFA]);
         let c = [12.3, -45.6, 78.9, 179.99, -0.5, 33.33];
         let bytes = encode_coords(&c).unwrap();
