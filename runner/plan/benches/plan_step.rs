@@ -1,0 +1,81 @@
+//! One planning step on a 512² frame of world `sim` (goal ≤ 20 ms in release):
+//! `cargo bench -p hairloop-plan --bench plan_step`.
+
+#[path = "../tests/support/sim_frame.rs"]
+mod sim_frame;
+
+use hairloop_api::StrandSelector;
+use hairloop_plan::{draw_overlay, plan, PlanningConfig};
+use std::time::{Duration, Instant};
+
+const REPEATS: usize = 40;
+
+fn measure(
+    name: &str,
+    frame: &sim_frame::SimFrame,
+    selector: &mut dyn StrandSelector,
+    cfg: &PlanningConfig,
+) {
+    let mut times: Vec<Duration> = Vec::with_capacity(REPEATS);
+    let mut strokes = 0;
+    for i in 0..REPEATS {
+        let start = Instant::now();
+        let p = plan(&frame.input(i as u64), selector, cfg).expect("planning");
+        times.push(start.elapsed());
+        strokes += p.strokes.len();
+    }
+    times.sort();
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    let mean = times.iter().map(|d| ms(*d)).sum::<f64>() / REPEATS as f64;
+    println!(
+        "plan step, selector {name:<12} strokes/iteration {}: median {:.2} ms, mean {:.2} ms, min {:.2} ms, max {:.2} ms ({} strokes over {REPEATS} runs)",
+        cfg.strokes_per_iteration,
+        ms(times[REPEATS / 2]),
+        mean,
+        ms(times[0]),
+        ms(times[REPEATS - 1]),
+        strokes
+    );
+}
+
+fn main() {
+    // `cargo test --benches` passes --bench too; only time when asked to bench
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    for erosion in [15, 0] {
+        bench_frame(erosion);
+    }
+}
+
+fn bench_frame(erosion: usize) {
+    let frame = sim_frame::SimFrame::with_erosion(1, erosion);
+    println!(
+        "frame {}×{}, erosion {erosion} px, score {:.4} rad, current mask {} px",
+        frame.current.width(),
+        frame.current.height(),
+        frame.difference.score,
+        frame.current_mask.count()
+    );
+    for strokes in [1, 3] {
+        let cfg = PlanningConfig {
+            strokes_per_iteration: strokes,
+            ..PlanningConfig::default()
+        };
+        let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
+        measure("root-centric", &frame, &mut rc, &cfg);
+        let mut random = hairloop_random::RandomSelector::new(Default::default());
+        measure("random", &frame, &mut random, &cfg);
+    }
+    let cfg = PlanningConfig::default();
+    let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
+    let p = plan(&frame.input(0), &mut rc, &cfg).expect("planning");
+    let start = Instant::now();
+    let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
+    println!(
+        "overlay {}×{}: {:.2} ms",
+        img.width(),
+        img.height(),
+        start.elapsed().as_secs_f64() * 1e3
+    );
+}

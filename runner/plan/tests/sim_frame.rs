@@ -1,0 +1,83 @@
+//! End to end on a frame of the simulated mannequin: regions, current strands, both
+//! selectors, strokes and the overlay.
+
+mod support;
+
+use hairloop_api::{angular_distance, Stroke};
+use hairloop_plan::{draw_overlay, plan, PlanningConfig};
+use support::sim_frame::SimFrame;
+
+/// Mean directed angle between the stroke's travel and the target field, over the stroke's
+/// points on target hair past the comb-length lead-in.
+fn misalignment_to_target(frame: &SimFrame, stroke: &Stroke, lead_in: f64) -> (f64, usize) {
+    let root = stroke.origin.root.unwrap();
+    let mut sum = 0.0;
+    let mut n = 0;
+    for w in stroke.path.windows(2) {
+        if (w[0] - root).norm() < lead_in * 0.5 && n == 0 {
+            continue;
+        }
+        let d = w[1] - w[0];
+        let Some(true) = frame.target_hair.at(w[0]).copied() else {
+            continue;
+        };
+        let theta = d.y.atan2(d.x) as f32;
+        let target = *frame.target.angle.at(w[0]).unwrap();
+        sum += angular_distance(theta, target, true) as f64;
+        n += 1;
+    }
+    (sum / n.max(1) as f64, n)
+}
+
+#[test]
+fn both_selectors_plan_strokes_that_follow_the_target() {
+    let frame = SimFrame::new(1);
+    assert!(frame.difference.score > 0.2, "natural vs part-5-5 differ");
+    let cfg = PlanningConfig::default();
+    let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
+    let p = plan(&frame.input(7), &mut rc, &cfg).unwrap();
+    let mut random = hairloop_random::RandomSelector::new(Default::default());
+    let a = plan(&frame.input(7), &mut random, &cfg).unwrap();
+    if let Ok(dir) = std::env::var("HAIRLOOP_PLAN_OVERLAY_DIR") {
+        let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
+        write_ppm(
+            &img,
+            &std::path::Path::new(&dir).join("overlay-root-centric.ppm"),
+        );
+        let img = draw_overlay(&frame.observation.rgb, &a, &frame.difference);
+        write_ppm(&img, &std::path::Path::new(&dir).join("overlay-random.ppm"));
+    }
+    assert!(!p.regions.is_empty());
+    assert!(!p.candidates.is_empty());
+    assert_eq!(p.strokes.len(), 1);
+    let s = &p.strokes[0];
+    let root = s.origin.root.unwrap();
+    // the comb engages at a current root, comb_length before it
+    assert!(p.candidates.iter().any(|c| c.strand.points[0] == root));
+    assert!(((s.path[0] - root).norm() - cfg.comb_length_px).abs() < 1e-6);
+    assert!(s.origin.fallback || s.origin.cluster_size >= 5);
+    let (err, n) = misalignment_to_target(&frame, s, cfg.comb_length_px);
+    assert!(
+        n > 10 && err < 0.35,
+        "root-centric stroke off the target field: {err} rad over {n}"
+    );
+
+    let b = plan(&frame.input(7), &mut random, &cfg).unwrap();
+    assert_eq!(a.strokes, b.strokes);
+    let (err, n) = misalignment_to_target(&frame, &a.strokes[0], cfg.comb_length_px);
+    assert!(
+        n > 10 && err < 0.35,
+        "random stroke off the target field: {err} rad over {n}"
+    );
+
+    let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
+    let magenta = img.data().iter().filter(|&&c| c == [255, 0, 200]).count();
+    assert!(magenta > 50, "stroke drawn: {magenta} px");
+}
+
+/// For looking at the overlay while developing (PPM: no image crate needed).
+fn write_ppm(img: &hairloop_api::RgbImage, path: &std::path::Path) {
+    let mut bytes = format!("P6\n{} {}\n255\n", img.width(), img.height()).into_bytes();
+    bytes.extend(img.data().iter().flatten());
+    std::fs::write(path, bytes).unwrap();
+}

@@ -1,0 +1,68 @@
+//! A 512² frame of world `sim` (natural hair, target part-5-5) prepared as the runner would
+//! without perception: ground-truth fields, the 15 px erosion, the difference map.
+
+// shared by the tests and the benchmark, each using part of it
+#![allow(dead_code)]
+
+use hairloop_api::{
+    DifferenceMap, Mask, MismatchRule, Observation, OrientationField, RootHint, World,
+};
+use hairloop_plan::PlanInput;
+
+pub struct SimFrame {
+    pub observation: Observation,
+    pub current: OrientationField,
+    pub current_mask: Mask,
+    pub target: OrientationField,
+    pub target_mask: Mask,
+    /// The target's hair before erosion: where its field is defined.
+    pub target_hair: Mask,
+    pub difference: DifferenceMap,
+    pub root_hint: RootHint,
+}
+
+impl SimFrame {
+    /// The runner's default erosion (15 px, the paper's).
+    pub fn new(seed: u64) -> SimFrame {
+        SimFrame::with_erosion(seed, 15)
+    }
+
+    pub fn with_erosion(seed: u64, erosion: usize) -> SimFrame {
+        let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
+        let mut world = hairloop_sim::SimWorld::new(options, seed).unwrap();
+        let observation = world.capture().unwrap();
+        let truth = observation.ground_truth.clone().unwrap();
+        let target_truth = truth.target.clone().unwrap();
+        let current_mask = truth.hair_mask.erode(erosion);
+        let target_mask = target_truth.hair_mask.erode(erosion);
+        let difference = DifferenceMap::compute(
+            &truth.orientation,
+            &current_mask,
+            &target_truth.orientation,
+            &target_mask,
+            MismatchRule::Max,
+        );
+        SimFrame {
+            root_hint: observation.root_hint.clone(),
+            observation,
+            current: truth.orientation,
+            current_mask,
+            target: target_truth.orientation,
+            target_mask,
+            target_hair: target_truth.hair_mask,
+            difference,
+        }
+    }
+
+    pub fn input(&self, seed: u64) -> PlanInput<'_> {
+        PlanInput {
+            current: &self.current,
+            current_mask: &self.current_mask,
+            target: &self.target,
+            target_mask: &self.target_mask,
+            difference: &self.difference,
+            root_hint: &self.root_hint,
+            seed,
+        }
+    }
+}
