@@ -2,14 +2,14 @@
 //!
 //! Tool frame (shared with the trajectory crate): origin at the centre of the row of tine tips,
 //! z presses into the head, y is the stroke direction, x = y × z runs along the row. A tine
-//! occupies `z ∈ [-tine_length, 0]` at its x position; hair within `reach` of the row (along y)
-//! and between the tips and the tine tops is caught while the tips are within `contact_gap` of
-//! the scalp, and moves with the comb (less the slip). Motion along the comb's own z (pressing,
-//! lifting) does not carry hair.
+//! occupies `z ∈ [-tine_length, 0]` at its x position. While the tips are within `contact_gap`
+//! of the scalp, the row pushes the hair it sweeps into along with it (some slips under the
+//! tines), and follow-the-leader from the root pulls taut strands back through the gaps; when
+//! the comb lifts, the hair is released. Motion along the comb's own z does not carry hair.
 
 use crate::hair::{normalish, Hair, Physics};
 use crate::head::{self, HeadPose};
-use crate::options::CombOptions;
+use crate::options::WorldOptions;
 use hairloop_api::{Pose, StageError, Trajectory, Vec3};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rand::Rng;
@@ -33,7 +33,6 @@ pub struct StrokeReport {
 struct Tool {
     half_width: f64,
     tine_length: f64,
-    reach: f64,
     spacing: f64,
     contact_gap: f64,
     gap_pull: f64,
@@ -45,13 +44,16 @@ struct Tool {
 pub fn execute(
     hair: &mut Hair,
     physics: &Physics,
-    plasticity: f64,
-    settle_iterations: usize,
-    comb: &CombOptions,
+    options: &WorldOptions,
     pose: &HeadPose,
     trajectory: &Trajectory,
     rng: &mut ChaCha8Rng,
 ) -> Result<StrokeReport, StageError> {
+    let comb = &options.comb;
+    let (plasticity, settle_iterations) = (
+        options.physics.plasticity,
+        options.physics.settle_iterations,
+    );
     for (k, w) in trajectory.waypoints.iter().enumerate() {
         let ok = w.camera.translation.vector.iter().all(|v| v.is_finite())
             && w.camera.rotation.coords.iter().all(|v| v.is_finite());
@@ -62,7 +64,7 @@ pub fn execute(
             )));
         }
     }
-    // execution noise: one rigid offset for the whole stroke, and this stroke's slip
+    // execution noise: one rigid offset for the whole stroke, and this stroke's slip rate
     let jitter_t = Vec3::new(normalish(rng), normalish(rng), normalish(rng)) * comb.jitter;
     let axis = Vec3::new(normalish(rng), normalish(rng), normalish(rng));
     let angle = comb.jitter_deg.to_radians() * normalish(rng);
@@ -71,7 +73,7 @@ pub fn execute(
     } else {
         UnitQuaternion::identity()
     };
-    let slip = (comb.slip * (0.5 + rng.gen::<f64>())).clamp(0.0, 0.95);
+    let slip = comb.slip * (0.5 + rng.gen::<f64>());
 
     let to_local = |p: &Pose| -> Isometry3<f64> {
         let jittered = Translation3::from(jitter_t) * p * jitter_r;
@@ -83,7 +85,6 @@ pub fn execute(
     let tool = Tool {
         half_width: comb.width / 2.0 / s,
         tine_length: comb.tine_length / s,
-        reach: comb.reach / s,
         spacing: comb.spacing / s,
         contact_gap: comb.contact_gap / s,
         gap_pull: comb.gap_pull,
@@ -97,9 +98,7 @@ pub fn execute(
         .collect();
 
     let mut report = StrokeReport::default();
-    let mut touched = vec![false; hair.strands];
-    let mut touched_list = Vec::new();
-    let mut before: Vec<Vec<Vec3>> = Vec::new();
+    let mut comb_state = Combing::new(hair.strands);
     for pair in local.windows(2) {
         let (a, b) = (pair[0], pair[1]);
         let dist = (b.translation.vector - a.translation.vector).norm();
@@ -110,37 +109,27 @@ pub fn execute(
         for k in 1..=steps {
             let to = a.lerp_slerp(&b, k as f64 / steps as f64);
             report.substeps += 1;
-            let moved = (to.translation.vector - from.translation.vector).norm() * s;
-            report.path_length += moved;
-            if in_contact(&from, &tool) {
+            let moved = (to.translation.vector - from.translation.vector).norm();
+            report.path_length += moved * s;
+            if in_contact(&to, &tool) {
                 report.contact_substeps += 1;
-                report.contact_length += moved;
-                carry(
-                    hair,
-                    &tool,
-                    &from,
-                    &to,
-                    physics.clearance,
-                    |i, hair: &Hair| {
-                        if !touched[i] {
-                            touched[i] = true;
-                            touched_list.push(i);
-                            before.push(hair.strand(i).to_vec());
-                        }
-                    },
-                );
+                report.contact_length += moved * s;
+                comb_state.step(hair, &tool, &from, &to, moved, physics.clearance, rng);
+            } else {
+                // the comb lifted: it lets go of everything
+                comb_state.release_all();
             }
             from = to;
         }
     }
-    report.strands_touched = touched_list.len();
+    report.strands_touched = comb_state.touched.len();
     // plasticity: the set moves by a share of what the comb changed, so settling does not
     // fold the gravity sag into the set stroke after stroke
     let n = hair.particles;
-    for (&i, old) in touched_list.iter().zip(&before) {
-        for j in 1..n {
+    for (&i, old) in comb_state.touched.iter().zip(&comb_state.before) {
+        for (j, was) in old.iter().enumerate().skip(1) {
             let idx = i * n + j;
-            let change = hair.pos[idx] - old[j];
+            let change = hair.pos[idx] - was;
             hair.rest[idx] += change * plasticity;
         }
         hair.relax(i, settle_iterations, physics);
@@ -156,80 +145,155 @@ fn in_contact(comb: &Isometry3<f64>, tool: &Tool) -> bool {
     })
 }
 
-/// Moves the hair caught by the comb from pose `from` to pose `to`; `on_touch` is told of each
-/// strand before its first particle moves.
-fn carry(
-    hair: &mut Hair,
-    tool: &Tool,
-    from: &Isometry3<f64>,
-    to: &Isometry3<f64>,
-    clearance: f64,
-    mut on_touch: impl FnMut(usize, &Hair),
-) {
-    // bounds of the catching zone in the local frame
-    let (mut lo, mut hi) = (Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN));
-    for &x in &[-tool.half_width, tool.half_width] {
-        for &y in &[-tool.reach, tool.reach] {
-            for &z in &[-tool.tine_length, BELOW_TIPS] {
-                let c = (from * nalgebra::Point3::new(x, y, z)).coords;
-                lo = lo.inf(&c);
-                hi = hi.sup(&c);
-            }
+/// A strand the comb holds: particle `at` lies on the row at comb coordinates (`x`, `z`).
+#[derive(Clone, Copy, Debug)]
+struct Held {
+    at: usize,
+    x: f64,
+    z: f64,
+}
+
+/// What the comb holds during one stroke, and which strands it has changed.
+struct Combing {
+    held: Vec<Option<Held>>,
+    touched: Vec<usize>,
+    /// Each touched strand's particles before the comb first moved it.
+    before: Vec<Vec<Vec3>>,
+    is_touched: Vec<bool>,
+}
+
+impl Combing {
+    fn new(strands: usize) -> Combing {
+        Combing {
+            held: vec![None; strands],
+            touched: Vec::new(),
+            before: Vec::new(),
+            is_touched: vec![false; strands],
         }
     }
-    let inverse = from.inverse();
-    let z_axis = to.rotation * Vec3::z();
-    let x_axis = to.rotation * Vec3::x();
-    let n = hair.particles;
-    for i in 0..hair.strands {
-        let (blo, bhi) = hair.bounds[i];
-        if blo.x > hi.x
-            || blo.y > hi.y
-            || blo.z > hi.z
-            || bhi.x < lo.x
-            || bhi.y < lo.y
-            || bhi.z < lo.z
-        {
-            continue;
-        }
-        let s = &hair.pos[i * n..(i + 1) * n];
-        if !s[1..].iter().any(|p| catch(tool, &inverse, p).is_some()) {
-            continue;
-        }
-        on_touch(i, hair);
-        let seg = hair.seg_len[i];
-        let s = &mut hair.pos[i * n..(i + 1) * n];
-        let (mut blo, mut bhi) = (s[0], s[0]);
-        for j in 1..n {
-            let mut p = s[j];
-            if let Some(l) = catch(tool, &inverse, &p) {
-                let carried = (to * l).coords;
-                let mut d = carried - p;
-                d -= z_axis * d.dot(&z_axis);
-                p += d * (1.0 - tool.slip);
-                // hair is drawn into the gap between the two tines it lies between
-                let gap = ((l.x + tool.half_width) / tool.spacing).floor() + 0.5;
-                let centre = gap * tool.spacing - tool.half_width;
-                p += x_axis * ((centre - l.x) * tool.gap_pull);
+
+    fn release_all(&mut self) {
+        self.held.iter_mut().for_each(|h| *h = None);
+    }
+
+    /// One substep of the comb from pose `from` to pose `to` (local frame, `moved` metres apart).
+    ///
+    /// The row catches a strand where it sweeps over one of its particles (the particle was
+    /// ahead of the row and would be left behind). A held strand's particle on the row is
+    /// carried with the comb; when follow-the-leader from the root cannot let it reach the row
+    /// any more, the strand slides through the gap and the comb holds the next particle
+    /// instead, so a strand combed from its root ends up laid along the comb's path. A held
+    /// strand may slip out of the tines (chance `slip` per centimetre of travel), and is let go
+    /// when the comb slides off its tip or lifts.
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        hair: &mut Hair,
+        tool: &Tool,
+        from: &Isometry3<f64>,
+        to: &Isometry3<f64>,
+        moved: f64,
+        clearance: f64,
+        rng: &mut ChaCha8Rng,
+    ) {
+        // bounds of the swept volume in the local frame, to skip strands far away
+        let (mut lo, mut hi) = (Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN));
+        for pose in [from, to] {
+            for &x in &[-tool.half_width, tool.half_width] {
+                for &z in &[-tool.tine_length, BELOW_TIPS] {
+                    let c = (pose * nalgebra::Point3::new(x, 0.0, z)).coords;
+                    lo = lo.inf(&c);
+                    hi = hi.sup(&c);
+                }
             }
-            s[j] = crate::hair::follow(&s[j - 1], p, seg, clearance);
-            blo = blo.inf(&s[j]);
-            bhi = bhi.sup(&s[j]);
         }
-        hair.bounds[i] = (blo, bhi);
+        let old = from.inverse();
+        let new = to.inverse();
+        let slip_chance = (tool.slip * moved / 0.01).min(1.0);
+        let n = hair.particles;
+        for i in 0..hair.strands {
+            if self.held[i].is_some() {
+                if rng.gen::<f64>() < slip_chance {
+                    self.held[i] = None;
+                    continue;
+                }
+            } else {
+                let (blo, bhi) = hair.bounds[i];
+                if blo.x > hi.x
+                    || blo.y > hi.y
+                    || blo.z > hi.z
+                    || bhi.x < lo.x
+                    || bhi.y < lo.y
+                    || bhi.z < lo.z
+                {
+                    continue;
+                }
+                let s = &hair.pos[i * n..(i + 1) * n];
+                self.held[i] = (1..n).find_map(|j| {
+                    sweep(tool, &old, &new, &s[j]).map(|l| {
+                        // hair settles into the middle of the gap it lies in
+                        let gap = ((l.x + tool.half_width) / tool.spacing).floor() + 0.5;
+                        let centre = gap * tool.spacing - tool.half_width;
+                        Held {
+                            at: j,
+                            x: l.x + (centre - l.x) * tool.gap_pull,
+                            z: l.z.clamp(-tool.tine_length, 0.0),
+                        }
+                    })
+                });
+            }
+            let Some(mut h) = self.held[i] else { continue };
+            if !self.is_touched[i] {
+                self.is_touched[i] = true;
+                self.touched.push(i);
+                self.before.push(hair.strand(i).to_vec());
+            }
+            // the tines press the hair they hold down into the hair layer
+            let on_row = (to * nalgebra::Point3::new(h.x, 0.0, h.z)).coords;
+            let on_row = head::push_out(&head::pull_in(&on_row, HELD_HEIGHT), clearance);
+            let seg = hair.seg_len[i];
+            let s = &mut hair.pos[i * n..(i + 1) * n];
+            let (mut blo, mut bhi) = (s[0], s[0]);
+            let mut released = false;
+            for j in 1..n {
+                let want = if !released && j == h.at { on_row } else { s[j] };
+                s[j] = crate::hair::follow(&s[j - 1], want, seg, clearance);
+                if !released && j == h.at && (s[j] - on_row).norm() > 0.1 * seg {
+                    // taut: the strand slides through, the next particle comes onto the row
+                    if h.at + 1 < n {
+                        h.at += 1;
+                    } else {
+                        released = true;
+                    }
+                }
+                blo = blo.inf(&s[j]);
+                bhi = bhi.sup(&s[j]);
+            }
+            hair.bounds[i] = (blo, bhi);
+            self.held[i] = (!released).then_some(h);
+        }
     }
 }
 
-/// The comb-frame position of `p` when the comb at `inverse⁻¹` catches it.
+/// The new comb-frame position of `p` when the row moving from `old⁻¹` to `new⁻¹` sweeps over
+/// it: it was ahead of the row (or on it) and would now be behind it, within the tines.
 #[inline]
-fn catch(tool: &Tool, inverse: &Isometry3<f64>, p: &Vec3) -> Option<nalgebra::Point3<f64>> {
-    let l = inverse * nalgebra::Point3::from(*p);
-    (l.x.abs() <= tool.half_width
-        && l.y.abs() <= tool.reach
-        && l.z >= -tool.tine_length
-        && l.z <= BELOW_TIPS)
-        .then_some(l)
+fn sweep(
+    tool: &Tool,
+    old: &Isometry3<f64>,
+    new: &Isometry3<f64>,
+    p: &Vec3,
+) -> Option<nalgebra::Point3<f64>> {
+    let l = new * nalgebra::Point3::from(*p);
+    if l.y >= 0.0 || l.x.abs() > tool.half_width || l.z < -tool.tine_length || l.z > BELOW_TIPS {
+        return None;
+    }
+    let before = old * nalgebra::Point3::from(*p);
+    (before.y >= 0.0).then_some(l)
 }
+
+/// The highest a held particle rides above the scalp, metres.
+const HELD_HEIGHT: f64 = 0.004;
 
 /// How far beyond the tine tips (into the hair pressed under them) hair still counts as caught.
 const BELOW_TIPS: f64 = 0.002;

@@ -105,6 +105,21 @@ pub fn push_out(p: &Vec3, clearance: f64) -> Vec3 {
     }
 }
 
+/// `p` moved radially in so that it lies at most `height` above the scalp.
+#[inline]
+pub fn pull_in(p: &Vec3, height: f64) -> Vec3 {
+    let n = p.norm();
+    if n < 1e-9 {
+        return *p;
+    }
+    let surface = n / level(p).max(1e-12);
+    if n - surface <= height {
+        *p
+    } else {
+        p * ((surface + height) / n)
+    }
+}
+
 /// Where the head is in the camera frame: camera point = centre + scale · rotation · local.
 #[derive(Clone, Debug, PartialEq)]
 pub struct HeadPose {

@@ -13,6 +13,7 @@ pub mod head;
 pub mod options;
 pub mod output;
 pub mod render;
+pub mod script;
 pub mod style;
 pub mod world;
 

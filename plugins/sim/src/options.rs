@@ -74,11 +74,9 @@ pub struct CombOptions {
     pub tine_length: f64,
     /// Distance between tines, metres.
     pub spacing: f64,
-    /// Half thickness of the zone in front of/behind the tine row that catches hair, metres.
-    pub reach: f64,
     /// The comb touches the hair when its tine tips come this close to the scalp, metres.
     pub contact_gap: f64,
-    /// Mean fraction of the comb's motion that caught hair fails to follow.
+    /// Mean chance per centimetre of comb travel that a held strand slips out of the tines.
     pub slip: f64,
     /// How strongly caught hair is drawn into the gaps between tines (0..1 per substep).
     pub gap_pull: f64,
@@ -181,13 +179,12 @@ impl Default for CombOptions {
             width: 0.03,
             tine_length: 0.015,
             spacing: 0.003,
-            reach: 0.0025,
             contact_gap: 0.006,
-            slip: 0.15,
-            gap_pull: 0.3,
+            slip: 0.04,
+            gap_pull: 0.15,
             jitter: 0.001,
             jitter_deg: 2.0,
-            substep: 0.0015,
+            substep: 0.001,
         }
     }
 }
@@ -256,13 +253,12 @@ pub fn world_option_docs() -> Vec<OptionDoc> {
         d("comb.width", "0.03", "length of the row of tines, metres"),
         d("comb.tine_length", "0.015", "tine length, metres"),
         d("comb.spacing", "0.003", "distance between tines, metres"),
-        d("comb.reach", "0.0025", "half thickness of the zone around the tine row that catches hair, metres"),
         d("comb.contact_gap", "0.006", "the comb touches the hair when its tips are this close to the scalp, metres"),
-        d("comb.slip", "0.15", "mean share of the comb's motion caught hair fails to follow [0, 0.9]"),
-        d("comb.gap_pull", "0.3", "how strongly caught hair is drawn between the tines [0, 1]"),
+        d("comb.slip", "0.04", "mean chance per centimetre of travel that a held strand slips out of the tines [0, 0.9]"),
+        d("comb.gap_pull", "0.15", "how strongly caught hair is drawn between the tines [0, 1]"),
         d("comb.jitter", "0.001", "execution noise: std. dev. of a stroke's position offset, metres"),
         d("comb.jitter_deg", "2.0", "execution noise: std. dev. of a stroke's rotation offset, degrees"),
-        d("comb.substep", "0.0015", "largest comb motion per physics substep, metres"),
+        d("comb.substep", "0.001", "largest comb motion per physics substep, metres"),
         d("noise.rgb", "3.0", "camera noise, std. dev. in 8-bit levels"),
         d("noise.depth", "0.0005", "depth noise, std. dev., metres"),
         d("view.hair_color", "[92, 62, 40]", "hair colour of the mannequin, RGB"),
@@ -386,7 +382,6 @@ impl WorldOptions {
             "comb.spacing",
             " m (and ≤ comb.width)",
         )?;
-        in_range(c.reach, 0.0005, 0.01, "comb.reach", " m")?;
         in_range(c.contact_gap, 0.0, 0.03, "comb.contact_gap", " m")?;
         in_range(c.slip, 0.0, 0.9, "comb.slip", "")?;
         in_range(c.gap_pull, 0.0, 1.0, "comb.gap_pull", "")?;

@@ -101,9 +101,7 @@ impl Scene {
         let report = comb::execute(
             &mut self.hair,
             &self.physics,
-            self.options.physics.plasticity,
-            self.options.physics.settle_iterations,
-            &self.options.comb,
+            &self.options,
             &self.pose,
             trajectory,
             rng,
@@ -134,6 +132,14 @@ pub fn intrinsics(o: &WorldOptions) -> Intrinsics {
         width: o.width,
         height: o.height,
     }
+}
+
+/// How a frame is seen: head pose, colours and light, and the cached head layer.
+#[derive(Clone, Copy)]
+struct View<'a> {
+    pose: &'a HeadPose,
+    look: &'a Appearance,
+    face: &'a FaceLayer,
 }
 
 /// World `sim`.
@@ -221,15 +227,15 @@ impl SimWorld {
     fn observe(
         &self,
         hair: &Hair,
-        pose: &HeadPose,
-        look: &Appearance,
-        face: &FaceLayer,
-        width_px: f64,
-        noise: (f64, f64),
+        view: View<'_>,
+        options: &WorldOptions,
         rng: &mut ChaCha8Rng,
         target: Option<TargetTruth>,
     ) -> Observation {
+        let View { pose, look, face } = view;
+        let width_px = options.hair.width_px;
         let frame = render::render_hair(&self.camera, pose, look, hair, face, width_px, true);
+        let noise = (options.noise.rgb, options.noise.depth);
         let (rgb, depth) = render::finish(&frame, noise.0, noise.1, rng);
         let (w, h) = (frame.width, frame.height);
         let (hair_mask, orientation) = truth_field(&frame);
@@ -259,16 +265,16 @@ impl World for SimWorld {
     fn capture(&mut self) -> Result<Observation, StageError> {
         let scene = self.scene.clone();
         let scene = lock(&scene)?;
-        let o = &scene.options;
-        let noise = (o.noise.rgb, o.noise.depth);
         let mut rng = self.rng.clone();
+        let view = View {
+            pose: &scene.pose,
+            look: &self.look,
+            face: &self.face,
+        };
         let obs = self.observe(
             &scene.hair,
-            &scene.pose,
-            &self.look,
-            &self.face,
-            o.hair.width_px,
-            noise,
+            view,
+            &scene.options,
             &mut rng,
             Some(self.target_truth.clone()),
         );
@@ -285,19 +291,14 @@ impl World for SimWorld {
         }
         let style = parse_style(&name, "target")?;
         let hair = scene.style_hair(style);
-        let o = &scene.options;
         let mut rng =
             ChaCha8Rng::seed_from_u64(derive_seed(self.seed, &format!("sim/target/{name}")));
-        let obs = self.observe(
-            &hair,
-            &self.target_pose,
-            &self.target_look,
-            &self.target_face,
-            o.hair.width_px,
-            (o.noise.rgb, o.noise.depth),
-            &mut rng,
-            None,
-        );
+        let view = View {
+            pose: &self.target_pose,
+            look: &self.target_look,
+            face: &self.target_face,
+        };
+        let obs = self.observe(&hair, view, &scene.options, &mut rng, None);
         self.targets.insert(name, obs.clone());
         Ok(obs)
     }
