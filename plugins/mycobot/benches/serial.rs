@@ -7,6 +7,7 @@ use hairloop_mycobot::protocol::{Frame, FrameParser, REPLY_SHAPES};
 use hairloop_mycobot::{open, Emulator, EmulatorConfig, MyCobotOptions};
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+use std::f64::consts::FRAC_PI_2;
 use std::time::Instant;
 
 fn main() {
@@ -53,7 +54,7 @@ fn main() {
         ..MyCobotOptions::default()
     };
     let mut arm = open(opts, Arc::new(AtomicBool::new(false))).expect("the emulator's pty");
-    let rot = UnitQuaternion::from_euler_angles(-1.5708, 0.0, -1.5708);
+    let rot = UnitQuaternion::from_euler_angles(-FRAC_PI_2, 0.0, -FRAC_PI_2);
     let waypoints = (0..20)
         .map(|i| {
             let base =
