@@ -32,7 +32,7 @@ pub use config::{KeepOutBox, SafetyConfig, TrajectoryConfig, Transform};
 pub use plan::plan_trajectory;
 pub use plane::{Plane, PlaneFit};
 pub use refusal::{Frame, Refusal, Rule};
-pub use safety::check;
+pub use safety::{check, trim_above_face};
 
 use hairloop_api::{Observation, Stroke, Trajectory};
 

@@ -2,7 +2,7 @@
 
 use crate::config::SafetyConfig;
 use crate::refusal::{Frame, Refusal, Rule};
-use hairloop_api::{Landmarks, Observation, Phase, Trajectory, Vec2, Vec3};
+use hairloop_api::{Landmarks, Observation, Phase, Stroke, Trajectory, Vec2, Vec3};
 
 /// The line the face zone starts at, in image pixels: points below it (larger y) are face.
 #[derive(Clone, Copy, Debug)]
@@ -227,4 +227,53 @@ pub fn check(
         prev = Some((wp.phase, tip_cam));
     }
     Ok(())
+}
+
+/// The leading part of `stroke` that stays above the face zone, raised `extra_margin_px`
+/// further (room for the comb's press and lift), ending where it first crosses into it.
+/// `None` when the stroke starts inside or keeps fewer than two points. With the face zone
+/// off, or no landmarks to place it, the stroke is returned whole (and [`check`] decides).
+/// For planners that would rather comb a shorter stroke than have it refused.
+pub fn trim_above_face(
+    stroke: &Stroke,
+    obs: &Observation,
+    safety: &SafetyConfig,
+    extra_margin_px: f64,
+) -> Option<Stroke> {
+    let line = safety
+        .face_keep_out
+        .then(|| {
+            obs.landmarks.as_ref().and_then(|lm| {
+                FaceLine::from_landmarks(lm, safety.face_margin_px + extra_margin_px)
+            })
+        })
+        .flatten();
+    let Some(line) = line else {
+        return Some(stroke.clone());
+    };
+    let mut path: Vec<Vec2> = Vec::with_capacity(stroke.path.len());
+    for p in &stroke.path {
+        if line.contains(p) {
+            if let Some(prev) = path.last().copied() {
+                // where the segment meets the line: the zone edge is linear in x
+                let edge = |q: &Vec2| q.y - line.y_at(q.x);
+                let (a, b) = (edge(&prev), edge(p));
+                let t = if (b - a).abs() > 1e-12 {
+                    -a / (b - a)
+                } else {
+                    0.0
+                };
+                let cut = prev + (p - prev) * t.clamp(0.0, 1.0);
+                if (cut - prev).norm() > 1e-9 {
+                    path.push(cut);
+                }
+            }
+            break;
+        }
+        path.push(*p);
+    }
+    (path.len() >= 2).then(|| Stroke {
+        path,
+        origin: stroke.origin.clone(),
+    })
 }

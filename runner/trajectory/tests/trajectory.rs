@@ -5,8 +5,8 @@ use hairloop_api::{
     Vec2, Vec3,
 };
 use hairloop_trajectory::{
-    check, plan_and_check, plan_trajectory, KeepOutBox, Rule, SafetyConfig, TrajectoryConfig,
-    Transform,
+    check, plan_and_check, plan_trajectory, trim_above_face, KeepOutBox, Rule, SafetyConfig,
+    TrajectoryConfig, Transform,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -371,4 +371,34 @@ fn planning_is_deterministic_per_seed_and_refuses_bad_strokes() {
         plan_trajectory(&s, &empty, &cfg, 1, 0).unwrap_err().rule,
         Rule::Plane
     );
+}
+
+#[test]
+fn strokes_trimmed_above_the_face_pass_the_check() {
+    let obs = observation(head_depth());
+    let (cfg, safety) = (TrajectoryConfig::default(), SafetyConfig::default());
+    // combs the fringe down over the brows into the eyes
+    let long = stroke(&[(256.0, 150.0), (256.0, 230.0), (256.0, 300.0)]);
+    assert_eq!(
+        plan_and_check(&long, &obs, &cfg, &safety, 1, 0)
+            .unwrap_err()
+            .rule,
+        Rule::Face
+    );
+    let short = trim_above_face(&long, &obs, &safety, 8.0).unwrap();
+    let end = *short.path.last().unwrap();
+    assert!(
+        (end.y - (262.0 - 5.0 - 8.0)).abs() < 1e-9,
+        "ends at the raised brow line: {end:?}"
+    );
+    assert_eq!(short.path.len(), 3);
+    plan_and_check(&short, &obs, &cfg, &safety, 1, 0).unwrap();
+    // a stroke that starts in the face has nothing left
+    assert!(trim_above_face(
+        &stroke(&[(256.0, 280.0), (256.0, 300.0)]),
+        &obs,
+        &safety,
+        0.0
+    )
+    .is_none());
 }
