@@ -29,6 +29,9 @@ pub struct MyCobotOptions {
     pub reply_timeout_ms: u64,
     /// Longest wait for one waypoint to be reached (seconds).
     pub move_timeout_s: f64,
+    /// Longest time the robot may stand still short of the waypoint (seconds): a pose its
+    /// firmware will not go to (e.g. no inverse kinematics solution) fails after this.
+    pub stall_timeout_s: f64,
     /// Time between position polls (milliseconds).
     pub poll_interval_ms: u64,
     /// How close the GET_COORDS readback must be to the commanded position (mm).
@@ -46,6 +49,7 @@ impl Default for MyCobotOptions {
             full_speed_mm_s: 200.0,
             reply_timeout_ms: 500,
             move_timeout_s: 20.0,
+            stall_timeout_s: 3.0,
             poll_interval_ms: 50,
             position_tolerance_mm: 5.0,
             power_on: true,
@@ -80,6 +84,7 @@ impl MyCobotOptions {
         };
         pos("full_speed_mm_s", self.full_speed_mm_s)?;
         pos("move_timeout_s", self.move_timeout_s)?;
+        pos("stall_timeout_s", self.stall_timeout_s)?;
         pos("position_tolerance_mm", self.position_tolerance_mm)?;
         if !(1..=60_000).contains(&self.reply_timeout_ms) {
             return Err(StageError::option(
@@ -201,9 +206,11 @@ impl<L: Link> MyCobot<L> {
         self.parser.clear();
         let _ = self.link.set_read_timeout(Duration::from_millis(1));
         let mut buf = [0u8; 256];
-        while let Ok(n) = self.link.read(&mut buf) {
-            if n == 0 {
-                break;
+        // bounded, in case the line never falls silent
+        for _ in 0..64 {
+            match self.link.read(&mut buf) {
+                Ok(n) if n > 0 => {}
+                _ => break,
             }
         }
     }
@@ -318,7 +325,10 @@ impl<L: Link> MyCobot<L> {
     fn wait_arrival(&mut self, target: &[f64; 6]) -> Result<(), StageError> {
         let query = protocol::is_in_position(target, true)
             .map_err(|e| StageError::runtime(e.to_string()))?;
-        let deadline = Instant::now() + Duration::from_secs_f64(self.opts.move_timeout_s);
+        let start = Instant::now();
+        let deadline = start + Duration::from_secs_f64(self.opts.move_timeout_s);
+        let stall = Duration::from_secs_f64(self.opts.stall_timeout_s);
+        let mut last_moving = start;
         loop {
             if self.cancelled() {
                 return Err(StageError::Interrupted);
@@ -328,10 +338,21 @@ impl<L: Link> MyCobot<L> {
             if there && !moving {
                 return Ok(());
             }
-            if !there && !moving && !self.is_powered()? {
-                return Err(StageError::runtime(
-                    "the myCobot lost power (IS_POWER_ON = 0) before reaching the pose",
-                ));
+            if moving {
+                last_moving = Instant::now();
+            } else if !there {
+                if !self.is_powered()? {
+                    return Err(StageError::runtime(
+                        "the myCobot lost power (IS_POWER_ON = 0) before reaching the pose",
+                    ));
+                }
+                if last_moving.elapsed() >= stall {
+                    return Err(StageError::runtime(format!(
+                        "the myCobot stood still short of the pose for stall_timeout_s = {} s \
+                         (a pose its firmware will not go to?)",
+                        self.opts.stall_timeout_s
+                    )));
+                }
             }
             if Instant::now() >= deadline {
                 return Err(StageError::runtime(format!(

@@ -34,11 +34,20 @@ pub enum FaultKind {
     NoReply,
     /// The robot loses power: it stops, ignores motion and POWER_ON, reports power off.
     PowerOff,
+    /// The motion command is ignored (as for a pose without an inverse kinematics solution).
+    Stall,
 }
 
 impl FaultKind {
-    pub const NAMES: [&'static str; 6] =
-        ["drop", "garbage", "noise", "delay", "no-reply", "power-off"];
+    pub const NAMES: [&'static str; 7] = [
+        "drop",
+        "garbage",
+        "noise",
+        "delay",
+        "no-reply",
+        "power-off",
+        "stall",
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -48,6 +57,7 @@ impl FaultKind {
             FaultKind::Delay => "delay",
             FaultKind::NoReply => "no-reply",
             FaultKind::PowerOff => "power-off",
+            FaultKind::Stall => "stall",
         }
     }
 }
@@ -59,8 +69,9 @@ impl std::fmt::Display for Fault {
 }
 
 /// A fault and when it strikes: once `after_moves` motion commands (SEND_COORDS or
-/// SEND_ANGLES) have been received (0 = from the start). A power-off strikes on receipt of
-/// that motion command, which is then not executed; the others hit the next reply after it.
+/// SEND_ANGLES) have been received (0 = from the start). A power-off or a stall strikes on
+/// receipt of that motion command, which is then not executed; the others hit the next reply
+/// after it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Fault {
     pub kind: FaultKind,
@@ -87,6 +98,7 @@ impl FromStr for Fault {
             "delay" => FaultKind::Delay,
             "no-reply" => FaultKind::NoReply,
             "power-off" => FaultKind::PowerOff,
+            "stall" => FaultKind::Stall,
             _ => {
                 return Err(format!(
                     "unknown fault `{name}`; known: {}",
@@ -346,7 +358,11 @@ impl EmulatorCore {
             delay: Duration::ZERO,
         };
         for i in 0..self.cfg.faults.len() {
-            if !self.armed(i) || self.cfg.faults[i].kind == FaultKind::PowerOff {
+            let on_motion = matches!(
+                self.cfg.faults[i].kind,
+                FaultKind::PowerOff | FaultKind::Stall
+            );
+            if !self.armed(i) || on_motion {
                 continue;
             }
             self.fired[i] = true;
@@ -362,7 +378,7 @@ impl EmulatorCore {
                     self.silent = true;
                     Vec::new()
                 }
-                FaultKind::PowerOff => unreachable!("skipped above"),
+                FaultKind::PowerOff | FaultKind::Stall => Vec::new(),
             };
         }
         vec![now(frame.encode())]
@@ -377,6 +393,22 @@ impl EmulatorCore {
                 self.motion = None;
             }
         }
+    }
+
+    /// True when a stall fault swallows this motion command.
+    fn stall_if_due(&mut self) -> bool {
+        for i in 0..self.cfg.faults.len() {
+            let f = self.cfg.faults[i];
+            // strikes on the motion command that reaches the count, not on queries after it
+            if f.kind == FaultKind::Stall
+                && self.armed(i)
+                && self.snapshot.moves_received == f.after_moves.max(1)
+            {
+                self.fired[i] = true;
+                return true;
+            }
+        }
+        false
     }
 
     fn flag(&mut self, c: u8, v: bool) -> Vec<Reply> {
@@ -422,8 +454,11 @@ impl EmulatorCore {
                 let p = protocol::encode_angles(&self.angles).unwrap_or_default();
                 self.deliver(Frame::new(cmd::GET_ANGLES, p))
             }
-            cmd::SEND_COORDS | cmd::SEND_ANGLES => {
+            cmd::SEND_COORDS | cmd::SEND_ANGLES if frame.payload.len() >= 13 => {
                 let coords = frame.cmd == cmd::SEND_COORDS;
+                if self.stall_if_due() {
+                    return out;
+                }
                 let target = if coords {
                     protocol::decode_coords(&frame.payload[..12])
                 } else {
@@ -439,7 +474,7 @@ impl EmulatorCore {
                 self.motion = None;
                 Vec::new()
             }
-            cmd::IS_IN_POSITION => {
+            cmd::IS_IN_POSITION if frame.payload.len() == 13 => {
                 let coords = frame.payload[12] == 1;
                 let target = if coords {
                     protocol::decode_coords(&frame.payload[..12])

@@ -57,6 +57,11 @@ pub fn plugins() -> Vec<Plugin> {
                 "longest wait for one waypoint to be reached",
             ),
             OptionDoc::new(
+                "stall_timeout_s",
+                &format!("{:.1}", d.stall_timeout_s),
+                "longest standstill short of a waypoint before failing",
+            ),
+            OptionDoc::new(
                 "poll_interval_ms",
                 &d.poll_interval_ms.to_string(),
                 "time between IS_IN_POSITION / IS_MOVING polls",

@@ -53,6 +53,7 @@ fn options(emu: &Emulator) -> MyCobotOptions {
         reply_timeout_ms: 300,
         poll_interval_ms: 5,
         move_timeout_s: 10.0,
+        stall_timeout_s: 0.5,
         ..MyCobotOptions::default()
     }
 }
@@ -106,6 +107,7 @@ fn each_fault_ends_in_stop_and_a_clear_error_with_nothing_executed_after_it() {
         ("delay@2", "no reply to"),
         ("no-reply@2", "no reply to"),
         ("power-off@2", "lost power"),
+        ("stall@2", "stood still"),
     ] {
         let emu = emulator(&[fault], false);
         let mut arm = open(options(&emu), Arc::new(AtomicBool::new(false))).unwrap();
@@ -233,6 +235,13 @@ fn the_plugin_validates_without_opening_the_port() {
         .collect();
     let parsed: MyCobotOptions = parse_options(&toml::from_str(&doc).unwrap()).unwrap();
     assert_eq!(parsed, MyCobotOptions::default());
+    // and every option is documented: the Debug form lists the fields
+    let fields = format!("{:?}", MyCobotOptions::default());
+    assert_eq!(
+        fields.matches(": ").count(),
+        p.info.options.len(),
+        "{fields}"
+    );
 }
 
 #[test]

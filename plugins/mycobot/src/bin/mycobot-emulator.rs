@@ -13,7 +13,8 @@ const USAGE: &str = "usage: mycobot-emulator [--fault KIND[@N]]... [--time-scale
 
 Serves the myCobot 280 M5 serial protocol on a new pseudo-terminal and prints its path.
   --fault KIND[@N]   inject a fault once N motion commands were received (default 0: from the
-                     start); KIND is one of: drop, garbage, noise, delay, no-reply, power-off
+                     start); KIND is one of: drop, garbage, noise, delay, no-reply, power-off,
+                     stall
   --time-scale X     run motions X times faster than real time (default 1)
   --delay-ms MS      how late a `delay` fault's reply comes (default 2000)
   --echo             echo every request back before answering, as some firmware does
