@@ -244,6 +244,7 @@ pub fn render_hair(
     let n = hair.particles;
     let hw = (width_px / 2.0) as f32;
     let reach = hw + 0.5;
+    let inv_hw = 1.0 / hw.max(0.5);
     let light = look.light;
     let base = look.hair;
     let mut pts: Vec<(f32, f32, f32)> = Vec::with_capacity(n);
@@ -286,25 +287,56 @@ pub fn render_hair(
             } else {
                 [0.0; 3]
             };
-            let x0 = (ax.min(bx) - reach).floor().max(0.0) as i64;
-            let x1 = (ax.max(bx) + reach).ceil().min(w as f32 - 1.0) as i64;
-            let y0 = (ay.min(by) - reach).floor().max(0.0) as i64;
-            let y1 = (ay.max(by) + reach).ceil().min(h as f32 - 1.0) as i64;
+            // non-negative after the clamps, so truncation is the floor (no libm call)
+            let x0 = (ax.min(bx) - reach).max(0.0) as i64;
+            let x1 = ((ax.max(bx) + reach).max(-1.0) as i64 + 1).min(w as i64 - 1);
+            let y0 = (ay.min(by) - reach).max(0.0) as i64;
+            let y1 = ((ay.max(by) + reach).max(-1.0) as i64 + 1).min(h as i64 - 1);
             if x0 > x1 || y0 > y1 {
                 continue;
             }
-            let inv = if len2 > 1e-9 { 1.0 / len2 } else { 0.0 };
+            if len2 < 1e-6 {
+                continue;
+            }
+            let len = len2.sqrt();
+            // along a row, the position along the segment (t) and the signed distance from its
+            // line (c) are linear in x, so the covered pixels of each row are one exact span;
+            // segments are extended half a pixel at both ends so consecutive ones join
+            let (t_dx, c_dx) = (ex / len2, ey / len);
+            let t_ext = 0.5 / len;
             let arc0 = seg_mm * j as f32;
             for y in y0..=y1 {
                 let py = y as f32 - ay;
+                let t_at0 = (-ax * ex + py * ey) / len2;
+                let c_at0 = (-ax * ey - py * ex) / len;
+                let (mut lo, mut hi) = (x0 as f32, x1 as f32);
+                if t_dx.abs() > 1e-9 {
+                    let p = (-t_ext - t_at0) / t_dx;
+                    let q = (1.0 + t_ext - t_at0) / t_dx;
+                    lo = lo.max(p.min(q));
+                    hi = hi.min(p.max(q));
+                } else if !(-t_ext..=1.0 + t_ext).contains(&t_at0) {
+                    continue;
+                }
+                if c_dx.abs() > 1e-9 {
+                    let p = (-reach - c_at0) / c_dx;
+                    let q = (reach - c_at0) / c_dx;
+                    lo = lo.max(p.min(q));
+                    hi = hi.min(p.max(q));
+                } else if c_at0.abs() >= reach {
+                    continue;
+                }
+                if lo > hi {
+                    continue;
+                }
+                // lo ≥ x0 ≥ 0, so truncation then +1 is a ceiling (up to exact integers)
+                let xs = (lo as i64 + (lo.fract() > 0.0) as i64).max(x0);
+                let xe = (hi as i64).min(x1);
                 let row = y as usize * w;
-                for x in x0..=x1 {
-                    let px = x as f32 - ax;
-                    let t = ((px * ex + py * ey) * inv).clamp(0.0, 1.0);
-                    let dx = px - t * ex;
-                    let dy = py - t * ey;
-                    let d2 = dx * dx + dy * dy;
-                    if d2 >= reach * reach {
+                for x in xs..=xe {
+                    let t = (t_at0 + x as f32 * t_dx).clamp(0.0, 1.0);
+                    let d = (c_at0 + x as f32 * c_dx).abs();
+                    if d >= reach {
                         continue;
                     }
                     let idx = row + x as usize;
@@ -312,11 +344,10 @@ pub fn render_hair(
                     if z >= f.depth[idx] {
                         continue;
                     }
-                    let d = d2.sqrt();
                     let cover = (reach - d).min(1.0);
                     if colour {
                         // a round strand: brighter along its middle
-                        let q = (d / hw.max(0.5)).min(1.0);
+                        let q = (d * inv_hw).min(1.0);
                         let profile = 1.0 - 0.38 * q * q;
                         let dst = &mut f.rgb[idx];
                         for c in 0..3 {
@@ -395,8 +426,36 @@ pub fn landmarks(k: &Intrinsics, pose: &HeadPose) -> Landmarks {
     out
 }
 
+/// 4096 samples of a unit normal distribution at evenly spaced quantiles (inverse CDF by
+/// bisection of the error function's series-free approximation), for table-driven noise.
+fn normal_table() -> &'static [f32; 4096] {
+    static TABLE: std::sync::OnceLock<[f32; 4096]> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut t = [0.0f32; 4096];
+        for (i, v) in t.iter_mut().enumerate() {
+            let q = (i as f64 + 0.5) / 4096.0;
+            // bisection on the logistic-corrected CDF approximation Φ(x) ≈ 1/(1+e^(−1.702x))
+            let (mut lo, mut hi) = (-6.0f64, 6.0f64);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if 1.0 / (1.0 + (-1.702 * mid).exp()) < q {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            *v = (0.5 * (lo + hi)) as f32;
+        }
+        // rescale to unit variance exactly
+        let var = t.iter().map(|v| (*v as f64).powi(2)).sum::<f64>() / 4096.0;
+        let k = (1.0 / var.sqrt()) as f32;
+        t.iter_mut().for_each(|v| *v *= k);
+        t
+    })
+}
+
 /// Quantises a frame to 8-bit RGB with camera noise, and its depth with depth noise
-/// (0 where nothing was hit).
+/// (0 where nothing was hit). One 64-bit draw gives a pixel's four noise samples.
 pub fn finish(
     frame: &Frame,
     rgb_sigma: f64,
@@ -404,30 +463,22 @@ pub fn finish(
     rng: &mut ChaCha8Rng,
 ) -> (Vec<[u8; 3]>, Vec<f32>) {
     let n = frame.width * frame.height;
+    let table = normal_table();
+    let (rs, ds) = (rgb_sigma as f32, depth_sigma as f32);
     let mut rgb = Vec::with_capacity(n);
     let mut depth = Vec::with_capacity(n);
-    let (rs, ds) = (rgb_sigma as f32, depth_sigma as f32);
-    // three 10-bit uniforms per 32-bit draw; their sum (Irwin–Hall) is close to normal
-    let noise3 = |r: u32| -> [f32; 3] {
-        let u = |s: u32| ((r >> s) & 1023) as f32 / 1023.0;
-        [u(0), u(10), u(20)]
-    };
-    let next = |rng: &mut ChaCha8Rng| rng.next_u32();
-    for i in 0..n {
-        let c = frame.rgb[i];
-        let a = noise3(next(rng));
-        let b = noise3(next(rng));
-        let mut out = [0u8; 3];
-        for k in 0..3 {
-            // two uniforms per channel: triangular noise scaled to unit variance (√6)
-            let g = (a[k] + b[k] - 1.0) * 2.449_489_7;
-            out[k] = (c[k] + g * rs).round().clamp(0.0, 255.0) as u8;
-        }
-        rgb.push(out);
-        let z = frame.depth[i];
+    for (c, &z) in frame.rgb.iter().zip(&frame.depth) {
+        let r = rng.next_u64();
+        let g = |k: u32| table[((r >> (12 * k)) & 4095) as usize];
+        // clamp, then +0.5 and truncate: rounding without a libm call per channel
+        let q = |v: f32| ((v.clamp(0.0, 255.0)) + 0.5) as u8;
+        rgb.push([
+            q(c[0] + g(0) * rs),
+            q(c[1] + g(1) * rs),
+            q(c[2] + g(2) * rs),
+        ]);
         depth.push(if z.is_finite() {
-            let e = noise3(next(rng));
-            (z + (e[0] + e[1] + e[2] - 1.5) * 2.0 * ds).max(0.0)
+            (z + g(3) * ds).max(0.0)
         } else {
             0.0
         });

@@ -4,7 +4,7 @@ use crate::comb::{self, StrokeReport};
 use crate::hair::{Hair, Physics};
 use crate::head::HeadPose;
 use crate::options::{TargetViewOptions, ViewOptions, WorldOptions};
-use crate::render::{self, Appearance, FaceLayer, Frame};
+use crate::render::{self, Appearance, FaceLayer};
 use crate::style::Style;
 use hairloop_api::{
     derive_seed, Arm, Execution, Grid, GroundTruth, Intrinsics, Observation, OrientationField,
@@ -158,10 +158,14 @@ pub struct SimWorld {
     rng: ChaCha8Rng,
 }
 
-fn truth_field(frame: &Frame) -> (hairloop_api::Mask, OrientationField) {
-    let (w, h) = (frame.width, frame.height);
-    let mask = Grid::from_vec(w, h, frame.hair.clone()).expect("frame size");
-    let angle = Grid::from_vec(w, h, frame.angle.clone()).expect("frame size");
+fn truth_field(
+    w: usize,
+    h: usize,
+    hair: Vec<bool>,
+    angle: Vec<f32>,
+) -> (hairloop_api::Mask, OrientationField) {
+    let mask = Grid::from_vec(w, h, hair).expect("frame size");
+    let angle = Grid::from_vec(w, h, angle).expect("frame size");
     let confidence = mask.map(|&m| m as u8 as f32);
     (
         mask,
@@ -196,7 +200,8 @@ impl SimWorld {
             o.hair.width_px,
             false,
         );
-        let (hair_mask, orientation) = truth_field(&frame);
+        let (hair_mask, orientation) =
+            truth_field(frame.width, frame.height, frame.hair, frame.angle);
         Ok(SimWorld {
             scene: Arc::new(Mutex::new(scene)),
             camera,
@@ -238,7 +243,7 @@ impl SimWorld {
         let noise = (options.noise.rgb, options.noise.depth);
         let (rgb, depth) = render::finish(&frame, noise.0, noise.1, rng);
         let (w, h) = (frame.width, frame.height);
-        let (hair_mask, orientation) = truth_field(&frame);
+        let (hair_mask, orientation) = truth_field(w, h, frame.hair, frame.angle);
         let arc = Grid::from_vec(w, h, frame.arc).expect("frame size");
         Observation {
             rgb: Grid::from_vec(w, h, rgb).expect("frame size"),
