@@ -271,6 +271,9 @@ pub struct SafetyConfig {
     pub face_keep_out: bool,
     /// How far above the brow line the face zone starts (pixels).
     pub face_margin_px: f64,
+    /// Half the width of the comb's row of tines (metres): both ends of the row, not only its
+    /// centre, must stay out of the face zone.
+    pub comb_half_width_m: f64,
     /// More boxes no pose may enter, base frame.
     pub keep_out: Vec<KeepOutBox>,
 }
@@ -288,6 +291,7 @@ impl Default for SafetyConfig {
             max_tilt_deg: 80.0,
             face_keep_out: true,
             face_margin_px: 5.0,
+            comb_half_width_m: 0.02,
             keep_out: Vec::new(),
         }
     }
@@ -341,6 +345,7 @@ impl SafetyConfig {
         positive("max_approach_m", self.max_approach_m)?;
         in_range("max_tilt_deg", self.max_tilt_deg, 0.0, 90.0)?;
         in_range("face_margin_px", self.face_margin_px, -1000.0, 1000.0)?;
+        in_range("comb_half_width_m", self.comb_half_width_m, 0.0, 0.2)?;
         for (i, b) in self.keep_out.iter().enumerate() {
             if b.name.trim().is_empty() {
                 return Err(StageError::option(

@@ -171,20 +171,30 @@ pub fn check(
             .at(i, Frame::Camera, tip_cam));
         }
         if let Some(line) = &face {
-            let px = obs.intrinsics.project(&tip_cam);
-            if line.contains(&px) {
-                return Err(refuse(
-                    Rule::Face,
-                    format!(
-                        "{phase} pose: the comb at pixel ({:.1}, {:.1}) is below the brow line \
-                         (y {:.1} there, face_margin_px = {})",
-                        px.x,
-                        px.y,
-                        line.y_at(px.x),
-                        safety.face_margin_px
-                    ),
-                )
-                .at(i, Frame::Camera, tip_cam));
+            let half = wp.camera.rotation * Vec3::x() * safety.comb_half_width_m;
+            for (part, p) in [
+                ("centre", tip_cam),
+                ("one end", tip_cam - half),
+                ("the other end", tip_cam + half),
+            ] {
+                if p.z <= 0.0 {
+                    continue;
+                }
+                let px = obs.intrinsics.project(&p);
+                if line.contains(&px) {
+                    return Err(refuse(
+                        Rule::Face,
+                        format!(
+                            "{phase} pose: the comb's {part} at pixel ({:.1}, {:.1}) is below \
+                             the brow line (y {:.1} there, face_margin_px = {})",
+                            px.x,
+                            px.y,
+                            line.y_at(px.x),
+                            safety.face_margin_px
+                        ),
+                    )
+                    .at(i, Frame::Camera, p));
+                }
             }
         }
         let tool_z = wp.camera.rotation * Vec3::z();
@@ -230,7 +240,9 @@ pub fn check(
 }
 
 /// The leading part of `stroke` that stays above the face zone, raised `extra_margin_px`
-/// further (room for the comb's press and lift), ending where it first crosses into it.
+/// further (room for the comb's press and lift, and for the ends of its row of tines, which
+/// hang `comb_half_width_m` below the centre when it combs sideways), ending where it first
+/// crosses into it.
 /// `None` when the stroke starts inside or keeps fewer than two points. With the face zone
 /// off, or no landmarks to place it, the stroke is returned whole (and [`check`] decides).
 /// For planners that would rather comb a shorter stroke than have it refused.

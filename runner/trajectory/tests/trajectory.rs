@@ -402,3 +402,20 @@ fn strokes_trimmed_above_the_face_pass_the_check() {
     )
     .is_none());
 }
+
+#[test]
+fn the_whole_row_of_tines_is_kept_out_of_the_face() {
+    let obs = observation(head_depth());
+    let (cfg, safety) = (TrajectoryConfig::default(), SafetyConfig::default());
+    // a sideways stroke 15 px above the brow line: its centre clears the line, but a comb
+    // combing sideways has its row of tines upright, and its lower end reaches the eyes
+    let sideways = stroke(&[(220.0, 242.0), (290.0, 242.0)]);
+    let r = plan_and_check(&sideways, &obs, &cfg, &safety, 1, 0).unwrap_err();
+    assert_eq!(r.rule, Rule::Face);
+    assert!(r.detail.contains("end"), "{r}");
+    let narrow = SafetyConfig {
+        comb_half_width_m: 0.0,
+        ..SafetyConfig::default()
+    };
+    plan_and_check(&sideways, &obs, &cfg, &narrow, 1, 0).unwrap();
+}
