@@ -178,8 +178,19 @@ impl OrientationField {
             // the field points root → tip, so marching against it reaches the root
             (backward, forward)
         } else {
-            let end_f = forward.last().copied().unwrap_or(seed);
-            let end_b = backward.last().copied().unwrap_or(seed);
+            // a root map is compared near the seed, on the seed's own strand; geometric hints
+            // at the ends, where the difference is largest
+            let probe = |half: &[Vec2]| -> Vec2 {
+                let at = match hint {
+                    RootHint::Map(_) => {
+                        half.get(ROOT_MAP_PROBE_STEPS.min(half.len().saturating_sub(1)))
+                    }
+                    _ => half.last(),
+                };
+                at.copied().unwrap_or(seed)
+            };
+            let end_f = probe(&forward);
+            let end_b = probe(&backward);
             if hint.is_rootward(&end_f, &end_b) {
                 (forward, backward)
             } else {
@@ -188,7 +199,7 @@ impl OrientationField {
         };
         Some(Halves {
             seed,
-            rootward,
+            rootward: cut_at_root_jump(seed, rootward, hint),
             tipward,
         })
     }
@@ -294,6 +305,41 @@ impl OrientationField {
     }
 }
 
+/// Steps from the seed at which the two halves are compared under a root map.
+const ROOT_MAP_PROBE_STEPS: usize = 4;
+
+/// A rise of the root map this many times the mean step change is a jump onto another strand.
+const ROOT_JUMP_FACTOR: f32 = 5.0;
+
+/// With a per-pixel root map ([`RootHint::Map`], e.g. arc length from the root), values fall
+/// steadily along the rootward half of one strand; a sudden rise means the trace has left its
+/// strand for one lying over its root (crown hair over the fringe's roots, say). The half is
+/// cut there, so the root found is the strand's own. Other hints carry no such jumps.
+fn cut_at_root_jump(seed: Vec2, points: Vec<Vec2>, hint: &RootHint) -> Vec<Vec2> {
+    let RootHint::Map(map) = hint else {
+        return points;
+    };
+    let value = |p: Vec2| map.at(p).copied().filter(|v| v.is_finite());
+    let mut prev = value(seed);
+    let (mut sum_abs, mut steps) = (0.0f32, 0usize);
+    for (i, p) in points.iter().enumerate() {
+        let v = value(*p);
+        if let (Some(a), Some(b)) = (prev, v) {
+            let change = b - a;
+            // a few steps first, to know what a normal step looks like
+            if steps >= 3 && change > 0.0 && change > ROOT_JUMP_FACTOR * sum_abs / steps as f32 {
+                return points[..i].to_vec();
+            }
+            sum_abs += change.abs();
+            steps += 1;
+        }
+        if v.is_some() {
+            prev = v;
+        }
+    }
+    points
+}
+
 fn inside(mask: &Mask, p: Vec2) -> bool {
     matches!(mask.at(p), Some(true))
 }
@@ -365,6 +411,32 @@ mod tests {
         for w in s.points.windows(2) {
             assert!(((w[1] - w[0]).norm() - 2.0).abs() < 0.1);
         }
+    }
+
+    #[test]
+    fn a_root_map_jump_ends_the_strand_at_its_own_root() {
+        let f = field(64, 100, false, |_, _| PI / 2.0);
+        let mask = Grid::new(64, 100, true);
+        // a fringe strand rooted at y = 50, under crown hair whose arc values are larger
+        let arc = Grid::from_fn(64, 100, |_, y| {
+            if y >= 50 {
+                (y - 50) as f32
+            } else {
+                y as f32 + 100.0
+            }
+        });
+        let p = TraceParams::default();
+        let s = f
+            .trace(Vec2::new(30.0, 80.0), &mask, &p, &RootHint::Map(arc))
+            .unwrap();
+        let root = s.root().unwrap();
+        assert!((root.y - 50.0).abs() <= 2.5, "root {root}");
+        assert!(s.tip().unwrap().y > 96.0);
+        // the geometric hint sees no jump: the root is the top
+        let s = f
+            .trace(Vec2::new(30.0, 80.0), &mask, &p, &RootHint::Up)
+            .unwrap();
+        assert!(s.root().unwrap().y < 3.0);
     }
 
     #[test]

@@ -13,8 +13,9 @@ pub use overlay::draw_overlay;
 pub use regions::{significant_regions, Region};
 
 use hairloop_api::{
-    derive_seed, CurrentStrand, DifferenceMap, Mask, OptionDoc, OrientationField, RootHint,
-    Selection, SelectionInput, StageError, StrandSelector, Stroke, StrokeOrigin, TraceParams, Vec2,
+    derive_seed, CurrentStrand, DifferenceMap, Landmarks, Mask, OptionDoc, OrientationField,
+    RootHint, Selection, SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin,
+    TraceParams, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -41,6 +42,8 @@ pub struct PlanningConfig {
     pub bezier_degree: usize,
     /// Spacing of the stroke's points, pixels. Default 2.
     pub stroke_spacing_px: f64,
+    /// Strokes shorter than this once cut at the keep-out zone are dropped, pixels. Default 10.
+    pub min_stroke_length_px: f64,
     /// Strand tracing (`[planning.trace]`).
     pub trace: TraceParams,
 }
@@ -56,6 +59,7 @@ impl Default for PlanningConfig {
             comb_length_px: 20.0,
             bezier_degree: 5,
             stroke_spacing_px: 2.0,
+            min_stroke_length_px: 10.0,
             trace: TraceParams::default(),
         }
     }
@@ -128,6 +132,12 @@ impl PlanningConfig {
             self.stroke_spacing_px,
             "0.1 to 100 pixels",
         )?;
+        check(
+            "min_stroke_length_px",
+            (0.0..=10_000.0).contains(&self.min_stroke_length_px),
+            self.min_stroke_length_px,
+            "0 to 10000 pixels",
+        )?;
         self.trace.validate().map_err(|e| match e {
             StageError::Options { key, message } => StageError::Options {
                 key: format!("trace.{key}"),
@@ -172,6 +182,11 @@ impl PlanningConfig {
                 "2.0",
                 "spacing of the stroke's points, pixels",
             ),
+            OptionDoc::new(
+                "min_stroke_length_px",
+                "10.0",
+                "strokes shorter than this once cut at the keep-out zone are dropped, pixels",
+            ),
         ];
         docs.extend(TraceParams::option_docs().into_iter().map(|d| OptionDoc {
             key: format!("trace.{}", d.key),
@@ -185,13 +200,18 @@ impl PlanningConfig {
 #[derive(Clone, Copy, Debug)]
 pub struct PlanInput<'a> {
     pub current: &'a OrientationField,
-    /// The (eroded) current hair mask.
+    /// The current hair mask strands are traced within. Best before erosion: the difference
+    /// map already says where differences count, and erosion would cut strands short and
+    /// move their roots off the scalp.
     pub current_mask: &'a Mask,
-    /// The aligned target's field and mask.
+    /// The aligned target's field and hair mask (before erosion, as for `current_mask`).
     pub target: &'a OrientationField,
     pub target_mask: &'a Mask,
     pub difference: &'a DifferenceMap,
     pub root_hint: &'a RootHint,
+    /// Pixels the comb must not enter (e.g. [`face_keep_out`]): a stroke is cut where it
+    /// first would, and its lead-in stops short of them.
+    pub keep_out: Option<&'a Mask>,
     /// This iteration's seed.
     pub seed: u64,
 }
@@ -207,6 +227,9 @@ pub struct Plan {
     pub selections: Vec<Selection>,
     /// The comb strokes, in execution order, each with its [`StrokeOrigin`].
     pub strokes: Vec<Stroke>,
+    /// Selections that gave no stroke: a path without length, or shorter than
+    /// `min_stroke_length_px` once cut at the keep-out zone.
+    pub dropped: usize,
 }
 
 impl Plan {
@@ -251,6 +274,14 @@ pub fn plan(
     let mut selections = selector.select(&selection_input)?;
     selections.truncate(cfg.strokes_per_iteration);
     let mut strokes = Vec::with_capacity(selections.len());
+    let mut dropped = 0;
+    let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
+    let outside_keep_out = |p: Vec2| !in_mask(input.keep_out, p);
+    // the comb may start only on hair (either style's) and outside the keep-out zone
+    let lead_in_allowed = |p: Vec2| {
+        outside_keep_out(p)
+            && (in_mask(Some(input.current_mask), p) || in_mask(Some(input.target_mask), p))
+    };
     for (i, s) in selections.iter().enumerate() {
         let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
         if !finite(&s.root) || !s.path.points.iter().all(finite) {
@@ -258,13 +289,24 @@ pub fn plan(
                 "strand selector returned a non-finite point in selection {i}"
             )));
         }
-        let Some(raw) =
-            stroke::raw_stroke(s.root, &s.path, cfg.comb_length_px, cfg.stroke_spacing_px)
-        else {
-            continue; // a path without length cannot be combed
+        let Some(raw) = stroke::raw_stroke(
+            s.root,
+            &s.path,
+            cfg.comb_length_px,
+            cfg.stroke_spacing_px,
+            &lead_in_allowed,
+        ) else {
+            dropped += 1; // a path without length cannot be combed
+            continue;
         };
+        let smoothed = stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px);
+        let path = stroke::cut_at_first_forbidden(&smoothed, &outside_keep_out);
+        if path.len() < 2 || Strand::new(path.clone()).length() < cfg.min_stroke_length_px {
+            dropped += 1;
+            continue;
+        }
         strokes.push(Stroke {
-            path: stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px),
+            path,
             origin: StrokeOrigin {
                 region: s.region,
                 root: Some(s.root),
@@ -278,7 +320,41 @@ pub fn plan(
         candidates,
         selections,
         strokes,
+        dropped,
     })
+}
+
+/// The face below the brow line, raised by `margin_px`, as a keep-out mask (`true` = keep
+/// out): the line through the `left_brow` and `right_brow` landmarks, extended across the
+/// image, or without brows the eye line lifted by a third of the eye distance. `None` when
+/// the landmarks do not place it. The trajectory's safety check refuses strokes entering the
+/// face; cutting them here keeps the rest of the stroke.
+pub fn face_keep_out(
+    landmarks: &Landmarks,
+    width: usize,
+    height: usize,
+    margin_px: f64,
+) -> Option<Mask> {
+    let (a, b) = match (
+        landmarks.get(Landmarks::LEFT_BROW),
+        landmarks.get(Landmarks::RIGHT_BROW),
+    ) {
+        (Some(a), Some(b)) => (a, b),
+        _ => {
+            let a = landmarks.get(Landmarks::LEFT_EYE)?;
+            let b = landmarks.get(Landmarks::RIGHT_EYE)?;
+            let lift = Vec2::new(0.0, (b - a).norm() / 3.0);
+            (a - lift, b - lift)
+        }
+    };
+    if (b.x - a.x).abs() < 1.0 || !margin_px.is_finite() {
+        return None;
+    }
+    let slope = (b.y - a.y) / (b.x - a.x);
+    Some(Mask::from_fn(width, height, |x, y| {
+        let line = a.y + slope * (x as f64 - a.x) - margin_px;
+        y as f64 > line
+    }))
 }
 
 fn check_sizes(input: &PlanInput<'_>) -> Result<(), StageError> {
@@ -286,6 +362,7 @@ fn check_sizes(input: &PlanInput<'_>) -> Result<(), StageError> {
         input.difference.values.width(),
         input.difference.values.height(),
     );
+    let keep_out = input.keep_out.map(|m| (m.width(), m.height()));
     let grids = [
         (
             "current field",
@@ -314,7 +391,8 @@ fn check_sizes(input: &PlanInput<'_>) -> Result<(), StageError> {
             input.target_mask.height(),
         ),
     ];
-    for (name, gw, gh) in grids {
+    let keep_out = keep_out.map(|(kw, kh)| ("keep-out mask", kw, kh));
+    for (name, gw, gh) in grids.into_iter().chain(keep_out) {
         if (gw, gh) != (w, h) {
             return Err(StageError::input(format!(
                 "planning: the {name} is {gw}×{gh} but the difference map is {w}×{h}"
@@ -455,6 +533,7 @@ mod tests {
             target_mask: &f.mask,
             difference: &f.difference,
             root_hint: &f.hint,
+            keep_out: None,
             seed: 3,
         }
     }

@@ -12,8 +12,16 @@ const CURVE_SAMPLES: usize = 400;
 
 /// The raw stroke: `comb_length` before `root` against the path's initial direction, to
 /// `root`, then along `path` moved so that it starts at `root`. Points about `spacing` apart
-/// on the added segment. `None` for a path without length.
-pub fn raw_stroke(root: Vec2, path: &Strand, comb_length: f64, spacing: f64) -> Option<Vec<Vec2>> {
+/// on the added segment. The lead-in is shortened (in 1 px steps) to end where `allowed`
+/// first fails, so the comb never starts off the hair or in a keep-out zone. `None` for a
+/// path without length.
+pub fn raw_stroke(
+    root: Vec2,
+    path: &Strand,
+    comb_length: f64,
+    spacing: f64,
+    allowed: &dyn Fn(Vec2) -> bool,
+) -> Option<Vec<Vec2>> {
     let first = path.root()?;
     if path.points.len() < 2 || path.length() <= 1e-9 {
         return None;
@@ -21,13 +29,42 @@ pub fn raw_stroke(root: Vec2, path: &Strand, comb_length: f64, spacing: f64) -> 
     let shift = root - first;
     let points: Vec<Vec2> = path.points.iter().map(|p| p + shift).collect();
     let direction = initial_direction(&points)?;
-    let start = root - direction * comb_length;
-    let n = (comb_length / spacing.max(1e-9)).ceil() as usize;
+    let lead_in = lead_in_length(root, direction, comb_length, allowed);
+    let start = root - direction * lead_in;
+    let n = (lead_in / spacing.max(1e-9)).ceil() as usize;
     let mut raw: Vec<Vec2> = (0..n)
         .map(|i| start + (root - start) * (i as f64 / n as f64))
         .collect();
     raw.extend(points);
     Some(raw)
+}
+
+/// How far back from `root` (against `direction`, at most `comb_length`) every point is allowed.
+fn lead_in_length(
+    root: Vec2,
+    direction: Vec2,
+    comb_length: f64,
+    allowed: &dyn Fn(Vec2) -> bool,
+) -> f64 {
+    let steps = comb_length.max(0.0).ceil() as usize;
+    let mut length = 0.0;
+    for k in 1..=steps {
+        let t = (k as f64).min(comb_length);
+        if !allowed(root - direction * t) {
+            break;
+        }
+        length = t;
+    }
+    length
+}
+
+/// The points before the first one that is not `allowed` (all of them when every one is).
+pub fn cut_at_first_forbidden(points: &[Vec2], allowed: &dyn Fn(Vec2) -> bool) -> Vec<Vec2> {
+    points
+        .iter()
+        .take_while(|p| allowed(**p))
+        .copied()
+        .collect()
 }
 
 /// Unit direction from the first point to the point ~10 px further along.
@@ -174,7 +211,7 @@ mod tests {
                 .collect(),
         );
         let root = Vec2::new(100.0, 52.0);
-        let raw = raw_stroke(root, &path, 20.0, 2.0).unwrap();
+        let raw = raw_stroke(root, &path, 20.0, 2.0, &|_| true).unwrap();
         assert!(
             (raw[0] - Vec2::new(100.0, 32.0)).norm() < 1e-9,
             "{}",
@@ -185,6 +222,26 @@ mod tests {
         // moved to start at the root: ends 80 px below it
         assert!((smoothed.last().unwrap() - Vec2::new(100.0, 132.0)).norm() < 1e-6);
         assert!(smoothed.iter().all(|p| (p.x - 100.0).abs() < 1e-6));
+    }
+
+    #[test]
+    fn lead_in_stops_where_the_hair_ends_and_strokes_cut_at_keep_out() {
+        let path = Strand::new(
+            (0..=40)
+                .map(|i| Vec2::new(100.0, 50.0 + 2.0 * i as f64))
+                .collect(),
+        );
+        // hair only below y = 40: the lead-in from y = 50 may go back 10 px, not 20
+        let raw = raw_stroke(Vec2::new(100.0, 50.0), &path, 20.0, 2.0, &|p| p.y >= 40.0).unwrap();
+        assert!(
+            (raw[0] - Vec2::new(100.0, 40.0)).norm() < 1e-9,
+            "{}",
+            raw[0]
+        );
+        let none = raw_stroke(Vec2::new(100.0, 50.0), &path, 20.0, 2.0, &|_| false).unwrap();
+        assert!((none[0] - Vec2::new(100.0, 50.0)).norm() < 1e-9);
+        let cut = cut_at_first_forbidden(&raw, &|p| p.y < 100.0);
+        assert!(cut.last().unwrap().y < 100.0 && cut.last().unwrap().y >= 98.0);
     }
 
     #[test]
@@ -234,8 +291,13 @@ mod tests {
         }
         assert_eq!(fit_bezier(&raw[..2], 5).len(), 2);
         let dot = Strand::new(vec![Vec2::new(1.0, 1.0); 3]);
-        assert!(raw_stroke(Vec2::new(1.0, 1.0), &dot, 20.0, 2.0).is_none());
-        assert!(raw_stroke(Vec2::new(1.0, 1.0), &Strand::default(), 20.0, 2.0).is_none());
+        assert!(raw_stroke(Vec2::new(1.0, 1.0), &dot, 20.0, 2.0, &|_| true).is_none());
+        assert!(
+            raw_stroke(Vec2::new(1.0, 1.0), &Strand::default(), 20.0, 2.0, &|_| {
+                true
+            })
+            .is_none()
+        );
     }
 
     #[test]

@@ -52,9 +52,18 @@ fn both_selectors_plan_strokes_that_follow_the_target() {
     assert_eq!(p.strokes.len(), 1);
     let s = &p.strokes[0];
     let root = s.origin.root.unwrap();
-    // the comb engages at a current root, comb_length before it
+    // the comb engages at a current root, at most comb_length before it, on hair
     assert!(p.candidates.iter().any(|c| c.strand.points[0] == root));
-    assert!(((s.path[0] - root).norm() - cfg.comb_length_px).abs() < 1e-6);
+    assert!((s.path[0] - root).norm() <= cfg.comb_length_px + 1e-6);
+    let on_hair = |m: &hairloop_api::Mask| m.at(s.path[0]).copied() == Some(true);
+    assert!(on_hair(&frame.current_hair) || on_hair(&frame.target_hair));
+    // never into the face
+    for stroke in p.strokes.iter() {
+        assert!(stroke
+            .path
+            .iter()
+            .all(|q| frame.keep_out.at(*q) != Some(&true)));
+    }
     assert!(s.origin.fallback || s.origin.cluster_size >= 5);
     let (err, n) = misalignment_to_target(&frame, s, cfg.comb_length_px);
     assert!(

@@ -12,13 +12,17 @@ use hairloop_plan::PlanInput;
 pub struct SimFrame {
     pub observation: Observation,
     pub current: OrientationField,
+    /// Eroded (where the difference counts) and whole (where strands are traced).
     pub current_mask: Mask,
+    pub current_hair: Mask,
     pub target: OrientationField,
     pub target_mask: Mask,
     /// The target's hair before erosion: where its field is defined.
     pub target_hair: Mask,
     pub difference: DifferenceMap,
     pub root_hint: RootHint,
+    /// The face below the brows, 8 px margin.
+    pub keep_out: Mask,
 }
 
 impl SimFrame {
@@ -42,8 +46,17 @@ impl SimFrame {
             &target_mask,
             MismatchRule::Max,
         );
+        let keep_out = hairloop_plan::face_keep_out(
+            observation.landmarks.as_ref().unwrap(),
+            current_mask.width(),
+            current_mask.height(),
+            8.0,
+        )
+        .unwrap();
         SimFrame {
             root_hint: observation.root_hint.clone(),
+            keep_out,
+            current_hair: truth.hair_mask.clone(),
             observation,
             current: truth.orientation,
             current_mask,
@@ -57,9 +70,10 @@ impl SimFrame {
     pub fn input(&self, seed: u64) -> PlanInput<'_> {
         PlanInput {
             current: &self.current,
-            current_mask: &self.current_mask,
+            current_mask: &self.current_hair,
             target: &self.target,
-            target_mask: &self.target_mask,
+            target_mask: &self.target_hair,
+            keep_out: Some(&self.keep_out),
             difference: &self.difference,
             root_hint: &self.root_hint,
             seed,
