@@ -5,9 +5,9 @@ use hairloop_api::nalgebra::{Translation3, UnitQuaternion};
 use hairloop_api::{Arm, Phase, Pose, Trajectory, Waypoint};
 use hairloop_mycobot::protocol::{Frame, FrameParser, REPLY_SHAPES};
 use hairloop_mycobot::{open, Emulator, EmulatorConfig, MyCobotOptions};
+use std::f64::consts::FRAC_PI_2;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
-use std::f64::consts::FRAC_PI_2;
 use std::time::Instant;
 
 fn main() {
