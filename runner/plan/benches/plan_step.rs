@@ -5,7 +5,7 @@
 mod sim_frame;
 
 use hairloop_api::StrandSelector;
-use hairloop_plan::{draw_overlay, plan, PlanningConfig};
+use hairloop_plan::{draw_overlay, plan_avoiding, PlanningConfig};
 use std::time::{Duration, Instant};
 
 const REPEATS: usize = 40;
@@ -20,7 +20,8 @@ fn measure(
     let mut strokes = 0;
     for i in 0..REPEATS {
         let start = Instant::now();
-        let p = plan(&frame.input(i as u64), selector, cfg).expect("planning");
+        let p = plan_avoiding(&frame.input(i as u64), Some(&frame.keep_out), selector, cfg)
+            .expect("planning");
         times.push(start.elapsed());
         strokes += p.strokes.len();
     }
@@ -69,7 +70,7 @@ fn bench_frame(erosion: usize) {
     }
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
-    let p = plan(&frame.input(0), &mut rc, &cfg).expect("planning");
+    let p = plan_avoiding(&frame.input(0), Some(&frame.keep_out), &mut rc, &cfg).expect("planning");
     let start = Instant::now();
     let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
     println!(

@@ -209,9 +209,6 @@ pub struct PlanInput<'a> {
     pub target_mask: &'a Mask,
     pub difference: &'a DifferenceMap,
     pub root_hint: &'a RootHint,
-    /// Pixels the comb must not enter (e.g. [`face_keep_out`]): a stroke is cut where it
-    /// first would, and its lead-in stops short of them.
-    pub keep_out: Option<&'a Mask>,
     /// This iteration's seed.
     pub seed: u64,
 }
@@ -247,8 +244,20 @@ pub fn plan(
     selector: &mut dyn StrandSelector,
     cfg: &PlanningConfig,
 ) -> Result<Plan, StageError> {
+    plan_avoiding(input, None, selector, cfg)
+}
+
+/// [`plan`] with a keep-out zone: pixels the comb must not enter (e.g. [`face_keep_out`]).
+/// A stroke is cut where it first would enter it, its lead-in stops short of it, and a stroke
+/// left shorter than `min_stroke_length_px` is dropped (counted in [`Plan::dropped`]).
+pub fn plan_avoiding(
+    input: &PlanInput<'_>,
+    keep_out: Option<&Mask>,
+    selector: &mut dyn StrandSelector,
+    cfg: &PlanningConfig,
+) -> Result<Plan, StageError> {
     cfg.validate()?;
-    check_sizes(input)?;
+    check_sizes(input, keep_out)?;
     let regions = significant_regions(
         input.difference,
         cfg.threshold,
@@ -276,7 +285,7 @@ pub fn plan(
     let mut strokes = Vec::with_capacity(selections.len());
     let mut dropped = 0;
     let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
-    let outside_keep_out = |p: Vec2| !in_mask(input.keep_out, p);
+    let outside_keep_out = |p: Vec2| !in_mask(keep_out, p);
     // the comb may start only on hair (either style's) and outside the keep-out zone
     let lead_in_allowed = |p: Vec2| {
         outside_keep_out(p)
@@ -357,12 +366,12 @@ pub fn face_keep_out(
     }))
 }
 
-fn check_sizes(input: &PlanInput<'_>) -> Result<(), StageError> {
+fn check_sizes(input: &PlanInput<'_>, keep_out: Option<&Mask>) -> Result<(), StageError> {
     let (w, h) = (
         input.difference.values.width(),
         input.difference.values.height(),
     );
-    let keep_out = input.keep_out.map(|m| (m.width(), m.height()));
+    let keep_out = keep_out.map(|m| (m.width(), m.height()));
     let grids = [
         (
             "current field",
@@ -533,7 +542,6 @@ mod tests {
             target_mask: &f.mask,
             difference: &f.difference,
             root_hint: &f.hint,
-            keep_out: None,
             seed: 3,
         }
     }
@@ -571,6 +579,43 @@ mod tests {
         // replayable
         let again = plan(&input(&f), &mut Down, &cfg).unwrap();
         assert_eq!(again.strokes, p.strokes);
+    }
+
+    #[test]
+    fn keep_out_cuts_strokes_and_face_keep_out_follows_the_brows() {
+        let f = frame();
+        // keep out below y = 60: strokes run down from roots near y = 20..60
+        let keep_out: Mask = Grid::from_fn(120, 100, |_, y| y > 60);
+        let p = plan_avoiding(
+            &input(&f),
+            Some(&keep_out),
+            &mut Down,
+            &PlanningConfig::default(),
+        )
+        .unwrap();
+        for s in &p.strokes {
+            assert!(s.path.iter().all(|q| q.y <= 60.5), "{:?}", s.path.last());
+        }
+        assert_eq!(p.strokes.len() + p.dropped, p.selections.len());
+        let small: Mask = Grid::new(3, 3, false);
+        assert!(matches!(
+            plan_avoiding(&input(&f), Some(&small), &mut Down, &PlanningConfig::default()),
+            Err(StageError::Input(m)) if m.contains("keep-out")
+        ));
+
+        let mut lm = Landmarks::default();
+        lm.insert(Landmarks::LEFT_BROW, Vec2::new(20.0, 50.0));
+        lm.insert(Landmarks::RIGHT_BROW, Vec2::new(80.0, 56.0));
+        let face = face_keep_out(&lm, 100, 100, 5.0).unwrap();
+        assert!(!*face.get(20, 45) && *face.get(20, 46));
+        assert!(!*face.get(80, 51) && *face.get(80, 52));
+        // without brows: the eye line lifted by a third of the eye distance
+        let mut eyes = Landmarks::default();
+        eyes.insert(Landmarks::LEFT_EYE, Vec2::new(20.0, 70.0));
+        eyes.insert(Landmarks::RIGHT_EYE, Vec2::new(80.0, 70.0));
+        let face = face_keep_out(&eyes, 100, 100, 0.0).unwrap();
+        assert!(!*face.get(50, 50) && *face.get(50, 51));
+        assert!(face_keep_out(&Landmarks::default(), 100, 100, 5.0).is_none());
     }
 
     #[test]

@@ -4,7 +4,7 @@
 mod support;
 
 use hairloop_api::{angular_distance, Stroke};
-use hairloop_plan::{draw_overlay, plan, PlanningConfig};
+use hairloop_plan::{draw_overlay, plan_avoiding, PlanningConfig};
 use support::sim_frame::SimFrame;
 
 /// Mean directed angle between the stroke's travel and the target field, over the stroke's
@@ -35,9 +35,9 @@ fn both_selectors_plan_strokes_that_follow_the_target() {
     assert!(frame.difference.score > 0.2, "natural vs part-5-5 differ");
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
-    let p = plan(&frame.input(7), &mut rc, &cfg).unwrap();
+    let p = plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut rc, &cfg).unwrap();
     let mut random = hairloop_random::RandomSelector::new(Default::default());
-    let a = plan(&frame.input(7), &mut random, &cfg).unwrap();
+    let a = plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut random, &cfg).unwrap();
     if let Ok(dir) = std::env::var("HAIRLOOP_PLAN_OVERLAY_DIR") {
         let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
         write_ppm(
@@ -71,7 +71,7 @@ fn both_selectors_plan_strokes_that_follow_the_target() {
         "root-centric stroke off the target field: {err} rad over {n}"
     );
 
-    let b = plan(&frame.input(7), &mut random, &cfg).unwrap();
+    let b = plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut random, &cfg).unwrap();
     assert_eq!(a.strokes, b.strokes);
     let (err, n) = misalignment_to_target(&frame, &a.strokes[0], cfg.comb_length_px);
     assert!(

@@ -73,7 +73,6 @@ impl SimFrame {
             current_mask: &self.current_hair,
             target: &self.target,
             target_mask: &self.target_hair,
-            keep_out: Some(&self.keep_out),
             difference: &self.difference,
             root_hint: &self.root_hint,
             seed,
