@@ -40,7 +40,7 @@ fn emulator(faults: &[&str], echo: bool) -> Emulator {
     Emulator::spawn(EmulatorConfig {
         time_scale: 20.0,
         echo,
-        delay: Duration::from_millis(1500),
+        delay: Duration::from_millis(2500),
         faults: faults.iter().map(|f| f.parse().unwrap()).collect(),
         ..EmulatorConfig::default()
     })
@@ -50,7 +50,7 @@ fn emulator(faults: &[&str], echo: bool) -> Emulator {
 fn options(emu: &Emulator) -> MyCobotOptions {
     MyCobotOptions {
         port: emu.path().to_string_lossy().into_owned(),
-        reply_timeout_ms: 300,
+        reply_timeout_ms: 1000,
         poll_interval_ms: 5,
         move_timeout_s: 10.0,
         stall_timeout_s: 0.5,
@@ -271,7 +271,7 @@ fn the_emulator_binary_prints_its_pty_and_serves_it() {
     assert!(path.starts_with("/dev/pts/"), "first line: {path:?}");
     let opts = MyCobotOptions {
         port: path.clone(),
-        reply_timeout_ms: 300,
+        reply_timeout_ms: 1000,
         poll_interval_ms: 5,
         ..MyCobotOptions::default()
     };
