@@ -18,7 +18,7 @@ pub struct WorldOptions {
     /// Image size in pixels.
     pub width: usize,
     pub height: usize,
-    /// Focal length in image widths (1.3672 × 512 = 700 px).
+    /// Focal length in image widths (1.3671875 × 512 = 700 px).
     pub focal: f64,
     pub hair: HairOptions,
     pub physics: PhysicsOptions,
@@ -134,7 +134,7 @@ impl Default for WorldOptions {
             compare: vec!["natural".into(), "part-5-5".into(), "part-7-3".into()],
             width: 512,
             height: 512,
-            focal: 1.3672,
+            focal: 1.3671875,
             hair: HairOptions::default(),
             physics: PhysicsOptions::default(),
             comb: CombOptions::default(),
@@ -235,7 +235,7 @@ pub fn world_option_docs() -> Vec<OptionDoc> {
         d("compare", "[\"natural\", \"part-5-5\", \"part-7-3\"]", "more target names for comparison panels"),
         d("width", "512", "image width, pixels"),
         d("height", "512", "image height, pixels"),
-        d("focal", "1.3672", "focal length in image widths (700 px at 512)"),
+        d("focal", "1.3671875", "focal length in image widths (700 px at 512)"),
         d("hair.strands", "600", "number of front hair strands"),
         d("hair.particles", "24", "particles per strand (root included)"),
         d("hair.length_min", "0.05", "strand length at the hairline, metres"),

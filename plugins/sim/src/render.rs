@@ -64,7 +64,7 @@ fn nose_height(u: f64, v: f64) -> f64 {
     let along = if v >= tip {
         ((bridge - v) / (bridge - tip)).clamp(0.0, 1.0).powf(1.6)
     } else {
-        (-((v - tip) / 0.005).powi(2)).exp()
+        (-((v - tip) / 0.007).powi(2)).exp()
     };
     let width = 0.006 + 0.005 * along;
     NOSE_HEIGHT * along * (-(u / width).powi(2)).exp()
@@ -231,16 +231,51 @@ pub fn render_hair(
     width_px: f64,
     colour: bool,
 ) -> Frame {
+    let mut f = Frame::new(k.width, k.height);
+    render_hair_into(&mut f, k, pose, look, hair, face, width_px, colour);
+    f
+}
+
+impl Frame {
+    /// An empty frame of the given size.
+    pub fn new(width: usize, height: usize) -> Frame {
+        let n = width * height;
+        Frame {
+            width,
+            height,
+            rgb: vec![[0.0; 3]; n],
+            depth: vec![f32::INFINITY; n],
+            hair: vec![false; n],
+            angle: vec![0.0; n],
+            arc: vec![f32::NAN; n],
+        }
+    }
+}
+
+/// [`render_hair`] into a frame of the camera's size, reusing its buffers (captures repeat
+/// many times; fresh multi-megabyte buffers each time cost page faults).
+#[allow(clippy::too_many_arguments)]
+pub fn render_hair_into(
+    f: &mut Frame,
+    k: &Intrinsics,
+    pose: &HeadPose,
+    look: &Appearance,
+    hair: &Hair,
+    face: &FaceLayer,
+    width_px: f64,
+    colour: bool,
+) {
     let (w, h) = (k.width, k.height);
-    let mut f = Frame {
-        width: w,
-        height: h,
-        rgb: if colour { face.rgb.clone() } else { Vec::new() },
-        depth: face.depth.clone(),
-        hair: vec![false; w * h],
-        angle: vec![0.0; w * h],
-        arc: vec![f32::NAN; w * h],
-    };
+    if f.width != w || f.height != h {
+        *f = Frame::new(w, h);
+    }
+    if colour {
+        f.rgb.copy_from_slice(&face.rgb);
+    }
+    f.depth.copy_from_slice(&face.depth);
+    f.hair.fill(false);
+    f.angle.fill(0.0);
+    f.arc.fill(f32::NAN);
     let n = hair.particles;
     let hw = (width_px / 2.0) as f32;
     let reach = hw + 0.5;
@@ -364,7 +399,6 @@ pub fn render_hair(
             }
         }
     }
-    f
 }
 
 /// Kajiya–Kay-like colour of a segment from camera-frame `a` to `b`; `local_b` (head frame) gives

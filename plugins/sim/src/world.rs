@@ -156,6 +156,8 @@ pub struct SimWorld {
     targets: BTreeMap<String, Observation>,
     seed: u64,
     rng: ChaCha8Rng,
+    /// Render buffers reused by every capture.
+    scratch: render::Frame,
 }
 
 fn truth_field(
@@ -217,6 +219,7 @@ impl SimWorld {
             targets: BTreeMap::new(),
             seed,
             rng: ChaCha8Rng::seed_from_u64(derive_seed(seed, "sim/camera-noise")),
+            scratch: render::Frame::new(camera.width, camera.height),
         })
     }
 
@@ -228,35 +231,37 @@ impl SimWorld {
     pub fn intrinsics(&self) -> Intrinsics {
         self.camera
     }
+}
 
-    fn observe(
-        &self,
-        hair: &Hair,
-        view: View<'_>,
-        options: &WorldOptions,
-        rng: &mut ChaCha8Rng,
-        target: Option<TargetTruth>,
-    ) -> Observation {
-        let View { pose, look, face } = view;
-        let width_px = options.hair.width_px;
-        let frame = render::render_hair(&self.camera, pose, look, hair, face, width_px, true);
-        let noise = (options.noise.rgb, options.noise.depth);
-        let (rgb, depth) = render::finish(&frame, noise.0, noise.1, rng);
-        let (w, h) = (frame.width, frame.height);
-        let (hair_mask, orientation) = truth_field(w, h, frame.hair, frame.angle);
-        let arc = Grid::from_vec(w, h, frame.arc).expect("frame size");
-        Observation {
-            rgb: Grid::from_vec(w, h, rgb).expect("frame size"),
-            depth: Grid::from_vec(w, h, depth).expect("frame size"),
-            intrinsics: self.camera,
-            landmarks: Some(render::landmarks(&self.camera, pose)),
-            ground_truth: Some(GroundTruth {
-                hair_mask,
-                orientation,
-                target,
-            }),
-            root_hint: RootHint::Map(arc),
-        }
+/// Renders `hair` seen through `view` into `scratch`, adds camera noise, and packs the
+/// observation with its ground truth.
+fn observe(
+    camera: &Intrinsics,
+    scratch: &mut render::Frame,
+    hair: &Hair,
+    view: View<'_>,
+    options: &WorldOptions,
+    rng: &mut ChaCha8Rng,
+    target: Option<TargetTruth>,
+) -> Observation {
+    let View { pose, look, face } = view;
+    let width_px = options.hair.width_px;
+    render::render_hair_into(scratch, camera, pose, look, hair, face, width_px, true);
+    let (rgb, depth) = render::finish(scratch, options.noise.rgb, options.noise.depth, rng);
+    let (w, h) = (scratch.width, scratch.height);
+    let (hair_mask, orientation) = truth_field(w, h, scratch.hair.clone(), scratch.angle.clone());
+    let arc = Grid::from_vec(w, h, scratch.arc.clone()).expect("frame size");
+    Observation {
+        rgb: Grid::from_vec(w, h, rgb).expect("frame size"),
+        depth: Grid::from_vec(w, h, depth).expect("frame size"),
+        intrinsics: *camera,
+        landmarks: Some(render::landmarks(camera, pose)),
+        ground_truth: Some(GroundTruth {
+            hair_mask,
+            orientation,
+            target,
+        }),
+        root_hint: RootHint::Map(arc),
     }
 }
 
@@ -276,7 +281,9 @@ impl World for SimWorld {
             look: &self.look,
             face: &self.face,
         };
-        let obs = self.observe(
+        let obs = observe(
+            &self.camera,
+            &mut self.scratch,
             &scene.hair,
             view,
             &scene.options,
@@ -303,7 +310,15 @@ impl World for SimWorld {
             look: &self.target_look,
             face: &self.target_face,
         };
-        let obs = self.observe(&hair, view, &scene.options, &mut rng, None);
+        let obs = observe(
+            &self.camera,
+            &mut self.scratch,
+            &hair,
+            view,
+            &scene.options,
+            &mut rng,
+            None,
+        );
         self.targets.insert(name, obs.clone());
         Ok(obs)
     }
