@@ -34,7 +34,7 @@ pub use docs::{safety_options, trajectory_options};
 pub use plan::plan_trajectory;
 pub use plane::{Plane, PlaneFit};
 pub use refusal::{Frame, Refusal, Rule};
-pub use safety::{check, trim_above_face};
+pub use safety::{check, planning_face_margin_px, trim_above_face};
 
 use hairloop_api::{Observation, Stroke, Trajectory};
 

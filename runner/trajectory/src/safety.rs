@@ -289,3 +289,26 @@ pub fn trim_above_face(
         origin: stroke.origin.clone(),
     })
 }
+
+/// A margin (pixels above the brow line) for a planner's own face keep-out that leaves room
+/// for the whole comb: `face_margin_px` plus `comb_half_width_m` seen at the brows' depth (a
+/// comb combing sideways has its row of tines upright, its lower end that far below the
+/// centre). Strokes kept above it are not refused by the face rule for the comb's width.
+/// Falls back to a 0.35 m depth where the brows have no depth reading.
+pub fn planning_face_margin_px(obs: &Observation, safety: &SafetyConfig) -> f64 {
+    let depths: Vec<f64> = obs
+        .landmarks
+        .iter()
+        .flat_map(|lm| [lm.get(Landmarks::LEFT_BROW), lm.get(Landmarks::RIGHT_BROW)])
+        .flatten()
+        .filter_map(|p| obs.depth.at(p).copied())
+        .filter(|d| d.is_finite() && *d > 0.0)
+        .map(|d| d as f64)
+        .collect();
+    let depth = if depths.is_empty() {
+        0.35
+    } else {
+        depths.iter().sum::<f64>() / depths.len() as f64
+    };
+    safety.face_margin_px + safety.comb_half_width_m * obs.intrinsics.fy / depth
+}

@@ -5,8 +5,8 @@ use hairloop_api::{
     Vec2, Vec3,
 };
 use hairloop_trajectory::{
-    check, plan_and_check, plan_trajectory, trim_above_face, KeepOutBox, Rule, SafetyConfig,
-    TrajectoryConfig, Transform,
+    check, plan_and_check, plan_trajectory, planning_face_margin_px, trim_above_face, KeepOutBox,
+    Rule, SafetyConfig, TrajectoryConfig, Transform,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -418,4 +418,21 @@ fn the_whole_row_of_tines_is_kept_out_of_the_face() {
         ..SafetyConfig::default()
     };
     plan_and_check(&sideways, &obs, &cfg, &narrow, 1, 0).unwrap();
+    // kept above the planning margin, the same sideways stroke passes with the full comb
+    let margin = planning_face_margin_px(&obs, &safety);
+    // 5 px + 2 cm at ~0.34 m with f = 600 px: about 40 px
+    assert!(
+        (margin - (5.0 + 0.02 * 600.0 / 0.34)).abs() < 3.0,
+        "{margin}"
+    );
+    let y = 262.0 - margin - 1.0;
+    plan_and_check(
+        &stroke(&[(220.0, y), (290.0, y)]),
+        &obs,
+        &cfg,
+        &safety,
+        1,
+        0,
+    )
+    .unwrap();
 }
