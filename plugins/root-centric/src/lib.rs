@@ -41,6 +41,9 @@ pub struct RootCentricOptions {
     /// Times the seed radius doubles while fewer than `min_points` target strands are found
     /// (e.g. no target hair right at `p_root`). Default 2.
     pub radius_doublings: usize,
+    /// Current strands of a region tried per stroke: the one whose representative path
+    /// crosses the most difference is combed (1 = the region's first candidate). Default 4.
+    pub candidates_per_stroke: usize,
 }
 
 impl Default for RootCentricOptions {
@@ -52,6 +55,7 @@ impl Default for RootCentricOptions {
             eps: 0.5,
             min_points: 5,
             radius_doublings: 2,
+            candidates_per_stroke: 4,
         }
     }
 }
@@ -86,6 +90,13 @@ impl RootCentricOptions {
         if self.radius_doublings > 8 {
             return bad("radius_doublings", &self.radius_doublings, "0 to 8");
         }
+        if !(1..=1000).contains(&self.candidates_per_stroke) {
+            return bad(
+                "candidates_per_stroke",
+                &self.candidates_per_stroke,
+                "1 to 1000",
+            );
+        }
         Ok(())
     }
 }
@@ -104,6 +115,7 @@ pub fn plugins() -> Vec<Plugin> {
             OptionDoc::new("eps", "0.5", "DBSCAN neighbourhood radius, standardised feature units"),
             OptionDoc::new("min_points", "5", "DBSCAN core size, the point itself included"),
             OptionDoc::new("radius_doublings", "2", "times the radius doubles while fewer than min_points strands are found"),
+            OptionDoc::new("candidates_per_stroke", "4", "current strands of a region tried per stroke; the one whose path crosses the most difference is combed"),
         ],
     };
     let mut plugin = Plugin::new::<RootCentricOptions, dyn StrandSelector>(
@@ -278,27 +290,67 @@ impl StrandSelector for RootCentric {
     /// then further candidates; candidates with no target strand near their root are skipped.
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "root-centric"));
-        let mut order: Vec<usize> = Vec::with_capacity(input.candidates.len());
-        let mut seen_regions = Vec::new();
+        // candidates grouped by region, in rank order (the planner lists them so)
+        let mut groups: Vec<(usize, Vec<usize>)> = Vec::new();
         for (i, c) in input.candidates.iter().enumerate() {
-            if !seen_regions.contains(&c.region) {
-                seen_regions.push(c.region);
-                order.push(i);
+            match groups.iter_mut().find(|(r, _)| *r == c.region) {
+                Some((_, members)) => members.push(i),
+                None => groups.push((c.region, vec![i])),
             }
         }
-        let firsts = order.clone();
-        order.extend((0..input.candidates.len()).filter(|i| !firsts.contains(i)));
+        let mut used = vec![false; input.candidates.len()];
         let mut out = Vec::new();
-        for i in order {
-            if out.len() >= input.count {
-                break;
+        // one stroke per region in rank order, then round again while strokes are wanted
+        while out.len() < input.count {
+            let before = out.len();
+            for (_, members) in &groups {
+                if out.len() >= input.count {
+                    break;
+                }
+                let mut best: Option<(f64, usize, Selection)> = None;
+                let unused: Vec<usize> = members
+                    .iter()
+                    .copied()
+                    .filter(|&i| !used[i])
+                    .take(self.options.candidates_per_stroke)
+                    .collect();
+                for i in unused {
+                    let Some(s) = self.select_for(input, &input.candidates[i], &mut rng) else {
+                        used[i] = true; // no target hair near its root: never useful
+                        continue;
+                    };
+                    let covered = coverage(&s, input);
+                    if best.as_ref().map_or(true, |(c, _, _)| covered > *c) {
+                        best = Some((covered, i, s));
+                    }
+                }
+                if let Some((_, i, s)) = best {
+                    used[i] = true;
+                    out.push(s);
+                }
             }
-            if let Some(s) = self.select_for(input, &input.candidates[i], &mut rng) {
-                out.push(s);
+            if out.len() == before {
+                break; // every candidate used or useless
             }
         }
         Ok(out)
     }
+}
+
+/// Summed difference under the stroke's path (moved to start at the root, as the planner
+/// combs it): how much of what differs the stroke would comb.
+fn coverage(s: &Selection, input: &SelectionInput<'_>) -> f64 {
+    let Some(first) = s.path.root() else {
+        return 0.0;
+    };
+    let shift = s.root - first;
+    s.path
+        .points
+        .iter()
+        .filter_map(|p| input.difference.values.at(p + shift))
+        .filter(|v| v.is_finite())
+        .map(|&v| v as f64)
+        .sum()
 }
 
 #[cfg(test)]
@@ -490,7 +542,7 @@ mod tests {
         let p = &plugins()[0];
         assert_eq!(p.info.name, "root-centric");
         assert_eq!(p.info.kind, StageKind::Selector);
-        assert_eq!(p.info.options.len(), 6);
+        assert_eq!(p.info.options.len(), 7);
         let ok: toml::Table = toml::from_str("eps = 0.8\nmin_points = 4").unwrap();
         assert!((p.validate)(&ok).is_ok());
         let unknown: toml::Table = toml::from_str("epsilon = 0.8").unwrap();
