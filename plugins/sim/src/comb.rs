@@ -212,12 +212,11 @@ impl Combing {
         let slip_chance = (tool.slip * moved / 0.01).min(1.0);
         let n = hair.particles;
         for i in 0..hair.strands {
-            if self.held[i].is_some() {
-                if rng.gen::<f64>() < slip_chance {
-                    self.held[i] = None;
-                    continue;
-                }
-            } else {
+            if self.held[i].is_some() && rng.gen::<f64>() < slip_chance {
+                self.held[i] = None;
+                continue;
+            }
+            if self.held[i].is_none() {
                 let (blo, bhi) = hair.bounds[i];
                 if blo.x > hi.x
                     || blo.y > hi.y
@@ -228,19 +227,25 @@ impl Combing {
                 {
                     continue;
                 }
-                let s = &hair.pos[i * n..(i + 1) * n];
-                self.held[i] = (1..n).find_map(|j| {
-                    sweep(tool, &old, &new, &s[j]).map(|l| {
-                        // hair settles into the middle of the gap it lies in
-                        let gap = ((l.x + tool.half_width) / tool.spacing).floor() + 0.5;
-                        let centre = gap * tool.spacing - tool.half_width;
-                        Held {
-                            at: j,
-                            x: l.x + (centre - l.x) * tool.gap_pull,
-                            z: l.z.clamp(-tool.tine_length, 0.0),
-                        }
-                    })
-                });
+            }
+            // the rootmost particle the row sweeps over holds the strand: where the comb meets
+            // a strand nearer its root than where it holds it, it holds it there instead
+            let limit = self.held[i].map_or(n, |h| h.at);
+            let s = &hair.pos[i * n..(i + 1) * n];
+            let caught = (1..limit).find_map(|j| {
+                sweep(tool, &old, &new, &s[j]).map(|l| {
+                    // hair settles into the middle of the gap it lies in
+                    let gap = ((l.x + tool.half_width) / tool.spacing).floor() + 0.5;
+                    let centre = gap * tool.spacing - tool.half_width;
+                    Held {
+                        at: j,
+                        x: l.x + (centre - l.x) * tool.gap_pull,
+                        z: l.z.clamp(-tool.tine_length, 0.0),
+                    }
+                })
+            });
+            if caught.is_some() {
+                self.held[i] = caught;
             }
             let Some(mut h) = self.held[i] else { continue };
             if !self.is_touched[i] {
@@ -255,11 +260,16 @@ impl Combing {
             let s = &mut hair.pos[i * n..(i + 1) * n];
             let (mut blo, mut bhi) = (s[0], s[0]);
             let mut released = false;
+            let mut slid = false;
+            // a held particle that lags the row by more than this cannot follow it: the
+            // strand is taut and slides through (a strand swinging round its root lags far less)
+            let lag = (0.5 * moved).max(1e-4);
             for j in 1..n {
                 let want = if !released && j == h.at { on_row } else { s[j] };
                 s[j] = crate::hair::follow(&s[j - 1], want, seg, clearance);
-                if !released && j == h.at && (s[j] - on_row).norm() > 0.1 * seg {
-                    // taut: the strand slides through, the next particle comes onto the row
+                if !released && !slid && j == h.at && (s[j] - on_row).norm() > lag {
+                    // the next particle comes onto the row (one per substep)
+                    slid = true;
                     if h.at + 1 < n {
                         h.at += 1;
                     } else {

@@ -184,7 +184,8 @@ pub fn render_face(k: &Intrinsics, pose: &HeadPose, look: &Appearance) -> FaceLa
                         let hu = (nose_height(u + e, v) - nose_height(u - e, v)) / (2.0 * e);
                         let hv = (nose_height(u, v + e) - nose_height(u, v - e)) / (2.0 * e);
                         let (side, down) = head::tangents(phi, lambda);
-                        n = (n - side * hu + down * hv).normalize();
+                        // softened: a full-strength slope shades the underside too darkly
+                        n = (n - (side * hu - down * hv) * 0.6).normalize();
                     }
                     (n, albedo(phi, lambda, look))
                 };
