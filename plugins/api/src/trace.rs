@@ -133,7 +133,7 @@ impl OrientationField {
         params: &TraceParams,
         hint: &RootHint,
     ) -> Option<Strand> {
-        let halves = self.trace_halves(seed, mask, params, hint)?;
+        let halves = self.trace_halves(seed, mask, params, hint, true)?;
         let mut points: Vec<Vec2> = halves.rootward.iter().rev().copied().collect();
         points.push(halves.seed);
         points.extend(halves.tipward);
@@ -149,18 +149,21 @@ impl OrientationField {
         params: &TraceParams,
         hint: &RootHint,
     ) -> Option<Strand> {
-        let halves = self.trace_halves(seed, mask, params, hint)?;
+        let halves = self.trace_halves(seed, mask, params, hint, false)?;
         let mut points = vec![halves.seed];
         points.extend(halves.tipward);
         finish(points, params)
     }
 
+    /// The halves of the trace through `seed`; the rootward one only when `whole` (a directed
+    /// field, or a root map, tells the way to the root without marching all of it).
     fn trace_halves(
         &self,
         seed: Vec2,
         mask: &Mask,
         params: &TraceParams,
         hint: &RootHint,
+        whole: bool,
     ) -> Option<Halves> {
         if !self.angle.same_size(mask) || !self.angle.same_size(&self.confidence) {
             return None;
@@ -172,31 +175,40 @@ impl OrientationField {
         if conf < params.min_confidence {
             return None;
         }
-        let forward = self.march(seed, d0, 1.0, mask, params);
-        let backward = self.march(seed, -d0, -1.0, mask, params);
-        let (rootward, tipward) = if self.directed {
+        let full = params.max_length_px;
+        // sign = +1 marches along d0, −1 against it
+        let march =
+            |sign: f64, length: f64| self.march(seed, d0 * sign, sign, mask, params, length);
+        let end = |half: &[Vec2]| half.last().copied().unwrap_or(seed);
+        let (root_sign, mut along, mut against) = if self.directed {
             // the field points root → tip, so marching against it reaches the root
-            (backward, forward)
+            (-1.0, None, None)
+        } else if let RootHint::Map(_) = hint {
+            // a root map is compared a few steps from the seed, on the seed's own strand
+            let probe = (ROOT_MAP_PROBE_STEPS + 1) as f64 * params.step_px;
+            let rootward_along =
+                hint.is_rootward(&end(&march(1.0, probe)), &end(&march(-1.0, probe)));
+            (if rootward_along { 1.0 } else { -1.0 }, None, None)
         } else {
-            // a root map is compared near the seed, on the seed's own strand; geometric hints
-            // at the ends, where the difference is largest
-            let probe = |half: &[Vec2]| -> Vec2 {
-                let at = match hint {
-                    RootHint::Map(_) => {
-                        half.get(ROOT_MAP_PROBE_STEPS.min(half.len().saturating_sub(1)))
-                    }
-                    _ => half.last(),
-                };
-                at.copied().unwrap_or(seed)
-            };
-            let end_f = probe(&forward);
-            let end_b = probe(&backward);
-            if hint.is_rootward(&end_f, &end_b) {
-                (forward, backward)
+            // geometric hints compare the ends, where the difference is largest
+            let (a, b) = (march(1.0, full), march(-1.0, full));
+            let sign = if hint.is_rootward(&end(&a), &end(&b)) {
+                1.0
             } else {
-                (backward, forward)
-            }
+                -1.0
+            };
+            (sign, Some(a), Some(b))
         };
+        let mut half = |sign: f64| {
+            let done = if sign > 0.0 {
+                along.take()
+            } else {
+                against.take()
+            };
+            done.unwrap_or_else(|| march(sign, full))
+        };
+        let tipward = half(-root_sign);
+        let rootward = if whole { half(root_sign) } else { Vec::new() };
         Some(Halves {
             seed,
             rootward: cut_at_root_jump(seed, rootward, hint),
@@ -204,7 +216,8 @@ impl OrientationField {
         })
     }
 
-    /// Integrates from `start` (not included) along `dir` until a stop rule fires; `sign` is
+    /// Integrates from `start` (not included) along `dir` until a stop rule fires or
+    /// `max_length` is reached; `sign` is
     /// +1 along a directed field's growth direction, −1 against it (unused when undirected).
     fn march(
         &self,
@@ -213,10 +226,11 @@ impl OrientationField {
         sign: f64,
         mask: &Mask,
         params: &TraceParams,
+        max_length: f64,
     ) -> Vec<Vec2> {
         let h = params.step_px;
         let cos_max_turn = params.max_turn_rad.cos();
-        let max_steps = (params.max_length_px / h).ceil() as usize;
+        let max_steps = (max_length / h).ceil() as usize;
         let mut points = Vec::new();
         let mut p = start;
         let mut prev = dir;
@@ -295,7 +309,8 @@ impl OrientationField {
                 continue;
             }
             conf += weight * c;
-            sum += Vec2::new(a.cos(), a.sin()) * (weight * c.max(0.0));
+            let (sin, cos) = a.sin_cos();
+            sum += Vec2::new(cos, sin) * (weight * c.max(0.0));
         }
         if sum.norm() < 1e-9 {
             return None;

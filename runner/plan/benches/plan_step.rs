@@ -18,6 +18,7 @@ fn measure(
 ) {
     let mut times: Vec<Duration> = Vec::with_capacity(REPEATS);
     let mut strokes = 0;
+    let cpu_before = cpu_seconds();
     for i in 0..REPEATS {
         let start = Instant::now();
         let p = plan_avoiding(&frame.input(i as u64), Some(&frame.keep_out), selector, cfg)
@@ -25,18 +26,32 @@ fn measure(
         times.push(start.elapsed());
         strokes += p.strokes.len();
     }
+    let cpu_ms =
+        cpu_seconds().map(|after| (after - cpu_before.unwrap_or(after)) * 1e3 / REPEATS as f64);
     times.sort();
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
     let mean = times.iter().map(|d| ms(*d)).sum::<f64>() / REPEATS as f64;
     println!(
-        "plan step, selector {name:<12} strokes/iteration {}: median {:.2} ms, mean {:.2} ms, min {:.2} ms, max {:.2} ms ({} strokes over {REPEATS} runs)",
+        "plan step, selector {name:<12} strokes/iteration {}: CPU {} ms/step; wall median {:.2} ms, mean {:.2} ms, min {:.2} ms, max {:.2} ms ({} strokes over {REPEATS} runs)",
         cfg.strokes_per_iteration,
+        cpu_ms.map_or("?".into(), |v| format!("{v:.2}")),
         ms(times[REPEATS / 2]),
         mean,
         ms(times[0]),
         ms(times[REPEATS - 1]),
         strokes
     );
+}
+
+/// This process's user + system CPU time (Linux /proc), which other work on a shared
+/// machine does not inflate the way it inflates wall time.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // fields after the parenthesised command name; utime and stime are the 14th and 15th
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = fields.get(11)?.parse::<f64>().ok()? + fields.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0) // USER_HZ is 100 on Linux
 }
 
 fn main() {
