@@ -320,7 +320,11 @@ impl StrandSelector for RootCentric {
                         continue;
                     };
                     let covered = coverage(&s, input);
-                    if best.as_ref().map_or(true, |(c, _, _)| covered > *c) {
+                    let better = match &best {
+                        Some((c, _, _)) => covered > *c,
+                        None => true,
+                    };
+                    if better {
                         best = Some((covered, i, s));
                     }
                 }
