@@ -513,6 +513,46 @@ mod tests {
     }
 
     #[test]
+    fn the_candidate_whose_path_crosses_most_difference_is_combed() {
+        let target = field(false, |_, _| PI / 2.0);
+        let current = field(false, |_, _| 0.0);
+        let mask: Mask = Grid::new(W, H, true);
+        // differences only on the left half
+        let difference = DifferenceMap {
+            values: Grid::from_fn(W, H, |x, _| if x < 100 { 1.0 } else { 0.0 }),
+            score: 0.5,
+            directed: false,
+            mismatched: 0,
+        };
+        let right = Vec2::new(160.0, 30.0);
+        let left = Vec2::new(40.0, 30.0);
+        let candidates = vec![candidate(right, 0), candidate(left, 0)];
+        let trace = TraceParams::default();
+        let input = SelectionInput {
+            current: &current,
+            current_mask: &mask,
+            target: &target,
+            target_mask: &mask,
+            difference: &difference,
+            candidates: &candidates,
+            root_hint: &RootHint::Up,
+            count: 1,
+            seed: 4,
+            trace: &trace,
+        };
+        let chosen = RootCentric::new(RootCentricOptions::default())
+            .select(&input)
+            .unwrap();
+        assert_eq!(chosen[0].root, left);
+        let first_only = RootCentricOptions {
+            candidates_per_stroke: 1,
+            ..RootCentricOptions::default()
+        };
+        let chosen = RootCentric::new(first_only).select(&input).unwrap();
+        assert_eq!(chosen[0].root, right);
+    }
+
+    #[test]
     fn no_target_hair_near_the_root_selects_nothing() {
         let mask_left: Mask = Grid::from_fn(W, H, |x, _| x < 20);
         let target = field(false, |_, _| PI / 2.0);
