@@ -37,6 +37,8 @@ struct Tool {
     contact_gap: f64,
     gap_pull: f64,
     slip: f64,
+    /// How far beyond the rigid line of the tips hair is still caught (soft tines bend).
+    softness: f64,
 }
 
 /// Executes `trajectory` (camera-frame comb poses) on `hair`, whose head is at `pose`, then
@@ -89,6 +91,7 @@ pub fn execute(
         contact_gap: comb.contact_gap / s,
         gap_pull: comb.gap_pull,
         slip,
+        softness: comb.softness / s,
     };
     let substep = comb.substep / s;
     let local: Vec<Isometry3<f64>> = trajectory
@@ -200,7 +203,7 @@ impl Combing {
         let (mut lo, mut hi) = (Vec3::repeat(f64::MAX), Vec3::repeat(f64::MIN));
         for pose in [from, to] {
             for &x in &[-tool.half_width, tool.half_width] {
-                for &z in &[-tool.tine_length, BELOW_TIPS] {
+                for &z in &[-tool.tine_length, tool.softness] {
                     let c = (pose * nalgebra::Point3::new(x, 0.0, z)).coords;
                     lo = lo.inf(&c);
                     hi = hi.sup(&c);
@@ -295,7 +298,7 @@ fn sweep(
     p: &Vec3,
 ) -> Option<nalgebra::Point3<f64>> {
     let l = new * nalgebra::Point3::from(*p);
-    if l.y >= 0.0 || l.x.abs() > tool.half_width || l.z < -tool.tine_length || l.z > BELOW_TIPS {
+    if l.y >= 0.0 || l.x.abs() > tool.half_width || l.z < -tool.tine_length || l.z > tool.softness {
         return None;
     }
     let before = old * nalgebra::Point3::from(*p);
@@ -304,6 +307,3 @@ fn sweep(
 
 /// The highest a held particle rides above the scalp, metres.
 const HELD_HEIGHT: f64 = 0.004;
-
-/// How far beyond the tine tips (into the hair pressed under them) hair still counts as caught.
-const BELOW_TIPS: f64 = 0.002;

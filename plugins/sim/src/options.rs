@@ -74,6 +74,9 @@ pub struct CombOptions {
     pub tine_length: f64,
     /// Distance between tines, metres.
     pub spacing: f64,
+    /// Hair up to this far beyond the line of the tine tips is still caught, metres: soft tines
+    /// bend onto the head (the paper's soft comb), so a comb tilted by a plane fit still combs.
+    pub softness: f64,
     /// The comb touches the hair when its tine tips come this close to the scalp, metres.
     pub contact_gap: f64,
     /// Mean chance per centimetre of comb travel that a held strand slips out of the tines.
@@ -179,6 +182,7 @@ impl Default for CombOptions {
             width: 0.03,
             tine_length: 0.015,
             spacing: 0.003,
+            softness: 0.006,
             contact_gap: 0.006,
             slip: 0.04,
             gap_pull: 0.15,
@@ -253,6 +257,7 @@ pub fn world_option_docs() -> Vec<OptionDoc> {
         d("comb.width", "0.03", "length of the row of tines, metres"),
         d("comb.tine_length", "0.015", "tine length, metres"),
         d("comb.spacing", "0.003", "distance between tines, metres"),
+        d("comb.softness", "0.006", "hair up to this far beyond the tine tips is still caught (soft tines), metres"),
         d("comb.contact_gap", "0.006", "the comb touches the hair when its tips are this close to the scalp, metres"),
         d("comb.slip", "0.04", "mean chance per centimetre of travel that a held strand slips out of the tines [0, 0.9]"),
         d("comb.gap_pull", "0.15", "how strongly caught hair is drawn between the tines [0, 1]"),
@@ -382,6 +387,7 @@ impl WorldOptions {
             "comb.spacing",
             " m (and ≤ comb.width)",
         )?;
+        in_range(c.softness, 0.0, 0.02, "comb.softness", " m")?;
         in_range(c.contact_gap, 0.0, 0.03, "comb.contact_gap", " m")?;
         in_range(c.slip, 0.0, 0.9, "comb.slip", "")?;
         in_range(c.gap_pull, 0.0, 1.0, "comb.gap_pull", "")?;
