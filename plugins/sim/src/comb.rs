@@ -1,11 +1,12 @@
-//! The comb: a rigid row of tines moved through the hair by a trajectory.
+//! The comb: a rigid row of tines (with soft tips) moved through the hair by a trajectory.
 //!
 //! Tool frame (shared with the trajectory crate): origin at the centre of the row of tine tips,
 //! z presses into the head, y is the stroke direction, x = y × z runs along the row. A tine
 //! occupies `z ∈ [-tine_length, 0]` at its x position. While the tips are within `contact_gap`
-//! of the scalp, the row pushes the hair it sweeps into along with it (some slips under the
-//! tines), and follow-the-leader from the root pulls taut strands back through the gaps; when
-//! the comb lifts, the hair is released. Motion along the comb's own z does not carry hair.
+//! of the scalp, the row catches the strands it sweeps over and holds each at its rootmost
+//! crossing; follow-the-leader from the root pulls a taut strand through the gaps one particle
+//! at a time, so it is laid along the comb's path. Held strands may slip out; when the comb
+//! lifts, everything is released. Motion along the comb's own z does not carry hair.
 
 use crate::hair::{normalish, Hair, Physics};
 use crate::head::{self, HeadPose};
