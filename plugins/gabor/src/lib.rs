@@ -1,0 +1,578 @@
+//! Orientation extractor `gabor`: a bank of N Gabor kernels (OpenCV's `getGaborKernel`
+//! convention), per-pixel orientation of the largest |response| in [0, π) (as Chai et al.
+//! 2012 pick it), and a confidence.
+//!
+//! Speed comes from two facts (see `bank` and `fft2`): the responses to all N kernels are
+//! linear combinations of a few angular-harmonic basis responses (a Gabor kernel is smooth in
+//! θ), and those basis responses are computed with FFTs over the hair mask's bounding box only,
+//! two per complex transform. The argmax over the N orientations then runs on mask pixels.
+//!
+//! Confidence, in [0, 1], is the response-weighted orientation coherence — one minus the
+//! circular variance of the orientations θ_i weighted by (|R_i| − min |R|) — times the pixel's
+//! response contrast (max |R| − min |R|) relative to the 90th percentile of the contrast over the
+//! mask, capped at 1. Flat or isotropic texture scores near 0; a clean strand near 0.5–1.
+//!
+//! Optional refinement (as in the hair-modelling literature): the bank is run again on the
+//! confidence map, and a pixel takes the new orientation where its confidence rises.
+
+pub mod argmax;
+pub mod bank;
+pub mod fft2;
+pub mod naive;
+pub mod synthetic;
+
+use argmax::{padded, Evaluator, PixelResult};
+use bank::{decompose, BankParams, Decomposition};
+use fft2::{kernel_pair_spectrum, smooth_size, Fft2, Work};
+use hairloop_api::{
+    parse_options, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin,
+    PluginInfo, RgbImage, StageError, StageKind,
+};
+use rustfft::num_complex::Complex32;
+use serde::Deserialize;
+use std::collections::HashMap;
+use std::f32::consts::PI;
+use std::sync::{Arc, Mutex};
+
+/// Options of orientation extractor `gabor`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaborOptions {
+    /// Number of kernel orientations over [0, π).
+    pub orientations: usize,
+    /// Odd kernel side in pixels.
+    pub kernel_size: usize,
+    /// Gaussian sigma across the strand (OpenCV `sigma`), pixels.
+    pub sigma: f64,
+    /// Wavelength of the cosine (OpenCV `lambd`), pixels.
+    pub lambda: f64,
+    /// Spatial aspect ratio (OpenCV `gamma`): sigma along the strand is sigma / gamma.
+    pub gamma: f64,
+    /// Refinement passes on the confidence map; 0 = none.
+    pub iterations: usize,
+    /// Relative kernel energy the harmonic decomposition may drop; 0 = filter with every
+    /// kernel of the bank (exact, slower).
+    pub tolerance: f64,
+    /// Worker threads; 0 = all cores.
+    pub threads: usize,
+}
+
+impl Default for GaborOptions {
+    fn default() -> Self {
+        // sigma 1.8 across, 2.4 along (gamma 0.75) and a 4 px wavelength: the filter of
+        // Paris et al. 2004, widely reused for hair orientation maps.
+        GaborOptions {
+            orientations: 32,
+            kernel_size: 17,
+            sigma: 1.8,
+            lambda: 4.0,
+            gamma: 0.75,
+            iterations: 0,
+            tolerance: 1e-6,
+            threads: 0,
+        }
+    }
+}
+
+impl GaborOptions {
+    /// Range checks, each naming its key.
+    pub fn check(&self) -> Result<(), StageError> {
+        if !(2..=720).contains(&self.orientations) {
+            return Err(StageError::option(
+                "orientations",
+                format!("must be in 2..=720, got {}", self.orientations),
+            ));
+        }
+        if self.kernel_size.is_multiple_of(2) || !(3..=101).contains(&self.kernel_size) {
+            return Err(StageError::option(
+                "kernel_size",
+                format!("must be odd and in 3..=101, got {}", self.kernel_size),
+            ));
+        }
+        for (key, v, lo, hi) in [
+            ("sigma", self.sigma, 0.1, 50.0),
+            ("lambda", self.lambda, 1.0, 200.0),
+            ("gamma", self.gamma, 0.05, 20.0),
+            ("tolerance", self.tolerance, 0.0, 0.1),
+        ] {
+            if !(v >= lo && v <= hi) {
+                return Err(StageError::option(
+                    key,
+                    format!("must be in [{lo}, {hi}], got {v}"),
+                ));
+            }
+        }
+        if self.iterations > 20 {
+            return Err(StageError::option(
+                "iterations",
+                format!("must be at most 20, got {}", self.iterations),
+            ));
+        }
+        if self.threads > 256 {
+            return Err(StageError::option(
+                "threads",
+                format!("must be at most 256, got {}", self.threads),
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn bank_params(&self) -> BankParams {
+        BankParams {
+            orientations: self.orientations,
+            kernel_size: self.kernel_size,
+            sigma: self.sigma,
+            lambda: self.lambda,
+            gamma: self.gamma,
+        }
+    }
+}
+
+/// The per-pixel result of one pass of the bank over a gray image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BankResponse {
+    /// Index of the kernel with the largest |response| (its wave direction is iπ/N); 0 off-mask.
+    pub bin: Grid<u16>,
+    /// Response-weighted orientation coherence in [0, 1]; 0 off-mask.
+    pub coherence: Grid<f32>,
+    /// max |R| − min |R| over the bank; 0 off-mask.
+    pub contrast: Grid<f32>,
+}
+
+/// Transposed spectra of the basis kernel pairs for one FFT size.
+type Spectra = Arc<Vec<Vec<Complex32>>>;
+
+/// A prepared bank: its decomposition, and kernel spectra cached per FFT size, so repeated
+/// calls (every iteration of a run) skip that work.
+pub struct GaborBank {
+    options: GaborOptions,
+    decomposition: Decomposition,
+    spectra: Mutex<HashMap<(usize, usize), Spectra>>,
+}
+
+impl std::fmt::Debug for GaborBank {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("GaborBank")
+            .field("options", &self.options)
+            .field("filters", &self.decomposition.basis.len())
+            .finish()
+    }
+}
+
+impl GaborBank {
+    pub fn new(options: GaborOptions) -> Result<Self, StageError> {
+        options.check()?;
+        let decomposition = decompose(&options.bank_params(), options.tolerance);
+        Ok(GaborBank {
+            options,
+            decomposition,
+            spectra: Mutex::new(HashMap::new()),
+        })
+    }
+
+    pub fn options(&self) -> &GaborOptions {
+        &self.options
+    }
+
+    /// Number of images filtered per pass (2M + 1, or N when the bank is used directly).
+    pub fn filters(&self) -> usize {
+        self.decomposition.basis.len()
+    }
+
+    fn threads(&self) -> usize {
+        match self.options.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+    }
+
+    /// The orientation field of an RGB image over `mask` (see the crate docs).
+    pub fn field(&self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        if !rgb.same_size(mask) {
+            return Err(StageError::input(format!(
+                "orientation `gabor`: image is {}x{} but the mask is {}x{}",
+                rgb.width(),
+                rgb.height(),
+                mask.width(),
+                mask.height()
+            )));
+        }
+        self.field_of_gray(&rgb.to_gray(), mask)
+    }
+
+    /// The orientation field of a gray image (any scale) over `mask`.
+    pub fn field_of_gray(
+        &self,
+        gray: &Grid<f32>,
+        mask: &Mask,
+    ) -> Result<OrientationField, StageError> {
+        if !gray.same_size(mask) {
+            return Err(StageError::input(format!(
+                "orientation `gabor`: image is {}x{} but the mask is {}x{}",
+                gray.width(),
+                gray.height(),
+                mask.width(),
+                mask.height()
+            )));
+        }
+        if gray.data().iter().any(|v| !v.is_finite()) {
+            return Err(StageError::input(
+                "orientation `gabor`: the image has non-finite values",
+            ));
+        }
+        let n = self.options.orientations;
+        let response = self.respond(gray, mask);
+        let mut field = to_field(&response, mask, n);
+        for _ in 0..self.options.iterations {
+            let again = self.respond(&field.confidence, mask);
+            let refined = to_field(&again, mask, n);
+            for i in 0..mask.len() {
+                if refined.confidence.data()[i] > field.confidence.data()[i] {
+                    field.angle.data_mut()[i] = refined.angle.data()[i];
+                    field.confidence.data_mut()[i] = refined.confidence.data()[i];
+                }
+            }
+        }
+        Ok(field)
+    }
+
+    /// One pass of the bank: argmax kernel, coherence and contrast at every mask pixel.
+    pub fn respond(&self, gray: &Grid<f32>, mask: &Mask) -> BankResponse {
+        let (w, h) = (gray.width(), gray.height());
+        let mut out = BankResponse {
+            bin: Grid::new(w, h, 0),
+            coherence: Grid::new(w, h, 0.0),
+            contrast: Grid::new(w, h, 0.0),
+        };
+        let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+            return out;
+        };
+        let (bw, bh) = (x1 - x0, y1 - y0);
+        let r = self.options.kernel_size / 2;
+        let (fw, fh) = (smooth_size(bw + 2 * r), smooth_size(bh + 2 * r));
+        let fft = Fft2::new(fw, fh);
+
+        // The window around the box, with OpenCV's default border (reflect-101) off the image.
+        let mut data = vec![Complex32::new(0.0, 0.0); fw * fh];
+        for wy in 0..bh + 2 * r {
+            let sy = reflect101(y0 as i64 - r as i64 + wy as i64, h);
+            for wx in 0..bw + 2 * r {
+                let sx = reflect101(x0 as i64 - r as i64 + wx as i64, w);
+                data[wy * fw + wx].re = *gray.get(sx, sy);
+            }
+        }
+        let mut work = Work::default();
+        let mut spectrum = vec![Complex32::new(0.0, 0.0); fw * fh];
+        fft.forward(&mut data, &mut spectrum, &mut work);
+        drop(data);
+
+        let kernels = self.kernel_spectra(&fft);
+        let filters = self.decomposition.basis.len();
+        let plane = bw * bh;
+        let mut planes = vec![0.0f32; filters * plane];
+        let threads = self.threads().min(kernels.len()).max(1);
+        let scale = 1.0 / (fw * fh) as f32;
+        {
+            // Pair p fills planes 2p and 2p + 1; workers take pairs round-robin.
+            let mut chunks: Vec<(usize, &mut [f32])> =
+                planes.chunks_mut(2 * plane).enumerate().collect();
+            let mut groups: Vec<Vec<(usize, &mut [f32])>> =
+                (0..threads).map(|_| Vec::new()).collect();
+            for (k, c) in chunks.drain(..).enumerate() {
+                groups[k % threads].push(c);
+            }
+            let spectrum = &spectrum;
+            let kernels = &kernels;
+            let fft = &fft;
+            std::thread::scope(|s| {
+                for group in groups {
+                    s.spawn(move || {
+                        let mut work = Work::default();
+                        let mut product = vec![Complex32::new(0.0, 0.0); fw * fh];
+                        let mut filtered = vec![Complex32::new(0.0, 0.0); fw * fh];
+                        for (pair, chunk) in group {
+                            for ((p, a), b) in product.iter_mut().zip(spectrum).zip(&kernels[pair])
+                            {
+                                *p = a * b;
+                            }
+                            fft.inverse(&mut product, &mut filtered, &mut work);
+                            let (re, im) = chunk.split_at_mut(plane.min(chunk.len()));
+                            for y in 0..bh {
+                                let row = &filtered[(y + r) * fw + r..(y + r) * fw + r + bw];
+                                for (x, v) in row.iter().enumerate() {
+                                    re[y * bw + x] = v.re * scale;
+                                    if !im.is_empty() {
+                                        im[y * bw + x] = v.im * scale;
+                                    }
+                                }
+                            }
+                        }
+                    });
+                }
+            });
+        }
+
+        self.argmax(&planes, mask, (x0, y0, bw, bh), &mut out);
+        out
+    }
+
+    /// Kernel spectra for this FFT size, from the cache or computed (in parallel).
+    fn kernel_spectra(&self, fft: &Fft2) -> Spectra {
+        let key = (fft.width, fft.height);
+        if let Some(s) = self
+            .spectra
+            .lock()
+            .map(|m| m.get(&key).cloned())
+            .ok()
+            .flatten()
+        {
+            return s;
+        }
+        let basis = &self.decomposition.basis;
+        let pairs = basis.len().div_ceil(2);
+        let threads = self.threads().min(pairs).max(1);
+        let mut results: Vec<Option<Vec<Complex32>>> = vec![None; pairs];
+        std::thread::scope(|s| {
+            let handles: Vec<_> = (0..threads)
+                .map(|t| {
+                    s.spawn(move || {
+                        let mut work = Work::default();
+                        (t..pairs)
+                            .step_by(threads)
+                            .map(|p| {
+                                let spec = kernel_pair_spectrum(
+                                    fft,
+                                    &basis[2 * p],
+                                    basis.get(2 * p + 1),
+                                    &mut work,
+                                );
+                                (p, spec)
+                            })
+                            .collect::<Vec<_>>()
+                    })
+                })
+                .collect();
+            for h in handles {
+                for (p, spec) in h.join().expect("kernel spectrum worker panicked") {
+                    results[p] = Some(spec);
+                }
+            }
+        });
+        let spectra = Arc::new(results.into_iter().map(|s| s.unwrap_or_default()).collect());
+        if let Ok(mut cache) = self.spectra.lock() {
+            // A run alternates between a few mask sizes; keep the cache small.
+            if cache.len() >= 8 {
+                cache.clear();
+            }
+            cache.insert(key, Arc::clone(&spectra));
+        }
+        spectra
+    }
+
+    /// Per-pixel argmax over the bank from the filtered planes of the box (x0, y0, bw, bh).
+    fn argmax(
+        &self,
+        planes: &[f32],
+        mask: &Mask,
+        (x0, y0, bw, bh): (usize, usize, usize, usize),
+        out: &mut BankResponse,
+    ) {
+        let filters = self.decomposition.basis.len();
+        let plane = bw * bh;
+        let w = mask.width();
+        let evaluator = Evaluator::new(
+            self.options.orientations,
+            filters,
+            &self.decomposition.weights,
+        );
+        // Rows of the box, split into one band per worker.
+        let threads = self.threads().min(bh).max(1);
+        let band = bh.div_ceil(threads);
+        let mut results = vec![PixelResult::default(); plane];
+        std::thread::scope(|s| {
+            for (t, chunk) in results.chunks_mut(band * bw).enumerate() {
+                let evaluator = &evaluator;
+                s.spawn(move || {
+                    let stride = padded(bw);
+                    let mut seg = vec![0.0f32; filters * stride];
+                    for ly in 0..chunk.len() / bw {
+                        let y = t * band + ly;
+                        let mrow = &mask.data()[(y0 + y) * w + x0..(y0 + y) * w + x0 + bw];
+                        let (Some(first), Some(last)) =
+                            (mrow.iter().position(|&m| m), mrow.iter().rposition(|&m| m))
+                        else {
+                            continue;
+                        };
+                        // this row's mask span of every plane, side by side
+                        let len = last + 1 - first;
+                        for j in 0..filters {
+                            let src = &planes[j * plane + y * bw + first..][..len];
+                            seg[j * stride..j * stride + len].copy_from_slice(src);
+                        }
+                        evaluator.run(&seg, stride, len, &mut chunk[ly * bw + first..][..len]);
+                    }
+                });
+            }
+        });
+        for y in 0..bh {
+            for x in 0..bw {
+                let (gx, gy) = (x0 + x, y0 + y);
+                if *mask.get(gx, gy) {
+                    let r = results[y * bw + x];
+                    *out.bin.get_mut(gx, gy) = r.bin;
+                    *out.coherence.get_mut(gx, gy) = r.coherence;
+                    *out.contrast.get_mut(gx, gy) = r.contrast;
+                }
+            }
+        }
+    }
+}
+
+/// Strand orientation from a bank response: the strand runs across the kernel's wave
+/// direction, so θ = bin·π/N + π/2 (mod π). Confidence as in the crate docs.
+fn to_field(response: &BankResponse, mask: &Mask, orientations: usize) -> OrientationField {
+    let (w, h) = (mask.width(), mask.height());
+    let mut contrasts: Vec<f32> = mask
+        .data()
+        .iter()
+        .zip(response.contrast.data())
+        .filter(|(m, _)| **m)
+        .map(|(_, c)| *c)
+        .collect();
+    let reference = if contrasts.is_empty() {
+        0.0
+    } else {
+        let k = (contrasts.len() - 1) * 9 / 10;
+        *contrasts.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1
+    };
+    let mut field = OrientationField::empty(w, h, false);
+    for i in 0..mask.len() {
+        if !mask.data()[i] {
+            continue;
+        }
+        let theta = response.bin.data()[i] as f32 * PI / orientations as f32 + PI / 2.0;
+        field.angle.data_mut()[i] = hairloop_api::orientation::wrap(theta, PI);
+        let strength = if reference > 0.0 {
+            (response.contrast.data()[i] / reference).min(1.0)
+        } else {
+            0.0
+        };
+        field.confidence.data_mut()[i] = response.coherence.data()[i] * strength;
+    }
+    field
+}
+
+/// Bounding box [x0, x1) × [y0, y1) of the mask's true cells, `None` when it has none.
+fn bounding_box(mask: &Mask) -> Option<(usize, usize, usize, usize)> {
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for (y, row) in mask.rows().enumerate() {
+        if let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) {
+            x0 = x0.min(a);
+            x1 = x1.max(b + 1);
+            y0 = y0.min(y);
+            y1 = y + 1;
+        }
+    }
+    (x0 != usize::MAX).then_some((x0, y0, x1, y1))
+}
+
+/// OpenCV's BORDER_REFLECT_101: …, 2, 1 | 0, 1, 2, …, n−1 | n−2, …
+pub fn reflect101(i: i64, n: usize) -> usize {
+    if n == 1 {
+        return 0;
+    }
+    let period = 2 * (n as i64 - 1);
+    let m = i.rem_euclid(period);
+    (if m < n as i64 { m } else { period - m }) as usize
+}
+
+/// The Gabor orientation field of `rgb` over `mask` (the CLI's entry point).
+pub fn gabor_field(
+    rgb: &RgbImage,
+    mask: &Mask,
+    params: &GaborOptions,
+) -> Result<OrientationField, StageError> {
+    GaborBank::new(params.clone())?.field(rgb, mask)
+}
+
+/// The extractor a run builds: one prepared bank reused every iteration.
+#[derive(Debug)]
+pub struct GaborExtractor {
+    bank: GaborBank,
+}
+
+impl GaborExtractor {
+    pub fn new(options: GaborOptions) -> Result<Self, StageError> {
+        Ok(GaborExtractor {
+            bank: GaborBank::new(options)?,
+        })
+    }
+}
+
+impl OrientationExtractor for GaborExtractor {
+    fn extract(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        self.bank.field(rgb, mask)
+    }
+}
+
+/// The plugins of this crate: orientation extractor `gabor`.
+pub fn plugins() -> Vec<Plugin> {
+    let d = GaborOptions::default();
+    let mut gabor = Plugin::new(
+        PluginInfo {
+            name: "gabor".into(),
+            kind: StageKind::Orientation,
+            description: "Gabor filter bank: argmax orientation in [0, π) and a confidence".into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            options: vec![
+                OptionDoc::new(
+                    "orientations",
+                    &d.orientations.to_string(),
+                    "kernels over [0, π) (2..=720); the field is quantised to π/orientations",
+                ),
+                OptionDoc::new(
+                    "kernel_size",
+                    &d.kernel_size.to_string(),
+                    "odd kernel side, px",
+                ),
+                OptionDoc::new(
+                    "sigma",
+                    &format!("{:?}", d.sigma),
+                    "Gaussian sigma across the strand, px (OpenCV sigma)",
+                ),
+                OptionDoc::new(
+                    "lambda",
+                    &format!("{:?}", d.lambda),
+                    "cosine wavelength, px (OpenCV lambd)",
+                ),
+                OptionDoc::new(
+                    "gamma",
+                    &format!("{:?}", d.gamma),
+                    "aspect ratio; sigma along the strand = sigma / gamma (OpenCV gamma)",
+                ),
+                OptionDoc::new(
+                    "iterations",
+                    &d.iterations.to_string(),
+                    "refinement passes of the bank on the confidence map (0 = none)",
+                ),
+                OptionDoc::new(
+                    "tolerance",
+                    &format!("{:e}", d.tolerance),
+                    "kernel energy the angular-harmonic decomposition may drop; 0 = exact bank",
+                ),
+                OptionDoc::new(
+                    "threads",
+                    &d.threads.to_string(),
+                    "worker threads; 0 = all cores",
+                ),
+            ],
+        },
+        Factory::Orientation,
+        |o: GaborOptions, _| Ok(Box::new(GaborExtractor::new(o)?) as Box<dyn OrientationExtractor>),
+    );
+    gabor.validate = Arc::new(|t| parse_options::<GaborOptions>(t)?.check());
+    vec![gabor]
+}
+
+#[cfg(test)]
+mod tests;
