@@ -86,7 +86,7 @@ impl<const D: usize> GridIndex<D> {
             let mut key = home;
             let mut rest = offset;
             for k in key.iter_mut() {
-                *k += (rest % 3) as i64 - 1;
+                *k = k.saturating_add((rest % 3) as i64 - 1);
                 rest /= 3;
             }
             if let Some(members) = self.cells.get(&key) {
@@ -200,6 +200,12 @@ mod tests {
             assert_eq!(fast, brute_force(&points, eps, min_points), "trial {trial}");
             check_core_connectivity(&points, eps, min_points, &fast);
         }
+    }
+
+    #[test]
+    fn extreme_coordinates_do_not_overflow_the_grid() {
+        let points = [[1e300, -1e300], [1e300, -1e300], [0.0, 0.0]];
+        assert_eq!(dbscan(&points, 1e-6, 2), vec![Some(0), Some(0), None]);
     }
 
     #[test]

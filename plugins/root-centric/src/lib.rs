@@ -81,8 +81,8 @@ impl RootCentricOptions {
         if !(self.direction_weight >= 0.0 && self.direction_weight <= 100.0) {
             return bad("direction_weight", &self.direction_weight, "0 to 100");
         }
-        if !(self.eps > 0.0 && self.eps <= 100.0) {
-            return bad("eps", &self.eps, "0 < eps ≤ 100");
+        if !(self.eps >= 1e-6 && self.eps <= 100.0) {
+            return bad("eps", &self.eps, "1e-6 to 100");
         }
         if !(1..=10_000).contains(&self.min_points) {
             return bad("min_points", &self.min_points, "1 to 10000");
