@@ -1,0 +1,360 @@
+//! Aligner `haar`: OpenCV Haar cascades find the face and its two eyes in the target and in the
+//! current frame; the similarity taking the target's eye centres onto the current ones is the
+//! alignment (paper eq. 1). A frame where the face or an eye is not found is an error naming
+//! which frame and what was missing, never a silent identity.
+//!
+//! Cascade files default to those Debian's `opencv-data` installs under
+//! `/usr/share/opencv4/haarcascades`; relative paths resolve against the experiment's folder.
+
+use hairloop_api::{
+    parse_options, Aligner, Factory, Landmarks, Observation, OptionDoc, Plugin, PluginInfo,
+    RgbImage, Similarity, StageContext, StageError, StageKind, Vec2,
+};
+use opencv::core::{Mat, Rect, Size, Vector};
+use opencv::objdetect::{CascadeClassifier, CascadeClassifierTrait};
+use opencv::prelude::*;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// Where Debian's `opencv-data` puts the cascades.
+pub const DEBIAN_CASCADES: &str = "/usr/share/opencv4/haarcascades";
+
+/// Options of aligner `haar`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct HaarOptions {
+    /// Face cascade file.
+    pub face_cascade: PathBuf,
+    /// Eye cascade file.
+    pub eye_cascade: PathBuf,
+    /// Image pyramid step of the detector (> 1).
+    pub scale_factor: f64,
+    /// Neighbouring detections a face needs to count.
+    pub face_min_neighbors: i32,
+    /// Neighbouring detections an eye needs to count.
+    pub eye_min_neighbors: i32,
+    /// Smallest face, as a fraction of the image's shorter side.
+    pub min_face_fraction: f64,
+}
+
+impl Default for HaarOptions {
+    fn default() -> Self {
+        HaarOptions {
+            face_cascade: Path::new(DEBIAN_CASCADES).join("haarcascade_frontalface_default.xml"),
+            eye_cascade: Path::new(DEBIAN_CASCADES).join("haarcascade_eye.xml"),
+            scale_factor: 1.1,
+            face_min_neighbors: 5,
+            eye_min_neighbors: 3,
+            min_face_fraction: 0.15,
+        }
+    }
+}
+
+impl HaarOptions {
+    pub fn check(&self) -> Result<(), StageError> {
+        if !(self.scale_factor > 1.0 && self.scale_factor <= 2.0) {
+            return Err(StageError::option(
+                "scale_factor",
+                format!("must be in (1, 2], got {}", self.scale_factor),
+            ));
+        }
+        for (key, v) in [
+            ("face_min_neighbors", self.face_min_neighbors),
+            ("eye_min_neighbors", self.eye_min_neighbors),
+        ] {
+            if !(0..=50).contains(&v) {
+                return Err(StageError::option(
+                    key,
+                    format!("must be in 0..=50, got {v}"),
+                ));
+            }
+        }
+        if !(self.min_face_fraction > 0.0 && self.min_face_fraction <= 1.0) {
+            return Err(StageError::option(
+                "min_face_fraction",
+                format!("must be in (0, 1], got {}", self.min_face_fraction),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// A face found in an image: its box (x, y, width, height) and eye centres, in pixels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaceEyes {
+    pub face: [i32; 4],
+    /// The eye with the smaller x (`Landmarks::LEFT_EYE`).
+    pub left_eye: Vec2,
+    pub right_eye: Vec2,
+}
+
+impl FaceEyes {
+    /// As landmarks (`left_eye`, `right_eye`).
+    pub fn landmarks(&self) -> Landmarks {
+        let mut l = Landmarks::default();
+        l.insert(Landmarks::LEFT_EYE, self.left_eye);
+        l.insert(Landmarks::RIGHT_EYE, self.right_eye);
+        l
+    }
+}
+
+/// Both cascades, loaded.
+pub struct HaarDetector {
+    options: HaarOptions,
+    face: CascadeClassifier,
+    eye: CascadeClassifier,
+}
+
+impl std::fmt::Debug for HaarDetector {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("HaarDetector")
+            .field("options", &self.options)
+            .finish()
+    }
+}
+
+fn cv(what: &str) -> impl Fn(opencv::Error) -> StageError + '_ {
+    move |e| StageError::runtime(format!("aligner `haar`: OpenCV failed to {what}: {e}"))
+}
+
+fn load_cascade(key: &str, path: &Path) -> Result<CascadeClassifier, StageError> {
+    if !path.is_file() {
+        return Err(StageError::option(
+            key,
+            format!(
+                "cascade file {} does not exist (Debian's opencv-data installs them under {})",
+                path.display(),
+                DEBIAN_CASCADES
+            ),
+        ));
+    }
+    let text = path.to_str().ok_or_else(|| {
+        StageError::option(key, format!("path {} is not valid UTF-8", path.display()))
+    })?;
+    let c = CascadeClassifier::new(text).map_err(cv("load a cascade"))?;
+    if c.empty().map_err(cv("load a cascade"))? {
+        return Err(StageError::option(
+            key,
+            format!("{} is not a cascade OpenCV can read", path.display()),
+        ));
+    }
+    Ok(c)
+}
+
+impl HaarDetector {
+    /// Loads the cascades; relative paths resolve against `base_dir`.
+    pub fn new(options: HaarOptions, base_dir: &Path) -> Result<Self, StageError> {
+        options.check()?;
+        let face = load_cascade("face_cascade", &base_dir.join(&options.face_cascade))?;
+        let eye = load_cascade("eye_cascade", &base_dir.join(&options.eye_cascade))?;
+        Ok(HaarDetector { options, face, eye })
+    }
+
+    /// The largest face of `rgb` and its eyes. `which` names the frame in errors.
+    pub fn detect(&mut self, rgb: &RgbImage, which: &str) -> Result<FaceEyes, StageError> {
+        let (w, h) = (rgb.width() as i32, rgb.height() as i32);
+        if w < 24 || h < 24 {
+            return Err(StageError::input(format!(
+                "aligner `haar`: the {which} image is {w}x{h}, too small to find a face in"
+            )));
+        }
+        let gray: Vec<u8> = rgb
+            .data()
+            .iter()
+            .map(|p| {
+                (0.299 * p[0] as f32 + 0.587 * p[1] as f32 + 0.114 * p[2] as f32).round() as u8
+            })
+            .collect();
+        let equalized = equalize(&gray, w, h)?;
+        let min_side = (self.options.min_face_fraction * w.min(h) as f64) as i32;
+        let faces = detect(
+            &mut self.face,
+            &equalized,
+            w,
+            h,
+            self.options.scale_factor,
+            self.options.face_min_neighbors,
+            min_side.max(24),
+        )?;
+        let face = faces
+            .into_iter()
+            .max_by_key(|r| r.width * r.height)
+            .ok_or_else(|| {
+                StageError::input(format!(
+                    "aligner `haar`: no face found in the {which} image ({w}x{h}); the face must \
+                     be frontal and at least {min_side} px wide (option min_face_fraction)"
+                ))
+            })?;
+        // Eyes lie in the upper part of the face box: search there only.
+        let band_h = (face.height * 6 / 10).max(1);
+        let mut band = Vec::with_capacity((face.width * band_h) as usize);
+        for y in face.y..face.y + band_h {
+            let row = (y * w + face.x) as usize;
+            band.extend_from_slice(&equalized[row..row + face.width as usize]);
+        }
+        let eyes = detect(
+            &mut self.eye,
+            &band,
+            face.width,
+            band_h,
+            self.options.scale_factor,
+            self.options.eye_min_neighbors,
+            (face.width / 10).max(8),
+        )?;
+        let centre = |r: &Rect| {
+            Vec2::new(
+                (face.x + r.x) as f64 + r.width as f64 / 2.0 - 0.5,
+                (face.y + r.y) as f64 + r.height as f64 / 2.0 - 0.5,
+            )
+        };
+        let mid = face.x as f64 + face.width as f64 / 2.0;
+        // The largest detection on each side of the face's midline.
+        let pick = |left: bool| {
+            eyes.iter()
+                .filter(|r| (centre(r).x < mid) == left)
+                .max_by_key(|r| r.width * r.height)
+                .map(centre)
+        };
+        let face_box = [face.x, face.y, face.width, face.height];
+        match (pick(true), pick(false)) {
+            (Some(left_eye), Some(right_eye)) => Ok(FaceEyes {
+                face: face_box,
+                left_eye,
+                right_eye,
+            }),
+            (l, r) => Err(StageError::input(format!(
+                "aligner `haar`: found a face at {face_box:?} in the {which} image but not {}; \
+                 try a lower eye_min_neighbors, or aligner `landmarks`",
+                match (l, r) {
+                    (None, None) => "its eyes",
+                    (None, _) => "its left eye",
+                    _ => "its right eye",
+                }
+            ))),
+        }
+    }
+}
+
+fn equalize(gray: &[u8], w: i32, h: i32) -> Result<Vec<u8>, StageError> {
+    let src = Mat::new_rows_cols_with_data(h, w, gray).map_err(cv("wrap an image"))?;
+    let mut dst = Mat::default();
+    opencv::imgproc::equalize_hist(&src, &mut dst).map_err(cv("equalise a histogram"))?;
+    Ok(dst.data_bytes().map_err(cv("read an image"))?.to_vec())
+}
+
+fn detect(
+    cascade: &mut CascadeClassifier,
+    gray: &[u8],
+    w: i32,
+    h: i32,
+    scale_factor: f64,
+    min_neighbors: i32,
+    min_side: i32,
+) -> Result<Vec<Rect>, StageError> {
+    let src = Mat::new_rows_cols_with_data(h, w, gray).map_err(cv("wrap an image"))?;
+    let mut found = Vector::<Rect>::new();
+    cascade
+        .detect_multi_scale(
+            &src,
+            &mut found,
+            scale_factor,
+            min_neighbors,
+            0,
+            Size::new(min_side, min_side),
+            Size::new(0, 0),
+        )
+        .map_err(cv("run a cascade"))?;
+    Ok(found.to_vec())
+}
+
+/// The similarity taking segment (a0, a1) onto (b0, b1) exactly.
+pub fn similarity_from_pairs(a0: Vec2, a1: Vec2, b0: Vec2, b1: Vec2) -> Option<Similarity> {
+    let (va, vb) = (a1 - a0, b1 - b0);
+    if va.norm() < 1e-9 || vb.norm() < 1e-9 {
+        return None;
+    }
+    let scale = vb.norm() / va.norm();
+    let angle = vb.y.atan2(vb.x) - va.y.atan2(va.x);
+    let rotation = hairloop_api::nalgebra::Rotation2::new(angle);
+    let translation = b0 - scale * (rotation * a0);
+    Some(Similarity::new(translation, angle, scale))
+}
+
+/// Aligner `haar`.
+#[derive(Debug)]
+pub struct HaarAligner {
+    detector: HaarDetector,
+}
+
+impl HaarAligner {
+    pub fn new(options: HaarOptions, ctx: &StageContext) -> Result<Self, StageError> {
+        Ok(HaarAligner {
+            detector: HaarDetector::new(options, &ctx.base_dir)?,
+        })
+    }
+}
+
+impl Aligner for HaarAligner {
+    fn align(
+        &mut self,
+        target: &Observation,
+        current: &Observation,
+    ) -> Result<Similarity, StageError> {
+        let t = self.detector.detect(&target.rgb, "target")?;
+        let c = self.detector.detect(&current.rgb, "current")?;
+        similarity_from_pairs(t.left_eye, t.right_eye, c.left_eye, c.right_eye).ok_or_else(|| {
+            StageError::input("aligner `haar`: the two eye centres coincide in one frame")
+        })
+    }
+}
+
+/// The plugins of this crate: aligner `haar`.
+pub fn plugins() -> Vec<Plugin> {
+    let d = HaarOptions::default();
+    let mut haar = Plugin::new(
+        PluginInfo {
+            name: "haar".into(),
+            kind: StageKind::Aligner,
+            description: "OpenCV Haar cascades for face and eyes; eye centres give the similarity"
+                .into(),
+            version: env!("CARGO_PKG_VERSION").into(),
+            options: vec![
+                OptionDoc::new(
+                    "face_cascade",
+                    &format!("{:?}", d.face_cascade.display().to_string()),
+                    "face cascade XML (relative paths: from the experiment file's folder)",
+                ),
+                OptionDoc::new(
+                    "eye_cascade",
+                    &format!("{:?}", d.eye_cascade.display().to_string()),
+                    "eye cascade XML",
+                ),
+                OptionDoc::new(
+                    "scale_factor",
+                    &format!("{:?}", d.scale_factor),
+                    "detector pyramid step, in (1, 2]",
+                ),
+                OptionDoc::new(
+                    "face_min_neighbors",
+                    &d.face_min_neighbors.to_string(),
+                    "neighbouring detections a face needs",
+                ),
+                OptionDoc::new(
+                    "eye_min_neighbors",
+                    &d.eye_min_neighbors.to_string(),
+                    "neighbouring detections an eye needs",
+                ),
+                OptionDoc::new(
+                    "min_face_fraction",
+                    &format!("{:?}", d.min_face_fraction),
+                    "smallest face, as a fraction of the image's shorter side",
+                ),
+            ],
+        },
+        Factory::Aligner,
+        |o: HaarOptions, ctx| Ok(Box::new(HaarAligner::new(o, ctx)?) as Box<dyn Aligner>),
+    );
+    haar.validate = Arc::new(|t| parse_options::<HaarOptions>(t)?.check());
+    vec![haar]
+}
