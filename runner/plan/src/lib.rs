@@ -200,11 +200,11 @@ impl PlanningConfig {
 #[derive(Clone, Copy, Debug)]
 pub struct PlanInput<'a> {
     pub current: &'a OrientationField,
-    /// The current hair mask strands are traced within. Best before erosion: the difference
-    /// map already says where differences count, and erosion would cut strands short and
-    /// move their roots off the scalp.
+    /// The current hair mask strands are traced within (and the comb's lead-in kept on):
+    /// the eroded mask M' of the paper, or the mask before erosion for longer strands whose
+    /// roots lie nearer the scalp.
     pub current_mask: &'a Mask,
-    /// The aligned target's field and hair mask (before erosion, as for `current_mask`).
+    /// The aligned target's field and hair mask (eroded or not, as for `current_mask`).
     pub target: &'a OrientationField,
     pub target_mask: &'a Mask,
     pub difference: &'a DifferenceMap,
