@@ -42,7 +42,8 @@ pub struct PlanningConfig {
     pub bezier_degree: usize,
     /// Spacing of the stroke's points, pixels. Default 2.
     pub stroke_spacing_px: f64,
-    /// Strokes shorter than this once cut at the keep-out zone are dropped, pixels. Default 10.
+    /// Strokes shorter than this (after any cut at the keep-out zone) are dropped, pixels.
+    /// Default 10.
     pub min_stroke_length_px: f64,
     /// Strand tracing (`[planning.trace]`).
     pub trace: TraceParams,
@@ -185,7 +186,7 @@ impl PlanningConfig {
             OptionDoc::new(
                 "min_stroke_length_px",
                 "10.0",
-                "strokes shorter than this once cut at the keep-out zone are dropped, pixels",
+                "strokes shorter than this (after any keep-out cut) are dropped, pixels",
             ),
         ];
         docs.extend(TraceParams::option_docs().into_iter().map(|d| OptionDoc {
@@ -224,8 +225,8 @@ pub struct Plan {
     pub selections: Vec<Selection>,
     /// The comb strokes, in execution order, each with its [`StrokeOrigin`].
     pub strokes: Vec<Stroke>,
-    /// Selections that gave no stroke: a path without length, or shorter than
-    /// `min_stroke_length_px` once cut at the keep-out zone.
+    /// Selections that gave no stroke: a path without length, or a stroke shorter than
+    /// `min_stroke_length_px` (after any cut at the keep-out zone).
     pub dropped: usize,
 }
 
