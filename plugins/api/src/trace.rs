@@ -4,7 +4,8 @@
 //! field's sign is chosen by continuity with the previous step; a directed field's sign is
 //! its own (root → tip). Integration stops outside the mask, at low confidence, at a sharp
 //! turn, or at the maximum length; the strand is returned root first, resampled at even
-//! arc length.
+//! arc length. With a per-pixel root map from the world, a jump in the map ends the strand at
+//! its own root rather than on hair lying over it.
 
 use crate::grid::Mask;
 use crate::observation::RootHint;
@@ -217,8 +218,8 @@ impl OrientationField {
     }
 
     /// Integrates from `start` (not included) along `dir` until a stop rule fires or
-    /// `max_length` is reached; `sign` is
-    /// +1 along a directed field's growth direction, −1 against it (unused when undirected).
+    /// `max_length` is reached. `sign` is +1 along a directed field's growth direction and −1
+    /// against it (unused when undirected).
     fn march(
         &self,
         start: Vec2,
