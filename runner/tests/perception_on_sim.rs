@@ -1,0 +1,115 @@
+//! Perception on simulator renders: the Gabor field against the simulator's ground truth, and
+//! landmark alignment of a target rendered with a known head shift, roll and scale.
+
+use hairloop_align::{LandmarkAligner, LandmarkOptions};
+use hairloop_api::nalgebra::Point2;
+use hairloop_api::orientation::angular_distance;
+use hairloop_api::{Aligner, Observation, World};
+use hairloop_gabor::{gabor_field, GaborOptions};
+use hairloop_sim::{SimWorld, WorldOptions};
+
+fn world(extra: &str) -> SimWorld {
+    let table: toml::Table = toml::from_str(extra).unwrap();
+    SimWorld::new(WorldOptions::parse(&table).unwrap(), 7).unwrap()
+}
+
+/// Gabor parameters for the simulator's renders: the default 4 px wavelength, elongated along
+/// the strand (sigma 2 across, 5 along) to average the renderer's pixel noise. With the
+/// defaults (Paris et al.'s sigma 1.8, gamma 0.75) the error on confident pixels is ~24°.
+fn sim_gabor() -> GaborOptions {
+    GaborOptions {
+        kernel_size: 17,
+        sigma: 2.0,
+        lambda: 4.0,
+        gamma: 0.4,
+        ..GaborOptions::default()
+    }
+}
+
+/// Mean undirected angular error (degrees) of the Gabor field against the ground truth over
+/// the eroded hair mask's pixels with confidence ≥ `confident`, and the share of them.
+fn gabor_error(obs: &Observation, confident: f32) -> (f64, f64) {
+    let truth = obs.ground_truth.as_ref().expect("sim gives ground truth");
+    let mask = truth.hair_mask.erode(15);
+    let field = gabor_field(&obs.rgb, &mask, &sim_gabor()).unwrap();
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for i in 0..mask.len() {
+        if mask.data()[i] && field.confidence.data()[i] >= confident {
+            let t = truth.orientation.angle.data()[i];
+            sum += angular_distance(field.angle.data()[i], t, false) as f64;
+            n += 1;
+        }
+    }
+    assert!(n > 0, "no confident hair pixel");
+    (
+        (sum / n as f64).to_degrees(),
+        n as f64 / mask.count() as f64,
+    )
+}
+
+/// Pixels at or above this Gabor confidence count as confident.
+const CONFIDENT: f32 = 0.15;
+
+#[test]
+fn gabor_field_matches_the_simulators_ground_truth() {
+    for style in ["natural", "part-5-5", "part-7-3"] {
+        let mut w = world(&format!("initial = \"{style}\""));
+        let obs = w.capture().unwrap();
+        let (confident, share) = gabor_error(&obs, CONFIDENT);
+        let (all, _) = gabor_error(&obs, 0.0);
+        eprintln!(
+            "{style}: {confident:.2}° on {:.0}% confident pixels, {all:.2}° on all",
+            share * 100.0
+        );
+        assert!(
+            confident <= 10.0,
+            "{style}: mean error {confident:.2}° on confident pixels"
+        );
+        assert!(
+            share >= 0.25,
+            "{style}: only {:.0}% of hair pixels are confident",
+            share * 100.0
+        );
+    }
+}
+
+#[test]
+fn landmarks_align_a_shifted_rolled_scaled_target_within_2_px() {
+    let mut w = world(
+        "[target_view]\nsame_pose = false\nshift = [0.012, -0.008, 0.0]\n\
+         rotation_deg = [7.0, 0.0, 0.0]\nscale = 1.1",
+    );
+    let current = w.capture().unwrap();
+    let target = w.target(None).unwrap();
+    // the nose tip stands ~4 cm proud of the eyes, so a head shift moves it by parallax that
+    // no 2D similarity follows; the fit uses the flatter features
+    let names = [
+        "left_eye",
+        "right_eye",
+        "left_brow",
+        "right_brow",
+        "mouth_left",
+        "mouth_right",
+    ];
+    let fit = LandmarkAligner::new(LandmarkOptions {
+        names: names.iter().map(|s| s.to_string()).collect(),
+        ..LandmarkOptions::default()
+    })
+    .unwrap()
+    .align(&target, &current)
+    .unwrap();
+    let (t, c) = (target.landmarks.unwrap(), current.landmarks.unwrap());
+    let pairs = t.correspondences(&c);
+    assert!(pairs.len() >= 6, "{pairs:?}");
+    for (name, tp, cp) in pairs {
+        let moved = fit.transform_point(&Point2::from(tp));
+        let err = (moved.coords - cp).norm();
+        eprintln!("{name}: {err:.3} px");
+        if names.contains(&name.as_str()) {
+            assert!(err <= 2.0, "{name}: {err:.2} px off after alignment");
+        }
+    }
+    // the target really was moved: without alignment the eyes are far off
+    let (te, ce) = (t.get("left_eye").unwrap(), c.get("left_eye").unwrap());
+    assert!((te - ce).norm() > 10.0);
+}
