@@ -1,3 +1,7 @@
+//! Columns: the reference's best of 5; our first call (kernel spectra computed), our best of
+//! 5 after it (spectra cached, as in every later iteration of a run), our best of 5 with a
+//! full-frame mask; ratios reference / ours (steady and first call); filters per pass.
+//!
 //! Side-by-side timing of `hairloop-gabor` against the straightforward OpenCV bank in
 //! `bench/gabor_reference.py`, on the same 512×512 synthetic hair image, for 32 and 180
 //! orientations; prints both times, their ratio, and the share of hair pixels whose bin is
@@ -61,8 +65,8 @@ fn main() {
         100.0 * hair.mask.count() as f64 / (SIZE * SIZE) as f64
     );
     println!(
-        "{:>5} {:>12} {:>12} {:>12} {:>12} {:>8} {:>8} {:>10}",
-        "N", "opencv (s)", "ours hair", "ours frame", "ours warm", "ratio", "filters", "within 1"
+        "{:>5} {:>11} {:>11} {:>11} {:>11} {:>7} {:>7} {:>8} {:>9}",
+        "N", "opencv s", "ours 1st s", "ours s", "frame s", "ratio", "1st", "filters", "within 1"
     );
     for n in [32usize, 180] {
         let defaults = GaborOptions::default();
@@ -108,22 +112,26 @@ fn main() {
                 None
             }
         };
-        // cold: a fresh bank each time (kernel spectra included), as `gabor_field` does
-        let (cold, _) = time(|| {
+        // first call: kernel spectra computed (cold); later calls find them in the cache
+        let start = Instant::now();
+        let ours = GaborBank::new(options.clone())
+            .unwrap()
+            .respond(&gray, &hair.mask);
+        let cold = start.elapsed().as_secs_f64();
+        let (warm, _) = time(|| {
             GaborBank::new(options.clone())
                 .unwrap()
                 .respond(&gray, &hair.mask);
         });
+        GaborBank::new(options.clone())
+            .unwrap()
+            .respond(&gray, &full);
         let (frame, _) = time(|| {
             GaborBank::new(options.clone())
                 .unwrap()
                 .respond(&gray, &full);
         });
-        let bank = GaborBank::new(options.clone()).unwrap();
-        let ours = bank.respond(&gray, &hair.mask);
-        let (warm, _) = time(|| {
-            bank.respond(&gray, &hair.mask);
-        });
+        let filters = GaborBank::new(options.clone()).unwrap().filters();
         match reference {
             Some((best, bins)) => {
                 let close = hair
@@ -134,18 +142,15 @@ fn main() {
                     .filter(|(&m, (&a, &b))| m && bin_distance(a, b, n) <= 1)
                     .count();
                 println!(
-                    "{n:>5} {best:>12.4} {cold:>12.4} {frame:>12.4} {warm:>12.4} {:>7.1}x {:>8} {:>9.2}%",
+                    "{n:>5} {best:>11.4} {cold:>11.4} {warm:>11.4} {frame:>11.4} {:>6.1}x {:>6.1}x {filters:>8} {:>8.2}%",
+                    best / warm,
                     best / cold,
-                    bank.filters(),
                     100.0 * close as f64 / hair.mask.count() as f64
                 );
             }
             None => println!(
-                "{n:>5} {:>12} {cold:>12.4} {frame:>12.4} {warm:>12.4} {:>8} {:>8} {:>10}",
-                "-",
-                "-",
-                bank.filters(),
-                "-"
+                "{n:>5} {:>11} {cold:>11.4} {warm:>11.4} {frame:>11.4} {:>7} {:>7} {filters:>8} {:>9}",
+                "-", "-", "-", "-"
             ),
         }
     }

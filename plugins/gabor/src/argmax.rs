@@ -4,8 +4,8 @@
 //! go 8 at a time and angles 4 at a time so the accumulators stay in registers, which is what
 //! makes evaluating all N orientations cheap.
 
-/// Pixels per block (one or two SIMD registers of f32).
-const LANES: usize = 8;
+/// Pixels per block (two AVX registers of f32; measured faster than 8 or 32).
+const LANES: usize = 16;
 /// Angles per block.
 const ANGLES: usize = 4;
 
@@ -26,6 +26,9 @@ pub struct Evaluator<'a> {
     pub weights: &'a [f32],
     cos2: Vec<f32>,
     sin2: Vec<f32>,
+    /// For each block of ANGLES angles (the last one zero-padded): per filter j, the block's
+    /// weights side by side, so the inner loop reads them as one small array.
+    blocks: Vec<Vec<[f32; ANGLES]>>,
 }
 
 /// Running statistics of |R_i| over the angles, for a block of pixels.
@@ -76,60 +79,87 @@ impl<'a> Evaluator<'a> {
                 (a.cos() as f32, a.sin() as f32)
             })
             .unzip();
+        let blocks = if weights.is_empty() {
+            Vec::new()
+        } else {
+            (0..orientations.div_ceil(ANGLES))
+                .map(|b| {
+                    (0..filters)
+                        .map(|j| {
+                            std::array::from_fn(|a| {
+                                let i = b * ANGLES + a;
+                                if i < orientations {
+                                    weights[i * filters + j]
+                                } else {
+                                    0.0
+                                }
+                            })
+                        })
+                        .collect()
+                })
+                .collect()
+        };
         Evaluator {
             orientations,
             filters,
             weights,
             cos2,
             sin2,
+            blocks,
         }
     }
 
     /// Evaluates `len` pixels whose basis values are `seg[j * stride + x]` (x < stride, and
     /// stride a multiple of LANES with padding beyond `len`), writing `out[..len]`.
     pub fn run(&self, seg: &[f32], stride: usize, len: usize, out: &mut [PixelResult]) {
-        debug_assert!(stride.is_multiple_of(LANES) && len <= stride);
+        assert!(stride.is_multiple_of(LANES) && len <= stride && seg.len() >= self.rows() * stride);
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { self.run_avx2(seg, stride, len, out) };
+            return;
+        }
+        self.run_portable(seg, stride, len, out);
+    }
+
+    /// Planes the evaluation reads.
+    fn rows(&self) -> usize {
+        if self.weights.is_empty() {
+            self.orientations
+        } else {
+            self.filters
+        }
+    }
+
+    /// The same code compiled for AVX2 (8 f32 lanes per register instead of SSE2's 4).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, seg: &[f32], stride: usize, len: usize, out: &mut [PixelResult]) {
+        self.run_portable(seg, stride, len, out);
+    }
+
+    #[inline(always)]
+    fn run_portable(&self, seg: &[f32], stride: usize, len: usize, out: &mut [PixelResult]) {
         let n = self.orientations;
+        let mut local: Vec<[f32; LANES]> = vec![[0.0; LANES]; self.rows()];
         for x0 in (0..len).step_by(LANES) {
             let mut st = Stats::new();
-            let plane = |j: usize| -> [f32; LANES] {
-                seg[j * stride + x0..j * stride + x0 + LANES]
-                    .try_into()
-                    .expect("LANES-long slice")
-            };
+            for (j, p) in local.iter_mut().enumerate() {
+                p.copy_from_slice(&seg[j * stride + x0..j * stride + x0 + LANES]);
+            }
             if self.weights.is_empty() {
-                for i in 0..n {
-                    st.add(i, &plane(i), self.cos2[i], self.sin2[i]);
+                for (i, p) in local.iter().enumerate() {
+                    st.add(i, p, self.cos2[i], self.sin2[i]);
                 }
             } else {
-                let f = self.filters;
-                let mut i = 0;
-                while i + ANGLES <= n {
-                    let mut acc = [[0.0f32; LANES]; ANGLES];
-                    for j in 0..f {
-                        let p = plane(j);
-                        for (a, row) in acc.iter_mut().enumerate() {
-                            let w = self.weights[(i + a) * f + j];
-                            for l in 0..LANES {
-                                row[l] += w * p[l];
-                            }
-                        }
-                    }
+                for (b, weights) in self.blocks.iter().enumerate() {
+                    let acc = block_product(&local, weights);
                     for (a, row) in acc.iter().enumerate() {
-                        st.add(i + a, row, self.cos2[i + a], self.sin2[i + a]);
-                    }
-                    i += ANGLES;
-                }
-                for i in i..n {
-                    let mut acc = [0.0f32; LANES];
-                    for j in 0..f {
-                        let p = plane(j);
-                        let w = self.weights[i * f + j];
-                        for l in 0..LANES {
-                            acc[l] += w * p[l];
+                        let i = b * ANGLES + a;
+                        if i < n {
+                            st.add(i, row, self.cos2[i], self.sin2[i]);
                         }
                     }
-                    st.add(i, &acc, self.cos2[i], self.sin2[i]);
                 }
             }
             for l in 0..LANES.min(len - x0) {
@@ -149,6 +179,20 @@ impl<'a> Evaluator<'a> {
             }
         }
     }
+}
+
+/// Responses of ANGLES angles at LANES pixels: Σ_j weights[j][a] · planes[j][l].
+#[inline(always)]
+fn block_product(planes: &[[f32; LANES]], weights: &[[f32; ANGLES]]) -> [[f32; LANES]; ANGLES] {
+    let mut acc = [[0.0f32; LANES]; ANGLES];
+    for (p, w) in planes.iter().zip(weights) {
+        for (row, &wa) in acc.iter_mut().zip(w) {
+            for (r, &pl) in row.iter_mut().zip(p) {
+                *r += wa * pl;
+            }
+        }
+    }
+    acc
 }
 
 /// `len` rounded up to a whole number of blocks.

@@ -142,12 +142,25 @@ pub struct BankResponse {
 /// Transposed spectra of the basis kernel pairs for one FFT size.
 type Spectra = Arc<Vec<Vec<Complex32>>>;
 
-/// A prepared bank: its decomposition, and kernel spectra cached per FFT size, so repeated
-/// calls (every iteration of a run) skip that work.
+/// Which bank, tolerance and FFT size a set of kernel spectra belongs to (floats as bits).
+type SpectraKey = (usize, usize, u64, u64, u64, u64, usize, usize);
+
+/// Kernel spectra shared by every bank in the process, so repeated calls with the same
+/// parameters and box size (every iteration of a run, or `gabor_field` from the CLI) skip
+/// that work. A run alternates between a few sizes; a handful of entries is plenty.
+fn spectra_cache() -> &'static Mutex<HashMap<SpectraKey, Spectra>> {
+    static CACHE: std::sync::OnceLock<Mutex<HashMap<SpectraKey, Spectra>>> =
+        std::sync::OnceLock::new();
+    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+}
+
+/// Entries kept in the spectra cache (each is a few tens of MB at 512×512).
+const CACHED_SIZES: usize = 4;
+
+/// A prepared bank: its decomposition (kernel spectra live in a process-wide cache).
 pub struct GaborBank {
     options: GaborOptions,
     decomposition: Decomposition,
-    spectra: Mutex<HashMap<(usize, usize), Spectra>>,
 }
 
 impl std::fmt::Debug for GaborBank {
@@ -166,7 +179,6 @@ impl GaborBank {
         Ok(GaborBank {
             options,
             decomposition,
-            spectra: Mutex::new(HashMap::new()),
         })
     }
 
@@ -318,9 +330,18 @@ impl GaborBank {
 
     /// Kernel spectra for this FFT size, from the cache or computed (in parallel).
     fn kernel_spectra(&self, fft: &Fft2) -> Spectra {
-        let key = (fft.width, fft.height);
-        if let Some(s) = self
-            .spectra
+        let o = &self.options;
+        let key = (
+            o.orientations,
+            o.kernel_size,
+            o.sigma.to_bits(),
+            o.lambda.to_bits(),
+            o.gamma.to_bits(),
+            o.tolerance.to_bits(),
+            fft.width,
+            fft.height,
+        );
+        if let Some(s) = spectra_cache()
             .lock()
             .map(|m| m.get(&key).cloned())
             .ok()
@@ -359,9 +380,8 @@ impl GaborBank {
             }
         });
         let spectra = Arc::new(results.into_iter().map(|s| s.unwrap_or_default()).collect());
-        if let Ok(mut cache) = self.spectra.lock() {
-            // A run alternates between a few mask sizes; keep the cache small.
-            if cache.len() >= 8 {
+        if let Ok(mut cache) = spectra_cache().lock() {
+            if cache.len() >= CACHED_SIZES {
                 cache.clear();
             }
             cache.insert(key, Arc::clone(&spectra));
