@@ -181,6 +181,35 @@ mod tests {
     }
 
     #[test]
+    fn directed_rotation_scores_its_angle_and_wraps_differently_undirected() {
+        let mask = Grid::new(6, 6, true);
+        // a constant rotation of 3.0 rad, across the 2π boundary (5.5 → 2.5 + 2π·0)
+        let a = field(6, 6, 5.5, true);
+        let b = field(6, 6, 5.5 - 3.0, true);
+        let d = DifferenceMap::compute(&a, &mask, &b, &mask, MismatchRule::Max);
+        assert!(d.directed);
+        assert!((d.score - 3.0).abs() < 1e-5, "{}", d.score);
+        // undirected, 3.0 rad is π − 3.0 away (the orientations nearly coincide)
+        let d = DifferenceMap::compute(
+            &a.undirected(),
+            &mask,
+            &b.undirected(),
+            &mask,
+            MismatchRule::Max,
+        );
+        assert!(!d.directed);
+        assert!((d.score - (PI as f64 - 3.0)).abs() < 1e-5, "{}", d.score);
+        // one undirected field makes the comparison undirected
+        let d = DifferenceMap::compute(&a, &mask, &b.undirected(), &mask, MismatchRule::Max);
+        assert!(!d.directed);
+        assert!((d.score - (PI as f64 - 3.0)).abs() < 1e-5, "{}", d.score);
+        // mismatch scores the directed maximum, π
+        let none = Grid::new(6, 6, false);
+        let d = DifferenceMap::compute(&a, &mask, &b, &none, MismatchRule::Max);
+        assert!((d.score - PI as f64).abs() < 1e-6);
+    }
+
+    #[test]
     fn mismatch_rule_counts_or_ignores_missing_target_hair() {
         let mask = Grid::new(4, 1, true);
         let target_mask = Grid::from_vec(4, 1, vec![true, true, false, false]).unwrap();
