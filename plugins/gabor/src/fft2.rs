@@ -66,6 +66,24 @@ impl Fft2 {
         self.col_fwd.process_with_scratch(out, &mut scratch.fft);
     }
 
+    /// As [`Fft2::forward`] when only `rows` of `data` may be non-zero (the FFT of a zero row
+    /// is zero, so the others are skipped): a small kernel's spectrum at half the cost.
+    pub fn forward_sparse(
+        &self,
+        data: &mut [Complex32],
+        rows: &[usize],
+        out: &mut [Complex32],
+        scratch: &mut Work,
+    ) {
+        scratch.ensure(self.scratch_len());
+        for &y in rows {
+            let row = &mut data[y * self.width..(y + 1) * self.width];
+            self.row_fwd.process_with_scratch(row, &mut scratch.fft);
+        }
+        transpose(data, out, self.width, self.height);
+        self.col_fwd.process_with_scratch(out, &mut scratch.fft);
+    }
+
     /// Transposed spectrum (consumed) → row-major data in `out`, not normalised (× width·height).
     pub fn inverse(&self, spectrum: &mut [Complex32], out: &mut [Complex32], scratch: &mut Work) {
         scratch.ensure(self.scratch_len());
@@ -124,8 +142,13 @@ pub fn kernel_pair_spectrum(
                 Complex32::new(k1.values[t] as f32, k2.map_or(0.0, |k| k.values[t] as f32));
         }
     }
+    let mut rows: Vec<usize> = (-r..=r)
+        .map(|dy| (-dy).rem_euclid(h as i64) as usize)
+        .collect();
+    rows.sort_unstable();
+    rows.dedup();
     let mut out = vec![Complex32::new(0.0, 0.0); w * h];
-    fft.forward(&mut data, &mut out, work);
+    fft.forward_sparse(&mut data, &rows, &mut out, work);
     out
 }
 
