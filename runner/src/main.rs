@@ -1,1 +1,312 @@
-fn main() {}
+//! The `hairloop` command: each subcommand is a thin wrapper over a library operation.
+//! Exit codes: 0 success, 1 runtime failure (or interrupt), 2 bad configuration or usage.
+
+use clap::{Parser, Subcommand};
+use hairloop::config::{self, Override};
+use hairloop::photo;
+use hairloop::registry::Registry;
+use hairloop::run::{self, RunError, RunOptions};
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+#[derive(Parser)]
+#[command(name = "hairloop", version, about = "Closed-loop front-hair styling experiments")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run an experiment: every method × trial × iteration, then tables and a report.
+    Run {
+        file: PathBuf,
+        /// Override a setting: KEY.PATH=VALUE (TOML value; bare words are strings). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Parent folder for the run folder (default: the experiment's [output] dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue an interrupted run in this run folder.
+        #[arg(long, value_name = "RUN_DIR")]
+        resume: Option<PathBuf>,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Validate experiment files without running anything.
+    Check {
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// List the registered implementations of every stage, with their options.
+    List {
+        /// Print the reference of experiments/README.md (markdown) instead.
+        #[arg(long)]
+        markdown: bool,
+    },
+    /// Print the summary of a finished run.
+    Report { run_dir: PathBuf },
+    /// The simulated mannequin.
+    #[command(subcommand)]
+    Sim(SimCommand),
+    /// Orientation map of a photo: a colour-wheel picture and the raw field (`.npy`).
+    Orient {
+        image: PathBuf,
+        /// The picture to write (PNG); the raw field goes beside it with extension `.npy`.
+        #[arg(long)]
+        out: PathBuf,
+        /// Hair mask (grey PNG, non-zero = hair) instead of segmenting.
+        #[arg(long)]
+        mask: Option<PathBuf>,
+        #[command(flatten)]
+        stages: PhotoArgs,
+    },
+    /// Compare a photo with a target photo: align, print the score, write the heat-map.
+    Diff {
+        current: PathBuf,
+        target: PathBuf,
+        /// The heat-map to write (PNG).
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        current_mask: Option<PathBuf>,
+        #[arg(long)]
+        target_mask: Option<PathBuf>,
+        /// Aligner: `landmarks` (needs landmarks JSON beside both photos), `haar` or `none`.
+        #[arg(long, default_value = "landmarks")]
+        aligner: String,
+        #[command(flatten)]
+        stages: PhotoArgs,
+    },
+}
+
+#[derive(clap::Args)]
+struct PhotoArgs {
+    #[arg(long, default_value = "color")]
+    segmenter: String,
+    #[arg(long, default_value = "gabor")]
+    orientation: String,
+    /// Erosion of the hair mask (odd).
+    #[arg(long, default_value_t = 15)]
+    erosion: u32,
+    /// Stage options: segmenter.KEY=VALUE, aligner.KEY=VALUE, orientation.KEY=VALUE.
+    #[arg(long = "set", value_name = "STAGE.KEY=VALUE")]
+    set: Vec<String>,
+}
+
+#[derive(Subcommand)]
+enum SimCommand {
+    /// Render one frame of the simulated mannequin: rgb, depth, mask, orientation, landmarks, intrinsics.
+    Render {
+        /// natural, part-5-5, part-7-3, part-<left>-<right>, swept-left, swept-right
+        #[arg(long)]
+        style: String,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+        /// World option: KEY=VALUE (as in an experiment's [world] table). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+/// An error and the exit code it maps to.
+struct Failure {
+    code: u8,
+    message: String,
+}
+
+impl Failure {
+    fn usage(message: impl Into<String>) -> Self {
+        Failure { code: 2, message: message.into() }
+    }
+    fn runtime(message: impl Into<String>) -> Self {
+        Failure { code: 1, message: message.into() }
+    }
+}
+
+fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
+    set.iter().map(|s| Override::parse(s).map_err(Failure::usage)).collect()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
+}
+
+fn dispatch(command: Command) -> Result<(), Failure> {
+    let registry = Registry::builtin();
+    match command {
+        Command::Run { file, set, out, resume, quiet } => {
+            let opts = RunOptions { overrides: parse_overrides(&set)?, out, resume, quiet };
+            let cancel = interrupt_flag();
+            match run::run(&file, &opts, &registry, cancel) {
+                Ok(outcome) => {
+                    if !quiet {
+                        if let Ok(text) = hairloop::report::summary_text(&outcome.run_dir) {
+                            println!("{text}");
+                        }
+                    }
+                    println!("run folder: {}", outcome.run_dir.display());
+                    Ok(())
+                }
+                Err(e) => Err(run_failure(&file, &opts, e)),
+            }
+        }
+        Command::Check { files, set } => {
+            let overrides = parse_overrides(&set)?;
+            let mut messages = Vec::new();
+            for f in &files {
+                match config::load(f, &overrides, &registry) {
+                    Ok(exp) => println!(
+                        "{}: ok ({} methods × {} trials × {} iterations)",
+                        f.display(),
+                        exp.file.methods.len(),
+                        exp.file.experiment.trials,
+                        exp.file.experiment.iterations
+                    ),
+                    Err(e) => messages.push(e.to_string()),
+                }
+            }
+            if messages.is_empty() {
+                Ok(())
+            } else {
+                Err(Failure::usage(messages.join("\n")))
+            }
+        }
+        Command::List { markdown } => {
+            if markdown {
+                print!("{}", hairloop::pipeline::reference_markdown(&registry));
+            } else {
+                print!("{}", registry.describe());
+            }
+            Ok(())
+        }
+        Command::Report { run_dir } => {
+            let text = hairloop::report::summary_text(&run_dir).map_err(Failure::runtime)?;
+            println!("{text}");
+            Ok(())
+        }
+        Command::Sim(SimCommand::Render { style, seed, out, set }) => {
+            let mut options = toml::Table::new();
+            for o in parse_overrides(&set)? {
+                let value = o.toml_value().map_err(Failure::usage)?;
+                insert_path(&mut options, &o.key, value).map_err(Failure::usage)?;
+            }
+            std::fs::create_dir_all(&out).map_err(|e| Failure::runtime(format!("cannot create {}: {e}", out.display())))?;
+            let files = hairloop_sim::render_to_dir(&style, seed, &options, &out).map_err(|e| match e {
+                hairloop_api::StageError::Options { key, message } => Failure::usage(format!("`{key}`: {message}")),
+                other => Failure::runtime(other.to_string()),
+            })?;
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Orient { image, out, mask, stages } => {
+            let options = photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
+            let photo_stages = photo::PhotoStages {
+                registry: &registry,
+                segmenter: &stages.segmenter,
+                aligner: "none",
+                orientation: &stages.orientation,
+                options,
+            };
+            check_erosion(stages.erosion)?;
+            let files = photo::orient(&image, mask.as_deref(), &photo_stages, stages.erosion as usize, &out).map_err(Failure::runtime)?;
+            for f in files {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Diff { current, target, out, current_mask, target_mask, aligner, stages } => {
+            let options = photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
+            let photo_stages = photo::PhotoStages {
+                registry: &registry,
+                segmenter: &stages.segmenter,
+                aligner: &aligner,
+                orientation: &stages.orientation,
+                options,
+            };
+            check_erosion(stages.erosion)?;
+            let cfg = hairloop::config::PerceptionConfig { erosion: stages.erosion, ..Default::default() };
+            let score = photo::diff(&current, &target, (current_mask.as_deref(), target_mask.as_deref()), &photo_stages, &cfg, &out)
+                .map_err(Failure::runtime)?;
+            println!("{score:.4} rad  (heat-map: {})", out.display());
+            Ok(())
+        }
+    }
+}
+
+fn check_erosion(erosion: u32) -> Result<(), Failure> {
+    if erosion % 2 == 1 && erosion <= 255 {
+        Ok(())
+    } else {
+        Err(Failure::usage(format!("--erosion must be odd and at most 255 (got {erosion})")))
+    }
+}
+
+/// Puts `value` at a dotted path in a table, creating tables on the way.
+fn insert_path(table: &mut toml::Table, key: &config::KeyPath, value: toml::Value) -> Result<(), String> {
+    let keys: Vec<&str> = key
+        .0
+        .iter()
+        .map(|s| match s {
+            config::Seg::Key(k) => Ok(k.as_str()),
+            config::Seg::Index(_) => Err(format!("`{key}`: indices are not supported here")),
+        })
+        .collect::<Result<_, _>>()?;
+    let (last, parents) = keys.split_last().expect("non-empty");
+    let mut t = table;
+    for k in parents {
+        t = t
+            .entry(k.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+            .as_table_mut()
+            .ok_or_else(|| format!("`{key}`: `{k}` is not a table"))?;
+    }
+    t.insert(last.to_string(), value);
+    Ok(())
+}
+
+fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failure {
+    let resume_hint = |dir: &std::path::Path| {
+        let sets: String = opts.overrides.iter().map(|o| format!(" --set '{}'", o.text)).collect();
+        format!("finished iterations are kept; continue with: hairloop run {}{sets} --resume {}", file.display(), dir.display())
+    };
+    match e {
+        RunError::Config(c) => Failure::usage(c.to_string()),
+        RunError::Usage(m) => Failure::usage(m),
+        RunError::Failed { message, run_dir } => Failure::runtime(match run_dir {
+            Some(d) => format!("{message}\n{}", resume_hint(&d)),
+            None => message,
+        }),
+        RunError::Interrupted { run_dir } => Failure::runtime(format!("interrupted\n{}", resume_hint(&run_dir))),
+    }
+}
+
+/// A flag set by the first Ctrl-C (stages stop, the arm is stopped, the journal is kept);
+/// a second Ctrl-C exits at once.
+fn interrupt_flag() -> Arc<AtomicBool> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let f = flag.clone();
+    let _ = ctrlc::set_handler(move || {
+        if f.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!("\ninterrupt: stopping after the current stage (Ctrl-C again to quit at once)");
+    });
+    flag
+}

@@ -1,0 +1,21 @@
+//! The implementations that ship with hairloop, one crate each under `plugins/`.
+
+use hairloop_api::Plugin;
+
+pub fn plugins() -> Vec<Plugin> {
+    [
+        hairloop_sim::plugins(),
+        hairloop_segment::plugins(),
+        hairloop_align::plugins(),
+        hairloop_haar::plugins(),
+        hairloop_gabor::plugins(),
+        hairloop_onnx::plugins(),
+        hairloop_root_centric::plugins(),
+        hairloop_random::plugins(),
+        hairloop_dry_run::plugins(),
+        hairloop_mycobot::plugins(),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}

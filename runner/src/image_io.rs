@@ -1,0 +1,58 @@
+//! Image files (PNG, JPEG) to and from the api's grids.
+
+use hairloop_api::{Grid, RgbImage};
+use std::path::Path;
+
+/// Writes an 8-bit RGB image; the format follows the extension (`.png`, `.jpg`).
+pub fn write_rgb(path: &Path, img: &RgbImage) -> Result<(), String> {
+    let data: Vec<u8> = img.data().iter().flatten().copied().collect();
+    let buf = image::RgbImage::from_raw(img.width() as u32, img.height() as u32, data)
+        .ok_or_else(|| format!("cannot write {}: pixel count does not match its size", path.display()))?;
+    buf.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Writes an 8-bit grey image.
+pub fn write_gray(path: &Path, img: &Grid<u8>) -> Result<(), String> {
+    let buf = image::GrayImage::from_raw(img.width() as u32, img.height() as u32, img.data().to_vec())
+        .ok_or_else(|| format!("cannot write {}: pixel count does not match its size", path.display()))?;
+    buf.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}
+
+/// Reads an image (PNG or JPEG, any colour type) as 8-bit RGB.
+pub fn read_rgb(path: &Path) -> Result<RgbImage, String> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
+        .with_guessed_format()
+        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
+        .decode()
+        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
+        .into_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let pixels = img.pixels().map(|p| p.0).collect();
+    Grid::from_vec(w, h, pixels).ok_or_else(|| format!("cannot read image {}: bad size", path.display()))
+}
+
+/// Reads a grey image as a mask: non-zero is inside.
+pub fn read_mask(path: &Path) -> Result<Grid<bool>, String> {
+    let img = image::open(path).map_err(|e| format!("cannot read mask {}: {e}", path.display()))?.into_luma8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Grid::from_vec(w, h, img.pixels().map(|p| p.0[0] > 127).collect())
+        .ok_or_else(|| format!("cannot read mask {}: bad size", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rgb_round_trips_and_bad_files_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let img = Grid::from_fn(5, 3, |x, y| [x as u8 * 40, y as u8 * 80, 7]);
+        let p = dir.path().join("a.png");
+        write_rgb(&p, &img).unwrap();
+        assert_eq!(read_rgb(&p).unwrap(), img);
+        std::fs::write(dir.path().join("bad.png"), b"not a png").unwrap();
+        let e = read_rgb(&dir.path().join("bad.png")).unwrap_err();
+        assert!(e.contains("bad.png"), "{e}");
+    }
+}

@@ -1,0 +1,16 @@
+//! hairloop: the experiment runner and pipeline of the front-hair styling robot.
+//!
+//! The CLI (`main.rs`) is a thin layer over these operations; see ARCHITECTURE.md.
+
+pub mod builtin;
+pub mod config;
+pub mod image_io;
+pub mod photo;
+pub mod pipeline;
+pub mod record;
+pub mod registry;
+pub mod render;
+pub mod report;
+pub mod run;
+pub mod stats;
+pub mod trial;

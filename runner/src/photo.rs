@@ -1,0 +1,169 @@
+//! People's own photos: `hairloop orient` and `hairloop diff`, through the same stages and
+//! pipeline code as a run.
+
+use crate::config::{Override, Seg};
+use crate::image_io;
+use crate::pipeline::perceive::{perceive, PerceptionStages, Target};
+use crate::registry::Registry;
+use crate::render;
+use hairloop_api::{
+    Grid, Intrinsics, Landmarks, Mask, Observation, OrientationField, RootHint, Segmenter,
+    StageContext, StageError,
+};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A photo as an observation: its pixels, landmarks from `<stem>.landmarks.json` or a
+/// `landmarks.json` beside it (what `hairloop sim render` writes), intrinsics from
+/// `intrinsics.json` beside it or a guess (focal length = the larger side), no depth.
+pub fn load_photo(path: &Path) -> Result<Observation, String> {
+    let rgb = image_io::read_rgb(path)?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let beside = |names: &[String]| names.iter().map(|n| dir.join(n)).find(|p| p.exists());
+    let landmarks = match beside(&[format!("{stem}.landmarks.json"), "landmarks.json".into()]) {
+        Some(p) => Some(read_json::<Landmarks>(&p)?),
+        None => None,
+    };
+    let intrinsics = match beside(&["intrinsics.json".into()]) {
+        Some(p) => read_json::<Intrinsics>(&p)?,
+        None => {
+            let f = rgb.width().max(rgb.height()) as f64;
+            Intrinsics {
+                fx: f,
+                fy: f,
+                cx: (rgb.width() as f64 - 1.0) / 2.0,
+                cy: (rgb.height() as f64 - 1.0) / 2.0,
+                width: rgb.width(),
+                height: rgb.height(),
+            }
+        }
+    };
+    let depth = Grid::new(rgb.width(), rgb.height(), 0.0);
+    Ok(Observation { rgb, depth, intrinsics, landmarks, ground_truth: None, root_hint: RootHint::Up })
+}
+
+fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Stage options from `--set STAGE.KEY=VALUE` (STAGE: segmenter, aligner, orientation).
+pub fn stage_options(sets: &[Override]) -> Result<BTreeMap<String, toml::Table>, String> {
+    let mut out: BTreeMap<String, toml::Table> = BTreeMap::new();
+    for o in sets {
+        let (stage, key) = match o.key.0.as_slice() {
+            [Seg::Key(stage), Seg::Key(key)] if ["segmenter", "aligner", "orientation"].contains(&stage.as_str()) => (stage, key),
+            _ => return Err(format!("`--set {}`: expected segmenter.KEY, aligner.KEY or orientation.KEY", o.text)),
+        };
+        let value = o.toml_value()?;
+        out.entry(stage.clone()).or_default().insert(key.clone(), value);
+    }
+    Ok(out)
+}
+
+/// The stages for a photo command.
+pub struct PhotoStages<'a> {
+    pub registry: &'a Registry,
+    pub segmenter: &'a str,
+    pub aligner: &'a str,
+    pub orientation: &'a str,
+    pub options: BTreeMap<String, toml::Table>,
+}
+
+impl PhotoStages<'_> {
+    fn build(&self) -> Result<PerceptionStages, String> {
+        let ctx = StageContext::detached(0);
+        let opts = |stage: &str| self.options.get(stage).cloned().unwrap_or_default();
+        let named = |stage: &str, e: StageError| match e {
+            StageError::Options { key, message } => format!("`--set {stage}.{key}`: {message}"),
+            other => format!("{stage}: {other}"),
+        };
+        Ok(PerceptionStages {
+            segmenter: self.registry.segmenter(self.segmenter, &opts("segmenter"), &ctx).map_err(|e| named("segmenter", e))?,
+            aligner: self.registry.aligner(self.aligner, &opts("aligner"), &ctx).map_err(|e| named("aligner", e))?,
+            orientation: self.registry.orientation(self.orientation, &opts("orientation"), &ctx).map_err(|e| named("orientation", e))?,
+        })
+    }
+}
+
+/// A segmenter that returns a mask read from a file (for `--mask`).
+struct FileMask(Mask);
+impl Segmenter for FileMask {
+    fn segment(&mut self, o: &Observation) -> Result<Mask, StageError> {
+        if self.0.same_size(&o.rgb) {
+            Ok(self.0.clone())
+        } else {
+            Err(StageError::input(format!(
+                "the mask is {}×{} but the image is {}×{}",
+                self.0.width(),
+                self.0.height(),
+                o.rgb.width(),
+                o.rgb.height()
+            )))
+        }
+    }
+}
+
+/// `hairloop orient`: the orientation picture at `out` and the raw field (angle, confidence
+/// as float32, H×W×2) as `<out>.npy`. Returns the files written.
+pub fn orient(image: &Path, mask: Option<&Path>, stages: &PhotoStages<'_>, erosion: usize, out: &Path) -> Result<Vec<PathBuf>, String> {
+    let obs = load_photo(image)?;
+    let mut built = stages.build()?;
+    let mask = match mask {
+        Some(m) => FileMask(image_io::read_mask(m)?).segment(&obs).map_err(|e| e.to_string())?,
+        None => built.segmenter.segment(&obs).map_err(|e| format!("segmenter: {e}"))?,
+    }
+    .erode(erosion);
+    let field = built.orientation.extract(&obs.rgb, &mask).map_err(|e| format!("orientation: {e}"))?;
+    image_io::write_rgb(out, &render::orientation_picture(&field))?;
+    let raw = out.with_extension("npy");
+    write_npy_field(&raw, &field)?;
+    Ok(vec![out.to_path_buf(), raw])
+}
+
+/// `hairloop diff`: aligns the target photo to the current one, compares their orientation
+/// maps, writes the scored heat-map to `out` and returns the score (radians).
+pub fn diff(
+    current: &Path,
+    target: &Path,
+    masks: (Option<&Path>, Option<&Path>),
+    stages: &PhotoStages<'_>,
+    cfg: &crate::config::PerceptionConfig,
+    out: &Path,
+) -> Result<f64, String> {
+    let cur = load_photo(current)?;
+    let tgt = load_photo(target)?;
+    let mut built = stages.build()?;
+    let mut target_segmenter: Box<dyn Segmenter> = match masks.1 {
+        Some(m) => Box::new(FileMask(image_io::read_mask(m)?)),
+        None => stages.build()?.segmenter,
+    };
+    if let Some(m) = masks.0 {
+        built.segmenter = Box::new(FileMask(image_io::read_mask(m)?));
+    }
+    let mut target = Target::new(tgt, target_segmenter.as_mut()).map_err(|e| format!("segmenter (target): {e}"))?;
+    let seen = perceive(&cur, &mut target, &mut built, cfg).map_err(|e| e.to_string())?;
+    image_io::write_rgb(out, &render::scored_heatmap(&cur.rgb, &seen.difference))?;
+    Ok(seen.difference.score)
+}
+
+/// Writes a field as a NumPy `.npy` file: float32, shape (height, width, 2) = (angle, confidence).
+pub fn write_npy_field(path: &Path, field: &OrientationField) -> Result<(), String> {
+    let (w, h) = (field.width(), field.height());
+    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({h}, {w}, 2), }}");
+    // magic (6) + version (2) + length (2) + header + '\n' is padded to a multiple of 64
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let mut bytes = Vec::with_capacity(10 + header.len() + w * h * 8);
+    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(header.as_bytes());
+    for (a, c) in field.angle.data().iter().zip(field.confidence.data()) {
+        bytes.extend_from_slice(&a.to_le_bytes());
+        bytes.extend_from_slice(&c.to_le_bytes());
+    }
+    std::fs::write(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
+}

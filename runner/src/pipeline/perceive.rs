@@ -1,0 +1,104 @@
+//! Perception (paper §III-B): align the target to the current face, segment and erode both
+//! masks, extract both orientation maps, and compare them.
+
+use crate::config::PerceptionConfig;
+use hairloop_api::{
+    Aligner, DifferenceMap, Mask, Observation, OrientationExtractor, OrientationField, RgbImage,
+    Segmenter, Similarity, StageError,
+};
+
+/// The three swappable perception stages of one method.
+pub struct PerceptionStages {
+    pub segmenter: Box<dyn Segmenter>,
+    pub aligner: Box<dyn Aligner>,
+    pub orientation: Box<dyn OrientationExtractor>,
+}
+
+/// What perception found in one iteration.
+pub struct Perceived {
+    /// Eroded hair mask of the current image (M'_current).
+    pub current_mask: Mask,
+    pub current_field: OrientationField,
+    /// The target warped onto the current face (I_aligned) and its eroded mask.
+    pub aligned_rgb: RgbImage,
+    pub target_mask: Mask,
+    pub target_field: OrientationField,
+    pub difference: DifferenceMap,
+    pub alignment: Similarity,
+}
+
+/// The target and the work on it that does not change while the face stays put.
+pub struct Target {
+    pub observation: Observation,
+    /// Segmentation of the target in its own frame (before warping and erosion).
+    raw_mask: Mask,
+    /// The last alignment and what it produced, reused while the alignment is unchanged.
+    cached: Option<(Similarity, RgbImage, Mask, OrientationField)>,
+}
+
+impl Target {
+    pub fn new(observation: Observation, segmenter: &mut dyn Segmenter) -> Result<Target, StageError> {
+        let raw_mask = segmenter.segment(&observation)?;
+        check_size("segmenter (target)", &raw_mask, &observation.rgb)?;
+        Ok(Target { observation, raw_mask, cached: None })
+    }
+}
+
+fn check_size<T, U>(what: &str, got: &hairloop_api::Grid<T>, want: &hairloop_api::Grid<U>) -> Result<(), StageError> {
+    if got.same_size(want) {
+        Ok(())
+    } else {
+        Err(StageError::runtime(format!(
+            "{what} returned a {}×{} result for a {}×{} image",
+            got.width(),
+            got.height(),
+            want.width(),
+            want.height()
+        )))
+    }
+}
+
+/// Runs perception on the current observation against the target.
+pub fn perceive(
+    current: &Observation,
+    target: &mut Target,
+    stages: &mut PerceptionStages,
+    cfg: &PerceptionConfig,
+) -> Result<Perceived, StageError> {
+    let (w, h) = (current.rgb.width(), current.rgb.height());
+    let current_mask = stages.segmenter.segment(current)?;
+    check_size("segmenter", &current_mask, &current.rgb)?;
+    let current_mask = current_mask.erode(cfg.erosion as usize);
+    let current_field = stages.orientation.extract(&current.rgb, &current_mask)?;
+    check_size("orientation extractor", &current_field.angle, &current.rgb)?;
+    check_size("orientation extractor", &current_field.confidence, &current.rgb)?;
+
+    let alignment = stages.aligner.align(&target.observation, current)?;
+    let reuse = matches!(&target.cached, Some((a, rgb, ..)) if *a == alignment && rgb.width() == w && rgb.height() == h);
+    if !reuse {
+        let aligned_rgb = target.observation.rgb.warp(&alignment, w, h, [0, 0, 0], |img, x, y| img.bilinear_rgb(x, y));
+        let aligned_mask = target
+            .raw_mask
+            .warp(&alignment, w, h, false, |m, x, y| m.at(hairloop_api::Vec2::new(x, y)).copied())
+            .erode(cfg.erosion as usize);
+        let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
+        check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
+        target.cached = Some((alignment, aligned_rgb, aligned_mask, field));
+    }
+    let (_, aligned_rgb, target_mask, target_field) = target.cached.clone().expect("filled above");
+    let difference = DifferenceMap::compute(&current_field, &current_mask, &target_field, &target_mask, cfg.mismatch);
+    Ok(Perceived { current_mask, current_field, aligned_rgb, target_mask, target_field, difference, alignment })
+}
+
+/// The remaining difference by the simulator's ground truth (no alignment, no perception),
+/// compared the way perception compares (undirected unless perception is directed).
+pub fn ground_truth_score(current: &Observation, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
+    let gt = current.ground_truth.as_ref()?;
+    let target = gt.target.as_ref()?;
+    let (a, b) = if directed {
+        (gt.orientation.clone(), target.orientation.clone())
+    } else {
+        (gt.orientation.undirected(), target.orientation.undirected())
+    };
+    Some(DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch).score)
+}

@@ -1,0 +1,209 @@
+//! The run's tables (polars): `iterations`, `trials` and `summary`, each as Parquet and CSV.
+
+use super::IterationRecord;
+use crate::stats;
+use polars::prelude::*;
+use std::fs::File;
+use std::path::Path;
+
+pub const DIR: &str = "tables";
+pub const NAMES: [&str; 3] = ["iterations", "trials", "summary"];
+
+/// Records in table order: methods as the experiment lists them, then trial, then iteration.
+pub fn sorted(records: &[IterationRecord], methods: &[String]) -> Vec<IterationRecord> {
+    let rank = |m: &str| methods.iter().position(|x| x == m).unwrap_or(usize::MAX);
+    let mut v = records.to_vec();
+    v.sort_by(|a, b| {
+        (rank(&a.method), &a.method, a.trial, a.iteration).cmp(&(rank(&b.method), &b.method, b.trial, b.iteration))
+    });
+    v
+}
+
+fn col<R, X>(name: &str, rows: &[R], f: impl Fn(&R) -> X) -> Column
+where
+    Series: NamedFrom<Vec<X>, [X]>,
+{
+    Column::new(name.into(), rows.iter().map(f).collect::<Vec<X>>())
+}
+
+/// One row per iteration.
+pub fn iterations(records: &[IterationRecord]) -> PolarsResult<DataFrame> {
+    let r = records;
+    DataFrame::new(vec![
+        col("method", r, |x| x.method.clone()),
+        col("trial", r, |x| x.trial),
+        col("iteration", r, |x| x.iteration),
+        col("seed", r, |x| x.seed),
+        col("score", r, |x| x.score),
+        col("gt_score", r, |x| x.gt_score),
+        col("directed", r, |x| x.directed),
+        col("mask_px", r, |x| x.mask_px),
+        col("mismatched_px", r, |x| x.mismatched_px),
+        col("regions", r, |x| x.regions),
+        col("candidates", r, |x| x.candidates),
+        col("strokes_planned", r, |x| x.strokes_planned),
+        col("strokes_executed", r, |x| x.strokes_executed),
+        col("strokes_refused", r, |x| x.strokes_refused),
+        col("fallbacks", r, |x| x.fallbacks),
+        col("t_capture_ms", r, |x| x.timing.capture_ms),
+        col("t_perceive_ms", r, |x| x.timing.perceive_ms),
+        col("t_plan_ms", r, |x| x.timing.plan_ms),
+        col("t_trajectory_ms", r, |x| x.timing.trajectory_ms),
+        col("t_execute_ms", r, |x| x.timing.execute_ms),
+    ])
+}
+
+/// A finished trial, summarised.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrialRow {
+    pub method: String,
+    pub trial: u32,
+    pub seed: u64,
+    pub iterations: u32,
+    pub initial_score: f64,
+    pub final_score: f64,
+    pub best_score: f64,
+    pub initial_gt_score: Option<f64>,
+    pub final_gt_score: Option<f64>,
+    pub strokes_executed: u32,
+    pub strokes_refused: u32,
+    pub fallbacks: u32,
+}
+
+/// Trials from sorted records (each trial's records consecutive, iteration 0 first).
+pub fn trial_rows(sorted: &[IterationRecord]) -> Vec<TrialRow> {
+    sorted
+        .chunk_by(|a, b| a.method == b.method && a.trial == b.trial)
+        .map(|rs| {
+            let (first, last) = (&rs[0], &rs[rs.len() - 1]);
+            TrialRow {
+                method: first.method.clone(),
+                trial: first.trial,
+                seed: first.seed,
+                iterations: last.iteration,
+                initial_score: first.score,
+                final_score: last.score,
+                best_score: rs.iter().map(|r| r.score).fold(f64::INFINITY, f64::min),
+                initial_gt_score: first.gt_score,
+                final_gt_score: last.gt_score,
+                strokes_executed: rs.iter().map(|r| r.strokes_executed).sum(),
+                strokes_refused: rs.iter().map(|r| r.strokes_refused).sum(),
+                fallbacks: rs.iter().map(|r| r.fallbacks).sum(),
+            }
+        })
+        .collect()
+}
+
+pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
+    DataFrame::new(vec![
+        col("method", rows, |x| x.method.clone()),
+        col("trial", rows, |x| x.trial),
+        col("seed", rows, |x| x.seed),
+        col("iterations", rows, |x| x.iterations),
+        col("initial_score", rows, |x| x.initial_score),
+        col("final_score", rows, |x| x.final_score),
+        col("best_score", rows, |x| x.best_score),
+        col("initial_gt_score", rows, |x| x.initial_gt_score),
+        col("final_gt_score", rows, |x| x.final_gt_score),
+        col("strokes_executed", rows, |x| x.strokes_executed),
+        col("strokes_refused", rows, |x| x.strokes_refused),
+        col("fallbacks", rows, |x| x.fallbacks),
+    ])
+}
+
+/// One row per method: the final difference over trials.
+pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame> {
+    struct S {
+        method: String,
+        trials: u32,
+        mean: f64,
+        std: f64,
+        median: f64,
+        q1: f64,
+        q3: f64,
+        initial_mean: f64,
+        gt_mean: Option<f64>,
+        gt_std: Option<f64>,
+    }
+    let s: Vec<S> = methods
+        .iter()
+        .map(|m| {
+            let mine: Vec<&TrialRow> = rows.iter().filter(|r| &r.method == m).collect();
+            let finals: Vec<f64> = mine.iter().map(|r| r.final_score).collect();
+            let initials: Vec<f64> = mine.iter().map(|r| r.initial_score).collect();
+            let gts: Vec<f64> = mine.iter().filter_map(|r| r.final_gt_score).collect();
+            let has_gt = !gts.is_empty() && gts.len() == mine.len();
+            S {
+                method: m.clone(),
+                trials: mine.len() as u32,
+                mean: stats::mean(&finals),
+                std: stats::std_dev(&finals),
+                median: stats::median(&finals),
+                q1: stats::quantile(&finals, 0.25),
+                q3: stats::quantile(&finals, 0.75),
+                initial_mean: stats::mean(&initials),
+                gt_mean: has_gt.then(|| stats::mean(&gts)),
+                gt_std: has_gt.then(|| stats::std_dev(&gts)),
+            }
+        })
+        .collect();
+    DataFrame::new(vec![
+        col("method", &s, |x| x.method.clone()),
+        col("trials", &s, |x| x.trials),
+        col("final_mean", &s, |x| x.mean),
+        col("final_std", &s, |x| x.std),
+        col("final_median", &s, |x| x.median),
+        col("final_q1", &s, |x| x.q1),
+        col("final_q3", &s, |x| x.q3),
+        col("final_iqr", &s, |x| x.q3 - x.q1),
+        col("initial_mean", &s, |x| x.initial_mean),
+        col("final_gt_mean", &s, |x| x.gt_mean),
+        col("final_gt_std", &s, |x| x.gt_std),
+    ])
+}
+
+/// Writes all three tables into `run_dir/tables/` as Parquet and CSV.
+pub fn write_all(run_dir: &Path, records: &[IterationRecord], methods: &[String]) -> Result<(), String> {
+    let dir = run_dir.join(DIR);
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let sorted = sorted(records, methods);
+    let rows = trial_rows(&sorted);
+    let frames = [
+        ("iterations", iterations(&sorted)),
+        ("trials", trials(&rows)),
+        ("summary", summary(&rows, methods)),
+    ];
+    for (name, frame) in frames {
+        let mut df = frame.map_err(|e| format!("building table {name}: {e}"))?;
+        write_frame(&dir, name, &mut df)?;
+    }
+    Ok(())
+}
+
+/// Writes `name.parquet` and `name.csv`, each via a temporary file renamed into place, so a
+/// crash never leaves a half-written table under the final name.
+fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
+    let write = |ext: &str, df: &mut DataFrame| -> Result<(), String> {
+        let path = dir.join(format!("{name}.{ext}"));
+        let tmp = dir.join(format!(".{name}.{ext}.tmp"));
+        let err = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
+        let mut file = File::create(&tmp).map_err(|e| err(&e))?;
+        match ext {
+            "csv" => CsvWriter::new(&mut file).finish(df).map_err(|e| err(&e))?,
+            _ => {
+                ParquetWriter::new(&mut file).finish(df).map_err(|e| err(&e))?;
+            }
+        }
+        file.sync_all().map_err(|e| err(&e))?;
+        std::fs::rename(&tmp, &path).map_err(|e| err(&e))
+    };
+    write("parquet", df)?;
+    write("csv", df)
+}
+
+/// Reads a stored table back.
+pub fn read(run_dir: &Path, name: &str) -> Result<DataFrame, String> {
+    let path = run_dir.join(DIR).join(format!("{name}.parquet"));
+    let file = File::open(&path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
+    ParquetReader::new(file).finish().map_err(|e| format!("cannot read {}: {e}", path.display()))
+}

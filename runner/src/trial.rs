@@ -1,0 +1,243 @@
+//! One trial of one method: the closed loop of DESIGN §1, iteration after iteration.
+
+use crate::config::{Experiment, MethodConfig};
+use crate::pipeline::perceive::{ground_truth_score, perceive, PerceptionStages, Target};
+use crate::pipeline::act;
+use crate::record::{IterationRecord, StrokeRecord, Timing};
+use crate::registry::Registry;
+use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
+use std::fmt;
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+use std::time::Instant;
+
+/// Which trial to run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct TrialJob {
+    pub method: usize,
+    pub trial: u32,
+}
+
+/// The seed of a (method, trial): from the experiment seed, the method's name and the trial.
+pub fn trial_seed(experiment_seed: u64, method: &str, trial: u32) -> u64 {
+    derive_seed(experiment_seed, &format!("{method}/{trial}"))
+}
+
+/// The world's seed depends on the trial only, so every method of trial k starts from the same
+/// hair and target (a paired comparison); execution noise and choices differ per method.
+pub fn world_seed(experiment_seed: u64, trial: u32) -> u64 {
+    derive_seed(experiment_seed, &format!("world/{trial}"))
+}
+
+/// Where and why a trial failed.
+#[derive(Debug)]
+pub struct TrialError {
+    pub method: String,
+    pub trial: u32,
+    pub iteration: Option<u32>,
+    pub stage: &'static str,
+    pub error: StageError,
+}
+
+impl fmt::Display for TrialError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "method `{}`, trial {}", self.method, self.trial)?;
+        if let Some(i) = self.iteration {
+            write!(f, ", iteration {i}")?;
+        }
+        write!(f, ", {}: {}", self.stage, self.error)
+    }
+}
+
+impl TrialError {
+    pub fn interrupted(&self) -> bool {
+        self.error == StageError::Interrupted
+    }
+}
+
+/// What a trial needs from the run.
+pub struct TrialEnv<'a> {
+    pub experiment: &'a Experiment,
+    pub registry: &'a Registry,
+    /// The run folder; `None` writes nothing but records (tests).
+    pub run_dir: Option<PathBuf>,
+    pub cancel: Arc<AtomicBool>,
+}
+
+struct Stages {
+    world: Box<dyn World>,
+    perception: PerceptionStages,
+    selector: Box<dyn StrandSelector>,
+    arm: Box<dyn Arm>,
+}
+
+/// Runs one trial from its start, handing each finished iteration to `emit` in order. The loop
+/// is deterministic, so `--resume` re-runs an unfinished trial and drops the iterations its
+/// journal already holds.
+pub fn run_trial(
+    env: &TrialEnv<'_>,
+    job: &TrialJob,
+    emit: &mut dyn FnMut(IterationRecord) -> Result<(), String>,
+) -> Result<(), TrialError> {
+    let exp = env.experiment;
+    let method: &MethodConfig = &exp.file.methods[job.method];
+    let seed = trial_seed(exp.file.experiment.seed, &method.name, job.trial);
+    let fail = |iteration: Option<u32>, stage: &'static str| {
+        move |error: StageError| TrialError { method: method.name.clone(), trial: job.trial, iteration, stage, error }
+    };
+    let output_dir = env.run_dir.as_ref().map(|d| {
+        d.join("trials").join(&method.name).join(format!("{:03}", job.trial))
+    });
+    if let Some(dir) = &output_dir {
+        std::fs::create_dir_all(dir)
+            .map_err(|e| fail(None, "output")(StageError::runtime(format!("{}: {e}", dir.display()))))?;
+    }
+    let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone()).map_err(|(stage, e)| fail(None, stage)(e))?;
+    let result = run_iterations(env, method, job, seed, &mut stages, output_dir, emit);
+    if result.is_err() {
+        // Whatever went wrong, the arm stops before the error travels on.
+        let _ = stages.arm.stop();
+    }
+    result
+}
+
+fn build_stages(
+    env: &TrialEnv<'_>,
+    method: &MethodConfig,
+    trial: u32,
+    seed: u64,
+    output_dir: Option<PathBuf>,
+) -> Result<Stages, (&'static str, StageError)> {
+    let exp = env.experiment;
+    let specs = exp.stages_for(method);
+    let ctx = |label: &str, world_state| StageContext {
+        seed: derive_seed(seed, label),
+        base_dir: exp.base_dir.clone(),
+        output_dir: output_dir.clone(),
+        cancel: env.cancel.clone(),
+        world_state,
+    };
+    let r = env.registry;
+    let mut world_ctx = ctx("world", None);
+    world_ctx.seed = world_seed(exp.file.experiment.seed, trial);
+    let world = r.world(&specs.world.kind, &specs.world.options, &world_ctx).map_err(|e| ("world", e))?;
+    let shared = world.shared_state();
+    let c = |kind: StageKind| ctx(kind.name(), shared.clone());
+    let (seg, ali, ori, sel, arm) = (specs.segmenter, specs.aligner, specs.orientation, specs.selector, specs.arm);
+    let segmenter = r.segmenter(&seg.kind, &seg.options, &c(StageKind::Segmenter)).map_err(|e| ("segmenter", e))?;
+    let aligner = r.aligner(&ali.kind, &ali.options, &c(StageKind::Aligner)).map_err(|e| ("aligner", e))?;
+    let orientation = r.orientation(&ori.kind, &ori.options, &c(StageKind::Orientation)).map_err(|e| ("orientation", e))?;
+    let selector = r.selector(&sel.kind, &sel.options, &c(StageKind::Selector)).map_err(|e| ("selector", e))?;
+    let arm = r.arm(&arm.kind, &arm.options, &c(StageKind::Arm)).map_err(|e| ("arm", e))?;
+    Ok(Stages { world, perception: PerceptionStages { segmenter, aligner, orientation }, selector, arm })
+}
+
+fn ms(since: Instant) -> f64 {
+    since.elapsed().as_secs_f64() * 1000.0
+}
+
+fn run_iterations(
+    env: &TrialEnv<'_>,
+    method: &MethodConfig,
+    job: &TrialJob,
+    seed: u64,
+    stages: &mut Stages,
+    output_dir: Option<PathBuf>,
+    emit: &mut dyn FnMut(IterationRecord) -> Result<(), String>,
+) -> Result<(), TrialError> {
+    let exp = env.experiment;
+    let iterations = exp.file.experiment.iterations;
+    let save_images = exp.file.output.save_images && output_dir.is_some();
+    let fail = |iteration: Option<u32>, stage: &'static str| {
+        move |error: StageError| TrialError { method: method.name.clone(), trial: job.trial, iteration, stage, error }
+    };
+    let target_obs = stages.world.target(None).map_err(fail(None, "world (target)"))?;
+    let mut target = Target::new(target_obs, stages.perception.segmenter.as_mut()).map_err(fail(None, "segmenter (target)"))?;
+    let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
+
+    for i in 0..=iterations {
+        let fail = |stage| fail(Some(i), stage);
+        if cancelled() {
+            return Err(fail("interrupt")(StageError::Interrupted));
+        }
+        let mut timing = Timing::default();
+        let t = Instant::now();
+        let current = stages.world.capture().map_err(fail("world"))?;
+        timing.capture_ms = ms(t);
+
+        let t = Instant::now();
+        let seen = perceive(&current, &mut target, &mut stages.perception, &exp.file.perception).map_err(fail("perception"))?;
+        timing.perceive_ms = ms(t);
+        let mut record = IterationRecord {
+            method: method.name.clone(),
+            trial: job.trial,
+            iteration: i,
+            seed,
+            score: seen.difference.score,
+            gt_score: ground_truth_score(&current, seen.difference.directed, &exp.file.perception),
+            directed: seen.difference.directed,
+            mask_px: seen.current_mask.count() as u64,
+            mismatched_px: seen.difference.mismatched as u64,
+            ..Default::default()
+        };
+
+        let last = i == iterations;
+        let mut pictures = None;
+        if !last {
+            if cancelled() {
+                return Err(fail("interrupt")(StageError::Interrupted));
+            }
+            let t = Instant::now();
+            let iteration_seed = derive_seed(seed, &format!("iteration/{i}"));
+            let plan = act::plan(&current, &seen, stages.selector.as_mut(), &exp.settings, iteration_seed)
+                .map_err(fail("planning"))?;
+            timing.plan_ms = ms(t);
+            record.regions = plan.regions.len() as u32;
+            record.candidates = plan.candidates.len() as u32;
+            record.strokes_planned = plan.strokes.len() as u32;
+            record.fallbacks = plan.fallbacks() as u32;
+
+            // Every stroke is planned and checked before the arm moves at all.
+            let t = Instant::now();
+            let checked = act::trajectories(&plan.strokes, &current, &exp.settings, iteration_seed);
+            timing.trajectory_ms = ms(t);
+
+            let t = Instant::now();
+            for (stroke, outcome) in plan.strokes.iter().zip(&checked) {
+                let mut rec = StrokeRecord {
+                    region: stroke.origin.region,
+                    root: stroke.origin.root.map(|p| [p.x, p.y]),
+                    cluster_size: stroke.origin.cluster_size,
+                    fallback: stroke.origin.fallback,
+                    points: stroke.path.len(),
+                    refused: None,
+                };
+                match outcome {
+                    Ok(trajectory) => {
+                        if cancelled() {
+                            return Err(fail("interrupt")(StageError::Interrupted));
+                        }
+                        stages.arm.execute(trajectory).map_err(fail("arm"))?;
+                        record.strokes_executed += 1;
+                    }
+                    Err(refusal) => {
+                        rec.refused = Some(refusal.clone());
+                        record.strokes_refused += 1;
+                    }
+                }
+                record.strokes.push(rec);
+            }
+            timing.execute_ms = ms(t);
+            pictures = Some(plan);
+        }
+        record.timing = timing;
+
+        if save_images {
+            let dir = output_dir.as_ref().expect("checked by save_images");
+            act::save_pictures(dir, i, &current, &seen, pictures.as_ref()).map_err(|e| fail("output")(StageError::runtime(e)))?;
+        }
+        emit(record).map_err(|e| fail("journal")(StageError::runtime(e)))?;
+    }
+    Ok(())
+}
