@@ -6,16 +6,30 @@ use std::path::Path;
 /// Writes an 8-bit RGB image; the format follows the extension (`.png`, `.jpg`).
 pub fn write_rgb(path: &Path, img: &RgbImage) -> Result<(), String> {
     let data: Vec<u8> = img.data().iter().flatten().copied().collect();
-    let buf = image::RgbImage::from_raw(img.width() as u32, img.height() as u32, data)
-        .ok_or_else(|| format!("cannot write {}: pixel count does not match its size", path.display()))?;
-    buf.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    let buf = image::RgbImage::from_raw(img.width() as u32, img.height() as u32, data).ok_or_else(
+        || {
+            format!(
+                "cannot write {}: pixel count does not match its size",
+                path.display()
+            )
+        },
+    )?;
+    buf.save(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// Writes an 8-bit grey image.
 pub fn write_gray(path: &Path, img: &Grid<u8>) -> Result<(), String> {
-    let buf = image::GrayImage::from_raw(img.width() as u32, img.height() as u32, img.data().to_vec())
-        .ok_or_else(|| format!("cannot write {}: pixel count does not match its size", path.display()))?;
-    buf.save(path).map_err(|e| format!("cannot write {}: {e}", path.display()))
+    let buf =
+        image::GrayImage::from_raw(img.width() as u32, img.height() as u32, img.data().to_vec())
+            .ok_or_else(|| {
+                format!(
+                    "cannot write {}: pixel count does not match its size",
+                    path.display()
+                )
+            })?;
+    buf.save(path)
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
 /// Reads an image (PNG or JPEG, any colour type) as 8-bit RGB.
@@ -29,12 +43,15 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage, String> {
         .into_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     let pixels = img.pixels().map(|p| p.0).collect();
-    Grid::from_vec(w, h, pixels).ok_or_else(|| format!("cannot read image {}: bad size", path.display()))
+    Grid::from_vec(w, h, pixels)
+        .ok_or_else(|| format!("cannot read image {}: bad size", path.display()))
 }
 
 /// Reads a grey image as a mask: non-zero is inside.
 pub fn read_mask(path: &Path) -> Result<Grid<bool>, String> {
-    let img = image::open(path).map_err(|e| format!("cannot read mask {}: {e}", path.display()))?.into_luma8();
+    let img = image::open(path)
+        .map_err(|e| format!("cannot read mask {}: {e}", path.display()))?
+        .into_luma8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     Grid::from_vec(w, h, img.pixels().map(|p| p.0[0] > 127).collect())
         .ok_or_else(|| format!("cannot read mask {}: bad size", path.display()))

@@ -12,7 +12,11 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 #[derive(Parser)]
-#[command(name = "hairloop", version, about = "Closed-loop front-hair styling experiments")]
+#[command(
+    name = "hairloop",
+    version,
+    about = "Closed-loop front-hair styling experiments"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -124,15 +128,23 @@ struct Failure {
 
 impl Failure {
     fn usage(message: impl Into<String>) -> Self {
-        Failure { code: 2, message: message.into() }
+        Failure {
+            code: 2,
+            message: message.into(),
+        }
     }
     fn runtime(message: impl Into<String>) -> Self {
-        Failure { code: 1, message: message.into() }
+        Failure {
+            code: 1,
+            message: message.into(),
+        }
     }
 }
 
 fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
-    set.iter().map(|s| Override::parse(s).map_err(Failure::usage)).collect()
+    set.iter()
+        .map(|s| Override::parse(s).map_err(Failure::usage))
+        .collect()
 }
 
 fn main() -> ExitCode {
@@ -149,8 +161,19 @@ fn main() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), Failure> {
     let registry = Registry::builtin();
     match command {
-        Command::Run { file, set, out, resume, quiet } => {
-            let opts = RunOptions { overrides: parse_overrides(&set)?, out, resume, quiet };
+        Command::Run {
+            file,
+            set,
+            out,
+            resume,
+            quiet,
+        } => {
+            let opts = RunOptions {
+                overrides: parse_overrides(&set)?,
+                out,
+                resume,
+                quiet,
+            };
             let cancel = interrupt_flag();
             match run::run(&file, &opts, &registry, cancel) {
                 Ok(outcome) => {
@@ -199,24 +222,39 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             println!("{text}");
             Ok(())
         }
-        Command::Sim(SimCommand::Render { style, seed, out, set }) => {
+        Command::Sim(SimCommand::Render {
+            style,
+            seed,
+            out,
+            set,
+        }) => {
             let mut options = toml::Table::new();
             for o in parse_overrides(&set)? {
                 let value = o.toml_value().map_err(Failure::usage)?;
                 insert_path(&mut options, &o.key, value).map_err(Failure::usage)?;
             }
-            std::fs::create_dir_all(&out).map_err(|e| Failure::runtime(format!("cannot create {}: {e}", out.display())))?;
-            let files = hairloop_sim::render_to_dir(&style, seed, &options, &out).map_err(|e| match e {
-                hairloop_api::StageError::Options { key, message } => Failure::usage(format!("`{key}`: {message}")),
-                other => Failure::runtime(other.to_string()),
-            })?;
+            std::fs::create_dir_all(&out)
+                .map_err(|e| Failure::runtime(format!("cannot create {}: {e}", out.display())))?;
+            let files =
+                hairloop_sim::render_to_dir(&style, seed, &options, &out).map_err(|e| match e {
+                    hairloop_api::StageError::Options { key, message } => {
+                        Failure::usage(format!("`{key}`: {message}"))
+                    }
+                    other => Failure::runtime(other.to_string()),
+                })?;
             for f in files {
                 println!("{}", f.display());
             }
             Ok(())
         }
-        Command::Orient { image, out, mask, stages } => {
-            let options = photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
+        Command::Orient {
+            image,
+            out,
+            mask,
+            stages,
+        } => {
+            let options =
+                photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
             let photo_stages = photo::PhotoStages {
                 registry: &registry,
                 segmenter: &stages.segmenter,
@@ -225,14 +263,30 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 options,
             };
             check_erosion(stages.erosion)?;
-            let files = photo::orient(&image, mask.as_deref(), &photo_stages, stages.erosion as usize, &out).map_err(Failure::runtime)?;
+            let files = photo::orient(
+                &image,
+                mask.as_deref(),
+                &photo_stages,
+                stages.erosion as usize,
+                &out,
+            )
+            .map_err(Failure::runtime)?;
             for f in files {
                 println!("{}", f.display());
             }
             Ok(())
         }
-        Command::Diff { current, target, out, current_mask, target_mask, aligner, stages } => {
-            let options = photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
+        Command::Diff {
+            current,
+            target,
+            out,
+            current_mask,
+            target_mask,
+            aligner,
+            stages,
+        } => {
+            let options =
+                photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
             let photo_stages = photo::PhotoStages {
                 registry: &registry,
                 segmenter: &stages.segmenter,
@@ -241,9 +295,19 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 options,
             };
             check_erosion(stages.erosion)?;
-            let cfg = hairloop::config::PerceptionConfig { erosion: stages.erosion, ..Default::default() };
-            let score = photo::diff(&current, &target, (current_mask.as_deref(), target_mask.as_deref()), &photo_stages, &cfg, &out)
-                .map_err(Failure::runtime)?;
+            let cfg = hairloop::config::PerceptionConfig {
+                erosion: stages.erosion,
+                ..Default::default()
+            };
+            let score = photo::diff(
+                &current,
+                &target,
+                (current_mask.as_deref(), target_mask.as_deref()),
+                &photo_stages,
+                &cfg,
+                &out,
+            )
+            .map_err(Failure::runtime)?;
             println!("{score:.4} rad  (heat-map: {})", out.display());
             Ok(())
         }
@@ -254,12 +318,18 @@ fn check_erosion(erosion: u32) -> Result<(), Failure> {
     if erosion % 2 == 1 && erosion <= 255 {
         Ok(())
     } else {
-        Err(Failure::usage(format!("--erosion must be odd and at most 255 (got {erosion})")))
+        Err(Failure::usage(format!(
+            "--erosion must be odd and at most 255 (got {erosion})"
+        )))
     }
 }
 
 /// Puts `value` at a dotted path in a table, creating tables on the way.
-fn insert_path(table: &mut toml::Table, key: &config::KeyPath, value: toml::Value) -> Result<(), String> {
+fn insert_path(
+    table: &mut toml::Table,
+    key: &config::KeyPath,
+    value: toml::Value,
+) -> Result<(), String> {
     let keys: Vec<&str> = key
         .0
         .iter()
@@ -283,8 +353,16 @@ fn insert_path(table: &mut toml::Table, key: &config::KeyPath, value: toml::Valu
 
 fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failure {
     let resume_hint = |dir: &std::path::Path| {
-        let sets: String = opts.overrides.iter().map(|o| format!(" --set '{}'", o.text)).collect();
-        format!("finished iterations are kept; continue with: hairloop run {}{sets} --resume {}", file.display(), dir.display())
+        let sets: String = opts
+            .overrides
+            .iter()
+            .map(|o| format!(" --set '{}'", o.text))
+            .collect();
+        format!(
+            "finished iterations are kept; continue with: hairloop run {}{sets} --resume {}",
+            file.display(),
+            dir.display()
+        )
     };
     match e {
         RunError::Config(c) => Failure::usage(c.to_string()),
@@ -293,7 +371,9 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
             Some(d) => format!("{message}\n{}", resume_hint(&d)),
             None => message,
         }),
-        RunError::Interrupted { run_dir } => Failure::runtime(format!("interrupted\n{}", resume_hint(&run_dir))),
+        RunError::Interrupted { run_dir } => {
+            Failure::runtime(format!("interrupted\n{}", resume_hint(&run_dir)))
+        }
     }
 }
 

@@ -19,7 +19,10 @@ use std::path::{Path, PathBuf};
 pub fn load_photo(path: &Path) -> Result<Observation, String> {
     let rgb = image_io::read_rgb(path)?;
     let dir = path.parent().unwrap_or(Path::new("."));
-    let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     let beside = |names: &[String]| names.iter().map(|n| dir.join(n)).find(|p| p.exists());
     let landmarks = match beside(&[format!("{stem}.landmarks.json"), "landmarks.json".into()]) {
         Some(p) => Some(read_json::<Landmarks>(&p)?),
@@ -40,11 +43,19 @@ pub fn load_photo(path: &Path) -> Result<Observation, String> {
         }
     };
     let depth = Grid::new(rgb.width(), rgb.height(), 0.0);
-    Ok(Observation { rgb, depth, intrinsics, landmarks, ground_truth: None, root_hint: RootHint::Up })
+    Ok(Observation {
+        rgb,
+        depth,
+        intrinsics,
+        landmarks,
+        ground_truth: None,
+        root_hint: RootHint::Up,
+    })
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
 }
 
@@ -53,11 +64,22 @@ pub fn stage_options(sets: &[Override]) -> Result<BTreeMap<String, toml::Table>,
     let mut out: BTreeMap<String, toml::Table> = BTreeMap::new();
     for o in sets {
         let (stage, key) = match o.key.0.as_slice() {
-            [Seg::Key(stage), Seg::Key(key)] if ["segmenter", "aligner", "orientation"].contains(&stage.as_str()) => (stage, key),
-            _ => return Err(format!("`--set {}`: expected segmenter.KEY, aligner.KEY or orientation.KEY", o.text)),
+            [Seg::Key(stage), Seg::Key(key)]
+                if ["segmenter", "aligner", "orientation"].contains(&stage.as_str()) =>
+            {
+                (stage, key)
+            }
+            _ => {
+                return Err(format!(
+                    "`--set {}`: expected segmenter.KEY, aligner.KEY or orientation.KEY",
+                    o.text
+                ))
+            }
         };
         let value = o.toml_value()?;
-        out.entry(stage.clone()).or_default().insert(key.clone(), value);
+        out.entry(stage.clone())
+            .or_default()
+            .insert(key.clone(), value);
     }
     Ok(out)
 }
@@ -80,9 +102,18 @@ impl PhotoStages<'_> {
             other => format!("{stage}: {other}"),
         };
         Ok(PerceptionStages {
-            segmenter: self.registry.segmenter(self.segmenter, &opts("segmenter"), &ctx).map_err(|e| named("segmenter", e))?,
-            aligner: self.registry.aligner(self.aligner, &opts("aligner"), &ctx).map_err(|e| named("aligner", e))?,
-            orientation: self.registry.orientation(self.orientation, &opts("orientation"), &ctx).map_err(|e| named("orientation", e))?,
+            segmenter: self
+                .registry
+                .segmenter(self.segmenter, &opts("segmenter"), &ctx)
+                .map_err(|e| named("segmenter", e))?,
+            aligner: self
+                .registry
+                .aligner(self.aligner, &opts("aligner"), &ctx)
+                .map_err(|e| named("aligner", e))?,
+            orientation: self
+                .registry
+                .orientation(self.orientation, &opts("orientation"), &ctx)
+                .map_err(|e| named("orientation", e))?,
         })
     }
 }
@@ -107,15 +138,29 @@ impl Segmenter for FileMask {
 
 /// `hairloop orient`: the orientation picture at `out` and the raw field (angle, confidence
 /// as float32, H×W×2) as `<out>.npy`. Returns the files written.
-pub fn orient(image: &Path, mask: Option<&Path>, stages: &PhotoStages<'_>, erosion: usize, out: &Path) -> Result<Vec<PathBuf>, String> {
+pub fn orient(
+    image: &Path,
+    mask: Option<&Path>,
+    stages: &PhotoStages<'_>,
+    erosion: usize,
+    out: &Path,
+) -> Result<Vec<PathBuf>, String> {
     let obs = load_photo(image)?;
     let mut built = stages.build()?;
     let mask = match mask {
-        Some(m) => FileMask(image_io::read_mask(m)?).segment(&obs).map_err(|e| e.to_string())?,
-        None => built.segmenter.segment(&obs).map_err(|e| format!("segmenter: {e}"))?,
+        Some(m) => FileMask(image_io::read_mask(m)?)
+            .segment(&obs)
+            .map_err(|e| e.to_string())?,
+        None => built
+            .segmenter
+            .segment(&obs)
+            .map_err(|e| format!("segmenter: {e}"))?,
     }
     .erode(erosion);
-    let field = built.orientation.extract(&obs.rgb, &mask).map_err(|e| format!("orientation: {e}"))?;
+    let field = built
+        .orientation
+        .extract(&obs.rgb, &mask)
+        .map_err(|e| format!("orientation: {e}"))?;
     image_io::write_rgb(out, &render::orientation_picture(&field))?;
     let raw = out.with_extension("npy");
     write_npy_field(&raw, &field)?;
@@ -142,7 +187,8 @@ pub fn diff(
     if let Some(m) = masks.0 {
         built.segmenter = Box::new(FileMask(image_io::read_mask(m)?));
     }
-    let mut target = Target::new(tgt, target_segmenter.as_mut()).map_err(|e| format!("segmenter (target): {e}"))?;
+    let mut target = Target::new(tgt, target_segmenter.as_mut())
+        .map_err(|e| format!("segmenter (target): {e}"))?;
     let seen = perceive(&cur, &mut target, &mut built, cfg).map_err(|e| e.to_string())?;
     image_io::write_rgb(out, &render::scored_heatmap(&cur.rgb, &seen.difference))?;
     Ok(seen.difference.score)
@@ -151,7 +197,8 @@ pub fn diff(
 /// Writes a field as a NumPy `.npy` file: float32, shape (height, width, 2) = (angle, confidence).
 pub fn write_npy_field(path: &Path, field: &OrientationField) -> Result<(), String> {
     let (w, h) = (field.width(), field.height());
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({h}, {w}, 2), }}");
+    let mut header =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({h}, {w}, 2), }}");
     // magic (6) + version (2) + length (2) + header + '\n' is padded to a multiple of 64
     while (10 + header.len() + 1) % 64 != 0 {
         header.push(' ');

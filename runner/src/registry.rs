@@ -43,13 +43,19 @@ impl Registry {
     }
 
     pub fn get(&self, kind: StageKind, name: &str) -> Option<&Plugin> {
-        self.plugins.iter().find(|p| p.info.kind == kind && p.info.name == name)
+        self.plugins
+            .iter()
+            .find(|p| p.info.kind == kind && p.info.name == name)
     }
 
     /// The names registered for a kind, sorted.
     pub fn names(&self, kind: StageKind) -> Vec<&str> {
-        let mut names: Vec<&str> =
-            self.plugins.iter().filter(|p| p.info.kind == kind).map(|p| p.info.name.as_str()).collect();
+        let mut names: Vec<&str> = self
+            .plugins
+            .iter()
+            .filter(|p| p.info.kind == kind)
+            .map(|p| p.info.name.as_str())
+            .collect();
         names.sort_unstable();
         names
     }
@@ -86,13 +92,22 @@ impl Registry {
         let mut out = String::new();
         for kind in StageKind::ALL {
             writeln!(out, "{kind}:").unwrap();
-            let mut plugins: Vec<&Plugin> = self.plugins.iter().filter(|p| p.info.kind == kind).collect();
+            let mut plugins: Vec<&Plugin> = self
+                .plugins
+                .iter()
+                .filter(|p| p.info.kind == kind)
+                .collect();
             plugins.sort_by(|a, b| a.info.name.cmp(&b.info.name));
             if plugins.is_empty() {
                 writeln!(out, "  (none)").unwrap();
             }
             for p in plugins {
-                writeln!(out, "  {:<14} {} (v{})", p.info.name, p.info.description, p.info.version).unwrap();
+                writeln!(
+                    out,
+                    "  {:<14} {} (v{})",
+                    p.info.name, p.info.description, p.info.version
+                )
+                .unwrap();
                 for o in &p.info.options {
                     writeln!(out, "      {:<22} = {:<12} {}", o.key, o.default, o.doc).unwrap();
                 }
@@ -104,7 +119,11 @@ impl Registry {
 
 /// Markdown tables of option docs, under `### title` headings: the generated part of
 /// experiments/README.md (`hairloop list --markdown`).
-pub fn markdown_section(title: &str, description: &str, options: &[hairloop_api::OptionDoc]) -> String {
+pub fn markdown_section(
+    title: &str,
+    description: &str,
+    options: &[hairloop_api::OptionDoc],
+) -> String {
     let mut out = format!("### {title}\n\n");
     if !description.is_empty() {
         out.push_str(description);
@@ -117,7 +136,14 @@ pub fn markdown_section(title: &str, description: &str, options: &[hairloop_api:
     out.push_str("| key | default | meaning |\n|---|---|---|\n");
     for o in options {
         let esc = |s: &str| s.replace('|', "\\|");
-        writeln!(out, "| `{}` | `{}` | {} |", esc(&o.key), esc(&o.default), esc(&o.doc)).unwrap();
+        writeln!(
+            out,
+            "| `{}` | `{}` | {} |",
+            esc(&o.key),
+            esc(&o.default),
+            esc(&o.doc)
+        )
+        .unwrap();
     }
     out.push('\n');
     out
@@ -128,7 +154,11 @@ impl Registry {
     pub fn markdown(&self) -> String {
         let mut out = String::new();
         for kind in StageKind::ALL {
-            let mut plugins: Vec<&Plugin> = self.plugins.iter().filter(|p| p.info.kind == kind).collect();
+            let mut plugins: Vec<&Plugin> = self
+                .plugins
+                .iter()
+                .filter(|p| p.info.kind == kind)
+                .collect();
             plugins.sort_by(|a, b| a.info.name.cmp(&b.info.name));
             for p in plugins {
                 out.push_str(&markdown_section(

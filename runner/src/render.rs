@@ -64,7 +64,14 @@ fn glyph(c: char) -> Option<[u8; 7]> {
 
 /// Draws `text` with its top-left corner at (x, y), each glyph pixel a `scale`² block, on a
 /// dark box so it reads over any picture. Characters without a glyph are skipped.
-pub fn draw_text(img: &mut RgbImage, x: usize, y: usize, text: &str, scale: usize, colour: [u8; 3]) {
+pub fn draw_text(
+    img: &mut RgbImage,
+    x: usize,
+    y: usize,
+    text: &str,
+    scale: usize,
+    colour: [u8; 3],
+) {
     let scale = scale.max(1);
     let glyphs: Vec<[u8; 7]> = text.chars().filter_map(glyph).collect();
     let (w, h) = (glyphs.len() * 6 * scale + scale, 9 * scale);
@@ -97,14 +104,25 @@ pub fn draw_text(img: &mut RgbImage, x: usize, y: usize, text: &str, scale: usiz
 pub fn scored_heatmap(image: &RgbImage, difference: &DifferenceMap) -> RgbImage {
     let mut out = heatmap(image, difference);
     let scale = (image.width() / 170).max(1);
-    draw_text(&mut out, 4, 4, &format!("{:.4} rad", difference.score), scale, [255, 40, 40]);
+    draw_text(
+        &mut out,
+        4,
+        4,
+        &format!("{:.4} rad", difference.score),
+        scale,
+        [255, 40, 40],
+    );
     out
 }
 
 /// A colour-wheel picture of an orientation field: hue = angle (over π for undirected fields,
 /// 2π for directed), brightness = confidence.
 pub fn orientation_picture(field: &hairloop_api::OrientationField) -> RgbImage {
-    let period = if field.directed { std::f32::consts::TAU } else { std::f32::consts::PI };
+    let period = if field.directed {
+        std::f32::consts::TAU
+    } else {
+        std::f32::consts::PI
+    };
     RgbImage::from_fn(field.width(), field.height(), |x, y| {
         let h = (field.angle.get(x, y) / period).rem_euclid(1.0) * 6.0;
         let v = field.confidence.get(x, y).clamp(0.0, 1.0);
@@ -117,7 +135,11 @@ pub fn orientation_picture(field: &hairloop_api::OrientationField) -> RgbImage {
             4 => (f, 0.0, 1.0),
             _ => (1.0, 0.0, 1.0 - f),
         };
-        [(r * v * 255.0) as u8, (g * v * 255.0) as u8, (b * v * 255.0) as u8]
+        [
+            (r * v * 255.0) as u8,
+            (g * v * 255.0) as u8,
+            (b * v * 255.0) as u8,
+        ]
     })
 }
 
@@ -130,17 +152,31 @@ mod tests {
     fn heatmap_colours_by_difference_and_writes_the_score() {
         let img = Grid::new(200, 60, [128u8, 128, 128]);
         let mask = Grid::from_fn(200, 60, |x, _| x >= 100);
-        let a = OrientationField { angle: Grid::new(200, 60, 0.0), confidence: Grid::new(200, 60, 1.0), directed: false };
-        let b = OrientationField { angle: Grid::from_fn(200, 60, |x, _| if x < 150 { 0.0 } else { 1.5 }), ..a.clone() };
+        let a = OrientationField {
+            angle: Grid::new(200, 60, 0.0),
+            confidence: Grid::new(200, 60, 1.0),
+            directed: false,
+        };
+        let b = OrientationField {
+            angle: Grid::from_fn(200, 60, |x, _| if x < 150 { 0.0 } else { 1.5 }),
+            ..a.clone()
+        };
         let d = DifferenceMap::compute(&a, &mask, &b, &Grid::new(200, 60, true), MismatchRule::Max);
         let out = scored_heatmap(&img, &d);
         let p_same = out.get(120, 50);
         let p_diff = out.get(190, 50);
         assert!(p_same[2] > p_same[0], "similar is blue: {p_same:?}");
         assert!(p_diff[0] > p_diff[2], "different is red: {p_diff:?}");
-        assert_eq!(out.get(50, 50), &[76, 76, 76], "outside the mask stays grey");
+        assert_eq!(
+            out.get(50, 50),
+            &[76, 76, 76],
+            "outside the mask stays grey"
+        );
         // the label is drawn: some pure label-red pixels in the corner
-        let red = (0..40).flat_map(|y| (0..120).map(move |x| (x, y))).filter(|&(x, y)| *out.get(x, y) == [255, 40, 40]).count();
+        let red = (0..40)
+            .flat_map(|y| (0..120).map(move |x| (x, y)))
+            .filter(|&(x, y)| *out.get(x, y) == [255, 40, 40])
+            .count();
         assert!(red > 20);
     }
 }

@@ -11,7 +11,10 @@ pub fn summary_text(run_dir: &Path) -> Result<String, String> {
         .get_columns()
         .iter()
         .map(|c| match c.f64() {
-            Ok(ca) => ca.apply_values(|v| (v * 1e4).round() / 1e4).into_series().into(),
+            Ok(ca) => ca
+                .apply_values(|v| (v * 1e4).round() / 1e4)
+                .into_series()
+                .into(),
             Err(_) => c.clone(),
         })
         .collect();

@@ -35,7 +35,10 @@ pub enum RunError {
     Usage(String),
     /// The run started and failed; what was finished is in the journal.
     #[error("{message}")]
-    Failed { message: String, run_dir: Option<PathBuf> },
+    Failed {
+        message: String,
+        run_dir: Option<PathBuf>,
+    },
     #[error("interrupted")]
     Interrupted { run_dir: PathBuf },
 }
@@ -56,15 +59,26 @@ fn config_hash(text: &str) -> String {
     format!("{:016x}", hairloop_api::derive_seed(0, text))
 }
 
-pub fn run(file: &Path, opts: &RunOptions, registry: &Registry, cancel: Arc<AtomicBool>) -> Result<RunOutcome, RunError> {
+pub fn run(
+    file: &Path,
+    opts: &RunOptions,
+    registry: &Registry,
+    cancel: Arc<AtomicBool>,
+) -> Result<RunOutcome, RunError> {
     let exp = config::load(file, &opts.overrides, registry)?;
     let hash = config_hash(&exp.effective_toml);
-    let failed = |message: String, run_dir: Option<&Path>| RunError::Failed { message, run_dir: run_dir.map(Path::to_path_buf) };
+    let failed = |message: String, run_dir: Option<&Path>| RunError::Failed {
+        message,
+        run_dir: run_dir.map(Path::to_path_buf),
+    };
 
     let (run_dir, mut journal, existing) = match &opts.resume {
         Some(dir) => {
             let saved = std::fs::read_to_string(dir.join(CONFIG_FILE)).map_err(|e| {
-                RunError::Usage(format!("{} is not a run folder (cannot read {CONFIG_FILE}: {e})", dir.display()))
+                RunError::Usage(format!(
+                    "{} is not a run folder (cannot read {CONFIG_FILE}: {e})",
+                    dir.display()
+                ))
             })?;
             if saved != exp.effective_toml {
                 return Err(RunError::Usage(format!(
@@ -78,15 +92,25 @@ pub fn run(file: &Path, opts: &RunOptions, registry: &Registry, cancel: Arc<Atom
             let (journal, entries) = Journal::reopen(dir).map_err(|e| failed(e, Some(dir)))?;
             match entries.first() {
                 Some(Entry::Run { config_hash, .. }) if *config_hash == hash => {}
-                _ => return Err(RunError::Usage(format!("{}: its journal belongs to another configuration", dir.display()))),
+                _ => {
+                    return Err(RunError::Usage(format!(
+                        "{}: its journal belongs to another configuration",
+                        dir.display()
+                    )))
+                }
             }
             (dir.clone(), journal, journal::iterations(&entries))
         }
         None => {
-            let parent = opts.out.clone().unwrap_or_else(|| exp.file.output.dir.clone()).join(&exp.file.experiment.name);
+            let parent = opts
+                .out
+                .clone()
+                .unwrap_or_else(|| exp.file.output.dir.clone())
+                .join(&exp.file.experiment.name);
             let dir = new_run_dir(&parent).map_err(|e| failed(e, None))?;
             let write = |name: &str, text: &str| {
-                std::fs::write(dir.join(name), text).map_err(|e| failed(format!("{}: {e}", dir.join(name).display()), Some(&dir)))
+                std::fs::write(dir.join(name), text)
+                    .map_err(|e| failed(format!("{}: {e}", dir.join(name).display()), Some(&dir)))
             };
             write(CONFIG_FILE, &exp.effective_toml)?;
             write(RESOLVED_FILE, &resolved_toml(&exp))?;
@@ -100,26 +124,44 @@ pub fn run(file: &Path, opts: &RunOptions, registry: &Registry, cancel: Arc<Atom
     let e = &exp.file.experiment;
     let seeds: Vec<TrialSeed> = methods
         .iter()
-        .flat_map(|m| (0..e.trials).map(move |t| TrialSeed { method: m.clone(), trial: t, seed: trial_seed(e.seed, m, t) }))
+        .flat_map(|m| {
+            (0..e.trials).map(move |t| TrialSeed {
+                method: m.clone(),
+                trial: t,
+                seed: trial_seed(e.seed, m, t),
+            })
+        })
         .collect();
     let prov = Provenance::collect(registry, e.seed, seeds, opts.resume.is_some());
     let prov_name = if opts.resume.is_some() {
-        format!("provenance.resume-{}.json", provenance::folder_timestamp(SystemTime::now()))
+        format!(
+            "provenance.resume-{}.json",
+            provenance::folder_timestamp(SystemTime::now())
+        )
     } else {
         provenance::FILE_NAME.to_string()
     };
-    std::fs::write(run_dir.join(&prov_name), serde_json::to_string_pretty(&prov).expect("serializable"))
-        .map_err(|e| failed(format!("writing {prov_name}: {e}"), Some(&run_dir)))?;
+    std::fs::write(
+        run_dir.join(&prov_name),
+        serde_json::to_string_pretty(&prov).expect("serializable"),
+    )
+    .map_err(|e| failed(format!("writing {prov_name}: {e}"), Some(&run_dir)))?;
 
     // What is done already, by (method, trial).
     let mut done: BTreeMap<(String, u32), BTreeMap<u32, IterationRecord>> = BTreeMap::new();
     for r in existing {
-        done.entry((r.method.clone(), r.trial)).or_default().insert(r.iteration, r);
+        done.entry((r.method.clone(), r.trial))
+            .or_default()
+            .insert(r.iteration, r);
     }
     let per_trial = e.iterations as usize + 1;
     let jobs: Vec<TrialJob> = (0..methods.len())
         .flat_map(|m| (0..e.trials).map(move |trial| TrialJob { method: m, trial }))
-        .filter(|j| done.get(&(methods[j.method].clone(), j.trial)).map_or(0, |d| d.len()) < per_trial)
+        .filter(|j| {
+            done.get(&(methods[j.method].clone(), j.trial))
+                .map_or(0, |d| d.len())
+                < per_trial
+        })
         .collect();
 
     let total = (methods.len() * e.trials as usize * per_trial) as u64;
@@ -127,17 +169,33 @@ pub fn run(file: &Path, opts: &RunOptions, registry: &Registry, cancel: Arc<Atom
     let bar = progress_bar(total, opts.quiet);
     bar.set_position(already);
 
-    let threads = if e.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { e.threads };
-    let env = TrialEnv { experiment: &exp, registry, run_dir: Some(run_dir.clone()), cancel: cancel.clone() };
+    let threads = if e.threads == 0 {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    } else {
+        e.threads
+    };
+    let env = TrialEnv {
+        experiment: &exp,
+        registry,
+        run_dir: Some(run_dir.clone()),
+        cancel: cancel.clone(),
+    };
     let (errors, journal_error) = execute(&env, &jobs, threads, &mut done, &mut journal, &bar);
     bar.finish_and_clear();
 
     if let Some(e) = journal_error {
-        return Err(failed(format!("journal {}: {e}", journal.path().display()), Some(&run_dir)));
+        return Err(failed(
+            format!("journal {}: {e}", journal.path().display()),
+            Some(&run_dir),
+        ));
     }
     if let Some(first) = errors.iter().find(|e| !e.interrupted()) {
         let more = errors.iter().filter(|e| !e.interrupted()).count() - 1;
-        let tail = if more > 0 { format!(" (and {more} more failed trials)") } else { String::new() };
+        let tail = if more > 0 {
+            format!(" (and {more} more failed trials)")
+        } else {
+            String::new()
+        };
         return Err(failed(format!("{first}{tail}"), Some(&run_dir)));
     }
     if !errors.is_empty() || cancel.load(Ordering::Relaxed) {
@@ -145,10 +203,15 @@ pub fn run(file: &Path, opts: &RunOptions, registry: &Registry, cancel: Arc<Atom
     }
 
     // Tables come from what the journal holds, not from memory.
-    let (entries, _) = journal::read_entries(journal.path()).map_err(|e| failed(e, Some(&run_dir)))?;
+    let (entries, _) =
+        journal::read_entries(journal.path()).map_err(|e| failed(e, Some(&run_dir)))?;
     let records = journal::iterations(&entries);
     tables::write_all(&run_dir, &records, &methods).map_err(|e| failed(e, Some(&run_dir)))?;
-    Ok(RunOutcome { run_dir, experiment: exp, records: tables::sorted(&records, &methods) })
+    Ok(RunOutcome {
+        run_dir,
+        experiment: exp,
+        records: tables::sorted(&records, &methods),
+    })
 }
 
 enum Msg {
@@ -170,13 +233,21 @@ fn execute(
     let mut journal_error = None;
     std::thread::scope(|scope| {
         scope.spawn(move || {
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.max(1)).build();
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads.max(1))
+                .build();
             let work = |job: &TrialJob| {
                 let tx = tx.clone();
                 if env.cancel.load(Ordering::Relaxed) {
                     return;
                 }
-                let result = run_trial(env, job, &mut |r| tx.send(Msg::Record(r)).map_err(|e| e.to_string()));
+                let result = run_trial(env, job, &mut |r| {
+                    tx.send(Msg::Record(r)).map_err(|e| e.to_string())
+                });
+                if matches!(&result, Err(e) if !e.interrupted()) {
+                    // one failure stops the rest: the run must be looked at anyway
+                    env.cancel.store(true, Ordering::Relaxed);
+                }
                 let _ = tx.send(Msg::Done(result));
             };
             match pool {
@@ -202,7 +273,10 @@ fn execute(
                                 match journal.append(&Entry::Iteration(r.clone())) {
                                     Ok(()) => {
                                         bar.inc(1);
-                                        bar.set_message(format!("{} trial {} iteration {}", r.method, r.trial, r.iteration));
+                                        bar.set_message(format!(
+                                            "{} trial {} iteration {}",
+                                            r.method, r.trial, r.iteration
+                                        ));
                                         slot.insert(r.iteration, r);
                                     }
                                     Err(e) => {
@@ -214,13 +288,7 @@ fn execute(
                         }
                     }
                 }
-                Msg::Done(Err(e)) => {
-                    if !e.interrupted() {
-                        // one failure stops the rest: the run must be looked at anyway
-                        env.cancel.store(true, Ordering::Relaxed);
-                    }
-                    errors.push(e);
-                }
+                Msg::Done(Err(e)) => errors.push(e),
                 Msg::Done(Ok(())) => {}
             }
         }
@@ -229,21 +297,32 @@ fn execute(
 }
 
 fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
-    let target = if quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() };
+    let target = if quiet {
+        ProgressDrawTarget::hidden()
+    } else {
+        ProgressDrawTarget::stderr()
+    };
     let bar = ProgressBar::with_draw_target(Some(total), target);
     bar.set_style(
-        ProgressStyle::with_template("{bar:30} {pos}/{len} iterations  {elapsed_precise} (eta {eta})  {msg}")
-            .expect("valid template"),
+        ProgressStyle::with_template(
+            "{bar:30} {pos}/{len} iterations  {elapsed_precise} (eta {eta})  {msg}",
+        )
+        .expect("valid template"),
     );
     bar
 }
 
 /// `parent/<timestamp>`, with a numeric suffix if that exists already.
 fn new_run_dir(parent: &Path) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(parent).map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    std::fs::create_dir_all(parent)
+        .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
     let stamp = provenance::folder_timestamp(SystemTime::now());
     for n in 0..1000 {
-        let name = if n == 0 { stamp.clone() } else { format!("{stamp}-{n}") };
+        let name = if n == 0 {
+            stamp.clone()
+        } else {
+            format!("{stamp}-{n}")
+        };
         let dir = parent.join(name);
         match std::fs::create_dir(&dir) {
             Ok(()) => return Ok(dir),
@@ -256,8 +335,12 @@ fn new_run_dir(parent: &Path) -> Result<PathBuf, String> {
 
 /// The runner's own sections with every default filled in, for the record.
 fn resolved_toml(exp: &Experiment) -> String {
-    let mut out = String::from("# Every runner-level setting of this run, defaults included (stage options as given).\n");
-    out.push_str(&toml::to_string(&exp.file).unwrap_or_else(|e| format!("# not serializable: {e}\n")));
+    let mut out = String::from(
+        "# Every runner-level setting of this run, defaults included (stage options as given).\n",
+    );
+    out.push_str(
+        &toml::to_string(&exp.file).unwrap_or_else(|e| format!("# not serializable: {e}\n")),
+    );
     out.push_str("\n# pipeline settings, defaults included\n");
     out.push_str(&exp.settings.to_toml());
     out

@@ -1,8 +1,8 @@
 //! One trial of one method: the closed loop of DESIGN §1, iteration after iteration.
 
 use crate::config::{Experiment, MethodConfig};
-use crate::pipeline::perceive::{ground_truth_score, perceive, PerceptionStages, Target};
 use crate::pipeline::act;
+use crate::pipeline::perceive::{ground_truth_score, perceive, PerceptionStages, Target};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
@@ -84,16 +84,26 @@ pub fn run_trial(
     let method: &MethodConfig = &exp.file.methods[job.method];
     let seed = trial_seed(exp.file.experiment.seed, &method.name, job.trial);
     let fail = |iteration: Option<u32>, stage: &'static str| {
-        move |error: StageError| TrialError { method: method.name.clone(), trial: job.trial, iteration, stage, error }
+        move |error: StageError| TrialError {
+            method: method.name.clone(),
+            trial: job.trial,
+            iteration,
+            stage,
+            error,
+        }
     };
     let output_dir = env.run_dir.as_ref().map(|d| {
-        d.join("trials").join(&method.name).join(format!("{:03}", job.trial))
+        d.join("trials")
+            .join(&method.name)
+            .join(format!("{:03}", job.trial))
     });
     if let Some(dir) = &output_dir {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| fail(None, "output")(StageError::runtime(format!("{}: {e}", dir.display()))))?;
+        std::fs::create_dir_all(dir).map_err(|e| {
+            fail(None, "output")(StageError::runtime(format!("{}: {e}", dir.display())))
+        })?;
     }
-    let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone()).map_err(|(stage, e)| fail(None, stage)(e))?;
+    let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
+        .map_err(|(stage, e)| fail(None, stage)(e))?;
     let result = run_iterations(env, method, job, seed, &mut stages, output_dir, emit);
     if result.is_err() {
         // Whatever went wrong, the arm stops before the error travels on.
@@ -121,16 +131,43 @@ fn build_stages(
     let r = env.registry;
     let mut world_ctx = ctx("world", None);
     world_ctx.seed = world_seed(exp.file.experiment.seed, trial);
-    let world = r.world(&specs.world.kind, &specs.world.options, &world_ctx).map_err(|e| ("world", e))?;
+    let world = r
+        .world(&specs.world.kind, &specs.world.options, &world_ctx)
+        .map_err(|e| ("world", e))?;
     let shared = world.shared_state();
     let c = |kind: StageKind| ctx(kind.name(), shared.clone());
-    let (seg, ali, ori, sel, arm) = (specs.segmenter, specs.aligner, specs.orientation, specs.selector, specs.arm);
-    let segmenter = r.segmenter(&seg.kind, &seg.options, &c(StageKind::Segmenter)).map_err(|e| ("segmenter", e))?;
-    let aligner = r.aligner(&ali.kind, &ali.options, &c(StageKind::Aligner)).map_err(|e| ("aligner", e))?;
-    let orientation = r.orientation(&ori.kind, &ori.options, &c(StageKind::Orientation)).map_err(|e| ("orientation", e))?;
-    let selector = r.selector(&sel.kind, &sel.options, &c(StageKind::Selector)).map_err(|e| ("selector", e))?;
-    let arm = r.arm(&arm.kind, &arm.options, &c(StageKind::Arm)).map_err(|e| ("arm", e))?;
-    Ok(Stages { world, perception: PerceptionStages { segmenter, aligner, orientation }, selector, arm })
+    let (seg, ali, ori, sel, arm) = (
+        specs.segmenter,
+        specs.aligner,
+        specs.orientation,
+        specs.selector,
+        specs.arm,
+    );
+    let segmenter = r
+        .segmenter(&seg.kind, &seg.options, &c(StageKind::Segmenter))
+        .map_err(|e| ("segmenter", e))?;
+    let aligner = r
+        .aligner(&ali.kind, &ali.options, &c(StageKind::Aligner))
+        .map_err(|e| ("aligner", e))?;
+    let orientation = r
+        .orientation(&ori.kind, &ori.options, &c(StageKind::Orientation))
+        .map_err(|e| ("orientation", e))?;
+    let selector = r
+        .selector(&sel.kind, &sel.options, &c(StageKind::Selector))
+        .map_err(|e| ("selector", e))?;
+    let arm = r
+        .arm(&arm.kind, &arm.options, &c(StageKind::Arm))
+        .map_err(|e| ("arm", e))?;
+    Ok(Stages {
+        world,
+        perception: PerceptionStages {
+            segmenter,
+            aligner,
+            orientation,
+        },
+        selector,
+        arm,
+    })
 }
 
 fn ms(since: Instant) -> f64 {
@@ -150,10 +187,20 @@ fn run_iterations(
     let iterations = exp.file.experiment.iterations;
     let save_images = exp.file.output.save_images && output_dir.is_some();
     let fail = |iteration: Option<u32>, stage: &'static str| {
-        move |error: StageError| TrialError { method: method.name.clone(), trial: job.trial, iteration, stage, error }
+        move |error: StageError| TrialError {
+            method: method.name.clone(),
+            trial: job.trial,
+            iteration,
+            stage,
+            error,
+        }
     };
-    let target_obs = stages.world.target(None).map_err(fail(None, "world (target)"))?;
-    let mut target = Target::new(target_obs, stages.perception.segmenter.as_mut()).map_err(fail(None, "segmenter (target)"))?;
+    let target_obs = stages
+        .world
+        .target(None)
+        .map_err(fail(None, "world (target)"))?;
+    let mut target = Target::new(target_obs, stages.perception.segmenter.as_mut())
+        .map_err(fail(None, "segmenter (target)"))?;
     let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
 
     for i in 0..=iterations {
@@ -167,7 +214,13 @@ fn run_iterations(
         timing.capture_ms = ms(t);
 
         let t = Instant::now();
-        let seen = perceive(&current, &mut target, &mut stages.perception, &exp.file.perception).map_err(fail("perception"))?;
+        let seen = perceive(
+            &current,
+            &mut target,
+            &mut stages.perception,
+            &exp.file.perception,
+        )
+        .map_err(fail("perception"))?;
         timing.perceive_ms = ms(t);
         let mut record = IterationRecord {
             method: method.name.clone(),
@@ -190,8 +243,14 @@ fn run_iterations(
             }
             let t = Instant::now();
             let iteration_seed = derive_seed(seed, &format!("iteration/{i}"));
-            let plan = act::plan(&current, &seen, stages.selector.as_mut(), &exp.settings, iteration_seed)
-                .map_err(fail("planning"))?;
+            let plan = act::plan(
+                &current,
+                &seen,
+                stages.selector.as_mut(),
+                &exp.settings,
+                iteration_seed,
+            )
+            .map_err(fail("planning"))?;
             timing.plan_ms = ms(t);
             record.regions = plan.regions.len() as u32;
             record.candidates = plan.candidates.len() as u32;
@@ -235,7 +294,8 @@ fn run_iterations(
 
         if save_images {
             let dir = output_dir.as_ref().expect("checked by save_images");
-            act::save_pictures(dir, i, &current, &seen, pictures.as_ref()).map_err(|e| fail("output")(StageError::runtime(e)))?;
+            act::save_pictures(dir, i, &current, &seen, pictures.as_ref())
+                .map_err(|e| fail("output")(StageError::runtime(e)))?;
         }
         emit(record).map_err(|e| fail("journal")(StageError::runtime(e)))?;
     }

@@ -29,23 +29,53 @@ fn stderr(o: &Output) -> String {
 fn exit_codes() {
     let bad = run(&["check", "tests/data/bad-config/trials-zero.toml"]);
     assert_eq!(code(&bad), 2);
-    assert!(stderr(&bad).contains("trials-zero.toml:4:1: `experiment.trials`"), "{}", stderr(&bad));
+    assert!(
+        stderr(&bad).contains("trials-zero.toml:4:1: `experiment.trials`"),
+        "{}",
+        stderr(&bad)
+    );
 
     let missing = run(&["run", "no/such/experiment.toml"]);
     assert_eq!(code(&missing), 2);
-    assert!(stderr(&missing).contains("cannot read the experiment file"), "{}", stderr(&missing));
+    assert!(
+        stderr(&missing).contains("cannot read the experiment file"),
+        "{}",
+        stderr(&missing)
+    );
 
-    assert_eq!(code(&run(&["frobnicate"])), 2, "unknown subcommand is a usage error");
-    assert_eq!(code(&run(&["run", "experiments/quickstart.toml", "--set", "nonsense"])), 2);
+    assert_eq!(
+        code(&run(&["frobnicate"])),
+        2,
+        "unknown subcommand is a usage error"
+    );
+    assert_eq!(
+        code(&run(&[
+            "run",
+            "experiments/quickstart.toml",
+            "--set",
+            "nonsense"
+        ])),
+        2
+    );
 
-    let ok = run(&["check", "experiments/quickstart.toml", "experiments/paper-table1.toml"]);
+    let ok = run(&[
+        "check",
+        "experiments/quickstart.toml",
+        "experiments/paper-table1.toml",
+    ]);
     assert_eq!(code(&ok), 0, "{}", stderr(&ok));
 
     // a run that cannot create its folder is a runtime failure
     let blocked = tempfile::tempdir().unwrap();
     let file = blocked.path().join("file");
     std::fs::write(&file, "").unwrap();
-    let o = run(&["run", "experiments/quickstart.toml", "--quiet", "--out", file.to_str().unwrap()]);
+    let o = run(&[
+        "run",
+        "experiments/quickstart.toml",
+        "--quiet",
+        "--out",
+        file.to_str().unwrap(),
+    ]);
     assert_eq!(code(&o), 1, "{}", stderr(&o));
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 
@@ -58,7 +88,14 @@ fn list_shows_every_stage_kind() {
     let o = run(&["list"]);
     assert_eq!(code(&o), 0);
     let text = String::from_utf8_lossy(&o.stdout);
-    for kind in ["world:", "segmenter:", "aligner:", "orientation:", "selector:", "arm:"] {
+    for kind in [
+        "world:",
+        "segmenter:",
+        "aligner:",
+        "orientation:",
+        "selector:",
+        "arm:",
+    ] {
         assert!(text.contains(kind), "{text}");
     }
     for name in ["root-centric", "random", "gabor", "landmarks"] {
@@ -79,7 +116,10 @@ const SMALL: &[&str] = &[
 
 fn only_run_dir(parent: &Path) -> PathBuf {
     let exp = parent.join("quickstart");
-    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&exp).unwrap().map(|e| e.unwrap().path()).collect();
+    let mut dirs: Vec<PathBuf> = std::fs::read_dir(&exp)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
     assert_eq!(dirs.len(), 1, "{dirs:?}");
     dirs.pop().unwrap()
 }
@@ -89,7 +129,9 @@ fn table_without_timing(run_dir: &Path, name: &str) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(run_dir.join("tables").join(format!("{name}.csv"))).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let keep: Vec<usize> = (0..header.len()).filter(|&i| !header[i].starts_with("t_")).collect();
+    let keep: Vec<usize> = (0..header.len())
+        .filter(|&i| !header[i].starts_with("t_"))
+        .collect();
     std::iter::once(header.join(","))
         .chain(lines.map(str::to_string))
         .map(|l| {
@@ -101,7 +143,11 @@ fn table_without_timing(run_dir: &Path, name: &str) -> Vec<Vec<String>> {
 
 fn journal_iterations(run_dir: &Path) -> usize {
     std::fs::read_to_string(run_dir.join("journal.jsonl"))
-        .map(|t| t.lines().filter(|l| l.contains("\"type\":\"iteration\"")).count())
+        .map(|t| {
+            t.lines()
+                .filter(|l| l.contains("\"type\":\"iteration\""))
+                .count()
+        })
         .unwrap_or(0)
 }
 
@@ -111,9 +157,20 @@ fn killed_run_resumes_to_the_same_tables() {
     let killed_out = tmp.path().join("killed");
     let whole_out = tmp.path().join("whole");
 
-    let mut args = vec!["run", "experiments/quickstart.toml", "--out", killed_out.to_str().unwrap()];
+    let mut args = vec![
+        "run",
+        "experiments/quickstart.toml",
+        "--out",
+        killed_out.to_str().unwrap(),
+    ];
     args.extend_from_slice(SMALL);
-    let mut child = bin().args(&args).current_dir(repo()).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let mut child = bin()
+        .args(&args)
+        .current_dir(repo())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
     // wait until some iterations are journaled, then SIGKILL
     let start = Instant::now();
     loop {
@@ -128,36 +185,70 @@ fn killed_run_resumes_to_the_same_tables() {
         if let Some(status) = child.try_wait().unwrap() {
             panic!("the run ended ({status}) before it could be killed");
         }
-        assert!(start.elapsed() < Duration::from_secs(600), "the run made no progress");
+        assert!(
+            start.elapsed() < Duration::from_secs(600),
+            "the run made no progress"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     child.kill().unwrap(); // SIGKILL on Unix
     child.wait().unwrap();
     let run_dir = only_run_dir(&killed_out);
     let before = journal_iterations(&run_dir);
-    assert!(before < 2 * 2 * 7, "killed before the end ({before} iterations)");
+    assert!(
+        before < 2 * 2 * 7,
+        "killed before the end ({before} iterations)"
+    );
     assert!(!run_dir.join("tables").join("summary.csv").exists());
 
-    let mut resume = vec!["run", "experiments/quickstart.toml", "--resume", run_dir.to_str().unwrap()];
+    let mut resume = vec![
+        "run",
+        "experiments/quickstart.toml",
+        "--resume",
+        run_dir.to_str().unwrap(),
+    ];
     resume.extend_from_slice(SMALL);
     let o = run(&resume);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
-    assert_eq!(journal_iterations(&run_dir), 2 * 2 * 7, "every iteration journaled once");
+    assert_eq!(
+        journal_iterations(&run_dir),
+        2 * 2 * 7,
+        "every iteration journaled once"
+    );
 
-    let mut whole = vec!["run", "experiments/quickstart.toml", "--out", whole_out.to_str().unwrap()];
+    let mut whole = vec![
+        "run",
+        "experiments/quickstart.toml",
+        "--out",
+        whole_out.to_str().unwrap(),
+    ];
     whole.extend_from_slice(SMALL);
     let o = run(&whole);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let whole_dir = only_run_dir(&whole_out);
 
     for name in ["iterations", "trials", "summary"] {
-        assert_eq!(table_without_timing(&run_dir, name), table_without_timing(&whole_dir, name), "table {name}");
+        assert_eq!(
+            table_without_timing(&run_dir, name),
+            table_without_timing(&whole_dir, name),
+            "table {name}"
+        );
     }
     // the run folder is complete and self-describing
-    for f in ["config.toml", "resolved.toml", "provenance.json", "journal.jsonl", "tables/iterations.parquet"] {
+    for f in [
+        "config.toml",
+        "resolved.toml",
+        "provenance.json",
+        "journal.jsonl",
+        "tables/iterations.parquet",
+    ] {
         assert!(run_dir.join(f).exists(), "{f}");
     }
-    assert!(std::fs::read_dir(&run_dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().starts_with("provenance.resume-")));
+    assert!(std::fs::read_dir(&run_dir).unwrap().any(|e| e
+        .unwrap()
+        .file_name()
+        .to_string_lossy()
+        .starts_with("provenance.resume-")));
     let report = run(&["report", run_dir.to_str().unwrap()]);
     assert_eq!(code(&report), 0);
     assert!(String::from_utf8_lossy(&report.stdout).contains("root-centric"));

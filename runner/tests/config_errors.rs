@@ -18,23 +18,40 @@ struct Expect {
 
 fn expectation(text: &str, file: &Path) -> Expect {
     let line = text.lines().next().unwrap_or_default();
-    let spec = line.strip_prefix("# expect: ").unwrap_or_else(|| panic!("{}: no `# expect:` line", file.display()));
+    let spec = line
+        .strip_prefix("# expect: ")
+        .unwrap_or_else(|| panic!("{}: no `# expect:` line", file.display()));
     let (head, text) = spec.split_once(" | ").expect("`LOC KEY | TEXT`");
     let (loc, key) = head.split_once(' ').expect("`LOC KEY`");
     let location = (loc != "-").then(|| {
         let (l, c) = loc.split_once(':').unwrap();
         (l.parse().unwrap(), c.parse().unwrap())
     });
-    Expect { location, key: if key == "-" { String::new() } else { key.to_string() }, text: text.to_string() }
+    Expect {
+        location,
+        key: if key == "-" {
+            String::new()
+        } else {
+            key.to_string()
+        },
+        text: text.to_string(),
+    }
 }
 
 #[test]
 fn every_bad_file_fails_at_the_named_place() {
     let registry = Registry::builtin();
-    let mut files: Vec<PathBuf> =
-        std::fs::read_dir(data_dir()).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|e| e == "toml")).collect();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(data_dir())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
     files.sort();
-    assert!(files.len() >= 10, "at least ten bad files, found {}", files.len());
+    assert!(
+        files.len() >= 10,
+        "at least ten bad files, found {}",
+        files.len()
+    );
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
         let want = expectation(&text, &file);
@@ -49,10 +66,21 @@ fn every_bad_file_fails_at_the_named_place() {
             };
             at == want.location && p.key.to_string() == want.key && p.message.contains(&want.text)
         });
-        assert!(found, "{}: wanted {:?} `{}` containing {:?}; got:\n{err}", file.display(), want.location, want.key, want.text);
+        assert!(
+            found,
+            "{}: wanted {:?} `{}` containing {:?}; got:\n{err}",
+            file.display(),
+            want.location,
+            want.key,
+            want.text
+        );
         // the rendered message starts with file:line:col
         if let Some((l, c)) = want.location {
-            assert!(err.to_string().contains(&format!("{}:{l}:{c}: ", file.display())), "{err}");
+            assert!(
+                err.to_string()
+                    .contains(&format!("{}:{l}:{c}: ", file.display())),
+                "{err}"
+            );
         }
     }
 }
@@ -80,16 +108,38 @@ fn sets(s: &[&str]) -> Vec<Override> {
 #[test]
 fn overrides_change_values_and_are_blamed_for_their_errors() {
     let registry = Registry::builtin();
-    let exp = config::load(&quickstart(), &sets(&["experiment.trials=7", "method[1].name=baseline", "world.target=part-7-3"]), &registry).unwrap();
+    let exp = config::load(
+        &quickstart(),
+        &sets(&[
+            "experiment.trials=7",
+            "method[1].name=baseline",
+            "world.target=part-7-3",
+        ]),
+        &registry,
+    )
+    .unwrap();
     assert_eq!(exp.file.experiment.trials, 7);
     assert_eq!(exp.file.methods[1].name, "baseline");
-    assert_eq!(exp.file.world.options.get("target").and_then(|v| v.as_str()), Some("part-7-3"));
+    assert_eq!(
+        exp.file
+            .world
+            .options
+            .get("target")
+            .and_then(|v| v.as_str()),
+        Some("part-7-3")
+    );
     // the saved configuration is the file with the overrides applied
     assert!(exp.effective_toml.contains("trials = 7"));
 
     let err = config::load(&quickstart(), &sets(&["experiment.trials=0"]), &registry).unwrap_err();
-    assert_eq!(err.problems[0].location, Location::Override("experiment.trials=0".into()));
-    assert!(err.to_string().contains("in `--set experiment.trials=0`"), "{err}");
+    assert_eq!(
+        err.problems[0].location,
+        Location::Override("experiment.trials=0".into())
+    );
+    assert!(
+        err.to_string().contains("in `--set experiment.trials=0`"),
+        "{err}"
+    );
 
     let err = config::load(&quickstart(), &sets(&["method[5].name=x"]), &registry).unwrap_err();
     assert!(err.to_string().contains("index 5 is out of range"), "{err}");
@@ -103,6 +153,15 @@ fn overrides_change_values_and_are_blamed_for_their_errors() {
 #[test]
 fn several_problems_are_reported_together() {
     let registry = Registry::builtin();
-    let err = config::load(&quickstart(), &sets(&["experiment.trials=0", "experiment.iterations=0", "perception.erosion=4"]), &registry).unwrap_err();
+    let err = config::load(
+        &quickstart(),
+        &sets(&[
+            "experiment.trials=0",
+            "experiment.iterations=0",
+            "perception.erosion=4",
+        ]),
+        &registry,
+    )
+    .unwrap_err();
     assert_eq!(err.problems.len(), 3, "{err}");
 }

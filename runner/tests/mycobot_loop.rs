@@ -9,7 +9,12 @@ use std::sync::Arc;
 
 #[test]
 fn a_run_drives_the_emulated_robot() {
-    let mut emulator = Emulator::spawn(EmulatorConfig { time_scale: 50.0, echo: true, ..Default::default() }).unwrap();
+    let mut emulator = Emulator::spawn(EmulatorConfig {
+        time_scale: 50.0,
+        echo: true,
+        ..Default::default()
+    })
+    .unwrap();
     let port = emulator.path().display().to_string();
     let out = tempfile::tempdir().unwrap();
     let file = out.path().join("serial.toml");
@@ -22,13 +27,31 @@ fn a_run_drives_the_emulated_robot() {
         ),
     )
     .unwrap();
-    let opts = RunOptions { overrides: Vec::new(), out: Some(out.path().to_path_buf()), resume: None, quiet: true };
-    let outcome = run(&file, &opts, &Registry::builtin(), Arc::new(AtomicBool::new(false))).unwrap();
+    let opts = RunOptions {
+        overrides: Vec::new(),
+        out: Some(out.path().to_path_buf()),
+        resume: None,
+        quiet: true,
+    };
+    let outcome = run(
+        &file,
+        &opts,
+        &Registry::builtin(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .unwrap();
     let executed: u32 = outcome.records.iter().map(|r| r.strokes_executed).sum();
     let snapshot = emulator.snapshot();
     emulator.shutdown();
-    assert!(executed >= 1, "no stroke was executed: {:?}", outcome.records);
+    assert!(
+        executed >= 1,
+        "no stroke was executed: {:?}",
+        outcome.records
+    );
     // every executed stroke arrived as SEND_COORDS frames (command 0x25)
     let sends = snapshot.received.iter().filter(|f| f.cmd == 0x25).count();
-    assert!(sends >= executed as usize * 3, "{sends} SEND_COORDS for {executed} strokes");
+    assert!(
+        sends >= executed as usize * 3,
+        "{sends} SEND_COORDS for {executed} strokes"
+    );
 }

@@ -266,7 +266,7 @@ mod tests {
             state = state
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (state >> 33) % 5 != 0
+            !(state >> 33).is_multiple_of(5)
         });
         for size in [1usize, 3, 5, 15] {
             let r = (size / 2) as i64;

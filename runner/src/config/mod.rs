@@ -30,7 +30,10 @@ pub struct StageSpec {
 
 impl StageSpec {
     pub fn named(kind: &str) -> Self {
-        StageSpec { kind: kind.to_string(), options: toml::Table::new() }
+        StageSpec {
+            kind: kind.to_string(),
+            options: toml::Table::new(),
+        }
     }
 }
 
@@ -45,7 +48,9 @@ impl<'de> Deserialize<'de> for StageSpec {
                     "`kind` must be a string naming the implementation, not {}",
                     other.type_str()
                 ))),
-                None => Err(D::Error::custom("missing `kind` (the implementation's name)")),
+                None => Err(D::Error::custom(
+                    "missing `kind` (the implementation's name)",
+                )),
             },
             other => Err(D::Error::custom(format!(
                 "expected an implementation name or a table with `kind`, found {}",
@@ -88,7 +93,10 @@ pub struct PerceptionConfig {
 
 impl Default for PerceptionConfig {
     fn default() -> Self {
-        PerceptionConfig { erosion: defaults::erosion(), mismatch: MismatchRule::default() }
+        PerceptionConfig {
+            erosion: defaults::erosion(),
+            mismatch: MismatchRule::default(),
+        }
     }
 }
 
@@ -106,7 +114,10 @@ pub struct OutputConfig {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { dir: defaults::output_dir(), save_images: false }
+        OutputConfig {
+            dir: defaults::output_dir(),
+            save_images: false,
+        }
     }
 }
 
@@ -315,7 +326,11 @@ impl Override {
         let value = raw
             .parse::<toml_edit::Value>()
             .unwrap_or_else(|_| toml_edit::Value::from(raw));
-        Ok(Override { text: text.to_string(), key, value })
+        Ok(Override {
+            text: text.to_string(),
+            key,
+            value,
+        })
     }
 
     /// The value as a `toml::Value` (for stage option tables built outside a file).
@@ -328,12 +343,26 @@ impl Override {
 }
 
 /// Loads, overrides and validates an experiment file.
-pub fn load(path: &Path, overrides: &[Override], registry: &Registry) -> Result<Experiment, ConfigError> {
+pub fn load(
+    path: &Path,
+    overrides: &[Override],
+    registry: &Registry,
+) -> Result<Experiment, ConfigError> {
     let fail = |key: KeyPath, location: Location, message: String| ConfigError {
-        problems: vec![Problem { file: path.to_path_buf(), location, key, message }],
+        problems: vec![Problem {
+            file: path.to_path_buf(),
+            location,
+            key,
+            message,
+        }],
     };
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| fail(KeyPath::root(), Location::Unknown, format!("cannot read the experiment file: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        fail(
+            KeyPath::root(),
+            Location::Unknown,
+            format!("cannot read the experiment file: {e}"),
+        )
+    })?;
     load_str(path, &text, overrides, registry)
 }
 
@@ -344,7 +373,12 @@ pub fn load_str(
     overrides: &[Override],
     registry: &Registry,
 ) -> Result<Experiment, ConfigError> {
-    let mut checker = Checker { path, original: None, overrides, problems: Vec::new() };
+    let mut checker = Checker {
+        path,
+        original: None,
+        overrides,
+        problems: Vec::new(),
+    };
     let original: ImDocument<String> = match text.to_string().parse() {
         Ok(doc) => doc,
         Err(e) => {
@@ -399,15 +433,22 @@ pub fn load_str(
     checker.finish()?;
     let settings = settings.expect("problems were reported above");
     let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    Ok(Experiment { file, settings, base_dir, effective_toml })
+    Ok(Experiment {
+        file,
+        settings,
+        base_dir,
+        effective_toml,
+    })
 }
 
 /// serde reports an unknown or missing field at its parent's path, naming the field in the
 /// message: point at the field itself.
 fn refine_key(key: KeyPath, message: &str) -> KeyPath {
-    match quoted_after(message, "unknown field `").or_else(|| quoted_after(message, "missing field `")) {
-        Some(field) => key.key(&field),
-        None => key,
+    match quoted_after(message, "unknown field `")
+        .or_else(|| quoted_after(message, "missing field `"))
+    {
+        Some(field) if key.0.last() != Some(&Seg::Key(field.clone())) => key.key(&field),
+        _ => key,
     }
 }
 
@@ -429,7 +470,9 @@ fn set_in(
     walked: KeyPath,
 ) -> Result<(), String> {
     let (Seg::Key(k), rest) = (&path[0], &path[1..]) else {
-        return Err(format!("`{walked}` is a table: index it by key, not by number"));
+        return Err(format!(
+            "`{walked}` is a table: index it by key, not by number"
+        ));
     };
     let here = walked.key(k);
     match rest.first() {
@@ -492,7 +535,12 @@ impl Checker<'_> {
             },
             (None, None) => Location::Unknown,
         };
-        self.problems.push(Problem { file: self.path.to_path_buf(), location, key, message });
+        self.problems.push(Problem {
+            file: self.path.to_path_buf(),
+            location,
+            key,
+            message,
+        });
     }
 
     fn stage_error(&mut self, at: KeyPath, e: StageError) {
@@ -510,31 +558,47 @@ impl Checker<'_> {
         if self.problems.is_empty() {
             Ok(())
         } else {
-            Err(ConfigError { problems: std::mem::take(&mut self.problems) })
+            Err(ConfigError {
+                problems: std::mem::take(&mut self.problems),
+            })
         }
     }
 
     fn into_error(self) -> ConfigError {
-        ConfigError { problems: self.problems }
+        ConfigError {
+            problems: self.problems,
+        }
     }
 
     fn check_ranges(&mut self, f: &ExperimentFile) {
         let e = &f.experiment;
         let at = || KeyPath::root().key("experiment");
         if e.name.is_empty()
-            || !e.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+            || !e
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
             || e.name.starts_with('.')
         {
             self.report(
                 at().key("name"),
-                format!("`{}` cannot name a folder: use letters, digits, `-`, `_` and `.`", e.name),
+                format!(
+                    "`{}` cannot name a folder: use letters, digits, `-`, `_` and `.`",
+                    e.name
+                ),
             );
         }
         if e.trials < 1 {
-            self.report(at().key("trials"), format!("must be at least 1 (got {})", e.trials));
+            self.report(
+                at().key("trials"),
+                format!("must be at least 1 (got {})", e.trials),
+            );
         }
         if e.iterations < 1 {
-            self.report(at().key("iterations"), format!("must be at least 1 (got {})", e.iterations));
+            self.report(
+                at().key("iterations"),
+                format!("must be at least 1 (got {})", e.iterations),
+            );
         }
         let erosion = f.perception.erosion;
         if erosion == 0 || erosion % 2 == 0 || erosion > 255 {
@@ -544,42 +608,72 @@ impl Checker<'_> {
             );
         }
         if f.methods.is_empty() {
-            self.report(KeyPath::root(), "no `[[method]]`: name at least one method to run".into());
+            self.report(
+                KeyPath::root(),
+                "no `[[method]]`: name at least one method to run".into(),
+            );
         }
         let mut seen = std::collections::BTreeMap::new();
         for (i, m) in f.methods.iter().enumerate() {
             let key = KeyPath::root().key("method").index(i).key("name");
             if m.name.is_empty()
-                || !m.name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+                || !m
+                    .name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
             {
-                self.report(key.clone(), format!("`{}` cannot name a folder: use letters, digits, `-`, `_`, `.`", m.name));
+                self.report(
+                    key.clone(),
+                    format!(
+                        "`{}` cannot name a folder: use letters, digits, `-`, `_`, `.`",
+                        m.name
+                    ),
+                );
             }
             if let Some(first) = seen.insert(m.name.clone(), i) {
-                self.report(key, format!("method `{}` is already defined by method[{first}]", m.name));
+                self.report(
+                    key,
+                    format!("method `{}` is already defined by method[{first}]", m.name),
+                );
             }
         }
     }
 
     fn check_stages(&mut self, f: &ExperimentFile, registry: &Registry) {
-        let check = |this: &mut Self, kind: StageKind, spec: &StageSpec, at: KeyPath| {
-            match registry.find(kind, &spec.kind) {
-                Ok(plugin) => {
-                    if let Err(e) = (plugin.validate)(&spec.options) {
-                        this.stage_error(at, e);
-                    }
+        let check = |this: &mut Self, kind: StageKind, spec: &StageSpec, at: KeyPath| match registry
+            .find(kind, &spec.kind)
+        {
+            Ok(plugin) => {
+                if let Err(e) = (plugin.validate)(&spec.options) {
+                    this.stage_error(at, e);
                 }
-                Err(message) => this.report(at.key("kind"), message),
             }
+            Err(message) => this.report(at.key("kind"), message),
         };
         let root = KeyPath::root;
         check(self, StageKind::World, &f.world, root().key("world"));
-        check(self, StageKind::Segmenter, &f.segmenter, root().key("segmenter"));
+        check(
+            self,
+            StageKind::Segmenter,
+            &f.segmenter,
+            root().key("segmenter"),
+        );
         check(self, StageKind::Aligner, &f.aligner, root().key("aligner"));
-        check(self, StageKind::Orientation, &f.orientation, root().key("orientation"));
+        check(
+            self,
+            StageKind::Orientation,
+            &f.orientation,
+            root().key("orientation"),
+        );
         check(self, StageKind::Arm, &f.arm, root().key("arm"));
         for (i, m) in f.methods.iter().enumerate() {
             let at = root().key("method").index(i);
-            check(self, StageKind::Selector, &m.selector, at.clone().key("selector"));
+            check(
+                self,
+                StageKind::Selector,
+                &m.selector,
+                at.clone().key("selector"),
+            );
             for (kind, spec, name) in [
                 (StageKind::Segmenter, &m.segmenter, "segmenter"),
                 (StageKind::Aligner, &m.aligner, "aligner"),

@@ -65,7 +65,9 @@ impl KeyPath {
                 }
             }
             while !rest.is_empty() {
-                let close = rest.find(']').ok_or_else(|| format!("unclosed `[` in `{text}`"))?;
+                let close = rest
+                    .find(']')
+                    .ok_or_else(|| format!("unclosed `[` in `{text}`"))?;
                 let index = rest[1..close]
                     .parse::<usize>()
                     .map_err(|_| format!("`{}` is not an index in `{text}`", &rest[1..close]))?;

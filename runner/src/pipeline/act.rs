@@ -40,7 +40,12 @@ pub fn plan(
 
 /// Every stroke lifted to 3D and checked (paper §III-D), before anything moves: a trajectory,
 /// or the reason it is refused.
-pub fn trajectories(strokes: &[Stroke], current: &Observation, settings: &Settings, seed: u64) -> Vec<Result<Trajectory, String>> {
+pub fn trajectories(
+    strokes: &[Stroke],
+    current: &Observation,
+    settings: &Settings,
+    seed: u64,
+) -> Vec<Result<Trajectory, String>> {
     strokes
         .iter()
         .enumerate()
@@ -60,13 +65,25 @@ pub fn trajectories(strokes: &[Stroke], current: &Observation, settings: &Settin
 
 /// Pictures of one iteration: the current image, the aligned target, the difference heat-map
 /// and (when strokes were planned) the plan overlay.
-pub fn save_pictures(dir: &Path, iteration: u32, current: &Observation, seen: &Perceived, plan: Option<&Plan>) -> Result<(), String> {
+pub fn save_pictures(
+    dir: &Path,
+    iteration: u32,
+    current: &Observation,
+    seen: &Perceived,
+    plan: Option<&Plan>,
+) -> Result<(), String> {
     let name = |what: &str| dir.join(format!("iter-{iteration:03}-{what}.png"));
     image_io::write_rgb(&name("current"), &current.rgb)?;
     image_io::write_rgb(&name("target-aligned"), &seen.aligned_rgb)?;
-    image_io::write_rgb(&name("difference"), &render::heatmap(&current.rgb, &seen.difference))?;
+    image_io::write_rgb(
+        &name("difference"),
+        &render::heatmap(&current.rgb, &seen.difference),
+    )?;
     if let Some(plan) = plan {
-        image_io::write_rgb(&name("plan"), &hairloop_plan::draw_overlay(&current.rgb, plan, &seen.difference))?;
+        image_io::write_rgb(
+            &name("plan"),
+            &hairloop_plan::draw_overlay(&current.rgb, plan, &seen.difference),
+        )?;
     }
     Ok(())
 }

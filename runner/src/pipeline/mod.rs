@@ -35,7 +35,11 @@ impl Settings {
             .map_err(|e| problems.push((at("safety"), e)))
             .ok();
         match (planning, trajectory, safety) {
-            (Some(planning), Some(trajectory), Some(safety)) => Ok(Settings { planning, trajectory, safety }),
+            (Some(planning), Some(trajectory), Some(safety)) => Ok(Settings {
+                planning,
+                trajectory,
+                safety,
+            }),
             _ => Err(problems),
         }
     }
@@ -48,8 +52,12 @@ impl Settings {
             trajectory: &'a TrajectoryConfig,
             safety: &'a SafetyConfig,
         }
-        toml::to_string(&All { planning: &self.planning, trajectory: &self.trajectory, safety: &self.safety })
-            .unwrap_or_else(|e| format!("# not serializable: {e}\n"))
+        toml::to_string(&All {
+            planning: &self.planning,
+            trajectory: &self.trajectory,
+            safety: &self.safety,
+        })
+        .unwrap_or_else(|e| format!("# not serializable: {e}\n"))
     }
 }
 
@@ -57,14 +65,30 @@ impl Settings {
 pub fn settings_markdown() -> String {
     use crate::registry::markdown_section;
     [
-        markdown_section("`[planning]`", "Significant regions, strand tracing, strokes (paper §III-C).", &hairloop_plan::PlanningConfig::option_docs()),
-        markdown_section("`[trajectory]`", "2D strokes to 3D comb poses (paper §III-D).", &hairloop_trajectory::trajectory_options()),
-        markdown_section("`[safety]`", "Checks on every pose before any motion.", &hairloop_trajectory::safety_options()),
+        markdown_section(
+            "`[planning]`",
+            "Significant regions, strand tracing, strokes (paper §III-C).",
+            &hairloop_plan::PlanningConfig::option_docs(),
+        ),
+        markdown_section(
+            "`[trajectory]`",
+            "2D strokes to 3D comb poses (paper §III-D).",
+            &hairloop_trajectory::trajectory_options(),
+        ),
+        markdown_section(
+            "`[safety]`",
+            "Checks on every pose before any motion.",
+            &hairloop_trajectory::safety_options(),
+        ),
     ]
     .concat()
 }
 
 /// The generated reference of experiments/README.md, between its markers.
 pub fn reference_markdown(registry: &crate::registry::Registry) -> String {
-    format!("## Pipeline settings\n\n{}## Stage implementations\n\n{}", settings_markdown(), registry.markdown())
+    format!(
+        "## Pipeline settings\n\n{}## Stage implementations\n\n{}",
+        settings_markdown(),
+        registry.markdown()
+    )
 }

@@ -37,14 +37,25 @@ pub struct Target {
 }
 
 impl Target {
-    pub fn new(observation: Observation, segmenter: &mut dyn Segmenter) -> Result<Target, StageError> {
+    pub fn new(
+        observation: Observation,
+        segmenter: &mut dyn Segmenter,
+    ) -> Result<Target, StageError> {
         let raw_mask = segmenter.segment(&observation)?;
         check_size("segmenter (target)", &raw_mask, &observation.rgb)?;
-        Ok(Target { observation, raw_mask, cached: None })
+        Ok(Target {
+            observation,
+            raw_mask,
+            cached: None,
+        })
     }
 }
 
-fn check_size<T, U>(what: &str, got: &hairloop_api::Grid<T>, want: &hairloop_api::Grid<U>) -> Result<(), StageError> {
+fn check_size<T, U>(
+    what: &str,
+    got: &hairloop_api::Grid<T>,
+    want: &hairloop_api::Grid<U>,
+) -> Result<(), StageError> {
     if got.same_size(want) {
         Ok(())
     } else {
@@ -71,28 +82,57 @@ pub fn perceive(
     let current_mask = current_mask.erode(cfg.erosion as usize);
     let current_field = stages.orientation.extract(&current.rgb, &current_mask)?;
     check_size("orientation extractor", &current_field.angle, &current.rgb)?;
-    check_size("orientation extractor", &current_field.confidence, &current.rgb)?;
+    check_size(
+        "orientation extractor",
+        &current_field.confidence,
+        &current.rgb,
+    )?;
 
     let alignment = stages.aligner.align(&target.observation, current)?;
     let reuse = matches!(&target.cached, Some((a, rgb, ..)) if *a == alignment && rgb.width() == w && rgb.height() == h);
     if !reuse {
-        let aligned_rgb = target.observation.rgb.warp(&alignment, w, h, [0, 0, 0], |img, x, y| img.bilinear_rgb(x, y));
+        let aligned_rgb = target
+            .observation
+            .rgb
+            .warp(&alignment, w, h, [0, 0, 0], |img, x, y| {
+                img.bilinear_rgb(x, y)
+            });
         let aligned_mask = target
             .raw_mask
-            .warp(&alignment, w, h, false, |m, x, y| m.at(hairloop_api::Vec2::new(x, y)).copied())
+            .warp(&alignment, w, h, false, |m, x, y| {
+                m.at(hairloop_api::Vec2::new(x, y)).copied()
+            })
             .erode(cfg.erosion as usize);
         let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
         check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
         target.cached = Some((alignment, aligned_rgb, aligned_mask, field));
     }
     let (_, aligned_rgb, target_mask, target_field) = target.cached.clone().expect("filled above");
-    let difference = DifferenceMap::compute(&current_field, &current_mask, &target_field, &target_mask, cfg.mismatch);
-    Ok(Perceived { current_mask, current_field, aligned_rgb, target_mask, target_field, difference, alignment })
+    let difference = DifferenceMap::compute(
+        &current_field,
+        &current_mask,
+        &target_field,
+        &target_mask,
+        cfg.mismatch,
+    );
+    Ok(Perceived {
+        current_mask,
+        current_field,
+        aligned_rgb,
+        target_mask,
+        target_field,
+        difference,
+        alignment,
+    })
 }
 
 /// The remaining difference by the simulator's ground truth (no alignment, no perception),
 /// compared the way perception compares (undirected unless perception is directed).
-pub fn ground_truth_score(current: &Observation, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
+pub fn ground_truth_score(
+    current: &Observation,
+    directed: bool,
+    cfg: &PerceptionConfig,
+) -> Option<f64> {
     let gt = current.ground_truth.as_ref()?;
     let target = gt.target.as_ref()?;
     let (a, b) = if directed {

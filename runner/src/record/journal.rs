@@ -14,7 +14,10 @@ pub const FILE_NAME: &str = "journal.jsonl";
 #[serde(tag = "type", rename_all = "kebab-case")]
 pub enum Entry {
     /// First line: which experiment this folder belongs to.
-    Run { experiment: String, config_hash: String },
+    Run {
+        experiment: String,
+        config_hash: String,
+    },
     Iteration(IterationRecord),
 }
 
@@ -27,9 +30,15 @@ impl Journal {
     /// Starts a new journal in `dir`.
     pub fn create(dir: &Path, experiment: &str, config_hash: &str) -> std::io::Result<Journal> {
         let path = dir.join(FILE_NAME);
-        let file = OpenOptions::new().create_new(true).write(true).open(&path)?;
+        let file = OpenOptions::new()
+            .create_new(true)
+            .write(true)
+            .open(&path)?;
         let mut j = Journal { file, path };
-        j.append(&Entry::Run { experiment: experiment.into(), config_hash: config_hash.into() })?;
+        j.append(&Entry::Run {
+            experiment: experiment.into(),
+            config_hash: config_hash.into(),
+        })?;
         Ok(j)
     }
 
@@ -43,8 +52,10 @@ impl Journal {
             .write(true)
             .open(&path)
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        file.set_len(good_len).map_err(|e| format!("{}: {e}", path.display()))?;
-        file.seek(SeekFrom::End(0)).map_err(|e| format!("{}: {e}", path.display()))?;
+        file.set_len(good_len)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        file.seek(SeekFrom::End(0))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         Ok((Journal { file, path }, entries))
     }
 
@@ -71,7 +82,9 @@ pub fn read_entries(path: &Path) -> Result<(Vec<Entry>, u64), String> {
     let mut number = 0;
     loop {
         line.clear();
-        let n = reader.read_line(&mut line).map_err(|e| format!("{}: {e}", path.display()))?;
+        let n = reader
+            .read_line(&mut line)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         if n == 0 {
             break;
         }
@@ -106,16 +119,26 @@ mod tests {
     fn a_torn_last_line_is_cut_and_appending_continues() {
         let dir = tempfile::tempdir().unwrap();
         let mut j = Journal::create(dir.path(), "x", "h").unwrap();
-        let rec = IterationRecord { method: "m".into(), score: 0.5, ..Default::default() };
+        let rec = IterationRecord {
+            method: "m".into(),
+            score: 0.5,
+            ..Default::default()
+        };
         j.append(&Entry::Iteration(rec.clone())).unwrap();
         drop(j);
         // simulate a crash in the middle of a write
-        let mut f = OpenOptions::new().append(true).open(dir.path().join(FILE_NAME)).unwrap();
+        let mut f = OpenOptions::new()
+            .append(true)
+            .open(dir.path().join(FILE_NAME))
+            .unwrap();
         f.write_all(b"{\"type\":\"iteration\",\"meth").unwrap();
         drop(f);
         let (mut j, entries) = Journal::reopen(dir.path()).unwrap();
         assert_eq!(iterations(&entries), vec![rec.clone()]);
-        let rec2 = IterationRecord { iteration: 1, ..rec.clone() };
+        let rec2 = IterationRecord {
+            iteration: 1,
+            ..rec.clone()
+        };
         j.append(&Entry::Iteration(rec2.clone())).unwrap();
         let (entries, _) = read_entries(&dir.path().join(FILE_NAME)).unwrap();
         assert_eq!(iterations(&entries), vec![rec, rec2]);

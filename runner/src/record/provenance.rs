@@ -49,7 +49,12 @@ impl Provenance {
             plugins: registry
                 .plugins()
                 .iter()
-                .map(|p| (format!("{}/{}", p.info.kind, p.info.name), p.info.version.clone()))
+                .map(|p| {
+                    (
+                        format!("{}/{}", p.info.kind, p.info.name),
+                        p.info.version.clone(),
+                    )
+                })
                 .collect(),
             host: std::fs::read_to_string("/proc/sys/kernel/hostname")
                 .map(|h| h.trim().to_string())
@@ -110,7 +115,14 @@ fn civil(t: SystemTime) -> (i64, u32, u32, u32, u32, u32) {
     let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
     let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
     let y = yoe + era * 400 + if m <= 2 { 1 } else { 0 };
-    (y, m, d, (rem / 3600) as u32, (rem % 3600 / 60) as u32, (rem % 60) as u32)
+    (
+        y,
+        m,
+        d,
+        (rem / 3600) as u32,
+        (rem % 3600 / 60) as u32,
+        (rem % 60) as u32,
+    )
 }
 
 #[cfg(test)]
@@ -123,6 +135,9 @@ mod tests {
         let t = UNIX_EPOCH + Duration::from_secs(1_797_206_400 + 3_723); // 2026-12-14 01:02:03
         assert_eq!(utc_timestamp(t), "2026-12-14T01:02:03Z");
         assert_eq!(folder_timestamp(t), "20261214-010203");
-        assert_eq!(utc_timestamp(UNIX_EPOCH + Duration::from_secs(951_782_400)), "2000-02-29T00:00:00Z");
+        assert_eq!(
+            utc_timestamp(UNIX_EPOCH + Duration::from_secs(951_782_400)),
+            "2000-02-29T00:00:00Z"
+        );
     }
 }

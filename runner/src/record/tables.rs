@@ -14,7 +14,12 @@ pub fn sorted(records: &[IterationRecord], methods: &[String]) -> Vec<IterationR
     let rank = |m: &str| methods.iter().position(|x| x == m).unwrap_or(usize::MAX);
     let mut v = records.to_vec();
     v.sort_by(|a, b| {
-        (rank(&a.method), &a.method, a.trial, a.iteration).cmp(&(rank(&b.method), &b.method, b.trial, b.iteration))
+        (rank(&a.method), &a.method, a.trial, a.iteration).cmp(&(
+            rank(&b.method),
+            &b.method,
+            b.trial,
+            b.iteration,
+        ))
     });
     v
 }
@@ -163,7 +168,11 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
 }
 
 /// Writes all three tables into `run_dir/tables/` as Parquet and CSV.
-pub fn write_all(run_dir: &Path, records: &[IterationRecord], methods: &[String]) -> Result<(), String> {
+pub fn write_all(
+    run_dir: &Path,
+    records: &[IterationRecord],
+    methods: &[String],
+) -> Result<(), String> {
     let dir = run_dir.join(DIR);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let sorted = sorted(records, methods);
@@ -191,7 +200,9 @@ fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String>
         match ext {
             "csv" => CsvWriter::new(&mut file).finish(df).map_err(|e| err(&e))?,
             _ => {
-                ParquetWriter::new(&mut file).finish(df).map_err(|e| err(&e))?;
+                ParquetWriter::new(&mut file)
+                    .finish(df)
+                    .map_err(|e| err(&e))?;
             }
         }
         file.sync_all().map_err(|e| err(&e))?;
@@ -205,5 +216,7 @@ fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String>
 pub fn read(run_dir: &Path, name: &str) -> Result<DataFrame, String> {
     let path = run_dir.join(DIR).join(format!("{name}.parquet"));
     let file = File::open(&path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
-    ParquetReader::new(file).finish().map_err(|e| format!("cannot read {}: {e}", path.display()))
+    ParquetReader::new(file)
+        .finish()
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))
 }

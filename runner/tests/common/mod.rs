@@ -13,7 +13,14 @@ pub const SIZE: usize = 64;
 const HAIR: std::ops::Range<usize> = 8..56;
 
 fn intrinsics() -> Intrinsics {
-    Intrinsics { fx: 80.0, fy: 80.0, cx: 31.5, cy: 31.5, width: SIZE, height: SIZE }
+    Intrinsics {
+        fx: 80.0,
+        fy: 80.0,
+        cx: 31.5,
+        cy: 31.5,
+        width: SIZE,
+        height: SIZE,
+    }
 }
 
 fn in_hair(x: usize, y: usize) -> bool {
@@ -73,7 +80,10 @@ fn observation(angles: &[f32], target: f32) -> Observation {
         ground_truth: Some(GroundTruth {
             hair_mask: mask.clone(),
             orientation: field(&|i| angles[i]),
-            target: Some(TargetTruth { hair_mask: mask.clone(), orientation: field(&|_| target) }),
+            target: Some(TargetTruth {
+                hair_mask: mask.clone(),
+                orientation: field(&|_| target),
+            }),
         }),
         root_hint: RootHint::Up,
     }
@@ -84,7 +94,9 @@ impl World for DoubleWorld {
         let n = self.captures;
         self.captures += 1;
         if self.fail_at == Some(n) {
-            return Err(StageError::runtime(format!("double world fails at capture {n}")));
+            return Err(StageError::runtime(format!(
+                "double world fails at capture {n}"
+            )));
         }
         Ok(observation(&self.state.lock().unwrap().angles, self.target))
     }
@@ -106,7 +118,10 @@ struct NoOptions {}
 struct DoubleSegmenter;
 impl Segmenter for DoubleSegmenter {
     fn segment(&mut self, o: &Observation) -> Result<Mask, StageError> {
-        Ok(o.ground_truth.as_ref().map(|g| g.hair_mask.clone()).unwrap_or_else(|| Grid::new(SIZE, SIZE, true)))
+        Ok(o.ground_truth
+            .as_ref()
+            .map(|g| g.hair_mask.clone())
+            .unwrap_or_else(|| Grid::new(SIZE, SIZE, true)))
     }
 }
 
@@ -139,13 +154,21 @@ impl StrandSelector for StraightSelector {
                 Some(c) => c.strand.root().unwrap(),
                 None => {
                     let s = input.seed.wrapping_add(k as u64);
-                    Vec2::new((HAIR.start + (s % 40) as usize) as f64, (HAIR.start + (s / 40 % 40) as usize) as f64)
+                    Vec2::new(
+                        (HAIR.start + (s % 40) as usize) as f64,
+                        (HAIR.start + (s / 40 % 40) as usize) as f64,
+                    )
                 }
             };
             let a = input.target.angle.at(root).copied().unwrap_or(0.0) as f64;
             let dir = Vec2::new(a.cos(), a.sin().abs());
             let path = Strand::new((0..=10).map(|i| root + dir * (2.0 * i as f64)).collect());
-            out.push(Selection { root, path, cluster_size: 1, ..Default::default() });
+            out.push(Selection {
+                root,
+                path,
+                cluster_size: 1,
+                ..Default::default()
+            });
         }
         Ok(out)
     }
@@ -171,7 +194,10 @@ impl Arm for DoubleArm {
         let mut hair = self.state.lock().unwrap();
         let target = hair.target;
         for w in t.waypoints.iter().filter(|w| w.phase == Phase::Contact) {
-            self.rng = self.rng.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            self.rng = self
+                .rng
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let jitter = ((self.rng >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.05;
             let p = k.project(&w.camera.translation.vector);
             for y in HAIR {
@@ -183,7 +209,10 @@ impl Arm for DoubleArm {
                 }
             }
         }
-        Ok(Execution { waypoints_done: t.waypoints.len(), seconds: 0.0 })
+        Ok(Execution {
+            waypoints_done: t.waypoints.len(),
+            seconds: 0.0,
+        })
     }
     fn stop(&mut self) -> Result<(), StageError> {
         Ok(())
@@ -203,35 +232,63 @@ fn info(name: &str, kind: StageKind) -> PluginInfo {
 /// The doubles, as a registry (plus whatever `extra` adds).
 pub fn registry() -> Registry {
     let mut r = Registry::empty();
-    r.add(Plugin::new(info("double", StageKind::World), Factory::World, |o: WorldOptions, _ctx| {
-        let state = Arc::new(Mutex::new(Hair { angles: vec![o.initial; SIZE * SIZE], target: o.target }));
-        Ok(Box::new(DoubleWorld { state, target: o.target, captures: 0, fail_at: o.fail_at_capture }) as Box<dyn World>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::World),
+        Factory::World,
+        |o: WorldOptions, _ctx| {
+            let state = Arc::new(Mutex::new(Hair {
+                angles: vec![o.initial; SIZE * SIZE],
+                target: o.target,
+            }));
+            Ok(Box::new(DoubleWorld {
+                state,
+                target: o.target,
+                captures: 0,
+                fail_at: o.fail_at_capture,
+            }) as Box<dyn World>)
+        },
+    ))
     .unwrap();
-    r.add(Plugin::new(info("double", StageKind::Segmenter), Factory::Segmenter, |_: NoOptions, _| {
-        Ok(Box::new(DoubleSegmenter) as Box<dyn Segmenter>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::Segmenter),
+        Factory::Segmenter,
+        |_: NoOptions, _| Ok(Box::new(DoubleSegmenter) as Box<dyn Segmenter>),
+    ))
     .unwrap();
-    r.add(Plugin::new(info("double", StageKind::Aligner), Factory::Aligner, |_: NoOptions, _| {
-        Ok(Box::new(Identity) as Box<dyn Aligner>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::Aligner),
+        Factory::Aligner,
+        |_: NoOptions, _| Ok(Box::new(Identity) as Box<dyn Aligner>),
+    ))
     .unwrap();
-    r.add(Plugin::new(info("double", StageKind::Orientation), Factory::Orientation, |_: NoOptions, _| {
-        Ok(Box::new(RedAngle) as Box<dyn OrientationExtractor>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::Orientation),
+        Factory::Orientation,
+        |_: NoOptions, _| Ok(Box::new(RedAngle) as Box<dyn OrientationExtractor>),
+    ))
     .unwrap();
-    r.add(Plugin::new(info("double", StageKind::Selector), Factory::Selector, |_: NoOptions, _| {
-        Ok(Box::new(StraightSelector) as Box<dyn StrandSelector>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::Selector),
+        Factory::Selector,
+        |_: NoOptions, _| Ok(Box::new(StraightSelector) as Box<dyn StrandSelector>),
+    ))
     .unwrap();
-    r.add(Plugin::new(info("double", StageKind::Arm), Factory::Arm, |o: ArmOptions, ctx: &StageContext| {
-        let state = ctx
-            .world_state
-            .clone()
-            .and_then(|s| s.downcast::<HairState>().ok())
-            .ok_or_else(|| StageError::input("arm `double` needs world `double`"))?;
-        Ok(Box::new(DoubleArm { state, rate: o.rate.unwrap_or(0.5), rng: ctx.seed }) as Box<dyn Arm>)
-    }))
+    r.add(Plugin::new(
+        info("double", StageKind::Arm),
+        Factory::Arm,
+        |o: ArmOptions, ctx: &StageContext| {
+            let state = ctx
+                .world_state
+                .clone()
+                .and_then(|s| s.downcast::<HairState>().ok())
+                .ok_or_else(|| StageError::input("arm `double` needs world `double`"))?;
+            Ok(Box::new(DoubleArm {
+                state,
+                rate: o.rate.unwrap_or(0.5),
+                rng: ctx.seed,
+            }) as Box<dyn Arm>)
+        },
+    ))
     .unwrap();
     r
 }
