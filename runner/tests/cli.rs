@@ -253,3 +253,63 @@ fn killed_run_resumes_to_the_same_tables() {
     assert_eq!(code(&report), 0);
     assert!(String::from_utf8_lossy(&report.stdout).contains("root-centric"));
 }
+
+#[test]
+fn sim_render_then_orient_and_diff_photos() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = |name: &str| tmp.path().join(name);
+    for (style, out) in [("natural", "natural"), ("part-5-5", "part")] {
+        let o = run(&["sim", "render", "--style", style, "--seed", "2", "--out", dir(out).to_str().unwrap()]);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        for f in ["rgb.png", "depth.png", "mask.png", "orientation.png", "landmarks.json", "intrinsics.json"] {
+            assert!(dir(out).join(f).exists(), "{f}");
+        }
+    }
+    let bad = run(&["sim", "render", "--style", "mohawk", "--out", dir("x").to_str().unwrap()]);
+    assert_eq!(code(&bad), 2, "an unknown style is a usage error: {}", stderr(&bad));
+
+    let natural = dir("natural").join("rgb.png");
+    let part = dir("part").join("rgb.png");
+    let picture = dir("orient.png");
+    let o = run(&[
+        "orient",
+        natural.to_str().unwrap(),
+        "--mask",
+        dir("natural").join("mask.png").to_str().unwrap(),
+        "--out",
+        picture.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let npy = std::fs::read(picture.with_extension("npy")).unwrap();
+    assert!(npy.starts_with(b"\x93NUMPY"));
+    assert!(String::from_utf8_lossy(&npy[..128]).contains("(512, 512, 2)"));
+
+    // a style compared with itself scores less than with another style
+    let score = |target: &Path, mask: &Path| {
+        let o = run(&[
+            "diff",
+            natural.to_str().unwrap(),
+            target.to_str().unwrap(),
+            "--current-mask",
+            dir("natural").join("mask.png").to_str().unwrap(),
+            "--target-mask",
+            mask.to_str().unwrap(),
+            "--erosion",
+            "5",
+            "--out",
+            dir("diff.png").to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout).into_owned();
+        text.split_whitespace().next().unwrap().parse::<f64>().unwrap()
+    };
+    let same = score(&natural, &dir("natural").join("mask.png"));
+    let other = score(&part, &dir("part").join("mask.png"));
+    assert!(same < 0.05, "identical photos score {same}");
+    assert!(other > same + 0.2, "natural vs part-5-5 {other} vs itself {same}");
+    assert!(dir("diff.png").exists());
+
+    let missing = run(&["diff", "no/such.png", part.to_str().unwrap(), "--out", dir("d.png").to_str().unwrap()]);
+    assert_eq!(code(&missing), 1);
+    assert!(stderr(&missing).contains("no/such.png"), "{}", stderr(&missing));
+}
