@@ -253,16 +253,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             mask,
             stages,
         } => {
-            let options =
-                photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
-            let photo_stages = photo::PhotoStages {
-                registry: &registry,
-                segmenter: &stages.segmenter,
-                aligner: "none",
-                orientation: &stages.orientation,
-                options,
-            };
-            check_erosion(stages.erosion)?;
+            let photo_stages = stages.build(&registry, "none")?;
             let files = photo::orient(
                 &image,
                 mask.as_deref(),
@@ -285,16 +276,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             aligner,
             stages,
         } => {
-            let options =
-                photo::stage_options(&parse_overrides(&stages.set)?).map_err(Failure::usage)?;
-            let photo_stages = photo::PhotoStages {
-                registry: &registry,
-                segmenter: &stages.segmenter,
-                aligner: &aligner,
-                orientation: &stages.orientation,
-                options,
-            };
-            check_erosion(stages.erosion)?;
+            let photo_stages = stages.build(&registry, &aligner)?;
             let cfg = hairloop::config::PerceptionConfig {
                 erosion: stages.erosion,
                 ..Default::default()
@@ -314,13 +296,26 @@ fn dispatch(command: Command) -> Result<(), Failure> {
     }
 }
 
-fn check_erosion(erosion: u32) -> Result<(), Failure> {
-    if erosion % 2 == 1 && erosion <= 255 {
-        Ok(())
-    } else {
-        Err(Failure::usage(format!(
-            "--erosion must be odd and at most 255 (got {erosion})"
-        )))
+impl PhotoArgs {
+    /// The stages of a photo command, after checking the arguments.
+    fn build<'a>(
+        &'a self,
+        registry: &'a Registry,
+        aligner: &'a str,
+    ) -> Result<photo::PhotoStages<'a>, Failure> {
+        if self.erosion % 2 == 0 || self.erosion > 255 {
+            return Err(Failure::usage(format!(
+                "--erosion must be odd and at most 255 (got {})",
+                self.erosion
+            )));
+        }
+        Ok(photo::PhotoStages {
+            registry,
+            segmenter: &self.segmenter,
+            aligner,
+            orientation: &self.orientation,
+            options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,
+        })
     }
 }
 

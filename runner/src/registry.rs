@@ -87,17 +87,23 @@ impl Registry {
         &self.plugins
     }
 
+    /// The plugins of one kind, by name.
+    fn of_kind(&self, kind: StageKind) -> Vec<&Plugin> {
+        let mut plugins: Vec<&Plugin> = self
+            .plugins
+            .iter()
+            .filter(|p| p.info.kind == kind)
+            .collect();
+        plugins.sort_by(|a, b| a.info.name.cmp(&b.info.name));
+        plugins
+    }
+
     /// The text of `hairloop list`: each kind, each implementation, its options.
     pub fn describe(&self) -> String {
         let mut out = String::new();
         for kind in StageKind::ALL {
             writeln!(out, "{kind}:").unwrap();
-            let mut plugins: Vec<&Plugin> = self
-                .plugins
-                .iter()
-                .filter(|p| p.info.kind == kind)
-                .collect();
-            plugins.sort_by(|a, b| a.info.name.cmp(&b.info.name));
+            let plugins = self.of_kind(kind);
             if plugins.is_empty() {
                 writeln!(out, "  (none)").unwrap();
             }
@@ -154,12 +160,7 @@ impl Registry {
     pub fn markdown(&self) -> String {
         let mut out = String::new();
         for kind in StageKind::ALL {
-            let mut plugins: Vec<&Plugin> = self
-                .plugins
-                .iter()
-                .filter(|p| p.info.kind == kind)
-                .collect();
-            plugins.sort_by(|a, b| a.info.name.cmp(&b.info.name));
+            let plugins = self.of_kind(kind);
             for p in plugins {
                 out.push_str(&markdown_section(
                     &format!("{kind} `{}`", p.info.name),

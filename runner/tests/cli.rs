@@ -259,14 +259,42 @@ fn sim_render_then_orient_and_diff_photos() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = |name: &str| tmp.path().join(name);
     for (style, out) in [("natural", "natural"), ("part-5-5", "part")] {
-        let o = run(&["sim", "render", "--style", style, "--seed", "2", "--out", dir(out).to_str().unwrap()]);
+        let o = run(&[
+            "sim",
+            "render",
+            "--style",
+            style,
+            "--seed",
+            "2",
+            "--out",
+            dir(out).to_str().unwrap(),
+        ]);
         assert_eq!(code(&o), 0, "{}", stderr(&o));
-        for f in ["rgb.png", "depth.png", "mask.png", "orientation.png", "landmarks.json", "intrinsics.json"] {
+        for f in [
+            "rgb.png",
+            "depth.png",
+            "mask.png",
+            "orientation.png",
+            "landmarks.json",
+            "intrinsics.json",
+        ] {
             assert!(dir(out).join(f).exists(), "{f}");
         }
     }
-    let bad = run(&["sim", "render", "--style", "mohawk", "--out", dir("x").to_str().unwrap()]);
-    assert_eq!(code(&bad), 2, "an unknown style is a usage error: {}", stderr(&bad));
+    let bad = run(&[
+        "sim",
+        "render",
+        "--style",
+        "mohawk",
+        "--out",
+        dir("x").to_str().unwrap(),
+    ]);
+    assert_eq!(
+        code(&bad),
+        2,
+        "an unknown style is a usage error: {}",
+        stderr(&bad)
+    );
 
     let natural = dir("natural").join("rgb.png");
     let part = dir("part").join("rgb.png");
@@ -301,15 +329,32 @@ fn sim_render_then_orient_and_diff_photos() {
         ]);
         assert_eq!(code(&o), 0, "{}", stderr(&o));
         let text = String::from_utf8_lossy(&o.stdout).into_owned();
-        text.split_whitespace().next().unwrap().parse::<f64>().unwrap()
+        text.split_whitespace()
+            .next()
+            .unwrap()
+            .parse::<f64>()
+            .unwrap()
     };
     let same = score(&natural, &dir("natural").join("mask.png"));
     let other = score(&part, &dir("part").join("mask.png"));
     assert!(same < 0.05, "identical photos score {same}");
-    assert!(other > same + 0.2, "natural vs part-5-5 {other} vs itself {same}");
+    assert!(
+        other > same + 0.2,
+        "natural vs part-5-5 {other} vs itself {same}"
+    );
     assert!(dir("diff.png").exists());
 
-    let missing = run(&["diff", "no/such.png", part.to_str().unwrap(), "--out", dir("d.png").to_str().unwrap()]);
+    let missing = run(&[
+        "diff",
+        "no/such.png",
+        part.to_str().unwrap(),
+        "--out",
+        dir("d.png").to_str().unwrap(),
+    ]);
     assert_eq!(code(&missing), 1);
-    assert!(stderr(&missing).contains("no/such.png"), "{}", stderr(&missing));
+    assert!(
+        stderr(&missing).contains("no/such.png"),
+        "{}",
+        stderr(&missing)
+    );
 }
