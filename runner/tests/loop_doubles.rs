@@ -214,3 +214,27 @@ fn resume_refuses_a_different_configuration() {
     let again = run(&file, &o, &registry, no_cancel()).unwrap();
     assert_eq!(again.records, first.records);
 }
+
+#[test]
+fn save_images_writes_the_pictures_of_every_iteration() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = write_experiment(dir.path(), "");
+    let registry = common::registry();
+    let o = opts(
+        dir.path(),
+        &["output.save_images=true", "experiment.trials=1"],
+    );
+    let outcome = run(&file, &o, &registry, no_cancel()).unwrap();
+    let trial = outcome.run_dir.join("trials").join("straight").join("000");
+    for i in 0..=4 {
+        for what in ["current", "target-aligned", "difference"] {
+            assert!(
+                trial.join(format!("iter-{i:03}-{what}.png")).exists(),
+                "{i} {what}"
+            );
+        }
+    }
+    // the plan overlay exists for iterations that planned (not the final measurement)
+    assert!(trial.join("iter-000-plan.png").exists());
+    assert!(!trial.join("iter-004-plan.png").exists());
+}
