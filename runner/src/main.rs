@@ -303,7 +303,7 @@ impl PhotoArgs {
         registry: &'a Registry,
         aligner: &'a str,
     ) -> Result<photo::PhotoStages<'a>, Failure> {
-        if self.erosion % 2 == 0 || self.erosion > 255 {
+        if self.erosion.is_multiple_of(2) || self.erosion > 255 {
             return Err(Failure::usage(format!(
                 "--erosion must be odd and at most 255 (got {})",
                 self.erosion

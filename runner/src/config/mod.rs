@@ -601,7 +601,7 @@ impl Checker<'_> {
             );
         }
         let erosion = f.perception.erosion;
-        if erosion == 0 || erosion % 2 == 0 || erosion > 255 {
+        if erosion == 0 || erosion.is_multiple_of(2) || erosion > 255 {
             self.report(
                 KeyPath::root().key("perception").key("erosion"),
                 format!("must be an odd size between 1 and 255 (got {erosion})"),
