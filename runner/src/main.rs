@@ -53,8 +53,16 @@ enum Command {
         #[arg(long)]
         markdown: bool,
     },
-    /// Print the summary of a finished run.
-    Report { run_dir: PathBuf },
+    /// Write the comparison report (report.html, report.md, plots) of finished runs.
+    Report {
+        /// Run folders; several are compared in one report.
+        #[arg(required = true)]
+        run_dirs: Vec<PathBuf>,
+        /// Where the report goes (default: the run folder itself; for several runs,
+        /// `reports/compare/<timestamp>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// The simulated mannequin.
     #[command(subcommand)]
     Sim(SimCommand),
@@ -183,6 +191,10 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                         }
                     }
                     println!("run folder: {}", outcome.run_dir.display());
+                    println!(
+                        "report: {}",
+                        outcome.run_dir.join(hairloop::report::HTML_FILE).display()
+                    );
                     Ok(())
                 }
                 Err(e) => Err(run_failure(&file, &opts, e)),
@@ -217,9 +229,21 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Report { run_dir } => {
-            let text = hairloop::report::summary_text(&run_dir).map_err(Failure::runtime)?;
-            println!("{text}");
+        Command::Report { run_dirs, out } => {
+            let out = match (out, run_dirs.as_slice()) {
+                (Some(o), _) => o,
+                (None, [one]) => one.clone(),
+                (None, _) => PathBuf::from("reports").join("compare").join(
+                    hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
+                ),
+            };
+            let written = hairloop::report::write(&run_dirs, &out).map_err(Failure::runtime)?;
+            for dir in &run_dirs {
+                let text = hairloop::report::summary_text(dir).map_err(Failure::runtime)?;
+                println!("{}\n{text}", dir.display());
+            }
+            println!("report: {}", written.html.display());
+            println!("        {}", written.markdown.display());
             Ok(())
         }
         Command::Sim(SimCommand::Render {

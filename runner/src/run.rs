@@ -206,7 +206,14 @@ pub fn run(
     let (entries, _) =
         journal::read_entries(journal.path()).map_err(|e| failed(e, Some(&run_dir)))?;
     let records = journal::iterations(&entries);
-    tables::write_all(&run_dir, &records, &methods).map_err(|e| failed(e, Some(&run_dir)))?;
+    let with = tables::CompareWith {
+        baseline: exp.file.report.baseline_of(&methods),
+        bootstrap: exp.file.report.bootstrap,
+        seed: e.seed,
+    };
+    tables::write_all(&run_dir, &records, &methods, &with).map_err(|e| failed(e, Some(&run_dir)))?;
+    crate::report::write(std::slice::from_ref(&run_dir), &run_dir)
+        .map_err(|e| failed(format!("report: {e}"), Some(&run_dir)))?;
     Ok(RunOutcome {
         run_dir,
         experiment: exp,

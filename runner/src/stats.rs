@@ -36,6 +36,167 @@ pub fn median(xs: &[f64]) -> f64 {
     quantile(xs, 0.5)
 }
 
+/// Which distribution a Mann–Whitney p-value comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum PMethod {
+    /// The exact distribution of U (no ties, small samples).
+    Exact,
+    /// The normal approximation with tie and continuity corrections.
+    Normal,
+}
+
+impl PMethod {
+    pub fn name(self) -> &'static str {
+        match self {
+            PMethod::Exact => "exact",
+            PMethod::Normal => "normal",
+        }
+    }
+}
+
+/// The Mann–Whitney U test of two independent samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MannWhitney {
+    /// U of the first sample: how often one of its values exceeds one of the second's (ties ½).
+    pub u: f64,
+    /// Two-sided p-value.
+    pub p: f64,
+    pub method: PMethod,
+}
+
+/// Samples up to this many pairs without ties get the exact p-value.
+const EXACT_MAX_PAIRS: usize = 2500;
+
+/// Two-sided Mann–Whitney U test; `None` when a sample is empty.
+pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
+    let (n1, n2) = (a.len(), b.len());
+    if n1 == 0 || n2 == 0 {
+        return None;
+    }
+    // Average ranks over the pooled sample.
+    let mut pooled: Vec<(f64, bool)> = a
+        .iter()
+        .map(|&x| (x, true))
+        .chain(b.iter().map(|&x| (x, false)))
+        .collect();
+    pooled.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let n = pooled.len();
+    let (mut rank_sum_a, mut tie_term, mut i) = (0.0, 0.0, 0);
+    while i < n {
+        let mut j = i + 1;
+        while j < n && pooled[j].0 == pooled[i].0 {
+            j += 1;
+        }
+        let rank = (i + j + 1) as f64 / 2.0; // ranks i+1..=j, averaged
+        let t = (j - i) as f64;
+        tie_term += t * t * t - t;
+        rank_sum_a += rank * pooled[i..j].iter().filter(|p| p.1).count() as f64;
+        i = j;
+    }
+    let (f1, f2) = (n1 as f64, n2 as f64);
+    let u = rank_sum_a - f1 * (f1 + 1.0) / 2.0;
+    let u_small = u.min(f1 * f2 - u);
+    if tie_term == 0.0 && n1 * n2 <= EXACT_MAX_PAIRS {
+        let p = (2.0 * exact_cdf(n1, n2, u_small.round() as usize)).min(1.0);
+        return Some(MannWhitney {
+            u,
+            p,
+            method: PMethod::Exact,
+        });
+    }
+    let nf = f1 + f2;
+    let variance = f1 * f2 / 12.0 * ((nf + 1.0) - tie_term / (nf * (nf - 1.0)));
+    let p = if variance <= 0.0 {
+        1.0 // every value equal: no evidence either way
+    } else {
+        let z = ((f1 * f2 / 2.0 - u_small) - 0.5).max(0.0) / variance.sqrt();
+        (2.0 * normal_upper_tail(z)).min(1.0)
+    };
+    Some(MannWhitney {
+        u,
+        p,
+        method: PMethod::Normal,
+    })
+}
+
+/// P(U ≤ k) for samples of sizes m and n without ties: the share of the C(m+n, m) orderings
+/// with at most k inversions, counted by the recurrence f(m, n) = f(m−1, n) shifted by n
+/// plus f(m, n−1).
+fn exact_cdf(m: usize, n: usize, k: usize) -> f64 {
+    let max_u = m * n;
+    // counts[j][u]: orderings of m' = current row's first sample size and j of the second.
+    let mut prev: Vec<Vec<f64>> = (0..=n).map(|_| vec![0.0; max_u + 1]).collect();
+    for row in prev.iter_mut() {
+        row[0] = 1.0; // m' = 0: one ordering, U = 0
+    }
+    for _ in 1..=m {
+        let mut cur: Vec<Vec<f64>> = (0..=n).map(|_| vec![0.0; max_u + 1]).collect();
+        cur[0][0] = 1.0;
+        for j in 1..=n {
+            for u in 0..=max_u {
+                let from_first = if u >= j { prev[j][u - j] } else { 0.0 };
+                cur[j][u] = from_first + cur[j - 1][u];
+            }
+        }
+        prev = cur;
+    }
+    let counts = &prev[n];
+    let total: f64 = counts.iter().sum();
+    counts[..=k.min(max_u)].iter().sum::<f64>() / total
+}
+
+/// 1 − Φ(z) for the standard normal, by the complementary error function.
+fn normal_upper_tail(z: f64) -> f64 {
+    0.5 * erfc(z / std::f64::consts::SQRT_2)
+}
+
+/// Complementary error function (Numerical Recipes' Chebyshev fit, relative error < 1.2e-7).
+fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let poly = -z * z - 1.265_512_23
+        + t * (1.000_023_68
+            + t * (0.374_091_96
+                + t * (0.096_784_18
+                    + t * (-0.186_288_06
+                        + t * (0.278_868_07
+                            + t * (-1.135_203_98
+                                + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77))))))));
+    let r = t * poly.exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// Percentile bootstrap confidence interval of mean(a) − mean(b): both samples resampled with
+/// replacement `resamples` times from a seeded generator. `None` when a sample is empty.
+pub fn bootstrap_mean_difference(
+    a: &[f64],
+    b: &[f64],
+    resamples: u32,
+    level: f64,
+    seed: u64,
+) -> Option<(f64, f64)> {
+    use rand::{Rng, SeedableRng};
+    if a.is_empty() || b.is_empty() || resamples == 0 {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let resample_mean = |xs: &[f64], rng: &mut rand_chacha::ChaCha8Rng| {
+        (0..xs.len())
+            .map(|_| xs[rng.gen_range(0..xs.len())])
+            .sum::<f64>()
+            / xs.len() as f64
+    };
+    let diffs: Vec<f64> = (0..resamples)
+        .map(|_| resample_mean(a, &mut rng) - resample_mean(b, &mut rng))
+        .collect();
+    let tail = (1.0 - level) / 2.0;
+    Some((quantile(&diffs, tail), quantile(&diffs, 1.0 - tail)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -48,5 +209,51 @@ mod tests {
         assert_eq!(median(&xs), 4.5);
         assert_eq!(quantile(&[1.0, 2.0, 3.0, 4.0], 0.25), 1.75);
         assert!(mean(&[]).is_nan());
+    }
+    #[test]
+    fn mann_whitney_by_hand() {
+        // [1,2,3] vs [4,5,6]: no value of the first exceeds one of the second, U = 0; of the
+        // C(6,3) = 20 orderings only this one and its mirror are as extreme: p = 2/20.
+        let r = mann_whitney(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0]).unwrap();
+        assert_eq!(r.u, 0.0);
+        assert!((r.p - 0.1).abs() < 1e-12, "{r:?}");
+        assert_eq!(r.method, PMethod::Exact);
+        let r = mann_whitney(&[4.0, 5.0, 6.0], &[1.0, 2.0, 3.0]).unwrap();
+        assert_eq!(r.u, 9.0);
+        assert!((r.p - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mann_whitney_matches_reference_values() {
+        // Reference values: scipy.stats.mannwhitneyu, two-sided.
+        let a = [0.61, 0.72, 0.58, 0.69, 0.75, 0.66, 0.70, 0.64];
+        let b = [0.80, 0.71, 0.92, 0.77, 0.695, 0.85, 0.74, 0.88, 0.79];
+        let r = mann_whitney(&a, &b).unwrap();
+        assert_eq!((r.u, r.method), (6.0, PMethod::Exact));
+        assert!((r.p - 0.002_468_120_115_178_938).abs() < 1e-12, "{r:?}");
+        // With ties: normal approximation, tie-corrected variance, continuity correction.
+        let c = [1.0, 2.0, 2.0, 3.0, 4.0, 4.0, 5.0];
+        let d = [3.0, 4.0, 5.0, 5.0, 6.0, 6.0, 7.0, 8.0];
+        let r = mann_whitney(&c, &d).unwrap();
+        assert_eq!((r.u, r.method), (6.5, PMethod::Normal));
+        assert!((r.p - 0.014_107_907_274_540_636).abs() < 1e-6, "{r:?}");
+        // All equal: no evidence.
+        assert_eq!(mann_whitney(&[1.0, 1.0], &[1.0, 1.0]).unwrap().p, 1.0);
+        assert!(mann_whitney(&[], &[1.0]).is_none());
+    }
+
+    #[test]
+    fn bootstrap_interval_covers_the_difference_and_is_reproducible() {
+        let a: Vec<f64> = (0..20).map(|i| 1.0 + 0.01 * i as f64).collect();
+        let b: Vec<f64> = (0..20).map(|i| 0.5 + 0.01 * i as f64).collect();
+        let (lo, hi) = bootstrap_mean_difference(&a, &b, 4000, 0.95, 7).unwrap();
+        assert!(lo < 0.5 && 0.5 < hi && hi - lo < 0.1, "{lo} {hi}");
+        assert_eq!(
+            bootstrap_mean_difference(&a, &b, 4000, 0.95, 7),
+            Some((lo, hi))
+        );
+        // Constant samples: the interval collapses onto the difference.
+        let (lo, hi) = bootstrap_mean_difference(&[2.0; 5], &[1.5; 5], 100, 0.95, 1).unwrap();
+        assert_eq!((lo, hi), (0.5, 0.5));
     }
 }

@@ -202,6 +202,13 @@ fn run_iterations(
     let mut target = Target::new(target_obs, stages.perception.segmenter.as_mut())
         .map_err(fail(None, "segmenter (target)"))?;
     let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
+    let mut panels = match &output_dir {
+        Some(dir) if exp.file.report.panels && job.trial == 0 => Some(
+            Panels::new(dir, stages)
+                .map_err(|(stage, e)| fail(None, stage)(e))?,
+        ),
+        _ => None,
+    };
 
     for i in 0..=iterations {
         let fail = |stage| fail(Some(i), stage);
@@ -236,6 +243,11 @@ fn run_iterations(
         };
 
         let last = i == iterations;
+        if let Some(p) = panels.as_mut().filter(|_| i == 0 || last) {
+            let state = if i == 0 { "initial" } else { "final" };
+            p.add(state, i, &current, stages, exp)
+                .map_err(|(stage, e)| fail(stage)(e))?;
+        }
         let mut pictures = None;
         if !last {
             if cancelled() {
@@ -297,7 +309,92 @@ fn run_iterations(
             act::save_pictures(dir, i, &current, &seen, pictures.as_ref())
                 .map_err(|e| fail("output")(StageError::runtime(e)))?;
         }
+        if last {
+            if let Some(p) = &panels {
+                p.finish().map_err(|e| fail("output")(StageError::runtime(e)))?;
+            }
+        }
         emit(record).map_err(|e| fail("journal")(StageError::runtime(e)))?;
     }
     Ok(())
+}
+
+/// Fig. 5-style panels: the initial and the final state compared with every target the world
+/// can show, each saved as a scored heat-map; `panels.json` lists them for the report.
+struct Panels {
+    dir: PathBuf,
+    targets: Vec<(String, Target)>,
+    written: Vec<PanelRecord>,
+}
+
+/// One panel of `panels/panels.json`.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PanelRecord {
+    /// `initial` or `final`.
+    pub state: String,
+    pub iteration: u32,
+    pub target: String,
+    pub score: f64,
+    /// The picture, relative to the panels folder.
+    pub file: String,
+}
+
+pub const PANELS_DIR: &str = "panels";
+pub const PANELS_FILE: &str = "panels.json";
+
+impl Panels {
+    fn new(trial_dir: &std::path::Path, stages: &mut Stages) -> Result<Panels, (&'static str, StageError)> {
+        let dir = trial_dir.join(PANELS_DIR);
+        std::fs::create_dir_all(&dir)
+            .map_err(|e| ("output", StageError::runtime(format!("{}: {e}", dir.display()))))?;
+        let mut targets = Vec::new();
+        for name in stages.world.target_names() {
+            let obs = stages
+                .world
+                .target(Some(&name))
+                .map_err(|e| ("world (panel target)", e))?;
+            let target = Target::new(obs, stages.perception.segmenter.as_mut())
+                .map_err(|e| ("segmenter (panel target)", e))?;
+            targets.push((name, target));
+        }
+        Ok(Panels {
+            dir,
+            targets,
+            written: Vec::new(),
+        })
+    }
+
+    fn add(
+        &mut self,
+        state: &str,
+        iteration: u32,
+        current: &hairloop_api::Observation,
+        stages: &mut Stages,
+        exp: &Experiment,
+    ) -> Result<(), (&'static str, StageError)> {
+        for (name, target) in &mut self.targets {
+            let seen = perceive(current, target, &mut stages.perception, &exp.file.perception)
+                .map_err(|e| ("perception (panel)", e))?;
+            let file = format!("{state}-{name}.png");
+            crate::image_io::write_rgb(
+                &self.dir.join(&file),
+                &crate::render::scored_heatmap(&current.rgb, &seen.difference),
+            )
+            .map_err(|e| ("output", StageError::runtime(e)))?;
+            self.written.push(PanelRecord {
+                state: state.to_string(),
+                iteration,
+                target: name.clone(),
+                score: seen.difference.score,
+                file,
+            });
+        }
+        Ok(())
+    }
+
+    fn finish(&self) -> Result<(), String> {
+        let path = self.dir.join(PANELS_FILE);
+        let text = serde_json::to_string_pretty(&self.written).expect("serializable");
+        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
+    }
 }

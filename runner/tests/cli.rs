@@ -227,7 +227,7 @@ fn killed_run_resumes_to_the_same_tables() {
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let whole_dir = only_run_dir(&whole_out);
 
-    for name in ["iterations", "trials", "summary"] {
+    for name in ["iterations", "trials", "summary", "comparison"] {
         assert_eq!(
             table_without_timing(&run_dir, name),
             table_without_timing(&whole_dir, name),
@@ -249,6 +249,49 @@ fn killed_run_resumes_to_the_same_tables() {
         .file_name()
         .to_string_lossy()
         .starts_with("provenance.resume-")));
+    // the resumed run's report is complete: the same as the uninterrupted run's, but for the
+    // lines naming the folder and the start time
+    let report_lines = |dir: &Path| -> Vec<String> {
+        std::fs::read_to_string(dir.join("report.md"))
+            .unwrap()
+            .lines()
+            .filter(|l| !l.starts_with("- folder:") && !l.starts_with("- started"))
+            .map(str::to_string)
+            .collect()
+    };
+    let resumed_md = report_lines(&run_dir);
+    assert_eq!(resumed_md, report_lines(&whole_dir));
+    let md = resumed_md.join("\n");
+    for needle in ["| root-centric | 2 |", "| random | 2 |", "Mann–Whitney", "plots/boxplot.png"] {
+        assert!(md.contains(needle), "{needle} missing from\n{md}");
+    }
+    let plots = |dir: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir.join("plots"))
+            .unwrap()
+            .map(|e| {
+                let e = e.unwrap();
+                (e.file_name().to_string_lossy().into(), std::fs::read(e.path()).unwrap())
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let resumed_plots = plots(&run_dir);
+    let names: Vec<&str> = resumed_plots.iter().map(|p| p.0.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "boxplot.png",
+            "boxplot.svg",
+            "convergence.png",
+            "convergence.svg",
+            "panels-00-root-centric.png",
+            "panels-01-random.png"
+        ]
+    );
+    assert!(resumed_plots == plots(&whole_dir), "plots differ");
+    assert!(run_dir.join("report.html").exists());
+
     let report = run(&["report", run_dir.to_str().unwrap()]);
     assert_eq!(code(&report), 0);
     assert!(String::from_utf8_lossy(&report.stdout).contains("root-centric"));

@@ -20,14 +20,45 @@ use hairloop_api::{
 use serde::Deserialize;
 use std::sync::Arc;
 
-/// Segmenter `sim`: no options.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct SimOptions {}
+/// Segmenter `sim`'s options.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimOptions {
+    /// Side of a square closing applied to the ground-truth mask; 1 = the raw mask.
+    pub close: u32,
+}
 
-/// Returns the simulator's ground-truth hair mask.
-#[derive(Debug, Default)]
-pub struct SimSegmenter;
+impl Default for SimOptions {
+    fn default() -> Self {
+        SimOptions { close: 1 }
+    }
+}
+
+impl SimOptions {
+    pub fn check(&self) -> Result<(), StageError> {
+        if self.close == 0 || self.close.is_multiple_of(2) || self.close > 63 {
+            return Err(StageError::option(
+                "close",
+                format!("must be an odd size between 1 and 63 (got {})", self.close),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Returns the simulator's ground-truth hair mask, optionally closed: the renderer leaves gaps
+/// between strands that a region segmenter (the paper's) would not, and without the closing
+/// the erosion of eq. 2 removes most of the fringe.
+#[derive(Debug)]
+pub struct SimSegmenter {
+    pub close: usize,
+}
+
+impl Default for SimSegmenter {
+    fn default() -> Self {
+        SimSegmenter { close: 1 }
+    }
+}
 
 impl Segmenter for SimSegmenter {
     fn segment(&mut self, observation: &Observation) -> Result<Mask, StageError> {
@@ -46,7 +77,11 @@ impl Segmenter for SimSegmenter {
                 observation.rgb.height()
             )));
         }
-        Ok(truth.hair_mask.clone())
+        Ok(if self.close > 1 {
+            close(&truth.hair_mask, self.close)
+        } else {
+            truth.hair_mask.clone()
+        })
     }
 }
 
@@ -69,20 +104,32 @@ pub fn plugins() -> Vec<Plugin> {
     );
     // validation (`hairloop check`) includes the range checks, not only parsing
     color.validate = Arc::new(|table| parse_options::<ColorOptions>(table)?.check());
-    vec![
+    let mut plugins = vec![
         Plugin::new(
             PluginInfo {
                 name: "sim".into(),
                 kind: StageKind::Segmenter,
                 description: "the simulator's ground-truth hair mask (needs world `sim`)".into(),
                 version: env!("CARGO_PKG_VERSION").into(),
-                options: vec![],
+                options: vec![OptionDoc::new(
+                    "close",
+                    "1",
+                    "side of a square closing of the ground-truth mask (odd); fills the gaps \
+                     the renderer leaves between strands, as a region segmenter would; 1 = none",
+                )],
             },
             Factory::Segmenter,
-            |_: SimOptions, _| Ok(Box::new(SimSegmenter) as Box<dyn Segmenter>),
+            |o: SimOptions, _| {
+                o.check()?;
+                Ok(Box::new(SimSegmenter {
+                    close: o.close as usize,
+                }) as Box<dyn Segmenter>)
+            },
         ),
         color,
-    ]
+    ];
+    plugins[0].validate = Arc::new(|table| parse_options::<SimOptions>(table)?.check());
+    plugins
 }
 
 fn color_option_docs() -> Vec<OptionDoc> {
@@ -172,15 +219,32 @@ mod tests {
     #[test]
     fn sim_returns_the_ground_truth_mask() {
         let mask = Grid::from_fn(8, 6, |x, y| x > y);
-        let got = SimSegmenter
+        let got = SimSegmenter::default()
             .segment(&observation(Some(mask.clone())))
             .unwrap();
         assert_eq!(got, mask);
     }
 
     #[test]
+    fn sim_closing_fills_the_gaps_between_strands() {
+        // one-pixel strands with one-pixel gaps, as the renderer leaves them
+        let mask = Grid::from_fn(8, 6, |x, _| x % 2 == 0);
+        let got = SimSegmenter { close: 3 }
+            .segment(&observation(Some(mask.clone())))
+            .unwrap();
+        for x in 1..6 {
+            assert!(*got.get(x, 3), "gap at x = {x} not filled");
+        }
+        let bad: toml::Table = toml::from_str("close = 4").unwrap();
+        match (plugins()[0].validate)(&bad) {
+            Err(StageError::Options { key, .. }) => assert_eq!(key, "close"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
     fn sim_without_ground_truth_names_the_fix() {
-        match SimSegmenter.segment(&observation(None)) {
+        match SimSegmenter::default().segment(&observation(None)) {
             Err(StageError::Input(m)) => {
                 assert!(m.contains("world `sim`") && m.contains("`color`"), "{m}")
             }

@@ -121,6 +121,40 @@ impl Default for OutputConfig {
     }
 }
 
+/// `[report]`: how the run's comparison report is made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReportConfig {
+    /// The method the others are compared with (reduction, confidence interval, p-value);
+    /// default: the last method listed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub baseline: Option<String>,
+    /// Fig. 5-style panels: trial 0 of every method, initial and final state, each compared
+    /// with every target the world can show.
+    #[serde(default = "defaults::yes")]
+    pub panels: bool,
+    /// Bootstrap resamples for the confidence interval of the difference of means.
+    #[serde(default = "defaults::bootstrap")]
+    pub bootstrap: u32,
+}
+
+impl Default for ReportConfig {
+    fn default() -> Self {
+        ReportConfig {
+            baseline: None,
+            panels: true,
+            bootstrap: defaults::bootstrap(),
+        }
+    }
+}
+
+impl ReportConfig {
+    /// The baseline's name (the last method unless one is named).
+    pub fn baseline_of<'a>(&'a self, methods: &'a [String]) -> Option<&'a str> {
+        self.baseline.as_deref().or(methods.last().map(String::as_str))
+    }
+}
+
 /// One `[[method]]`: a strand selector, optionally with its own perception stages.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -160,6 +194,8 @@ pub struct ExperimentFile {
     pub safety: toml::Table,
     #[serde(default)]
     pub output: OutputConfig,
+    #[serde(default)]
+    pub report: ReportConfig,
     #[serde(rename = "method")]
     pub methods: Vec<MethodConfig>,
 }
@@ -178,6 +214,12 @@ mod defaults {
     }
     pub fn erosion() -> u32 {
         15
+    }
+    pub fn yes() -> bool {
+        true
+    }
+    pub fn bootstrap() -> u32 {
+        10_000
     }
     pub fn output_dir() -> PathBuf {
         PathBuf::from("reports")
@@ -611,6 +653,21 @@ impl Checker<'_> {
             self.report(
                 KeyPath::root(),
                 "no `[[method]]`: name at least one method to run".into(),
+            );
+        }
+        if let Some(b) = &f.report.baseline {
+            if !f.methods.iter().any(|m| &m.name == b) {
+                let names: Vec<String> = f.methods.iter().map(|m| format!("`{}`", m.name)).collect();
+                self.report(
+                    KeyPath::root().key("report").key("baseline"),
+                    format!("`{b}` is not a method of this experiment (methods: {})", names.join(", ")),
+                );
+            }
+        }
+        if f.report.bootstrap > 1_000_000 {
+            self.report(
+                KeyPath::root().key("report").key("bootstrap"),
+                format!("at most 1000000 resamples (got {})", f.report.bootstrap),
             );
         }
         let mut seen = std::collections::BTreeMap::new();

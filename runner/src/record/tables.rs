@@ -7,7 +7,7 @@ use std::fs::File;
 use std::path::Path;
 
 pub const DIR: &str = "tables";
-pub const NAMES: [&str; 3] = ["iterations", "trials", "summary"];
+pub const NAMES: [&str; 4] = ["iterations", "trials", "summary", "comparison"];
 
 /// Records in table order: methods as the experiment lists them, then trial, then iteration.
 pub fn sorted(records: &[IterationRecord], methods: &[String]) -> Vec<IterationRecord> {
@@ -167,11 +167,71 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
     ])
 }
 
-/// Writes all three tables into `run_dir/tables/` as Parquet and CSV.
+/// How the comparison table is computed.
+#[derive(Clone, Debug)]
+pub struct CompareWith<'a> {
+    pub baseline: Option<&'a str>,
+    pub bootstrap: u32,
+    /// Seeds the bootstrap (with the pair of method names).
+    pub seed: u64,
+}
+
+/// One row per method other than the baseline: its final difference against the baseline's.
+pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> PolarsResult<DataFrame> {
+    struct C {
+        method: String,
+        baseline: String,
+        mean: f64,
+        baseline_mean: f64,
+        ci: Option<(f64, f64)>,
+        test: Option<stats::MannWhitney>,
+    }
+    let finals = |m: &str| -> Vec<f64> {
+        rows.iter().filter(|r| r.method == m).map(|r| r.final_score).collect()
+    };
+    let c: Vec<C> = match with.baseline {
+        None => Vec::new(),
+        Some(base) => {
+            let b = finals(base);
+            methods
+                .iter()
+                .filter(|m| m.as_str() != base)
+                .map(|m| {
+                    let a = finals(m);
+                    let seed = hairloop_api::derive_seed(with.seed, &format!("bootstrap/{m}/{base}"));
+                    C {
+                        method: m.clone(),
+                        baseline: base.to_string(),
+                        mean: stats::mean(&a),
+                        baseline_mean: stats::mean(&b),
+                        ci: stats::bootstrap_mean_difference(&a, &b, with.bootstrap, 0.95, seed),
+                        test: stats::mann_whitney(&a, &b),
+                    }
+                })
+                .collect()
+        }
+    };
+    DataFrame::new(vec![
+        col("method", &c, |x| x.method.clone()),
+        col("baseline", &c, |x| x.baseline.clone()),
+        col("final_mean", &c, |x| x.mean),
+        col("baseline_final_mean", &c, |x| x.baseline_mean),
+        col("difference", &c, |x| x.mean - x.baseline_mean),
+        col("reduction_pct", &c, |x| 100.0 * (x.baseline_mean - x.mean) / x.baseline_mean),
+        col("difference_ci95_low", &c, |x| x.ci.map(|c| c.0)),
+        col("difference_ci95_high", &c, |x| x.ci.map(|c| c.1)),
+        col("mann_whitney_u", &c, |x| x.test.map(|t| t.u)),
+        col("p_value", &c, |x| x.test.map(|t| t.p)),
+        col("p_method", &c, |x| x.test.map(|t| t.method.name().to_string())),
+    ])
+}
+
+/// Writes all the tables into `run_dir/tables/` as Parquet and CSV.
 pub fn write_all(
     run_dir: &Path,
     records: &[IterationRecord],
     methods: &[String],
+    with: &CompareWith,
 ) -> Result<(), String> {
     let dir = run_dir.join(DIR);
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -181,6 +241,7 @@ pub fn write_all(
         ("iterations", iterations(&sorted)),
         ("trials", trials(&rows)),
         ("summary", summary(&rows, methods)),
+        ("comparison", comparison(&rows, methods, with)),
     ];
     for (name, frame) in frames {
         let mut df = frame.map_err(|e| format!("building table {name}: {e}"))?;

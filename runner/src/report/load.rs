@@ -1,0 +1,286 @@
+//! Reading a run folder back for the report: its stored tables, configuration, provenance and
+//! panels. Nothing is recomputed from the journal here.
+
+use crate::record::tables;
+use crate::trial::{PanelRecord, PANELS_DIR, PANELS_FILE};
+use polars::prelude::*;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// One run folder, as the report sees it.
+#[derive(Clone, Debug)]
+pub struct Run {
+    pub dir: PathBuf,
+    pub experiment: String,
+    pub description: String,
+    pub config_text: String,
+    pub started_utc: Option<String>,
+    pub git_commit: Option<String>,
+    pub seed: Option<u64>,
+    pub trials: u32,
+    pub iterations: u32,
+    pub methods: Vec<Method>,
+    pub comparisons: Vec<Comparison>,
+}
+
+/// One method of a run: its summary row, per-trial finals and its convergence.
+#[derive(Clone, Debug)]
+pub struct Method {
+    pub name: String,
+    pub trials: u32,
+    pub final_mean: f64,
+    pub final_std: f64,
+    pub final_median: f64,
+    pub final_q1: f64,
+    pub final_q3: f64,
+    pub initial_mean: f64,
+    pub gt_mean: Option<f64>,
+    pub gt_std: Option<f64>,
+    /// Final difference of every trial, in trial order.
+    pub finals: Vec<f64>,
+    /// By iteration: (iteration, mean, standard deviation, trials) of the difference.
+    pub curve: Vec<(u32, f64, f64, usize)>,
+    /// Fig. 5 panels of trial 0, with the folder their pictures are in.
+    pub panels: Vec<PanelRecord>,
+    pub panels_dir: PathBuf,
+}
+
+/// A method against the run's baseline (the `comparison` table).
+#[derive(Clone, Debug)]
+pub struct Comparison {
+    pub method: String,
+    pub baseline: String,
+    pub difference: f64,
+    pub reduction_pct: f64,
+    pub ci: Option<(f64, f64)>,
+    pub u: Option<f64>,
+    pub p: Option<f64>,
+    pub p_method: Option<String>,
+}
+
+fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
+    format!(
+        "{}: table `{table}` is not what this version writes: {e}",
+        dir.display()
+    )
+}
+
+fn f64s(df: &DataFrame, name: &str) -> PolarsResult<Vec<Option<f64>>> {
+    Ok(df.column(name)?.f64()?.into_iter().collect())
+}
+
+fn u32s(df: &DataFrame, name: &str) -> PolarsResult<Vec<u32>> {
+    Ok(df
+        .column(name)?
+        .u32()?
+        .into_iter()
+        .map(|v| v.unwrap_or(0))
+        .collect())
+}
+
+fn strs(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
+    Ok(df
+        .column(name)?
+        .str()?
+        .into_iter()
+        .map(|v| v.unwrap_or_default().to_string())
+        .collect())
+}
+
+/// Loads a finished run folder (one whose tables are written).
+pub fn load(dir: &Path) -> Result<Run, String> {
+    let config_text = std::fs::read_to_string(dir.join("config.toml")).map_err(|e| {
+        format!(
+            "{} is not a run folder (cannot read config.toml: {e})",
+            dir.display()
+        )
+    })?;
+    let config: toml::Table = config_text
+        .parse()
+        .map_err(|e| format!("{}: config.toml: {e}", dir.display()))?;
+    let section = config.get("experiment").and_then(|v| v.as_table());
+    let text = |k: &str| {
+        section
+            .and_then(|s| s.get(k))
+            .and_then(|v| v.as_str())
+            .unwrap_or_default()
+            .to_string()
+    };
+    let int = |k: &str| {
+        section
+            .and_then(|s| s.get(k))
+            .and_then(|v| v.as_integer())
+    };
+    let provenance: serde_json::Value = std::fs::read_to_string(dir.join("provenance.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or_default();
+
+    let read = |name: &str| {
+        tables::read(dir, name).map_err(|e| {
+            format!("{e} (is the run finished? `hairloop run --resume` completes it)")
+        })
+    };
+    let summary = read("summary")?;
+    let trials = read("trials")?;
+    let iterations = read("iterations")?;
+    let comparison = read("comparison")?;
+
+    let methods = (|| -> PolarsResult<Vec<Method>> {
+        let names = strs(&summary, "method")?;
+        let n = u32s(&summary, "trials")?;
+        let get = |c: &str| f64s(&summary, c);
+        let (mean, std, median, q1, q3, initial, gt_mean, gt_std) = (
+            get("final_mean")?,
+            get("final_std")?,
+            get("final_median")?,
+            get("final_q1")?,
+            get("final_q3")?,
+            get("initial_mean")?,
+            get("final_gt_mean")?,
+            get("final_gt_std")?,
+        );
+        let trial_method = strs(&trials, "method")?;
+        let trial_final = f64s(&trials, "final_score")?;
+        let it_method = strs(&iterations, "method")?;
+        let it_iteration = u32s(&iterations, "iteration")?;
+        let it_score = f64s(&iterations, "score")?;
+        Ok(names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| {
+                let finals = trial_method
+                    .iter()
+                    .zip(&trial_final)
+                    .filter(|(m, _)| *m == name)
+                    .filter_map(|(_, s)| *s)
+                    .collect();
+                let mut by_iteration: BTreeMap<u32, Vec<f64>> = BTreeMap::new();
+                for ((m, it), s) in it_method.iter().zip(&it_iteration).zip(&it_score) {
+                    if m == name {
+                        if let Some(s) = s {
+                            by_iteration.entry(*it).or_default().push(*s);
+                        }
+                    }
+                }
+                let curve = by_iteration
+                    .into_iter()
+                    .map(|(it, v)| (it, crate::stats::mean(&v), crate::stats::std_dev(&v), v.len()))
+                    .collect();
+                let panels_dir = dir
+                    .join("trials")
+                    .join(name)
+                    .join("000")
+                    .join(PANELS_DIR);
+                Method {
+                    name: name.clone(),
+                    trials: n[i],
+                    final_mean: mean[i].unwrap_or(f64::NAN),
+                    final_std: std[i].unwrap_or(f64::NAN),
+                    final_median: median[i].unwrap_or(f64::NAN),
+                    final_q1: q1[i].unwrap_or(f64::NAN),
+                    final_q3: q3[i].unwrap_or(f64::NAN),
+                    initial_mean: initial[i].unwrap_or(f64::NAN),
+                    gt_mean: gt_mean[i],
+                    gt_std: gt_std[i],
+                    finals,
+                    curve,
+                    panels: Vec::new(),
+                    panels_dir,
+                }
+            })
+            .collect())
+    })()
+    .map_err(|e| column_err(dir, "summary/trials/iterations", e))?;
+    let mut methods = methods;
+    for m in &mut methods {
+        m.panels = read_panels(&m.panels_dir)?;
+    }
+
+    let comparisons = (|| -> PolarsResult<Vec<Comparison>> {
+        let method = strs(&comparison, "method")?;
+        let baseline = strs(&comparison, "baseline")?;
+        let diff = f64s(&comparison, "difference")?;
+        let red = f64s(&comparison, "reduction_pct")?;
+        let lo = f64s(&comparison, "difference_ci95_low")?;
+        let hi = f64s(&comparison, "difference_ci95_high")?;
+        let u = f64s(&comparison, "mann_whitney_u")?;
+        let p = f64s(&comparison, "p_value")?;
+        let pm: Vec<Option<String>> = comparison
+            .column("p_method")?
+            .str()?
+            .into_iter()
+            .map(|v| v.map(str::to_string))
+            .collect();
+        Ok((0..method.len())
+            .map(|i| Comparison {
+                method: method[i].clone(),
+                baseline: baseline[i].clone(),
+                difference: diff[i].unwrap_or(f64::NAN),
+                reduction_pct: red[i].unwrap_or(f64::NAN),
+                ci: lo[i].zip(hi[i]),
+                u: u[i],
+                p: p[i],
+                p_method: pm[i].clone(),
+            })
+            .collect())
+    })()
+    .map_err(|e| column_err(dir, "comparison", e))?;
+
+    Ok(Run {
+        dir: dir.to_path_buf(),
+        experiment: text("name"),
+        description: text("description"),
+        config_text,
+        started_utc: provenance["started_utc"].as_str().map(str::to_string),
+        git_commit: provenance["git_commit"].as_str().map(str::to_string),
+        seed: int("seed").map(|s| s as u64),
+        trials: int("trials").unwrap_or(0) as u32,
+        iterations: int("iterations").unwrap_or(0) as u32,
+        methods,
+        comparisons,
+    })
+}
+
+/// `panels.json` of a trial folder; none when the run made no panels.
+fn read_panels(dir: &Path) -> Result<Vec<PanelRecord>, String> {
+    let path = dir.join(PANELS_FILE);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display())),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(format!("{}: {e}", path.display())),
+    }
+}
+
+/// A method with the label it carries in plots: its name, or `run/method` when several runs
+/// are compared.
+pub struct Labelled<'a> {
+    pub label: String,
+    pub run: &'a Run,
+    pub method: &'a Method,
+}
+
+pub fn label(runs: &[Run]) -> Vec<Labelled<'_>> {
+    let several = runs.len() > 1;
+    let run_name = |r: &Run| {
+        let same = runs.iter().filter(|o| o.experiment == r.experiment).count();
+        let folder = r.dir.file_name().map(|f| f.to_string_lossy().to_string());
+        match (same > 1, folder) {
+            (true, Some(f)) => format!("{}@{f}", r.experiment),
+            _ => r.experiment.clone(),
+        }
+    };
+    runs.iter()
+        .flat_map(|run| {
+            run.methods.iter().map(move |method| Labelled {
+                label: if several {
+                    format!("{}/{}", run_name(run), method.name)
+                } else {
+                    method.name.clone()
+                },
+                run,
+                method,
+            })
+        })
+        .collect()
+}

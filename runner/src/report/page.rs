@@ -1,0 +1,368 @@
+//! The report's text: `report.html` (one file, pictures embedded) and `report.md` (pictures
+//! beside it in `plots/`). Both are built from the same rows, so they always agree.
+
+use super::load::{Comparison, Labelled, Run};
+use super::plots::Figures;
+use super::PLOTS_DIR;
+use std::fmt::Write;
+
+/// A table as header and rows of already formatted cells.
+struct Table {
+    header: Vec<&'static str>,
+    rows: Vec<Vec<String>>,
+}
+
+fn num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        "–".into()
+    }
+}
+
+fn p_value(p: f64) -> String {
+    if p < 1e-4 {
+        format!("{p:.2e}")
+    } else {
+        format!("{p:.4}")
+    }
+}
+
+/// Table I: the final difference of every method.
+fn table_one(methods: &[Labelled<'_>]) -> Table {
+    Table {
+        header: vec![
+            "method",
+            "trials",
+            "final difference (rad), mean ± s.d.",
+            "median",
+            "IQR [Q1, Q3]",
+            "initial mean",
+            "ground truth final, mean ± s.d.",
+        ],
+        rows: methods
+            .iter()
+            .map(|l| {
+                let m = l.method;
+                vec![
+                    l.label.clone(),
+                    m.trials.to_string(),
+                    format!("{} ± {}", num(m.final_mean), num(m.final_std)),
+                    num(m.final_median),
+                    format!(
+                        "{} [{}, {}]",
+                        num(m.final_q3 - m.final_q1),
+                        num(m.final_q1),
+                        num(m.final_q3)
+                    ),
+                    num(m.initial_mean),
+                    match (m.gt_mean, m.gt_std) {
+                        (Some(a), Some(b)) => format!("{} ± {}", num(a), num(b)),
+                        _ => "–".into(),
+                    },
+                ]
+            })
+            .collect(),
+    }
+}
+
+fn comparison_label(run: &Run, several: bool, name: &str) -> String {
+    if several {
+        format!("{}/{name}", run.experiment)
+    } else {
+        name.to_string()
+    }
+}
+
+/// Each method against its run's baseline.
+fn comparison_table(runs: &[Run]) -> Table {
+    let several = runs.len() > 1;
+    Table {
+        header: vec![
+            "method",
+            "baseline",
+            "difference of means (rad)",
+            "95% bootstrap CI",
+            "reduction",
+            "Mann–Whitney U",
+            "p (two-sided)",
+        ],
+        rows: runs
+            .iter()
+            .flat_map(|run| {
+                run.comparisons.iter().map(move |c| {
+                    vec![
+                        comparison_label(run, several, &c.method),
+                        comparison_label(run, several, &c.baseline),
+                        num(c.difference),
+                        c.ci.map_or("–".into(), |(a, b)| format!("[{}, {}]", num(a), num(b))),
+                        format!("{:.1} %", c.reduction_pct),
+                        c.u.map_or("–".into(), |u| format!("{u}")),
+                        match (c.p, &c.p_method) {
+                            (Some(p), Some(m)) => format!("{} ({m})", p_value(p)),
+                            _ => "–".into(),
+                        },
+                    ]
+                })
+            })
+            .collect(),
+    }
+}
+
+/// One sentence per comparison, saying what it means at the 5 % level.
+fn verdict(c: &Comparison) -> String {
+    let (Some(p), true) = (c.p, c.reduction_pct.is_finite()) else {
+        return format!("`{}` and `{}` cannot be compared.", c.method, c.baseline);
+    };
+    let direction = if c.difference < 0.0 { "below" } else { "above" };
+    let significance = if p < 0.05 {
+        "significant at the 5 % level"
+    } else {
+        "not significant at the 5 % level"
+    };
+    format!(
+        "{} ends {:.1} % {direction} {} (difference {} rad, p = {}): {significance}.",
+        c.method,
+        c.reduction_pct.abs(),
+        c.baseline,
+        num(c.difference),
+        p_value(p)
+    )
+}
+
+/// The lines about a run: where, when, from what.
+fn run_facts(run: &Run) -> Vec<String> {
+    let mut v = vec![format!("folder: {}", run.dir.display())];
+    if !run.description.is_empty() {
+        v.push(run.description.clone());
+    }
+    v.push(format!(
+        "{} trials × {} iterations per method, experiment seed {}",
+        run.trials,
+        run.iterations,
+        run.seed.map_or("?".into(), |s| s.to_string())
+    ));
+    if let Some(t) = &run.started_utc {
+        v.push(format!("started {t}"));
+    }
+    if let Some(c) = &run.git_commit {
+        v.push(format!("code {c}"));
+    }
+    v
+}
+
+fn title(runs: &[Run]) -> String {
+    let names: Vec<&str> = runs.iter().map(|r| r.experiment.as_str()).collect();
+    format!("hairloop report: {}", names.join(" vs "))
+}
+
+const EXPLAIN: &str = "Difference = the mean angular difference (radians) between the current and \
+the aligned target orientation maps over the eroded hair masks (paper eq. 3); lower is closer \
+to the target. Final = after the last iteration.";
+
+pub fn markdown(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# {}\n", title(runs));
+    for run in runs {
+        let _ = writeln!(s, "## Run `{}`\n", run.experiment);
+        for f in run_facts(run) {
+            let _ = writeln!(s, "- {f}");
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(s, "## Table I: final orientation difference\n\n{EXPLAIN}\n");
+    md_table(&mut s, &table_one(methods));
+    let comparisons = comparison_table(runs);
+    if !comparisons.rows.is_empty() {
+        let _ = writeln!(s, "## Against the baseline\n");
+        md_table(&mut s, &comparisons);
+        for c in runs.iter().flat_map(|r| &r.comparisons) {
+            let _ = writeln!(s, "- {}", verdict(c));
+        }
+        s.push('\n');
+    }
+    if let Some(f) = &figures.boxplot {
+        let _ = writeln!(
+            s,
+            "## Final differences (Fig. 4)\n\n![box plot]({PLOTS_DIR}/{f}.png)\n\n[SVG]({PLOTS_DIR}/{f}.svg)\n"
+        );
+    }
+    if let Some(f) = &figures.convergence {
+        let _ = writeln!(
+            s,
+            "## Convergence (Fig. 3)\n\n![convergence]({PLOTS_DIR}/{f}.png)\n\n[SVG]({PLOTS_DIR}/{f}.svg)\n"
+        );
+    }
+    if !figures.panels.is_empty() {
+        let _ = writeln!(s, "## Against every target (Fig. 5)\n");
+        for (label, file) in &figures.panels {
+            let _ = writeln!(s, "### {label}\n\n![{label}]({PLOTS_DIR}/{file})\n");
+        }
+    }
+    s
+}
+
+fn md_table(s: &mut String, t: &Table) {
+    let _ = writeln!(s, "| {} |", t.header.join(" | "));
+    let _ = writeln!(s, "|{}", "---|".repeat(t.header.len()));
+    for r in &t.rows {
+        let _ = writeln!(s, "| {} |", r.join(" | "));
+    }
+    s.push('\n');
+}
+
+pub fn html(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> Result<String, String> {
+    let image = |file: &str, alt: &str| -> Result<String, String> {
+        let path = figures.dir.join(file);
+        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        Ok(format!(
+            "<img alt=\"{}\" src=\"data:image/png;base64,{}\">",
+            escape(alt),
+            base64(&bytes)
+        ))
+    };
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>{}</title><style>{STYLE}</style></head><body>\n<h1>{}</h1>\n",
+        escape(&title(runs)),
+        escape(&title(runs))
+    );
+    for run in runs {
+        let _ = write!(s, "<h2>Run <code>{}</code></h2><ul>", escape(&run.experiment));
+        for f in run_facts(run) {
+            let _ = write!(s, "<li>{}</li>", escape(&f));
+        }
+        s.push_str("</ul>\n");
+    }
+    let _ = write!(
+        s,
+        "<h2>Table I: final orientation difference</h2><p>{}</p>",
+        escape(EXPLAIN)
+    );
+    html_table(&mut s, &table_one(methods));
+    let comparisons = comparison_table(runs);
+    if !comparisons.rows.is_empty() {
+        s.push_str("<h2>Against the baseline</h2>");
+        html_table(&mut s, &comparisons);
+        s.push_str("<ul>");
+        for c in runs.iter().flat_map(|r| &r.comparisons) {
+            let _ = write!(s, "<li>{}</li>", escape(&verdict(c)));
+        }
+        s.push_str("</ul>\n");
+    }
+    let mut figure_row = Vec::new();
+    if let Some(f) = &figures.boxplot {
+        figure_row.push(format!(
+            "<figure>{}<figcaption>Final differences per method (paper Fig. 4); dots are trials.</figcaption></figure>",
+            image(&format!("{f}.png"), "box plot of final differences")?
+        ));
+    }
+    if let Some(f) = &figures.convergence {
+        figure_row.push(format!(
+            "<figure>{}<figcaption>Difference over iterations, mean ± 1 s.d. over trials (paper Fig. 3).</figcaption></figure>",
+            image(&format!("{f}.png"), "convergence curves")?
+        ));
+    }
+    if !figure_row.is_empty() {
+        let _ = write!(
+            s,
+            "<h2>Plots</h2><div class=\"plots\">{}</div>\n",
+            figure_row.join("")
+        );
+    }
+    if !figures.panels.is_empty() {
+        s.push_str("<h2>Against every target (Fig. 5)</h2>");
+        for (label, file) in &figures.panels {
+            let _ = write!(
+                s,
+                "<figure>{}<figcaption>{}: trial 0, initial and final state, each compared with every target; red = larger difference.</figcaption></figure>\n",
+                image(file, label)?,
+                escape(label)
+            );
+        }
+    }
+    for run in runs {
+        let _ = write!(
+            s,
+            "<details><summary>Configuration of <code>{}</code></summary><pre>{}</pre></details>\n",
+            escape(&run.experiment),
+            escape(&run.config_text)
+        );
+    }
+    s.push_str("</body></html>\n");
+    Ok(s)
+}
+
+fn html_table(s: &mut String, t: &Table) {
+    s.push_str("<table><thead><tr>");
+    for h in &t.header {
+        let _ = write!(s, "<th>{}</th>", escape(h));
+    }
+    s.push_str("</tr></thead><tbody>");
+    for r in &t.rows {
+        s.push_str("<tr>");
+        for c in r {
+            let _ = write!(s, "<td>{}</td>", escape(c));
+        }
+        s.push_str("</tr>");
+    }
+    s.push_str("</tbody></table>\n");
+}
+
+const STYLE: &str = "body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1180px;\
+margin:1.5em auto;padding:0 1em;color:#222;line-height:1.45}h1{font-size:1.6em}h2{font-size:1.25em;\
+margin-top:1.6em;border-bottom:1px solid #ddd}table{border-collapse:collapse;margin:.6em 0;font-size:.92em}\
+th,td{border:1px solid #ccc;padding:.3em .6em;text-align:right}th{background:#f3f3f3}\
+td:first-child,th:first-child{text-align:left}img{max-width:100%;height:auto}\
+.plots{display:grid;grid-template-columns:repeat(auto-fit,minmax(460px,1fr));gap:1em}\
+figure{margin:0}figcaption{font-size:.9em;color:#555}pre{background:#f7f7f7;padding:.8em;overflow:auto}\
+code{background:#f3f3f3;padding:0 .2em}";
+
+fn escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// Standard base64 with padding (RFC 4648), for the embedded pictures.
+fn base64(bytes: &[u8]) -> String {
+    const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
+        for i in 0..4 {
+            if i <= chunk.len() {
+                out.push(ABC[(n >> (18 - 6 * i) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::base64;
+
+    #[test]
+    fn base64_known_values() {
+        // RFC 4648 §10 test vectors.
+        for (plain, coded) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(plain.as_bytes()), coded);
+        }
+    }
+}

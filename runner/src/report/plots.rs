@@ -1,0 +1,376 @@
+//! The report's figures (plotters): box plot of final differences (paper Fig. 4), convergence
+//! curves with a ±1 standard deviation band (Fig. 3), each as PNG and SVG; and Fig. 5-style
+//! panel figures composed from the pictures the trials saved.
+
+use super::load::Labelled;
+use crate::image_io;
+use hairloop_api::RgbImage;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use std::path::Path;
+use std::sync::OnceLock;
+
+/// File names (inside the plots folder) of what was drawn.
+#[derive(Clone, Debug, Default)]
+pub struct Figures {
+    /// The folder they are in.
+    pub dir: std::path::PathBuf,
+    pub boxplot: Option<String>,
+    pub convergence: Option<String>,
+    /// (label, file) of each method's panel figure.
+    pub panels: Vec<(String, String)>,
+}
+
+const SIZE: (u32, u32) = (960, 540);
+const FONT: &str = "sans-serif";
+
+const COLOURS: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(214, 39, 40),
+    RGBColor(44, 160, 44),
+    RGBColor(148, 103, 189),
+    RGBColor(255, 127, 14),
+    RGBColor(140, 86, 75),
+];
+
+fn colour(i: usize) -> RGBColor {
+    COLOURS[i % COLOURS.len()]
+}
+
+/// Where a TrueType font for the plots' text is looked for (`HAIRLOOP_FONT` first).
+const FONT_FILES: [&str; 4] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+];
+
+/// plotters draws text with a font registered once per process.
+fn ensure_font() -> Result<(), String> {
+    static FONT_READY: OnceLock<Result<(), String>> = OnceLock::new();
+    FONT_READY
+        .get_or_init(|| {
+            let candidates: Vec<String> = std::env::var("HAIRLOOP_FONT")
+                .into_iter()
+                .chain(FONT_FILES.iter().map(|s| s.to_string()))
+                .collect();
+            let (path, bytes) = candidates
+                .iter()
+                .find_map(|p| std::fs::read(p).ok().map(|b| (p.clone(), b)))
+                .ok_or_else(|| {
+                    format!(
+                        "no font for the plots' text: install fonts-dejavu-core (scripts/setup.sh does) \
+                         or set HAIRLOOP_FONT to a .ttf file (looked in {})",
+                        candidates.join(", ")
+                    )
+                })?;
+            let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+            plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+                .map_err(|_| format!("{path} is not a TrueType font plotters can read"))
+        })
+        .clone()
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    format!("drawing: {e}")
+}
+
+/// Draws every figure into `dir`.
+pub fn draw_all(methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String> {
+    ensure_font()?;
+    let mut figures = Figures {
+        dir: dir.to_path_buf(),
+        ..Figures::default()
+    };
+    let finals: Vec<(String, Vec<f64>)> = methods
+        .iter()
+        .map(|m| (m.label.clone(), m.method.finals.clone()))
+        .filter(|(_, v)| !v.is_empty())
+        .collect();
+    if !finals.is_empty() {
+        both_formats(dir, "boxplot", |a| boxplot(a, &finals), |a| boxplot(a, &finals))?;
+        figures.boxplot = Some("boxplot".into());
+    }
+    let curves: Vec<(String, &[(u32, f64, f64, usize)])> = methods
+        .iter()
+        .map(|m| (m.label.clone(), m.method.curve.as_slice()))
+        .filter(|(_, c)| !c.is_empty())
+        .collect();
+    if !curves.is_empty() {
+        both_formats(
+            dir,
+            "convergence",
+            |a| convergence(a, &curves),
+            |a| convergence(a, &curves),
+        )?;
+        figures.convergence = Some("convergence".into());
+    }
+    for (i, m) in methods.iter().enumerate() {
+        if m.method.panels.is_empty() {
+            continue;
+        }
+        let img = panel_figure(m)?;
+        let file = format!("panels-{i:02}-{}.png", file_safe(&m.label));
+        image_io::write_rgb(&dir.join(&file), &img)?;
+        figures.panels.push((m.label.clone(), file));
+    }
+    Ok(figures)
+}
+
+fn file_safe(s: &str) -> String {
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// Draws one figure as `name.png` and `name.svg`.
+fn both_formats(
+    dir: &Path,
+    name: &str,
+    bitmap: impl Fn(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+    svg: impl Fn(DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    let (w, h) = SIZE;
+    let mut buffer = vec![0u8; (w * h * 3) as usize];
+    {
+        let area = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+        bitmap(area.clone())?;
+        area.present().map_err(err)?;
+    }
+    image_io::write_rgb(&dir.join(format!("{name}.png")), &to_image(buffer, w, h))?;
+    let mut text = String::new();
+    {
+        let area = SVGBackend::with_string(&mut text, SIZE).into_drawing_area();
+        svg(area.clone())?;
+        area.present().map_err(err)?;
+    }
+    let path = dir.join(format!("{name}.svg"));
+    std::fs::write(&path, text).map_err(|e| format!("writing {}: {e}", path.display()))
+}
+
+fn to_image(buffer: Vec<u8>, w: u32, h: u32) -> RgbImage {
+    let pixels = buffer.chunks_exact(3).map(|p| [p[0], p[1], p[2]]).collect();
+    RgbImage::from_vec(w as usize, h as usize, pixels).expect("buffer matches its size")
+}
+
+/// A value range padded by 8 % on both sides (never empty).
+fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08).max(0.01);
+    (lo - pad, hi + pad)
+}
+
+/// Paper Fig. 4: the distribution of final differences of each method, trials as dots.
+fn boxplot<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    data: &[(String, Vec<f64>)],
+) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    let labels: Vec<String> = data.iter().map(|d| d.0.clone()).collect();
+    let (lo, hi) = padded(data.iter().flat_map(|d| d.1.iter().copied()));
+    let mut chart = ChartBuilder::on(&area)
+        .caption("Final orientation difference per method", (FONT, 24))
+        .margin(18)
+        .x_label_area_size(44)
+        .y_label_area_size(72)
+        .build_cartesian_2d(labels[..].into_segmented(), lo as f32..hi as f32)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .y_desc("final difference (rad)")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 17))
+        .draw()
+        .map_err(err)?;
+    for (i, (label, values)) in data.iter().enumerate() {
+        let quartiles = Quartiles::new(values);
+        chart
+            .draw_series(std::iter::once(
+                Boxplot::new_vertical(SegmentValue::CenterOf(label), &quartiles)
+                    .width(60)
+                    .whisker_width(0.5)
+                    .style(colour(i).stroke_width(2)),
+            ))
+            .map_err(err)?;
+        chart
+            .draw_series(values.iter().map(|v| {
+                Circle::new(
+                    (SegmentValue::CenterOf(label), *v as f32),
+                    4,
+                    colour(i).mix(0.55).filled(),
+                )
+            }))
+            .map_err(err)?;
+    }
+    Ok(())
+}
+
+/// Paper Fig. 3: mean difference per iteration, with a band of ± one standard deviation.
+fn convergence<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    curves: &[(String, &[(u32, f64, f64, usize)])],
+) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    let last = curves
+        .iter()
+        .flat_map(|c| c.1.iter().map(|p| p.0))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let (lo, hi) = padded(
+        curves
+            .iter()
+            .flat_map(|c| c.1.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2])),
+    );
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "Orientation difference over iterations (mean ± 1 s.d.)",
+            (FONT, 24),
+        )
+        .margin(18)
+        .x_label_area_size(44)
+        .y_label_area_size(72)
+        .build_cartesian_2d(0f64..last as f64, lo..hi)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .y_desc("difference (rad)")
+        .label_style((FONT, 16))
+        .axis_desc_style((FONT, 17))
+        .draw()
+        .map_err(err)?;
+    for (i, (label, points)) in curves.iter().enumerate() {
+        let c = colour(i);
+        let band: Vec<(f64, f64)> = points
+            .iter()
+            .map(|p| (p.0 as f64, p.1 + p.2))
+            .chain(points.iter().rev().map(|p| (p.0 as f64, p.1 - p.2)))
+            .collect();
+        chart
+            .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
+            .map_err(err)?;
+        chart
+            .draw_series(LineSeries::new(
+                points.iter().map(|p| (p.0 as f64, p.1)),
+                c.stroke_width(3),
+            ))
+            .map_err(err)?
+            .label(label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 17))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)?;
+    Ok(())
+}
+
+/// Paper Fig. 5: a row per state (initial, final), a column per target, each panel the
+/// difference heat-map over the state's image with its score.
+fn panel_figure(m: &Labelled<'_>) -> Result<RgbImage, String> {
+    let panels = &m.method.panels;
+    let mut states: Vec<(&str, u32)> = Vec::new();
+    let mut targets: Vec<&str> = Vec::new();
+    for p in panels {
+        if !states.iter().any(|s| s.0 == p.state) {
+            states.push((&p.state, p.iteration));
+        }
+        if !targets.contains(&p.target.as_str()) {
+            targets.push(&p.target);
+        }
+    }
+    let pictures = panels
+        .iter()
+        .map(|p| {
+            image_io::read_rgb(&m.method.panels_dir.join(&p.file)).map(|img| (p, half_size(&img)))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let (cw, ch) = pictures
+        .iter()
+        .map(|(_, i)| (i.width(), i.height()))
+        .fold((1, 1), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+    let (left, top, gap) = (170usize, 64usize, 8usize);
+    let (w, h) = (
+        left + targets.len() * (cw + gap),
+        top + states.len() * (ch + gap + 30),
+    );
+    let mut canvas = RgbImage::new(w, h, [255, 255, 255]);
+    let cell = |state: &str, target: &str| {
+        let col = targets.iter().position(|t| *t == target).unwrap_or(0);
+        let row = states.iter().position(|s| s.0 == state).unwrap_or(0);
+        (left + col * (cw + gap), top + row * (ch + gap + 30))
+    };
+    for (p, img) in &pictures {
+        let (x0, y0) = cell(&p.state, &p.target);
+        for y in 0..img.height() {
+            for x in 0..img.width() {
+                *canvas.get_mut(x0 + x, y0 + 30 + y) = *img.get(x, y);
+            }
+        }
+    }
+    // Labels drawn with plotters onto the composed picture.
+    let mut buffer: Vec<u8> = canvas.data().iter().flatten().copied().collect();
+    {
+        let area = BitMapBackend::with_buffer(&mut buffer, (w as u32, h as u32)).into_drawing_area();
+        let text = |s: &str, x: usize, y: usize, size: u32| {
+            area.draw(&Text::new(s.to_string(), (x as i32, y as i32), (FONT, size).into_font()))
+                .map_err(err)
+        };
+        text(&format!("{}: trial 0 against every target", m.label), 8, 8, 22)?;
+        for (i, t) in targets.iter().enumerate() {
+            text(&format!("target {t}"), left + i * (cw + gap), 38, 18)?;
+        }
+        for (i, (state, iteration)) in states.iter().enumerate() {
+            let y = top + i * (ch + gap + 30) + 30 + ch / 2 - 20;
+            text(state, 8, y, 20)?;
+            text(&format!("iteration {iteration}"), 8, y + 24, 16)?;
+        }
+        for (p, _) in &pictures {
+            let (x0, y0) = cell(&p.state, &p.target);
+            text(&format!("{:.4} rad", p.score), x0, y0 + 6, 18)?;
+        }
+        area.present().map_err(err)?;
+    }
+    Ok(to_image(buffer, w as u32, h as u32))
+}
+
+/// Halves a picture (2×2 averages) so a figure of six panels stays a laptop screen wide.
+fn half_size(img: &RgbImage) -> RgbImage {
+    if img.width() < 320 {
+        return img.clone();
+    }
+    let (w, h) = (img.width() / 2, img.height() / 2);
+    let mut out = RgbImage::new(w, h, [0, 0, 0]);
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = [0u32; 3];
+            for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                let p = img.get(2 * x + dx, 2 * y + dy);
+                for c in 0..3 {
+                    sum[c] += p[c] as u32;
+                }
+            }
+            *out.get_mut(x, y) = sum.map(|s| (s / 4) as u8);
+        }
+    }
+    out
+}
