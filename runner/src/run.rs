@@ -211,7 +211,8 @@ pub fn run(
         bootstrap: exp.file.report.bootstrap,
         seed: e.seed,
     };
-    tables::write_all(&run_dir, &records, &methods, &with).map_err(|e| failed(e, Some(&run_dir)))?;
+    tables::write_all(&run_dir, &records, &methods, &with)
+        .map_err(|e| failed(e, Some(&run_dir)))?;
     crate::report::write(std::slice::from_ref(&run_dir), &run_dir)
         .map_err(|e| failed(format!("report: {e}"), Some(&run_dir)))?;
     Ok(RunOutcome {

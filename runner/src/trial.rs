@@ -203,10 +203,9 @@ fn run_iterations(
         .map_err(fail(None, "segmenter (target)"))?;
     let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
     let mut panels = match &output_dir {
-        Some(dir) if exp.file.report.panels && job.trial == 0 => Some(
-            Panels::new(dir, stages)
-                .map_err(|(stage, e)| fail(None, stage)(e))?,
-        ),
+        Some(dir) if exp.file.report.panels && job.trial == 0 => {
+            Some(Panels::new(dir, stages).map_err(|(stage, e)| fail(None, stage)(e))?)
+        }
         _ => None,
     };
 
@@ -311,7 +310,8 @@ fn run_iterations(
         }
         if last {
             if let Some(p) = &panels {
-                p.finish().map_err(|e| fail("output")(StageError::runtime(e)))?;
+                p.finish()
+                    .map_err(|e| fail("output")(StageError::runtime(e)))?;
             }
         }
         emit(record).map_err(|e| fail("journal")(StageError::runtime(e)))?;
@@ -343,10 +343,17 @@ pub const PANELS_DIR: &str = "panels";
 pub const PANELS_FILE: &str = "panels.json";
 
 impl Panels {
-    fn new(trial_dir: &std::path::Path, stages: &mut Stages) -> Result<Panels, (&'static str, StageError)> {
+    fn new(
+        trial_dir: &std::path::Path,
+        stages: &mut Stages,
+    ) -> Result<Panels, (&'static str, StageError)> {
         let dir = trial_dir.join(PANELS_DIR);
-        std::fs::create_dir_all(&dir)
-            .map_err(|e| ("output", StageError::runtime(format!("{}: {e}", dir.display()))))?;
+        std::fs::create_dir_all(&dir).map_err(|e| {
+            (
+                "output",
+                StageError::runtime(format!("{}: {e}", dir.display())),
+            )
+        })?;
         let mut targets = Vec::new();
         for name in stages.world.target_names() {
             let obs = stages
@@ -373,8 +380,13 @@ impl Panels {
         exp: &Experiment,
     ) -> Result<(), (&'static str, StageError)> {
         for (name, target) in &mut self.targets {
-            let seen = perceive(current, target, &mut stages.perception, &exp.file.perception)
-                .map_err(|e| ("perception (panel)", e))?;
+            let seen = perceive(
+                current,
+                target,
+                &mut stages.perception,
+                &exp.file.perception,
+            )
+            .map_err(|e| ("perception (panel)", e))?;
             let file = format!("{state}-{name}.png");
             crate::image_io::write_rgb(
                 &self.dir.join(&file),

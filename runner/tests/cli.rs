@@ -262,7 +262,12 @@ fn killed_run_resumes_to_the_same_tables() {
     let resumed_md = report_lines(&run_dir);
     assert_eq!(resumed_md, report_lines(&whole_dir));
     let md = resumed_md.join("\n");
-    for needle in ["| root-centric | 2 |", "| random | 2 |", "Mann–Whitney", "plots/boxplot.png"] {
+    for needle in [
+        "| root-centric | 2 |",
+        "| random | 2 |",
+        "Mann–Whitney",
+        "plots/boxplot.png",
+    ] {
         assert!(md.contains(needle), "{needle} missing from\n{md}");
     }
     let plots = |dir: &Path| -> Vec<(String, Vec<u8>)> {
@@ -270,7 +275,10 @@ fn killed_run_resumes_to_the_same_tables() {
             .unwrap()
             .map(|e| {
                 let e = e.unwrap();
-                (e.file_name().to_string_lossy().into(), std::fs::read(e.path()).unwrap())
+                (
+                    e.file_name().to_string_lossy().into(),
+                    std::fs::read(e.path()).unwrap(),
+                )
             })
             .collect();
         v.sort();

@@ -48,8 +48,14 @@ fn small_run(out: &Path, seed: u64) -> PathBuf {
 /// Every file of the report, by path relative to `dir`.
 fn report_files(dir: &Path) -> Vec<(String, Vec<u8>)> {
     let mut files = vec![
-        ("report.html".to_string(), std::fs::read(dir.join("report.html")).unwrap()),
-        ("report.md".to_string(), std::fs::read(dir.join("report.md")).unwrap()),
+        (
+            "report.html".to_string(),
+            std::fs::read(dir.join("report.html")).unwrap(),
+        ),
+        (
+            "report.md".to_string(),
+            std::fs::read(dir.join("report.md")).unwrap(),
+        ),
     ];
     for e in std::fs::read_dir(dir.join("plots")).unwrap() {
         let e = e.unwrap();
@@ -80,7 +86,11 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = small_run(tmp.path(), 1);
     let at_end = report_files(&dir);
-    assert!(at_end.len() >= 8, "{:?}", at_end.iter().map(|f| &f.0).collect::<Vec<_>>());
+    assert!(
+        at_end.len() >= 8,
+        "{:?}",
+        at_end.iter().map(|f| &f.0).collect::<Vec<_>>()
+    );
 
     let o = run(&["report", dir.to_str().unwrap()]);
     ok(&o);
@@ -95,12 +105,20 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
     }
 
     // self-contained HTML: every picture is embedded
-    let html = String::from_utf8(again[0].1.clone()).unwrap();
-    assert_eq!(again[0].0, "report.html");
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let embedded = html.matches("src=\"data:image/png;base64,").count();
     assert_eq!(embedded, html.matches("src=\"").count());
-    assert_eq!(embedded, 4, "box plot, convergence and one panel figure per method");
-    for needle in ["Table I", "root-centric", "random", "Mann–Whitney", "95% bootstrap CI"] {
+    assert_eq!(
+        embedded, 4,
+        "box plot, convergence and one panel figure per method"
+    );
+    for needle in [
+        "Table I",
+        "root-centric",
+        "random",
+        "Mann–Whitney",
+        "95% bootstrap CI",
+    ] {
         assert!(html.contains(needle), "{needle}");
     }
 
@@ -111,7 +129,11 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
             serde_json::from_str(&std::fs::read_to_string(panels_dir.join("panels.json")).unwrap())
                 .unwrap();
         let key = |p: &serde_json::Value| {
-            format!("{}-{}", p["state"].as_str().unwrap(), p["target"].as_str().unwrap())
+            format!(
+                "{}-{}",
+                p["state"].as_str().unwrap(),
+                p["target"].as_str().unwrap()
+            )
         };
         let keys: Vec<String> = panels.iter().map(key).collect();
         assert_eq!(
@@ -131,7 +153,11 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
             assert!(score > 0.0 && score < std::f64::consts::PI, "{score}");
         }
         // the initial state is the natural style: closer to natural than to the 5:5 target
-        let score = |k: &str| panels[keys.iter().position(|x| x == k).unwrap()]["score"].as_f64().unwrap();
+        let score = |k: &str| {
+            panels[keys.iter().position(|x| x == k).unwrap()]["score"]
+                .as_f64()
+                .unwrap()
+        };
         assert!(score("initial-natural") < score("initial-part-5-5"));
         // the final panel against the experiment's target is the trial's last score
         let iterations = csv(&dir, "iterations");
@@ -167,7 +193,11 @@ fn comparison_table_agrees_with_the_stored_trials() {
     assert_eq!((a.len(), b.len()), (4, 4));
     let comparison = csv(&dir, "comparison");
     assert_eq!(column(&comparison, "method"), ["root-centric"]);
-    assert_eq!(column(&comparison, "baseline"), ["random"], "the last method by default");
+    assert_eq!(
+        column(&comparison, "baseline"),
+        ["random"],
+        "the last method by default"
+    );
     let test = hairloop::stats::mann_whitney(&a, &b).unwrap();
     let p: f64 = column(&comparison, "p_value")[0].parse().unwrap();
     let u: f64 = column(&comparison, "mann_whitney_u")[0].parse().unwrap();
@@ -175,9 +205,27 @@ fn comparison_table_agrees_with_the_stored_trials() {
     let reduction: f64 = column(&comparison, "reduction_pct")[0].parse().unwrap();
     let (ma, mb) = (hairloop::stats::mean(&a), hairloop::stats::mean(&b));
     assert!((reduction - 100.0 * (mb - ma) / mb).abs() < 1e-9);
-    let lo: f64 = column(&comparison, "difference_ci95_low")[0].parse().unwrap();
-    let hi: f64 = column(&comparison, "difference_ci95_high")[0].parse().unwrap();
+    let lo: f64 = column(&comparison, "difference_ci95_low")[0]
+        .parse()
+        .unwrap();
+    let hi: f64 = column(&comparison, "difference_ci95_high")[0]
+        .parse()
+        .unwrap();
     assert!(lo <= ma - mb && ma - mb <= hi, "{lo} {} {hi}", ma - mb);
+
+    // the same test on the simulator's ground truth
+    let gt = column(&trials, "final_gt_score");
+    let gt_of = |name: &str| -> Vec<f64> {
+        methods
+            .iter()
+            .zip(&gt)
+            .filter(|(m, _)| *m == name)
+            .map(|(_, f)| f.parse().unwrap())
+            .collect()
+    };
+    let gt_test = hairloop::stats::mann_whitney(&gt_of("root-centric"), &gt_of("random")).unwrap();
+    let gt_p: f64 = column(&comparison, "gt_p_value")[0].parse().unwrap();
+    assert_eq!(gt_p, gt_test.p);
 }
 
 #[test]
@@ -195,8 +243,16 @@ fn several_runs_in_one_report_and_bad_folders() {
     ]));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     // same experiment twice: labels carry the folder names
-    let label = |d: &Path| format!("quickstart@{}/root-centric", d.file_name().unwrap().to_string_lossy());
-    assert!(md.contains(&label(&one)) && md.contains(&label(&two)), "{md}");
+    let label = |d: &Path| {
+        format!(
+            "quickstart@{}/root-centric",
+            d.file_name().unwrap().to_string_lossy()
+        )
+    };
+    assert!(
+        md.contains(&label(&one)) && md.contains(&label(&two)),
+        "{md}"
+    );
     assert_eq!(md.matches("## Run `quickstart`").count(), 2);
     assert!(out.join("plots").join("boxplot.svg").exists());
 

@@ -151,7 +151,9 @@ impl Default for ReportConfig {
 impl ReportConfig {
     /// The baseline's name (the last method unless one is named).
     pub fn baseline_of<'a>(&'a self, methods: &'a [String]) -> Option<&'a str> {
-        self.baseline.as_deref().or(methods.last().map(String::as_str))
+        self.baseline
+            .as_deref()
+            .or(methods.last().map(String::as_str))
     }
 }
 
@@ -657,10 +659,14 @@ impl Checker<'_> {
         }
         if let Some(b) = &f.report.baseline {
             if !f.methods.iter().any(|m| &m.name == b) {
-                let names: Vec<String> = f.methods.iter().map(|m| format!("`{}`", m.name)).collect();
+                let names: Vec<String> =
+                    f.methods.iter().map(|m| format!("`{}`", m.name)).collect();
                 self.report(
                     KeyPath::root().key("report").key("baseline"),
-                    format!("`{b}` is not a method of this experiment (methods: {})", names.join(", ")),
+                    format!(
+                        "`{b}` is not a method of this experiment (methods: {})",
+                        names.join(", ")
+                    ),
                 );
             }
         }

@@ -177,7 +177,11 @@ pub struct CompareWith<'a> {
 }
 
 /// One row per method other than the baseline: its final difference against the baseline's.
-pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> PolarsResult<DataFrame> {
+pub fn comparison(
+    rows: &[TrialRow],
+    methods: &[String],
+    with: &CompareWith,
+) -> PolarsResult<DataFrame> {
     struct C {
         method: String,
         baseline: String,
@@ -185,9 +189,20 @@ pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> 
         baseline_mean: f64,
         ci: Option<(f64, f64)>,
         test: Option<stats::MannWhitney>,
+        /// The same by the world's ground truth, when every trial of both has one.
+        gt: Option<(f64, f64, stats::MannWhitney)>,
     }
     let finals = |m: &str| -> Vec<f64> {
-        rows.iter().filter(|r| r.method == m).map(|r| r.final_score).collect()
+        rows.iter()
+            .filter(|r| r.method == m)
+            .map(|r| r.final_score)
+            .collect()
+    };
+    let gt_finals = |m: &str| -> Option<Vec<f64>> {
+        rows.iter()
+            .filter(|r| r.method == m)
+            .map(|r| r.final_gt_score)
+            .collect()
     };
     let c: Vec<C> = match with.baseline {
         None => Vec::new(),
@@ -198,7 +213,8 @@ pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> 
                 .filter(|m| m.as_str() != base)
                 .map(|m| {
                     let a = finals(m);
-                    let seed = hairloop_api::derive_seed(with.seed, &format!("bootstrap/{m}/{base}"));
+                    let seed =
+                        hairloop_api::derive_seed(with.seed, &format!("bootstrap/{m}/{base}"));
                     C {
                         method: m.clone(),
                         baseline: base.to_string(),
@@ -206,6 +222,11 @@ pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> 
                         baseline_mean: stats::mean(&b),
                         ci: stats::bootstrap_mean_difference(&a, &b, with.bootstrap, 0.95, seed),
                         test: stats::mann_whitney(&a, &b),
+                        gt: match (gt_finals(m), gt_finals(base)) {
+                            (Some(ga), Some(gb)) => stats::mann_whitney(&ga, &gb)
+                                .map(|t| (stats::mean(&ga), stats::mean(&gb), t)),
+                            _ => None,
+                        },
                     }
                 })
                 .collect()
@@ -217,12 +238,22 @@ pub fn comparison(rows: &[TrialRow], methods: &[String], with: &CompareWith) -> 
         col("final_mean", &c, |x| x.mean),
         col("baseline_final_mean", &c, |x| x.baseline_mean),
         col("difference", &c, |x| x.mean - x.baseline_mean),
-        col("reduction_pct", &c, |x| 100.0 * (x.baseline_mean - x.mean) / x.baseline_mean),
+        col("reduction_pct", &c, |x| {
+            100.0 * (x.baseline_mean - x.mean) / x.baseline_mean
+        }),
         col("difference_ci95_low", &c, |x| x.ci.map(|c| c.0)),
         col("difference_ci95_high", &c, |x| x.ci.map(|c| c.1)),
         col("mann_whitney_u", &c, |x| x.test.map(|t| t.u)),
         col("p_value", &c, |x| x.test.map(|t| t.p)),
-        col("p_method", &c, |x| x.test.map(|t| t.method.name().to_string())),
+        col("p_method", &c, |x| {
+            x.test.map(|t| t.method.name().to_string())
+        }),
+        col("gt_final_mean", &c, |x| x.gt.map(|g| g.0)),
+        col("gt_baseline_final_mean", &c, |x| x.gt.map(|g| g.1)),
+        col("gt_reduction_pct", &c, |x| {
+            x.gt.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("gt_p_value", &c, |x| x.gt.map(|g| g.2.p)),
     ])
 }
 

@@ -56,6 +56,8 @@ pub struct Comparison {
     pub u: Option<f64>,
     pub p: Option<f64>,
     pub p_method: Option<String>,
+    /// By the world's ground truth: reduction in % and p-value.
+    pub gt: Option<(f64, f64)>,
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
@@ -106,20 +108,15 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .unwrap_or_default()
             .to_string()
     };
-    let int = |k: &str| {
-        section
-            .and_then(|s| s.get(k))
-            .and_then(|v| v.as_integer())
-    };
+    let int = |k: &str| section.and_then(|s| s.get(k)).and_then(|v| v.as_integer());
     let provenance: serde_json::Value = std::fs::read_to_string(dir.join("provenance.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or_default();
 
     let read = |name: &str| {
-        tables::read(dir, name).map_err(|e| {
-            format!("{e} (is the run finished? `hairloop run --resume` completes it)")
-        })
+        tables::read(dir, name)
+            .map_err(|e| format!("{e} (is the run finished? `hairloop run --resume` completes it)"))
     };
     let summary = read("summary")?;
     let trials = read("trials")?;
@@ -165,13 +162,16 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 }
                 let curve = by_iteration
                     .into_iter()
-                    .map(|(it, v)| (it, crate::stats::mean(&v), crate::stats::std_dev(&v), v.len()))
+                    .map(|(it, v)| {
+                        (
+                            it,
+                            crate::stats::mean(&v),
+                            crate::stats::std_dev(&v),
+                            v.len(),
+                        )
+                    })
                     .collect();
-                let panels_dir = dir
-                    .join("trials")
-                    .join(name)
-                    .join("000")
-                    .join(PANELS_DIR);
+                let panels_dir = dir.join("trials").join(name).join("000").join(PANELS_DIR);
                 Method {
                     name: name.clone(),
                     trials: n[i],
@@ -212,6 +212,8 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .into_iter()
             .map(|v| v.map(str::to_string))
             .collect();
+        let gt_red = f64s(&comparison, "gt_reduction_pct")?;
+        let gt_p = f64s(&comparison, "gt_p_value")?;
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -222,6 +224,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 u: u[i],
                 p: p[i],
                 p_method: pm[i].clone(),
+                gt: gt_red[i].zip(gt_p[i]),
             })
             .collect())
     })()
@@ -256,7 +259,6 @@ fn read_panels(dir: &Path) -> Result<Vec<PanelRecord>, String> {
 /// are compared.
 pub struct Labelled<'a> {
     pub label: String,
-    pub run: &'a Run,
     pub method: &'a Method,
 }
 
@@ -278,7 +280,6 @@ pub fn label(runs: &[Run]) -> Vec<Labelled<'_>> {
                 } else {
                     method.name.clone()
                 },
-                run,
                 method,
             })
         })

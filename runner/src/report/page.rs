@@ -86,6 +86,7 @@ fn comparison_table(runs: &[Run]) -> Table {
             "reduction",
             "Mann–Whitney U",
             "p (two-sided)",
+            "ground truth: reduction, p",
         ],
         rows: runs
             .iter()
@@ -102,6 +103,9 @@ fn comparison_table(runs: &[Run]) -> Table {
                             (Some(p), Some(m)) => format!("{} ({m})", p_value(p)),
                             _ => "–".into(),
                         },
+                        c.gt.map_or("–".into(), |(r, p)| {
+                            format!("{r:.1} %, p = {}", p_value(p))
+                        }),
                     ]
                 })
             })
@@ -120,14 +124,24 @@ fn verdict(c: &Comparison) -> String {
     } else {
         "not significant at the 5 % level"
     };
-    format!(
+    let mut text = format!(
         "{} ends {:.1} % {direction} {} (difference {} rad, p = {}): {significance}.",
         c.method,
         c.reduction_pct.abs(),
         c.baseline,
         num(c.difference),
         p_value(p)
-    )
+    );
+    if let Some((r, p)) = c.gt {
+        let _ = write!(
+            text,
+            " By the world's ground truth it ends {:.1} % {} (p = {}).",
+            r.abs(),
+            if r > 0.0 { "lower" } else { "higher" },
+            p_value(p)
+        );
+    }
+    text
 }
 
 /// The lines about a run: where, when, from what.
@@ -231,7 +245,11 @@ pub fn html(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> Result
         escape(&title(runs))
     );
     for run in runs {
-        let _ = write!(s, "<h2>Run <code>{}</code></h2><ul>", escape(&run.experiment));
+        let _ = write!(
+            s,
+            "<h2>Run <code>{}</code></h2><ul>",
+            escape(&run.experiment)
+        );
         for f in run_facts(run) {
             let _ = write!(s, "<li>{}</li>", escape(&f));
         }
@@ -333,7 +351,11 @@ fn base64(bytes: &[u8]) -> String {
     const ABC: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
     let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
     for chunk in bytes.chunks(3) {
-        let b = [chunk[0], *chunk.get(1).unwrap_or(&0), *chunk.get(2).unwrap_or(&0)];
+        let b = [
+            chunk[0],
+            *chunk.get(1).unwrap_or(&0),
+            *chunk.get(2).unwrap_or(&0),
+        ];
         let n = (b[0] as u32) << 16 | (b[1] as u32) << 8 | b[2] as u32;
         for i in 0..4 {
             if i <= chunk.len() {

@@ -88,7 +88,12 @@ pub fn draw_all(methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String>
         .filter(|(_, v)| !v.is_empty())
         .collect();
     if !finals.is_empty() {
-        both_formats(dir, "boxplot", |a| boxplot(a, &finals), |a| boxplot(a, &finals))?;
+        both_formats(
+            dir,
+            "boxplot",
+            |a| boxplot(a, &finals),
+            |a| boxplot(a, &finals),
+        )?;
         figures.boxplot = Some("boxplot".into());
     }
     let curves: Vec<(String, &[(u32, f64, f64, usize)])> = methods
@@ -308,45 +313,51 @@ fn panel_figure(m: &Labelled<'_>) -> Result<RgbImage, String> {
         .iter()
         .map(|(_, i)| (i.width(), i.height()))
         .fold((1, 1), |a, b| (a.0.max(b.0), a.1.max(b.1)));
-    let (left, top, gap) = (170usize, 64usize, 8usize);
+    let (left, top, gap) = (150usize, 64usize, 8usize);
     let (w, h) = (
         left + targets.len() * (cw + gap),
-        top + states.len() * (ch + gap + 30),
+        top + states.len() * (ch + gap),
     );
     let mut canvas = RgbImage::new(w, h, [255, 255, 255]);
     let cell = |state: &str, target: &str| {
         let col = targets.iter().position(|t| *t == target).unwrap_or(0);
         let row = states.iter().position(|s| s.0 == state).unwrap_or(0);
-        (left + col * (cw + gap), top + row * (ch + gap + 30))
+        (left + col * (cw + gap), top + row * (ch + gap))
     };
     for (p, img) in &pictures {
         let (x0, y0) = cell(&p.state, &p.target);
         for y in 0..img.height() {
             for x in 0..img.width() {
-                *canvas.get_mut(x0 + x, y0 + 30 + y) = *img.get(x, y);
+                *canvas.get_mut(x0 + x, y0 + y) = *img.get(x, y);
             }
         }
     }
     // Labels drawn with plotters onto the composed picture.
     let mut buffer: Vec<u8> = canvas.data().iter().flatten().copied().collect();
     {
-        let area = BitMapBackend::with_buffer(&mut buffer, (w as u32, h as u32)).into_drawing_area();
+        let area =
+            BitMapBackend::with_buffer(&mut buffer, (w as u32, h as u32)).into_drawing_area();
         let text = |s: &str, x: usize, y: usize, size: u32| {
-            area.draw(&Text::new(s.to_string(), (x as i32, y as i32), (FONT, size).into_font()))
-                .map_err(err)
+            area.draw(&Text::new(
+                s.to_string(),
+                (x as i32, y as i32),
+                (FONT, size).into_font(),
+            ))
+            .map_err(err)
         };
-        text(&format!("{}: trial 0 against every target", m.label), 8, 8, 22)?;
+        text(
+            &format!("{}: trial 0 against every target", m.label),
+            8,
+            8,
+            22,
+        )?;
         for (i, t) in targets.iter().enumerate() {
             text(&format!("target {t}"), left + i * (cw + gap), 38, 18)?;
         }
         for (i, (state, iteration)) in states.iter().enumerate() {
-            let y = top + i * (ch + gap + 30) + 30 + ch / 2 - 20;
+            let y = top + i * (ch + gap) + ch / 2 - 20;
             text(state, 8, y, 20)?;
             text(&format!("iteration {iteration}"), 8, y + 24, 16)?;
-        }
-        for (p, _) in &pictures {
-            let (x0, y0) = cell(&p.state, &p.target);
-            text(&format!("{:.4} rad", p.score), x0, y0 + 6, 18)?;
         }
         area.present().map_err(err)?;
     }
