@@ -3,7 +3,7 @@
 //! panel figures composed from the pictures the trials saved.
 
 use super::load::Labelled;
-use crate::image_io;
+use crate::{image_io, stats};
 use hairloop_api::RgbImage;
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -178,47 +178,73 @@ fn padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
     (lo - pad, hi + pad)
 }
 
-/// Paper Fig. 4: the distribution of final differences of each method, trials as dots.
+/// Paper Fig. 4: the distribution of final differences of each method — box from the first to
+/// the third quartile, median line, Tukey whiskers to the furthest trial within 1.5 IQR —
+/// with every trial as a dot.
 fn boxplot<DB: DrawingBackend>(
     area: DrawingArea<DB, Shift>,
     data: &[(String, Vec<f64>)],
 ) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
-    let labels: Vec<String> = data.iter().map(|d| d.0.clone()).collect();
     let (lo, hi) = padded(data.iter().flat_map(|d| d.1.iter().copied()));
+    let n = data.len() as f64;
     let mut chart = ChartBuilder::on(&area)
-        .caption("Final orientation difference per method", (FONT, 24))
+        .caption("Final orientation difference per method", (FONT, 26))
         .margin(18)
-        .x_label_area_size(44)
-        .y_label_area_size(72)
-        .build_cartesian_2d(labels[..].into_segmented(), lo as f32..hi as f32)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5..n - 0.5, lo..hi)
         .map_err(err)?;
+    let labels: Vec<String> = data.iter().map(|d| d.0.clone()).collect();
     chart
         .configure_mesh()
         .disable_x_mesh()
+        .x_labels(data.len().max(1))
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            match labels.get(i as usize) {
+                Some(l) if (x - i).abs() < 1e-6 && i >= 0.0 => l.clone(),
+                _ => String::new(),
+            }
+        })
         .y_desc("final difference (rad)")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 20))
+        .axis_desc_style((FONT, 20))
         .draw()
         .map_err(err)?;
-    for (i, (label, values)) in data.iter().enumerate() {
-        let quartiles = Quartiles::new(values);
+    for (i, (_, values)) in data.iter().enumerate() {
+        let (x, c) = (i as f64, colour(i));
+        let (q1, median, q3) = (
+            stats::quantile(values, 0.25),
+            stats::median(values),
+            stats::quantile(values, 0.75),
+        );
+        let fence = 1.5 * (q3 - q1);
+        let inside = values.iter().filter(|v| **v >= q1 - fence && **v <= q3 + fence);
+        let low = inside.clone().fold(q1, |a, v| a.min(*v));
+        let high = inside.fold(q3, |a, v| a.max(*v));
+        let line = |points: Vec<(f64, f64)>| PathElement::new(points, c.stroke_width(2));
         chart
-            .draw_series(std::iter::once(
-                Boxplot::new_vertical(SegmentValue::CenterOf(label), &quartiles)
-                    .width(60)
-                    .whisker_width(0.5)
-                    .style(colour(i).stroke_width(2)),
-            ))
+            .draw_series([
+                Rectangle::new([(x - 0.18, q1), (x + 0.18, q3)], c.mix(0.12).filled()),
+                Rectangle::new([(x - 0.18, q1), (x + 0.18, q3)], c.stroke_width(2)),
+            ])
             .map_err(err)?;
         chart
-            .draw_series(values.iter().map(|v| {
-                Circle::new(
-                    (SegmentValue::CenterOf(label), *v as f32),
-                    4,
-                    colour(i).mix(0.55).filled(),
-                )
-            }))
+            .draw_series([
+                PathElement::new(vec![(x - 0.18, median), (x + 0.18, median)], c.stroke_width(4)),
+                line(vec![(x, q3), (x, high)]),
+                line(vec![(x, q1), (x, low)]),
+                line(vec![(x - 0.08, high), (x + 0.08, high)]),
+                line(vec![(x - 0.08, low), (x + 0.08, low)]),
+            ])
+            .map_err(err)?;
+        chart
+            .draw_series(
+                values
+                    .iter()
+                    .map(|v| Circle::new((x, *v), 4, c.mix(0.55).filled())),
+            )
             .map_err(err)?;
     }
     Ok(())
@@ -244,19 +270,19 @@ fn convergence<DB: DrawingBackend>(
     let mut chart = ChartBuilder::on(&area)
         .caption(
             "Orientation difference over iterations (mean ± 1 s.d.)",
-            (FONT, 24),
+            (FONT, 26),
         )
         .margin(18)
-        .x_label_area_size(44)
-        .y_label_area_size(72)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
         .build_cartesian_2d(0f64..last as f64, lo..hi)
         .map_err(err)?;
     chart
         .configure_mesh()
         .x_desc("iteration")
         .y_desc("difference (rad)")
-        .label_style((FONT, 16))
-        .axis_desc_style((FONT, 17))
+        .label_style((FONT, 20))
+        .axis_desc_style((FONT, 20))
         .draw()
         .map_err(err)?;
     for (i, (label, points)) in curves.iter().enumerate() {
@@ -281,7 +307,7 @@ fn convergence<DB: DrawingBackend>(
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperRight)
-        .label_font((FONT, 17))
+        .label_font((FONT, 20))
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .draw()
