@@ -180,16 +180,20 @@ fn comparison_table_agrees_with_the_stored_trials() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = small_run(tmp.path(), 3);
     let trials = csv(&dir, "trials");
-    let (methods, finals) = (column(&trials, "method"), column(&trials, "final_score"));
-    let of = |name: &str| -> Vec<f64> {
+    let methods = column(&trials, "method");
+    // a column's values for one method's trials
+    let of = |name: &str, table_column: &str| -> Vec<f64> {
         methods
             .iter()
-            .zip(&finals)
+            .zip(column(&trials, table_column))
             .filter(|(m, _)| *m == name)
             .map(|(_, f)| f.parse().unwrap())
             .collect()
     };
-    let (a, b) = (of("root-centric"), of("random"));
+    let (a, b) = (
+        of("root-centric", "final_score"),
+        of("random", "final_score"),
+    );
     assert_eq!((a.len(), b.len()), (4, 4));
     let comparison = csv(&dir, "comparison");
     assert_eq!(column(&comparison, "method"), ["root-centric"]);
@@ -214,16 +218,11 @@ fn comparison_table_agrees_with_the_stored_trials() {
     assert!(lo <= ma - mb && ma - mb <= hi, "{lo} {} {hi}", ma - mb);
 
     // the same test on the simulator's ground truth
-    let gt = column(&trials, "final_gt_score");
-    let gt_of = |name: &str| -> Vec<f64> {
-        methods
-            .iter()
-            .zip(&gt)
-            .filter(|(m, _)| *m == name)
-            .map(|(_, f)| f.parse().unwrap())
-            .collect()
-    };
-    let gt_test = hairloop::stats::mann_whitney(&gt_of("root-centric"), &gt_of("random")).unwrap();
+    let gt_test = hairloop::stats::mann_whitney(
+        &of("root-centric", "final_gt_score"),
+        &of("random", "final_gt_score"),
+    )
+    .unwrap();
     let gt_p: f64 = column(&comparison, "gt_p_value")[0].parse().unwrap();
     assert_eq!(gt_p, gt_test.p);
 }

@@ -38,11 +38,20 @@ pub struct Method {
     pub gt_std: Option<f64>,
     /// Final difference of every trial, in trial order.
     pub finals: Vec<f64>,
-    /// By iteration: (iteration, mean, standard deviation, trials) of the difference.
-    pub curve: Vec<(u32, f64, f64, usize)>,
+    /// The difference over trials, by iteration.
+    pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
     pub panels: Vec<PanelRecord>,
     pub panels_dir: PathBuf,
+}
+
+/// One iteration of a convergence curve.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CurvePoint {
+    pub iteration: u32,
+    pub mean: f64,
+    pub std: f64,
+    pub trials: usize,
 }
 
 /// A method against the run's baseline (the `comparison` table).
@@ -162,13 +171,11 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 }
                 let curve = by_iteration
                     .into_iter()
-                    .map(|(it, v)| {
-                        (
-                            it,
-                            crate::stats::mean(&v),
-                            crate::stats::std_dev(&v),
-                            v.len(),
-                        )
+                    .map(|(iteration, v)| CurvePoint {
+                        iteration,
+                        mean: crate::stats::mean(&v),
+                        std: crate::stats::std_dev(&v),
+                        trials: v.len(),
                     })
                     .collect();
                 let panels_dir = dir.join("trials").join(name).join("000").join(PANELS_DIR);

@@ -285,27 +285,27 @@ pub fn html(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> Result
         ));
     }
     if !figure_row.is_empty() {
-        let _ = write!(
+        let _ = writeln!(
             s,
-            "<h2>Plots</h2><div class=\"plots\">{}</div>\n",
+            "<h2>Plots</h2><div class=\"plots\">{}</div>",
             figure_row.join("")
         );
     }
     if !figures.panels.is_empty() {
         s.push_str("<h2>Against every target (Fig. 5)</h2>");
         for (label, file) in &figures.panels {
-            let _ = write!(
+            let _ = writeln!(
                 s,
-                "<figure>{}<figcaption>{}: trial 0, initial and final state, each compared with every target; red = larger difference.</figcaption></figure>\n",
+                "<figure>{}<figcaption>{}: trial 0, initial and final state, each compared with every target; red = larger difference.</figcaption></figure>",
                 image(file, label)?,
                 escape(label)
             );
         }
     }
     for run in runs {
-        let _ = write!(
+        let _ = writeln!(
             s,
-            "<details><summary>Configuration of <code>{}</code></summary><pre>{}</pre></details>\n",
+            "<details><summary>Configuration of <code>{}</code></summary><pre>{}</pre></details>",
             escape(&run.experiment),
             escape(&run.config_text)
         );

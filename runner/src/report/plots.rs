@@ -2,7 +2,7 @@
 //! curves with a ±1 standard deviation band (Fig. 3), each as PNG and SVG; and Fig. 5-style
 //! panel figures composed from the pictures the trials saved.
 
-use super::load::Labelled;
+use super::load::{CurvePoint, Labelled};
 use crate::{image_io, stats};
 use hairloop_api::RgbImage;
 use plotters::coord::Shift;
@@ -96,7 +96,7 @@ pub fn draw_all(methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String>
         )?;
         figures.boxplot = Some("boxplot".into());
     }
-    let curves: Vec<(String, &[(u32, f64, f64, usize)])> = methods
+    let curves: Vec<(String, &[CurvePoint])> = methods
         .iter()
         .map(|m| (m.label.clone(), m.method.curve.as_slice()))
         .filter(|(_, c)| !c.is_empty())
@@ -220,7 +220,9 @@ fn boxplot<DB: DrawingBackend>(
             stats::quantile(values, 0.75),
         );
         let fence = 1.5 * (q3 - q1);
-        let inside = values.iter().filter(|v| **v >= q1 - fence && **v <= q3 + fence);
+        let inside = values
+            .iter()
+            .filter(|v| **v >= q1 - fence && **v <= q3 + fence);
         let low = inside.clone().fold(q1, |a, v| a.min(*v));
         let high = inside.fold(q3, |a, v| a.max(*v));
         let line = |points: Vec<(f64, f64)>| PathElement::new(points, c.stroke_width(2));
@@ -232,7 +234,10 @@ fn boxplot<DB: DrawingBackend>(
             .map_err(err)?;
         chart
             .draw_series([
-                PathElement::new(vec![(x - 0.18, median), (x + 0.18, median)], c.stroke_width(4)),
+                PathElement::new(
+                    vec![(x - 0.18, median), (x + 0.18, median)],
+                    c.stroke_width(4),
+                ),
                 line(vec![(x, q3), (x, high)]),
                 line(vec![(x, q1), (x, low)]),
                 line(vec![(x - 0.08, high), (x + 0.08, high)]),
@@ -253,19 +258,19 @@ fn boxplot<DB: DrawingBackend>(
 /// Paper Fig. 3: mean difference per iteration, with a band of ± one standard deviation.
 fn convergence<DB: DrawingBackend>(
     area: DrawingArea<DB, Shift>,
-    curves: &[(String, &[(u32, f64, f64, usize)])],
+    curves: &[(String, &[CurvePoint])],
 ) -> Result<(), String> {
     area.fill(&WHITE).map_err(err)?;
     let last = curves
         .iter()
-        .flat_map(|c| c.1.iter().map(|p| p.0))
+        .flat_map(|c| c.1.iter().map(|p| p.iteration))
         .max()
         .unwrap_or(1)
         .max(1);
     let (lo, hi) = padded(
         curves
             .iter()
-            .flat_map(|c| c.1.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2])),
+            .flat_map(|c| c.1.iter().flat_map(|p| [p.mean - p.std, p.mean + p.std])),
     );
     let mut chart = ChartBuilder::on(&area)
         .caption(
@@ -289,15 +294,20 @@ fn convergence<DB: DrawingBackend>(
         let c = colour(i);
         let band: Vec<(f64, f64)> = points
             .iter()
-            .map(|p| (p.0 as f64, p.1 + p.2))
-            .chain(points.iter().rev().map(|p| (p.0 as f64, p.1 - p.2)))
+            .map(|p| (p.iteration as f64, p.mean + p.std))
+            .chain(
+                points
+                    .iter()
+                    .rev()
+                    .map(|p| (p.iteration as f64, p.mean - p.std)),
+            )
             .collect();
         chart
             .draw_series(std::iter::once(Polygon::new(band, c.mix(0.18).filled())))
             .map_err(err)?;
         chart
             .draw_series(LineSeries::new(
-                points.iter().map(|p| (p.0 as f64, p.1)),
+                points.iter().map(|p| (p.iteration as f64, p.mean)),
                 c.stroke_width(3),
             ))
             .map_err(err)?
