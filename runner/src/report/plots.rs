@@ -285,6 +285,7 @@ fn convergence<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .x_desc("iteration")
+        .x_label_formatter(&|x| format!("{x:.0}"))
         .y_desc("difference (rad)")
         .label_style((FONT, 20))
         .axis_desc_style((FONT, 20))
