@@ -9,6 +9,7 @@
 //!   undirected fields hold θ in [0, π), directed fields (root → tip) hold θ in [0, 2π);
 //! - 3D points and poses are in metres; the camera frame is x right, y down, z forward.
 
+pub mod abi;
 pub mod camera;
 pub mod grid;
 pub mod observation;

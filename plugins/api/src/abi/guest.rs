@@ -1,0 +1,478 @@
+//! The plugin side of the ABI: the `extern "C"` functions [`export_plugins!`](crate::export_plugins)
+//! puts in a library's tables. Each one catches panics and turns them into errors.
+
+use super::*;
+use crate::grid::{Grid, Mask};
+use crate::observation::RootHint;
+use crate::orientation::{DifferenceMap, OrientationField};
+use crate::stage::{
+    Arm, CurrentStrand, Factory, OrientationExtractor, Plugin, SelectionInput, StageContext,
+    StageError, StrandSelector,
+};
+use crate::strand::Strand;
+use crate::trace::TraceParams;
+use crate::trajectory::{Phase, Pose, Trajectory, Waypoint};
+use crate::Vec2;
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::PathBuf;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, OnceLock};
+
+struct Guest {
+    plugins: Vec<Plugin>,
+    _docs: Vec<String>,
+    tables: Vec<PluginTable>,
+    library: PluginLibrary,
+}
+
+// The raw pointers point into `plugins`, `_docs` and `tables`, which never change after
+// the guest is built; the plugins themselves are `Send + Sync`.
+unsafe impl Send for Guest {}
+unsafe impl Sync for Guest {}
+
+static GUEST: OnceLock<Guest> = OnceLock::new();
+
+/// The body of the entry point: builds the tables once. Null when `plugins` panics.
+pub fn entry(plugins: fn() -> Vec<Plugin>) -> *const PluginLibrary {
+    match catch_unwind(|| GUEST.get_or_init(|| build(plugins())) as *const Guest) {
+        Ok(g) => unsafe { &(*g).library as *const PluginLibrary },
+        Err(_) => std::ptr::null(),
+    }
+}
+
+fn options_doc(p: &Plugin) -> String {
+    let options: Vec<toml::Value> = p
+        .info
+        .options
+        .iter()
+        .map(|o| {
+            let mut t = toml::Table::new();
+            t.insert("key".into(), o.key.clone().into());
+            t.insert("default".into(), o.default.clone().into());
+            t.insert("doc".into(), o.doc.clone().into());
+            toml::Value::Table(t)
+        })
+        .collect();
+    let mut t = toml::Table::new();
+    t.insert("option".into(), toml::Value::Array(options));
+    toml::to_string(&t).unwrap_or_default()
+}
+
+fn build(plugins: Vec<Plugin>) -> Guest {
+    let docs: Vec<String> = plugins.iter().map(options_doc).collect();
+    let tables: Vec<PluginTable> = plugins
+        .iter()
+        .zip(&docs)
+        .map(|(p, doc)| PluginTable {
+            kind: kind_code(p.info.kind),
+            name: Str::new(&p.info.name),
+            description: Str::new(&p.info.description),
+            version: Str::new(&p.info.version),
+            options_doc: Str::new(doc),
+            free_string,
+            validate,
+            create,
+            destroy,
+            orientation: OrientationCalls {
+                extract: Some(extract),
+                free_field: Some(free_field),
+            },
+            selector: SelectorCalls {
+                select: Some(select),
+                free_selections: Some(free_selections),
+            },
+            arm: ArmCalls {
+                execute: Some(execute),
+                stop: Some(stop),
+            },
+        })
+        .collect();
+    let library = PluginLibrary {
+        abi_version: ABI_VERSION,
+        table_size: std::mem::size_of::<PluginTable>() as u32,
+        count: tables.len(),
+        tables: tables.as_ptr(),
+    };
+    Guest {
+        plugins,
+        _docs: docs,
+        tables,
+        library,
+    }
+}
+
+fn guest() -> Result<&'static Guest, StageError> {
+    GUEST
+        .get()
+        .ok_or_else(|| StageError::runtime("plugin library used before its entry point"))
+}
+
+fn plugin(index: usize) -> Result<&'static Plugin, StageError> {
+    let g = guest()?;
+    debug_assert_eq!(g.plugins.len(), g.tables.len());
+    g.plugins
+        .get(index)
+        .ok_or_else(|| StageError::runtime(format!("no plugin number {index} in this library")))
+}
+
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "(no message)".to_string()
+    }
+}
+
+unsafe fn write_error(err: *mut ErrorOut, key: &str, message: &str) {
+    if !err.is_null() {
+        err.write(ErrorOut {
+            key: Buf::from_vec(key.as_bytes().to_vec()),
+            message: Buf::from_vec(message.as_bytes().to_vec()),
+        });
+    }
+}
+
+/// Runs `f`, catching panics; fills `err` and returns the status.
+fn guard(err: *mut ErrorOut, f: impl FnOnce() -> Result<(), StageError>) -> u32 {
+    let (code, key, message) = match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(Ok(())) => return status::OK,
+        Ok(Err(StageError::Options { key, message })) => (status::OPTIONS, key, message),
+        Ok(Err(StageError::Input(m))) => (status::INPUT, String::new(), m),
+        Ok(Err(StageError::Runtime(m))) => (status::RUNTIME, String::new(), m),
+        Ok(Err(StageError::Interrupted)) => {
+            (status::INTERRUPTED, String::new(), "interrupted".into())
+        }
+        Err(payload) => (status::PANIC, String::new(), panic_message(&*payload)),
+    };
+    unsafe { write_error(err, &key, &message) };
+    code
+}
+
+unsafe fn text<'a>(s: Str, what: &str) -> Result<&'a str, StageError> {
+    s.to_str()
+        .ok_or_else(|| StageError::input(format!("{what} is not UTF-8")))
+}
+
+unsafe fn options(s: Str) -> Result<toml::Table, StageError> {
+    let text = text(s, "the options text")?;
+    text.parse::<toml::Table>()
+        .map_err(|e| StageError::input(format!("options are not TOML: {e}")))
+}
+
+unsafe extern "C" fn free_string(s: Buf<u8>) {
+    let _ = catch_unwind(AssertUnwindSafe(|| drop(s.into_vec())));
+}
+
+unsafe extern "C" fn validate(index: usize, opts: Str, err: *mut ErrorOut) -> u32 {
+    guard(err, || {
+        let p = plugin(index)?;
+        (p.validate)(&options(opts)?)
+    })
+}
+
+/// A stage built by `create`.
+enum Stage {
+    Orientation(Box<dyn OrientationExtractor>),
+    Selector(Box<dyn StrandSelector>),
+    Arm(Box<dyn Arm>),
+}
+
+unsafe extern "C" fn create(
+    index: usize,
+    opts: Str,
+    ctx: *const Context,
+    out: *mut Handle,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let p = plugin(index)?;
+        let table = options(opts)?;
+        let c = &*ctx;
+        let ctx = StageContext {
+            seed: c.seed,
+            base_dir: PathBuf::from(text(c.base_dir, "base_dir")?),
+            output_dir: if c.has_output_dir != 0 {
+                Some(PathBuf::from(text(c.output_dir, "output_dir")?))
+            } else {
+                None
+            },
+            cancel: Arc::new(AtomicBool::new(false)),
+            world_state: None,
+        };
+        let stage = match &p.factory {
+            Factory::Orientation(make) => Stage::Orientation(make(&table, &ctx)?),
+            Factory::Selector(make) => Stage::Selector(make(&table, &ctx)?),
+            Factory::Arm(make) => Stage::Arm(make(&table, &ctx)?),
+            other => {
+                return Err(StageError::runtime(format!(
+                    "a {} cannot be used through a shared library",
+                    other.kind()
+                )))
+            }
+        };
+        out.write(Box::into_raw(Box::new(stage)) as Handle);
+        Ok(())
+    })
+}
+
+unsafe extern "C" fn destroy(handle: Handle) {
+    if !handle.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(handle as *mut Stage))));
+    }
+}
+
+unsafe fn stage<'a>(handle: Handle) -> Result<&'a mut Stage, StageError> {
+    (handle as *mut Stage)
+        .as_mut()
+        .ok_or_else(|| StageError::runtime("null stage handle"))
+}
+
+unsafe fn mask_of(g: GridU8) -> Mask {
+    let data = slice(g.ptr, g.width * g.height)
+        .iter()
+        .map(|&b| b != 0)
+        .collect();
+    Grid::from_vec(g.width, g.height, data).expect("length is width × height")
+}
+
+unsafe fn grid_of(g: GridF32) -> Grid<f32> {
+    Grid::from_vec(g.width, g.height, slice(g.ptr, g.width * g.height).to_vec())
+        .expect("length is width × height")
+}
+
+unsafe fn field_of(f: FieldView) -> OrientationField {
+    OrientationField {
+        angle: grid_of(f.angle),
+        confidence: grid_of(f.confidence),
+        directed: f.directed != 0,
+    }
+}
+
+unsafe extern "C" fn extract(
+    handle: Handle,
+    image: *const ImageView,
+    out: *mut FieldOut,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let Stage::Orientation(s) = stage(handle)? else {
+            return Err(StageError::runtime("not an orientation extractor"));
+        };
+        let im = &*image;
+        let bytes = slice(im.rgb, 3 * im.width * im.height);
+        let rgb = Grid::from_vec(
+            im.width,
+            im.height,
+            bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        )
+        .expect("length is width × height");
+        let mask = mask_of(im.mask);
+        let field = s.extract(&rgb, &mask)?;
+        out.write(FieldOut {
+            width: field.angle.width(),
+            height: field.angle.height(),
+            directed: field.directed as u8,
+            angle: Buf::from_vec(field.angle.into_vec()),
+            confidence: Buf::from_vec(field.confidence.into_vec()),
+        });
+        Ok(())
+    })
+}
+
+unsafe extern "C" fn free_field(out: *mut FieldOut) {
+    if let Some(f) = out.as_mut() {
+        let f = std::mem::replace(f, FieldOut::empty());
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            drop(f.angle.into_vec());
+            drop(f.confidence.into_vec());
+        }));
+    }
+}
+
+unsafe extern "C" fn select(
+    handle: Handle,
+    input: *const SelectionView,
+    out: *mut SelectionsOut,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let Stage::Selector(s) = stage(handle)? else {
+            return Err(StageError::runtime("not a strand selector"));
+        };
+        let v = &*input;
+        let current = field_of(v.current);
+        let current_mask = mask_of(v.current_mask);
+        let target = field_of(v.target);
+        let target_mask = mask_of(v.target_mask);
+        let difference = DifferenceMap {
+            values: grid_of(v.difference),
+            score: v.difference_score,
+            directed: v.difference_directed != 0,
+            mismatched: v.difference_mismatched,
+        };
+        let points = slice(v.points, v.point_count);
+        let candidates: Vec<CurrentStrand> = slice(v.candidates, v.candidate_count)
+            .iter()
+            .map(|c| {
+                let end = (c.points.start + c.points.len).min(points.len());
+                let start = c.points.start.min(end);
+                CurrentStrand {
+                    strand: Strand::new(
+                        points[start..end]
+                            .iter()
+                            .map(|p| Vec2::new(p.x, p.y))
+                            .collect(),
+                    ),
+                    region: c.region,
+                    region_score: c.region_score,
+                }
+            })
+            .collect();
+        let root_hint = match v.root_hint {
+            root_hint::TOWARD => RootHint::Toward(Vec2::new(v.root_toward.x, v.root_toward.y)),
+            root_hint::MAP => RootHint::Map(grid_of(v.root_map)),
+            _ => RootHint::Up,
+        };
+        let trace: TraceParams = toml::from_str(text(v.trace, "trace settings")?)
+            .map_err(|e| StageError::input(format!("trace settings: {e}")))?;
+        let selections = s.select(&SelectionInput {
+            current: &current,
+            current_mask: &current_mask,
+            target: &target,
+            target_mask: &target_mask,
+            difference: &difference,
+            candidates: &candidates,
+            root_hint: &root_hint,
+            count: v.count,
+            seed: v.seed,
+            trace: &trace,
+        })?;
+        let mut strands = Vec::new();
+        let mut all_points = Vec::new();
+        let mut push = |s: &Strand| {
+            strands.push(Span {
+                start: all_points.len(),
+                len: s.points.len(),
+            });
+            all_points.extend(s.points.iter().map(|p| Point { x: p.x, y: p.y }));
+            strands.len() - 1
+        };
+        let mut out_sel = Vec::with_capacity(selections.len());
+        for sel in &selections {
+            let path = push(&sel.path);
+            let considered = Span {
+                start: path + 1,
+                len: sel.considered.len(),
+            };
+            sel.considered.iter().for_each(|s| {
+                push(s);
+            });
+            let cluster = Span {
+                start: considered.start + considered.len,
+                len: sel.cluster.len(),
+            };
+            sel.cluster.iter().for_each(|s| {
+                push(s);
+            });
+            out_sel.push(SelectionOut {
+                root: Point {
+                    x: sel.root.x,
+                    y: sel.root.y,
+                },
+                path,
+                region: sel.region.map_or(-1, |r| r as i64),
+                cluster_size: sel.cluster_size,
+                fallback: sel.fallback as u8,
+                considered,
+                cluster,
+            });
+        }
+        out.write(SelectionsOut {
+            selections: Buf::from_vec(out_sel),
+            strands: Buf::from_vec(strands),
+            points: Buf::from_vec(all_points),
+        });
+        Ok(())
+    })
+}
+
+unsafe extern "C" fn free_selections(out: *mut SelectionsOut) {
+    if let Some(s) = out.as_mut() {
+        let s = std::mem::replace(s, SelectionsOut::empty());
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            drop(s.selections.into_vec());
+            drop(s.strands.into_vec());
+            drop(s.points.into_vec());
+        }));
+    }
+}
+
+/// A pose from its plain form.
+pub fn pose_of(p: &PoseC) -> Pose {
+    let [i, j, k, w] = p.rotation;
+    let [x, y, z] = p.translation;
+    Pose::from_parts(
+        nalgebra::Translation3::new(x, y, z),
+        nalgebra::UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(w, i, j, k)),
+    )
+}
+
+/// The plain form of a pose.
+pub fn pose_c(p: &Pose) -> PoseC {
+    let q = p.rotation.quaternion();
+    let t = p.translation.vector;
+    PoseC {
+        translation: [t.x, t.y, t.z],
+        rotation: [q.i, q.j, q.k, q.w],
+    }
+}
+
+unsafe extern "C" fn execute(
+    handle: Handle,
+    trajectory: *const TrajectoryView,
+    out: *mut ExecutionOut,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let Stage::Arm(arm) = stage(handle)? else {
+            return Err(StageError::runtime("not an arm"));
+        };
+        let t = &*trajectory;
+        let waypoints = slice(t.waypoints, t.count)
+            .iter()
+            .map(|w| {
+                Ok(Waypoint {
+                    camera: pose_of(&w.camera),
+                    base: pose_of(&w.base),
+                    phase: match w.phase {
+                        phase::APPROACH => Phase::Approach,
+                        phase::CONTACT => Phase::Contact,
+                        phase::RETREAT => Phase::Retreat,
+                        other => return Err(StageError::input(format!("unknown phase {other}"))),
+                    },
+                })
+            })
+            .collect::<Result<Vec<_>, StageError>>()?;
+        let e = arm.execute(&Trajectory {
+            waypoints,
+            speed: t.speed,
+            stroke: t.stroke,
+        })?;
+        out.write(ExecutionOut {
+            waypoints_done: e.waypoints_done,
+            seconds: e.seconds,
+        });
+        Ok(())
+    })
+}
+
+unsafe extern "C" fn stop(handle: Handle, err: *mut ErrorOut) -> u32 {
+    guard(err, || {
+        let Stage::Arm(arm) = stage(handle)? else {
+            return Err(StageError::runtime("not an arm"));
+        };
+        arm.stop()
+    })
+}
