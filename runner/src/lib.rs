@@ -4,6 +4,7 @@
 
 pub mod builtin;
 pub mod config;
+pub mod dynamic;
 pub mod image_io;
 pub mod photo;
 pub mod pipeline;

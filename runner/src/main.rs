@@ -52,6 +52,10 @@ enum Command {
         /// Print the reference of experiments/README.md (markdown) instead.
         #[arg(long)]
         markdown: bool,
+        /// List only what this plugin library provides (after loading and checking it as a
+        /// run would). Repeatable.
+        #[arg(long = "plugin", value_name = "PATH")]
+        plugins: Vec<PathBuf>,
     },
     /// Write the comparison report (report.html, report.md, plots) of finished runs.
     Report {
@@ -221,7 +225,24 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 Err(Failure::usage(messages.join("\n")))
             }
         }
-        Command::List { markdown } => {
+        Command::List { markdown, plugins } if !plugins.is_empty() => {
+            let mut all = registry;
+            let mut only = Registry::empty();
+            for path in &plugins {
+                let before = all.plugins().len();
+                hairloop::dynamic::add_to(&mut all, path).map_err(Failure::usage)?;
+                for p in &all.plugins()[before..] {
+                    only.add(p.clone()).map_err(Failure::usage)?;
+                }
+            }
+            if markdown {
+                print!("{}", only.markdown());
+            } else {
+                print!("{}", only.describe());
+            }
+            Ok(())
+        }
+        Command::List { markdown, .. } => {
             if markdown {
                 print!("{}", hairloop::pipeline::reference_markdown(&registry));
             } else {

@@ -66,6 +66,7 @@ pub fn run(
     cancel: Arc<AtomicBool>,
 ) -> Result<RunOutcome, RunError> {
     let exp = config::load(file, &opts.overrides, registry)?;
+    let registry = &exp.registry.clone(); // with the experiment's `[plugins]`
     let hash = config_hash(&exp.effective_toml);
     let failed = |message: String, run_dir: Option<&Path>| RunError::Failed {
         message,

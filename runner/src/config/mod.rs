@@ -155,6 +155,15 @@ impl ReportConfig {
     }
 }
 
+/// `[plugins]`: shared libraries whose plugins this experiment may name (PLUGINS.md).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PluginsConfig {
+    /// Library files, relative to the experiment file's folder.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub paths: Vec<PathBuf>,
+}
+
 /// One `[[method]]`: a strand selector, optionally with its own perception stages.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -196,6 +205,8 @@ pub struct ExperimentFile {
     pub output: OutputConfig,
     #[serde(default)]
     pub report: ReportConfig,
+    #[serde(default)]
+    pub plugins: PluginsConfig,
     #[serde(rename = "method")]
     pub methods: Vec<MethodConfig>,
 }
@@ -251,6 +262,9 @@ pub struct Experiment {
     pub base_dir: PathBuf,
     /// The file after overrides, exactly as it will be saved in the run folder.
     pub effective_toml: String,
+    /// The registry the stages were checked against and are built from: the one given to
+    /// [`load`] plus the plugins of `[plugins] paths`.
+    pub registry: Registry,
 }
 
 impl Experiment {
@@ -465,8 +479,10 @@ pub fn load_str(
             return Err(checker.into_error());
         }
     };
+    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let registry = checker.load_plugins(&file, &base_dir, registry);
     checker.check_ranges(&file);
-    checker.check_stages(&file, registry);
+    checker.check_stages(&file, &registry);
     let settings = Settings::parse(&file).map_err(|errors| {
         for (at, e) in errors {
             checker.stage_error(at, e);
@@ -474,12 +490,12 @@ pub fn load_str(
     });
     checker.finish()?;
     let settings = settings.expect("problems were reported above");
-    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok(Experiment {
         file,
         settings,
         base_dir,
         effective_toml,
+        registry,
     })
 }
 
@@ -610,6 +626,18 @@ impl Checker<'_> {
         ConfigError {
             problems: self.problems,
         }
+    }
+
+    /// `registry` plus the plugins of `[plugins] paths`; a library that cannot be loaded is
+    /// a problem at its entry.
+    fn load_plugins(&mut self, f: &ExperimentFile, base_dir: &Path, registry: &Registry) -> Registry {
+        let mut registry = registry.clone();
+        for (i, p) in f.plugins.paths.iter().enumerate() {
+            if let Err(message) = crate::dynamic::add_to(&mut registry, &base_dir.join(p)) {
+                self.report(KeyPath::root().key("plugins").key("paths").index(i), message);
+            }
+        }
+        registry
     }
 
     fn check_ranges(&mut self, f: &ExperimentFile) {

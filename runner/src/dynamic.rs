@@ -1,0 +1,551 @@
+//! Plugins from shared libraries (the C ABI of `hairloop_api::abi`, see PLUGINS.md).
+//!
+//! [`load`] opens a library, checks its entry symbol, ABI version, table size and the stage
+//! kind of every table, and turns each table into an ordinary [`Plugin`] — registered like a
+//! built-in one. Every plugin, and every stage built from it, holds an `Arc` of the library,
+//! so the library stays loaded while anything from it lives. Data a plugin returns is checked
+//! (buffer lengths, sizes, indices) before the runner uses it.
+
+use hairloop_api::abi::{self, status, ErrorOut, PluginLibrary, PluginTable, Str};
+use hairloop_api::{
+    Arm, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField,
+    Plugin, PluginInfo, RgbImage, Selection, SelectionInput, StageContext, StageError, StageKind,
+    Strand, StrandSelector, Trajectory, Vec2,
+};
+use libloading::Library;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// One plugin table of a loaded library.
+struct Table {
+    /// Keeps the library loaded; `table` points into it.
+    _library: Arc<Library>,
+    table: *const PluginTable,
+    index: usize,
+    name: String,
+    path: PathBuf,
+}
+
+// The table is immutable static data of the library; the ABI requires its functions to be
+// callable from any thread (PLUGINS.md, "ABI rules").
+unsafe impl Send for Table {}
+unsafe impl Sync for Table {}
+
+impl Table {
+    fn t(&self) -> &PluginTable {
+        // valid while `_library` is loaded, i.e. while `self` lives
+        unsafe { &*self.table }
+    }
+
+    /// "plugin `name` (path)", for messages.
+    fn who(&self) -> String {
+        format!("plugin `{}` ({})", self.name, self.path.display())
+    }
+
+    /// Takes a string the plugin allocated, and gives it back to the plugin.
+    fn take_string(&self, buf: abi::Buf<u8>) -> String {
+        let text = String::from_utf8_lossy(unsafe { buf.as_slice() }).into_owned();
+        if !buf.ptr.is_null() {
+            unsafe { (self.t().free_string)(buf) };
+        }
+        text
+    }
+
+    /// The stage error of a failed call.
+    fn error(&self, code: u32, err: ErrorOut) -> StageError {
+        let key = self.take_string(err.key);
+        let message = self.take_string(err.message);
+        match code {
+            status::OPTIONS => StageError::Options { key, message },
+            status::INPUT => StageError::Input(message),
+            status::RUNTIME => StageError::Runtime(message),
+            status::INTERRUPTED => StageError::Interrupted,
+            status::PANIC => StageError::Runtime(format!("{} panicked: {message}", self.who())),
+            other => StageError::Runtime(format!(
+                "{} returned the unknown status {other}: {message}",
+                self.who()
+            )),
+        }
+    }
+
+    /// Runs a call that fills an `ErrorOut` on failure.
+    fn call(&self, f: impl FnOnce(*mut ErrorOut) -> u32) -> Result<(), StageError> {
+        let mut err = ErrorOut::empty();
+        match f(&mut err) {
+            status::OK => Ok(()),
+            code => Err(self.error(code, err)),
+        }
+    }
+
+    fn malformed(&self, what: impl std::fmt::Display) -> StageError {
+        StageError::Runtime(format!("{} returned malformed data: {what}", self.who()))
+    }
+
+    fn validate(&self, options: &toml::Table) -> Result<(), StageError> {
+        let text = toml::to_string(options).map_err(StageError::input)?;
+        self.call(|err| unsafe { (self.t().validate)(self.index, Str::new(&text), err) })
+    }
+
+    fn create(&self, options: &toml::Table, ctx: &StageContext) -> Result<Stage, StageError> {
+        let text = toml::to_string(options).map_err(StageError::input)?;
+        let base_dir = ctx.base_dir.to_string_lossy().into_owned();
+        let output_dir = ctx
+            .output_dir
+            .as_ref()
+            .map(|d| d.to_string_lossy().into_owned());
+        let c = abi::Context {
+            seed: ctx.seed,
+            base_dir: Str::new(&base_dir),
+            output_dir: output_dir.as_deref().map_or(Str::EMPTY, Str::new),
+            has_output_dir: output_dir.is_some() as u8,
+        };
+        let mut handle: abi::Handle = std::ptr::null_mut();
+        self.call(|err| unsafe {
+            (self.t().create)(self.index, Str::new(&text), &c, &mut handle, err)
+        })?;
+        if handle.is_null() {
+            return Err(self.malformed("`create` succeeded without a stage"));
+        }
+        Ok(Stage { handle })
+    }
+}
+
+/// A stage built by a plugin; destroyed by it when dropped.
+struct Stage {
+    handle: abi::Handle,
+}
+
+/// A stage and the table it came from (which keeps the library loaded).
+struct Dyn {
+    table: Arc<Table>,
+    stage: Stage,
+}
+
+// Stages are `Send` by the stage traits' contract, which the ABI passes on to plugins.
+unsafe impl Send for Dyn {}
+
+impl Drop for Dyn {
+    fn drop(&mut self) {
+        unsafe { (self.table.t().destroy)(self.stage.handle) };
+    }
+}
+
+fn mask_view(m: &Mask) -> abi::GridU8 {
+    abi::GridU8 {
+        // bool is one byte, 0 or 1
+        ptr: m.data().as_ptr() as *const u8,
+        width: m.width(),
+        height: m.height(),
+    }
+}
+
+fn grid_view(g: &Grid<f32>) -> abi::GridF32 {
+    abi::GridF32 {
+        ptr: g.data().as_ptr(),
+        width: g.width(),
+        height: g.height(),
+    }
+}
+
+fn field_view(f: &OrientationField) -> abi::FieldView {
+    abi::FieldView {
+        angle: grid_view(&f.angle),
+        confidence: grid_view(&f.confidence),
+        directed: f.directed as u8,
+    }
+}
+
+impl OrientationExtractor for Dyn {
+    fn extract(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        let t = &self.table;
+        let calls = t.t().orientation;
+        let (Some(extract), Some(free)) = (calls.extract, calls.free_field) else {
+            return Err(t.malformed("no orientation functions"));
+        };
+        let image = abi::ImageView {
+            rgb: rgb.data().as_ptr() as *const u8,
+            width: rgb.width(),
+            height: rgb.height(),
+            mask: mask_view(mask),
+        };
+        let mut out = abi::FieldOut::empty();
+        t.call(|err| unsafe { extract(self.stage.handle, &image, &mut out, err) })?;
+        let (w, h) = (out.width, out.height);
+        let copy = |b: &abi::Buf<f32>| unsafe { b.as_slice() }.to_vec();
+        let result = if out.angle.len != w * h || out.confidence.len != w * h {
+            Err(t.malformed(format!(
+                "a {w}×{h} field needs {} values, got {} angles and {} confidences",
+                w * h,
+                out.angle.len,
+                out.confidence.len
+            )))
+        } else if (w, h) != (rgb.width(), rgb.height()) {
+            Err(t.malformed(format!(
+                "a {w}×{h} field ({} values) for a {}×{} image ({} expected)",
+                w * h,
+                rgb.width(),
+                rgb.height(),
+                rgb.len()
+            )))
+        } else {
+            Ok(OrientationField {
+                angle: Grid::from_vec(w, h, copy(&out.angle)).expect("length checked"),
+                confidence: Grid::from_vec(w, h, copy(&out.confidence)).expect("length checked"),
+                directed: out.directed != 0,
+            })
+        };
+        unsafe { free(&mut out) };
+        result
+    }
+}
+
+impl StrandSelector for Dyn {
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let t = &self.table;
+        let calls = t.t().selector;
+        let (Some(select), Some(free)) = (calls.select, calls.free_selections) else {
+            return Err(t.malformed("no selector functions"));
+        };
+        let mut points = Vec::new();
+        let candidates: Vec<abi::CandidateView> = input
+            .candidates
+            .iter()
+            .map(|c| {
+                let start = points.len();
+                points.extend(c.strand.points.iter().map(|p| abi::Point { x: p.x, y: p.y }));
+                abi::CandidateView {
+                    points: abi::Span {
+                        start,
+                        len: c.strand.points.len(),
+                    },
+                    region: c.region,
+                    region_score: c.region_score,
+                }
+            })
+            .collect();
+        let empty = Grid::new(0, 0, 0.0f32);
+        let (hint, toward, map) = match input.root_hint {
+            hairloop_api::RootHint::Up => (abi::root_hint::UP, Vec2::zeros(), &empty),
+            hairloop_api::RootHint::Toward(p) => (abi::root_hint::TOWARD, *p, &empty),
+            hairloop_api::RootHint::Map(m) => (abi::root_hint::MAP, Vec2::zeros(), m),
+        };
+        let trace = toml::to_string(input.trace).map_err(StageError::input)?;
+        let d = input.difference;
+        let view = abi::SelectionView {
+            current: field_view(input.current),
+            current_mask: mask_view(input.current_mask),
+            target: field_view(input.target),
+            target_mask: mask_view(input.target_mask),
+            difference: grid_view(&d.values),
+            difference_score: d.score,
+            difference_directed: d.directed as u8,
+            difference_mismatched: d.mismatched,
+            points: points.as_ptr(),
+            point_count: points.len(),
+            candidates: candidates.as_ptr(),
+            candidate_count: candidates.len(),
+            root_hint: hint,
+            root_toward: abi::Point {
+                x: toward.x,
+                y: toward.y,
+            },
+            root_map: grid_view(map),
+            count: input.count,
+            seed: input.seed,
+            trace: Str::new(&trace),
+        };
+        let mut out = abi::SelectionsOut::empty();
+        t.call(|err| unsafe { select(self.stage.handle, &view, &mut out, err) })?;
+        let result = selections(t, &out);
+        unsafe { free(&mut out) };
+        result
+    }
+}
+
+/// The selections a plugin returned, every index checked.
+fn selections(t: &Table, out: &abi::SelectionsOut) -> Result<Vec<Selection>, StageError> {
+    let (sels, strands, points) = unsafe {
+        (
+            out.selections.as_slice(),
+            out.strands.as_slice(),
+            out.points.as_slice(),
+        )
+    };
+    let strand = |i: usize| -> Result<Strand, StageError> {
+        let s = strands.get(i).ok_or_else(|| {
+            t.malformed(format!("strand {i} of {} strands", strands.len()))
+        })?;
+        let end = s.start.checked_add(s.len).filter(|&e| e <= points.len());
+        let end = end.ok_or_else(|| {
+            t.malformed(format!(
+                "strand {i} spans points {}..{}+{} of {}",
+                s.start,
+                s.start,
+                s.len,
+                points.len()
+            ))
+        })?;
+        Ok(Strand::new(
+            points[s.start..end]
+                .iter()
+                .map(|p| Vec2::new(p.x, p.y))
+                .collect(),
+        ))
+    };
+    let range = |r: abi::Span| -> Result<Vec<Strand>, StageError> {
+        let end = r.start.checked_add(r.len).ok_or_else(|| t.malformed("range overflow"))?;
+        (r.start..end).map(strand).collect()
+    };
+    sels.iter()
+        .map(|s| {
+            Ok(Selection {
+                root: Vec2::new(s.root.x, s.root.y),
+                path: strand(s.path)?,
+                region: (s.region >= 0).then_some(s.region as usize),
+                cluster_size: s.cluster_size,
+                fallback: s.fallback != 0,
+                considered: range(s.considered)?,
+                cluster: range(s.cluster)?,
+            })
+        })
+        .collect()
+}
+
+impl Arm for Dyn {
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
+        let t = &self.table;
+        let Some(execute) = t.t().arm.execute else {
+            return Err(t.malformed("no arm functions"));
+        };
+        let waypoints: Vec<abi::WaypointC> = trajectory
+            .waypoints
+            .iter()
+            .map(|w| abi::WaypointC {
+                camera: abi::pose_c(&w.camera),
+                base: abi::pose_c(&w.base),
+                phase: match w.phase {
+                    hairloop_api::Phase::Approach => abi::phase::APPROACH,
+                    hairloop_api::Phase::Contact => abi::phase::CONTACT,
+                    hairloop_api::Phase::Retreat => abi::phase::RETREAT,
+                },
+            })
+            .collect();
+        let view = abi::TrajectoryView {
+            waypoints: waypoints.as_ptr(),
+            count: waypoints.len(),
+            speed: trajectory.speed,
+            stroke: trajectory.stroke,
+        };
+        let mut out = abi::ExecutionOut::default();
+        t.call(|err| unsafe { execute(self.stage.handle, &view, &mut out, err) })?;
+        if out.waypoints_done > waypoints.len() {
+            return Err(t.malformed(format!(
+                "{} of {} waypoints done",
+                out.waypoints_done,
+                waypoints.len()
+            )));
+        }
+        Ok(Execution {
+            waypoints_done: out.waypoints_done,
+            seconds: out.seconds,
+        })
+    }
+
+    fn stop(&mut self) -> Result<(), StageError> {
+        let t = &self.table;
+        let Some(stop) = t.t().arm.stop else {
+            return Err(t.malformed("no arm functions"));
+        };
+        t.call(|err| unsafe { stop(self.stage.handle, err) })
+    }
+}
+
+/// Text of a table's string field, or an error naming the field.
+fn text(s: Str, field: &str, path: &Path) -> Result<String, String> {
+    unsafe { s.to_str() }
+        .map(str::to_string)
+        .ok_or_else(|| format!("{}: plugin {field} is not UTF-8", path.display()))
+}
+
+fn option_docs(text: &str) -> Option<Vec<OptionDoc>> {
+    let t: toml::Table = text.parse().ok()?;
+    let Some(options) = t.get("option") else {
+        return Some(Vec::new());
+    };
+    options
+        .as_array()?
+        .iter()
+        .map(|o| {
+            let s = |k: &str| o.get(k).and_then(|v| v.as_str()).map(str::to_string);
+            Some(OptionDoc {
+                key: s("key")?,
+                default: s("default")?,
+                doc: s("doc")?,
+            })
+        })
+        .collect()
+}
+
+/// Loads every plugin of the shared library at `path`. Errors name the path and say what is
+/// wrong: no such file, not a loadable library, no entry symbol, another ABI version or table
+/// size, an unknown or unloadable stage kind, a malformed table.
+pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
+    let at = path.display();
+    if !path.exists() {
+        return Err(format!("plugin library {at}: file not found"));
+    }
+    // Loading runs the library's initialisers: libraries are trusted code, named by the user.
+    let library = unsafe { Library::new(path) }
+        .map_err(|e| format!("{at}: not a loadable shared library ({e})"))?;
+    let entry: abi::EntryFn = unsafe {
+        *library
+            .get::<abi::EntryFn>(abi::ENTRY_SYMBOL.as_bytes())
+            .map_err(|_| {
+                format!(
+                    "{at}: no entry symbol `{}`: not a hairloop plugin (a plugin crate calls \
+                     `hairloop_api::export_plugins!`)",
+                    abi::ENTRY_SYMBOL
+                )
+            })?
+    };
+    let lib_ptr = unsafe { entry() };
+    if lib_ptr.is_null() {
+        return Err(format!(
+            "{at}: the plugin's entry point failed (it panicked while listing its plugins)"
+        ));
+    }
+    // The first two fields are fixed in every ABI version: read them before anything else.
+    let (version, table_size) = unsafe {
+        let head = lib_ptr as *const u32;
+        (head.read(), head.add(1).read())
+    };
+    if version != abi::ABI_VERSION {
+        return Err(format!(
+            "{at}: plugin ABI version {version}, but this hairloop loads version {}: rebuild \
+             the plugin against hairloop-api {}",
+            abi::ABI_VERSION,
+            env!("CARGO_PKG_VERSION")
+        ));
+    }
+    let expected = std::mem::size_of::<PluginTable>();
+    if table_size as usize != expected {
+        return Err(format!(
+            "{at}: plugin table size {table_size} bytes, expected {expected} for ABI version {}",
+            abi::ABI_VERSION
+        ));
+    }
+    let header: &PluginLibrary = unsafe { &*lib_ptr };
+    if header.count == 0 || header.tables.is_null() {
+        return Err(format!("{at}: the library exports no plugins"));
+    }
+    let tables = unsafe { abi::slice(header.tables, header.count) };
+    let library = Arc::new(library);
+    let mut plugins = Vec::new();
+    for (index, t) in tables.iter().enumerate() {
+        let name = text(t.name, "name", path)?;
+        let Some(kind) = abi::kind_of_code(t.kind) else {
+            return Err(format!(
+                "{at}: plugin `{name}` has the unknown stage kind code {} (known: {})",
+                t.kind,
+                StageKind::ALL
+                    .iter()
+                    .map(|k| format!("{} = {k}", abi::kind_code(*k)))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ));
+        };
+        if !abi::loadable(kind) {
+            return Err(format!(
+                "{at}: plugin `{name}` is a {kind}, which cannot be loaded from a shared library \
+                 (ABI version {} loads orientation, selector and arm plugins)",
+                abi::ABI_VERSION
+            ));
+        }
+        let present = match kind {
+            StageKind::Orientation => {
+                t.orientation.extract.is_some() && t.orientation.free_field.is_some()
+            }
+            StageKind::Selector => {
+                t.selector.select.is_some() && t.selector.free_selections.is_some()
+            }
+            _ => t.arm.execute.is_some() && t.arm.stop.is_some(),
+        };
+        if !present {
+            return Err(format!(
+                "{at}: plugin `{name}` is a {kind} but its table lacks the {kind} functions"
+            ));
+        }
+        if name.is_empty() {
+            return Err(format!("{at}: a plugin has an empty name"));
+        }
+        let options = option_docs(&text(t.options_doc, "option docs", path)?)
+            .ok_or_else(|| format!("{at}: plugin `{name}`: malformed option docs"))?;
+        let info = PluginInfo {
+            name: name.clone(),
+            kind,
+            description: text(t.description, "description", path)?,
+            version: text(t.version, "version", path)?,
+            options,
+        };
+        let table = Arc::new(Table {
+            _library: library.clone(),
+            table: t as *const PluginTable,
+            index,
+            name,
+            path: path.to_path_buf(),
+        });
+        plugins.push(plugin(info, table));
+    }
+    Ok(plugins)
+}
+
+fn plugin(info: PluginInfo, table: Arc<Table>) -> Plugin {
+    let v = table.clone();
+    let validate = Arc::new(move |o: &toml::Table| v.validate(o));
+    macro_rules! make {
+        ($variant:ident, $trait:ident) => {
+            Factory::$variant(Arc::new(move |o: &toml::Table, ctx: &StageContext| {
+                let stage = table.create(o, ctx)?;
+                let stage: Box<dyn $trait> = Box::new(Dyn {
+                    table: table.clone(),
+                    stage,
+                });
+                Ok(stage)
+            }))
+        };
+    }
+    let factory = match info.kind {
+        StageKind::Orientation => make!(Orientation, OrientationExtractor),
+        StageKind::Selector => make!(Selector, StrandSelector),
+        _ => make!(Arm, Arm),
+    };
+    Plugin {
+        info,
+        validate,
+        factory,
+    }
+}
+
+/// Loads libraries into a registry: their plugins are added after the ones it has; a name
+/// already registered for the same stage kind (built-in or from another library) is an error.
+pub fn add_to(registry: &mut crate::registry::Registry, path: &Path) -> Result<usize, String> {
+    let plugins = load(path)?;
+    for (i, p) in plugins.iter().enumerate() {
+        let (kind, name) = (p.info.kind, &p.info.name);
+        let twice = plugins[..i]
+            .iter()
+            .any(|q| q.info.kind == kind && &q.info.name == name);
+        if registry.get(kind, name).is_some() || twice {
+            return Err(format!(
+                "{}: plugin {kind} `{name}` clashes with a {kind} of that name already \
+                 registered (built-in or from another library): plugin names must be unique",
+                path.display()
+            ));
+        }
+    }
+    let n = plugins.len();
+    for p in plugins {
+        registry.add(p)?;
+    }
+    Ok(n)
+}

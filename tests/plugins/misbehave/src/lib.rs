@@ -1,0 +1,188 @@
+//! Test-only plugins that misbehave or echo their input, to test the runner's side of the ABI:
+//! - orientation `panics`: panics in `extract` (or in `create` with `at = "create"`);
+//! - orientation `short-field`: returns a field one column narrower than the image;
+//! - orientation `short-buffer`: its `extract` is replaced (below) by one that returns one
+//!   angle fewer than its stated width × height;
+//! - selector `echo`: one selection per candidate, made from the input data, so a test can
+//!   check that every field crossed the boundary;
+//! - arm `echo`: reports how many waypoints it got and a number made from their poses.
+
+use hairloop_api::abi::{self, Buf, ErrorOut, FieldOut, ImageView, PluginLibrary};
+use hairloop_api::{
+    Arm, Execution, Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin,
+    PluginInfo, RgbImage, RootHint, Selection, SelectionInput, StageError, StageKind, Strand,
+    StrandSelector, Trajectory, Vec2,
+};
+use serde::Deserialize;
+use std::sync::OnceLock;
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+struct PanicOptions {
+    /// `extract` (default) or `create`.
+    at: String,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct NoOptions {}
+
+struct Panics;
+impl OrientationExtractor for Panics {
+    fn extract(&mut self, _rgb: &RgbImage, _mask: &Mask) -> Result<OrientationField, StageError> {
+        panic!("the misbehaving plugin panics on purpose");
+    }
+}
+
+struct ShortField;
+impl OrientationExtractor for ShortField {
+    fn extract(&mut self, rgb: &RgbImage, _mask: &Mask) -> Result<OrientationField, StageError> {
+        let (w, h) = (rgb.width() - 1, rgb.height());
+        Ok(OrientationField {
+            angle: Grid::new(w, h, 0.0),
+            confidence: Grid::new(w, h, 1.0),
+            directed: false,
+        })
+    }
+}
+
+struct Echo;
+impl StrandSelector for Echo {
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let hint = match input.root_hint {
+            RootHint::Up => 0.0,
+            RootHint::Toward(p) => p.x + p.y,
+            RootHint::Map(m) => m.data().iter().map(|v| *v as f64).sum(),
+        };
+        let sums = Strand::new(vec![
+            Vec2::new(
+                input.current.angle.data().iter().map(|v| *v as f64).sum(),
+                input.target.confidence.data().iter().map(|v| *v as f64).sum(),
+            ),
+            Vec2::new(
+                input.current_mask.data().iter().filter(|m| **m).count() as f64,
+                input.target_mask.data().iter().filter(|m| **m).count() as f64,
+            ),
+            Vec2::new(input.difference.score, input.difference.mismatched as f64),
+            Vec2::new(hint, input.trace.step_px),
+        ]);
+        Ok(input
+            .candidates
+            .iter()
+            .take(input.count)
+            .map(|c| Selection {
+                root: c.strand.points[0],
+                path: c.strand.clone(),
+                region: Some(c.region),
+                cluster_size: input.seed as usize,
+                fallback: c.region_score > 1.0,
+                considered: vec![sums.clone(), c.strand.reversed()],
+                cluster: vec![c.strand.clone()],
+            })
+            .collect())
+    }
+}
+
+struct EchoArm;
+impl Arm for EchoArm {
+    fn execute(&mut self, t: &Trajectory) -> Result<Execution, StageError> {
+        let s: f64 = t
+            .waypoints
+            .iter()
+            .map(|w| w.camera.translation.vector.x + w.base.rotation.quaternion().w)
+            .sum();
+        Ok(Execution {
+            waypoints_done: t.waypoints.len(),
+            seconds: s + t.speed * t.stroke as f64,
+        })
+    }
+    fn stop(&mut self) -> Result<(), StageError> {
+        Ok(())
+    }
+}
+
+fn info(name: &str, kind: StageKind) -> PluginInfo {
+    PluginInfo {
+        name: name.into(),
+        kind,
+        description: format!("test plugin `{name}`"),
+        version: "0.0.1".into(),
+        options: Vec::new(),
+    }
+}
+
+pub fn plugins() -> Vec<Plugin> {
+    vec![
+        Plugin::new::<PanicOptions, dyn OrientationExtractor>(
+            info("panics", StageKind::Orientation),
+            Factory::Orientation,
+            |o, _ctx| {
+                if o.at == "create" {
+                    panic!("the misbehaving plugin panics while being built");
+                }
+                Ok(Box::new(Panics))
+            },
+        ),
+        Plugin::new::<NoOptions, dyn OrientationExtractor>(
+            info("short-field", StageKind::Orientation),
+            Factory::Orientation,
+            |_o, _ctx| Ok(Box::new(ShortField)),
+        ),
+        Plugin::new::<NoOptions, dyn OrientationExtractor>(
+            info("short-buffer", StageKind::Orientation),
+            Factory::Orientation,
+            |_o, _ctx| Ok(Box::new(ShortField)),
+        ),
+        Plugin::new::<NoOptions, dyn StrandSelector>(
+            info("echo", StageKind::Selector),
+            Factory::Selector,
+            |_o, _ctx| Ok(Box::new(Echo)),
+        ),
+        Plugin::new::<NoOptions, dyn Arm>(
+            info("echo", StageKind::Arm),
+            Factory::Arm,
+            |_o, _ctx| Ok(Box::new(EchoArm)),
+        ),
+    ]
+}
+
+/// One angle short of width × height: what a hand-written plugin might get wrong.
+unsafe extern "C" fn short_buffer(
+    _handle: abi::Handle,
+    image: *const ImageView,
+    out: *mut FieldOut,
+    _err: *mut ErrorOut,
+) -> u32 {
+    let (w, h) = ((*image).width, (*image).height);
+    out.write(FieldOut {
+        width: w,
+        height: h,
+        directed: 0,
+        angle: Buf::from_vec(vec![0.0; w * h - 1]),
+        confidence: Buf::from_vec(vec![1.0; w * h]),
+    });
+    abi::status::OK
+}
+
+/// The generated entry point's library, with `short-buffer`'s `extract` replaced.
+#[unsafe(no_mangle)]
+pub extern "C" fn hairloop_plugin_entry() -> *const PluginLibrary {
+    static LIBRARY: OnceLock<usize> = OnceLock::new();
+    *LIBRARY.get_or_init(|| {
+        let base = unsafe { &*abi::guest::entry(plugins) };
+        let mut tables = unsafe { abi::slice(base.tables, base.count) }.to_vec();
+        for t in &mut tables {
+            if unsafe { t.name.to_str() } == Some("short-buffer") {
+                t.orientation.extract = Some(short_buffer);
+            }
+        }
+        let tables: &'static [abi::PluginTable] = Box::leak(tables.into_boxed_slice());
+        let library = Box::leak(Box::new(PluginLibrary {
+            abi_version: base.abi_version,
+            table_size: base.table_size,
+            count: tables.len(),
+            tables: tables.as_ptr(),
+        }));
+        library as *const PluginLibrary as usize
+    }) as *const PluginLibrary
+}

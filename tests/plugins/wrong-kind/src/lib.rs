@@ -1,0 +1,38 @@
+//! A library exporting a world: a stage kind the ABI cannot load.
+
+use hairloop_api::{Factory, Observation, Plugin, PluginInfo, StageError, StageKind, World};
+use serde::Deserialize;
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct NoOptions {}
+
+struct NoWorld;
+
+impl World for NoWorld {
+    fn capture(&mut self) -> Result<Observation, StageError> {
+        Err(StageError::runtime("no world"))
+    }
+    fn target(&mut self, _name: Option<&str>) -> Result<Observation, StageError> {
+        Err(StageError::runtime("no world"))
+    }
+    fn target_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+}
+
+pub fn plugins() -> Vec<Plugin> {
+    vec![Plugin::new::<NoOptions, dyn World>(
+        PluginInfo {
+            name: "no-world".into(),
+            kind: StageKind::World,
+            description: "a world, which a library cannot provide".into(),
+            version: "0".into(),
+            options: Vec::new(),
+        },
+        Factory::World,
+        |_o, _ctx| Ok(Box::new(NoWorld)),
+    )]
+}
+
+hairloop_api::export_plugins!(plugins);
