@@ -8,9 +8,9 @@
 
 use hairloop_api::abi::{self, status, ErrorOut, PluginLibrary, PluginTable, Str};
 use hairloop_api::{
-    Arm, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField,
-    Plugin, PluginInfo, RgbImage, Selection, SelectionInput, StageContext, StageError, StageKind,
-    Strand, StrandSelector, Trajectory, Vec2,
+    Arm, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin,
+    PluginInfo, RgbImage, Selection, SelectionInput, StageContext, StageError, StageKind, Strand,
+    StrandSelector, Trajectory, Vec2,
 };
 use libloading::Library;
 use std::path::{Path, PathBuf};
@@ -212,7 +212,12 @@ impl StrandSelector for Dyn {
             .iter()
             .map(|c| {
                 let start = points.len();
-                points.extend(c.strand.points.iter().map(|p| abi::Point { x: p.x, y: p.y }));
+                points.extend(
+                    c.strand
+                        .points
+                        .iter()
+                        .map(|p| abi::Point { x: p.x, y: p.y }),
+                );
                 abi::CandidateView {
                     points: abi::Span {
                         start,
@@ -272,9 +277,9 @@ fn selections(t: &Table, out: &abi::SelectionsOut) -> Result<Vec<Selection>, Sta
         )
     };
     let strand = |i: usize| -> Result<Strand, StageError> {
-        let s = strands.get(i).ok_or_else(|| {
-            t.malformed(format!("strand {i} of {} strands", strands.len()))
-        })?;
+        let s = strands
+            .get(i)
+            .ok_or_else(|| t.malformed(format!("strand {i} of {} strands", strands.len())))?;
         let end = s.start.checked_add(s.len).filter(|&e| e <= points.len());
         let end = end.ok_or_else(|| {
             t.malformed(format!(
@@ -293,7 +298,10 @@ fn selections(t: &Table, out: &abi::SelectionsOut) -> Result<Vec<Selection>, Sta
         ))
     };
     let range = |r: abi::Span| -> Result<Vec<Strand>, StageError> {
-        let end = r.start.checked_add(r.len).ok_or_else(|| t.malformed("range overflow"))?;
+        let end = r
+            .start
+            .checked_add(r.len)
+            .ok_or_else(|| t.malformed("range overflow"))?;
         (r.start..end).map(strand).collect()
     };
     sels.iter()

@@ -435,9 +435,8 @@ pub type Handle = *mut c_void;
 #[repr(C)]
 #[derive(Clone, Copy)]
 pub struct OrientationCalls {
-    pub extract: Option<
-        unsafe extern "C" fn(Handle, *const ImageView, *mut FieldOut, *mut ErrorOut) -> u32,
-    >,
+    pub extract:
+        Option<unsafe extern "C" fn(Handle, *const ImageView, *mut FieldOut, *mut ErrorOut) -> u32>,
     pub free_field: Option<unsafe extern "C" fn(*mut FieldOut)>,
 }
 
@@ -446,7 +445,12 @@ pub struct OrientationCalls {
 #[derive(Clone, Copy)]
 pub struct SelectorCalls {
     pub select: Option<
-        unsafe extern "C" fn(Handle, *const SelectionView, *mut SelectionsOut, *mut ErrorOut) -> u32,
+        unsafe extern "C" fn(
+            Handle,
+            *const SelectionView,
+            *mut SelectionsOut,
+            *mut ErrorOut,
+        ) -> u32,
     >,
     pub free_selections: Option<unsafe extern "C" fn(*mut SelectionsOut)>,
 }
@@ -456,7 +460,12 @@ pub struct SelectorCalls {
 #[derive(Clone, Copy)]
 pub struct ArmCalls {
     pub execute: Option<
-        unsafe extern "C" fn(Handle, *const TrajectoryView, *mut ExecutionOut, *mut ErrorOut) -> u32,
+        unsafe extern "C" fn(
+            Handle,
+            *const TrajectoryView,
+            *mut ExecutionOut,
+            *mut ErrorOut,
+        ) -> u32,
     >,
     pub stop: Option<unsafe extern "C" fn(Handle, *mut ErrorOut) -> u32>,
 }

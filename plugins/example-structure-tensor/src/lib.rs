@@ -40,7 +40,10 @@ impl Options {
         if !(self.sigma > 0.0 && self.sigma <= 50.0) {
             return Err(StageError::option(
                 "sigma",
-                format!("{} is out of range: expected more than 0 and at most 50", self.sigma),
+                format!(
+                    "{} is out of range: expected more than 0 and at most 50",
+                    self.sigma
+                ),
             ));
         }
         if !(0.0..=50.0).contains(&self.pre_sigma) {

@@ -630,11 +630,19 @@ impl Checker<'_> {
 
     /// `registry` plus the plugins of `[plugins] paths`; a library that cannot be loaded is
     /// a problem at its entry.
-    fn load_plugins(&mut self, f: &ExperimentFile, base_dir: &Path, registry: &Registry) -> Registry {
+    fn load_plugins(
+        &mut self,
+        f: &ExperimentFile,
+        base_dir: &Path,
+        registry: &Registry,
+    ) -> Registry {
         let mut registry = registry.clone();
         for (i, p) in f.plugins.paths.iter().enumerate() {
             if let Err(message) = crate::dynamic::add_to(&mut registry, &base_dir.join(p)) {
-                self.report(KeyPath::root().key("plugins").key("paths").index(i), message);
+                self.report(
+                    KeyPath::root().key("plugins").key("paths").index(i),
+                    message,
+                );
             }
         }
         registry

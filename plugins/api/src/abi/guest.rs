@@ -219,7 +219,9 @@ unsafe extern "C" fn create(
 
 unsafe extern "C" fn destroy(handle: Handle) {
     if !handle.is_null() {
-        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(handle as *mut Stage))));
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            drop(Box::from_raw(handle as *mut Stage))
+        }));
     }
 }
 

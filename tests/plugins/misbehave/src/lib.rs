@@ -57,7 +57,13 @@ impl StrandSelector for Echo {
         let sums = Strand::new(vec![
             Vec2::new(
                 input.current.angle.data().iter().map(|v| *v as f64).sum(),
-                input.target.confidence.data().iter().map(|v| *v as f64).sum(),
+                input
+                    .target
+                    .confidence
+                    .data()
+                    .iter()
+                    .map(|v| *v as f64)
+                    .sum(),
             ),
             Vec2::new(
                 input.current_mask.data().iter().filter(|m| **m).count() as f64,
