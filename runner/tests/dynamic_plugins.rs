@@ -1,5 +1,5 @@
-//! Plugins loaded from shared libraries: the example `structure-tensor` loaded from its
-//! cdylib gives the same run as the same code registered built-in, data crosses the ABI intact
+//! Plugins loaded from shared libraries: the example library (`structure-tensor`,
+//! `largest-first`) loaded from its cdylib gives the same run as the same code registered built-in, data crosses the ABI intact
 //! for every loadable stage kind, and each way a library can be wrong is a clear error.
 //!
 //! The libraries are built once per test binary with `cargo build` into this build's own
@@ -16,7 +16,7 @@ use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, OnceLock};
 
 const CRATES: [&str; 5] = [
-    "hairloop-example-structure-tensor",
+    "hairloop-example",
     "hairloop-test-plugin-misbehave",
     "hairloop-test-plugin-abi-mismatch",
     "hairloop-test-plugin-wrong-kind",
@@ -35,6 +35,7 @@ fn built_plugins() -> &'static Path {
         let mut cmd = Command::new(env!("CARGO"));
         cmd.arg("build")
             .arg("--quiet")
+            .arg("--locked")
             .arg("--target-dir")
             .arg(target_dir)
             .current_dir(env!("CARGO_MANIFEST_DIR"));
@@ -67,7 +68,7 @@ fn lib(krate: &str) -> PathBuf {
 }
 
 fn example() -> PathBuf {
-    lib("hairloop-example-structure-tensor")
+    lib("hairloop-example")
 }
 
 fn misbehave() -> PathBuf {
@@ -121,6 +122,12 @@ selector = "root-centric"
 [[method]]
 name = "random"
 selector = "random"
+
+[[method]]
+name = "largest-first"
+[method.selector]
+kind = "largest-first"
+regions = 2
 "#;
 
 /// `iterations.csv` without its timing columns.
@@ -152,7 +159,7 @@ fn the_loaded_example_gives_the_same_run_as_the_built_in_one() {
     };
     // built in: the example crate's rlib registered like any built-in plugin
     let mut builtin = Registry::builtin();
-    for p in hairloop_example_structure_tensor::plugins() {
+    for p in hairloop_example::plugins() {
         builtin.add(p).unwrap();
     }
     let file_a = dir.path().join("builtin.toml");
@@ -180,11 +187,17 @@ fn the_loaded_example_gives_the_same_run_as_the_built_in_one() {
     )
     .unwrap_or_else(|e| panic!("{e}"));
 
-    assert_eq!(a.records.len(), 2 * 2 * 3);
+    assert_eq!(a.records.len(), 3 * 2 * 3);
     assert_eq!(a.records.len(), b.records.len());
     for (x, y) in a.records.iter().zip(&b.records) {
         assert!(x.same_result(y), "built in {x:?}\nloaded {y:?}");
     }
+    assert!(
+        a.records
+            .iter()
+            .any(|r| r.method == "largest-first" && r.strokes_planned > 0),
+        "the loaded selector planned strokes"
+    );
     assert!(
         a.records.iter().any(|r| r.strokes_planned > 0),
         "the run planned strokes from the plugin's fields"
@@ -202,7 +215,7 @@ fn the_loaded_example_gives_the_same_run_as_the_built_in_one() {
 fn options_and_info_cross_the_boundary() {
     let r = loaded(&example());
     let p = r.get(StageKind::Orientation, "structure-tensor").unwrap();
-    let built = &hairloop_example_structure_tensor::plugins()[0];
+    let built = &hairloop_example::plugins()[0];
     assert_eq!(p.info, built.info);
     let t: toml::Table = toml::from_str("sigma = -1.0").unwrap();
     match (p.validate)(&t) {
@@ -433,13 +446,13 @@ fn each_bad_library_is_refused_with_a_clear_error() {
     );
     // a name that is already registered
     let mut r = Registry::builtin();
-    for p in hairloop_example_structure_tensor::plugins() {
+    for p in hairloop_example::plugins() {
         r.add(p).unwrap();
     }
     let e = dynamic::add_to(&mut r, &example()).unwrap_err();
     assert!(e.contains("orientation `structure-tensor` clashes"), "{e}");
     // and nothing of a refused library was registered
-    assert_eq!(r.plugins().len(), Registry::builtin().plugins().len() + 1);
+    assert_eq!(r.plugins().len(), Registry::builtin().plugins().len() + 2);
 }
 
 #[test]

@@ -1,6 +1,4 @@
-//! Orientation extractor `structure-tensor`, an example of a plugin loaded from a shared
-//! library (see PLUGINS.md). It is an ordinary [`OrientationExtractor`]; the last line,
-//! `hairloop_api::export_plugins!(plugins)`, exports it through the C ABI.
+//! Orientation extractor `structure-tensor`: an ordinary [`OrientationExtractor`].
 //!
 //! Method: the grey image is smoothed (Gaussian, `pre_sigma`), its gradient g taken with
 //! central differences, and the structure tensor J = g gᵀ averaged with a Gaussian window
@@ -175,8 +173,8 @@ impl OrientationExtractor for StructureTensor {
     }
 }
 
-/// The registration of `structure-tensor` (what a built-in crate's `plugins()` returns).
-pub fn plugins() -> Vec<Plugin> {
+/// The registration of `structure-tensor`.
+pub fn plugin() -> Plugin {
     let d = Options::default();
     let mut p = Plugin::new::<Options, dyn OrientationExtractor>(
         PluginInfo {
@@ -200,10 +198,8 @@ pub fn plugins() -> Vec<Plugin> {
         },
     );
     p.validate = std::sync::Arc::new(|t| hairloop_api::parse_options::<Options>(t)?.check());
-    vec![p]
+    p
 }
-
-hairloop_api::export_plugins!(plugins);
 
 #[cfg(test)]
 mod tests {
@@ -237,7 +233,7 @@ mod tests {
 
     #[test]
     fn options_are_checked_by_key() {
-        let p = &plugins()[0];
+        let p = &plugin();
         let t: toml::Table = toml::from_str("sigma = -1.0").unwrap();
         match (p.validate)(&t) {
             Err(StageError::Options { key, .. }) => assert_eq!(key, "sigma"),
