@@ -402,8 +402,10 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
     if !path.exists() {
         return Err(format!("plugin library {at}: file not found"));
     }
+    // An absolute path: the loader searches its library path for a bare file name.
+    let absolute = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
     // Loading runs the library's initialisers: libraries are trusted code, named by the user.
-    let library = unsafe { Library::new(path) }
+    let library = unsafe { Library::new(&absolute) }
         .map_err(|e| format!("{at}: not a loadable shared library ({e})"))?;
     let entry: abi::EntryFn = unsafe {
         *library

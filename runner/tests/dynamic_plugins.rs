@@ -487,9 +487,11 @@ fn a_library_that_cannot_be_loaded_is_a_config_problem_at_its_entry() {
 
 #[test]
 fn the_cli_lists_a_library_and_checks_files_that_name_one() {
+    // a bare file name is a path relative to the working folder, not a loader search
     let out = Command::new(env!("CARGO_BIN_EXE_hairloop"))
         .args(["list", "--plugin"])
-        .arg(misbehave())
+        .arg(misbehave().file_name().unwrap())
+        .current_dir(built_plugins())
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout);
