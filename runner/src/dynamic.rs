@@ -419,13 +419,42 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
             })?
     };
     let lib_ptr = unsafe { entry() };
+    let checked = unsafe { check(lib_ptr, path) }?;
+    let library = Arc::new(library);
+    Ok(checked
+        .into_iter()
+        .enumerate()
+        .map(|(index, (info, t))| {
+            let table = Arc::new(Table {
+                _library: library.clone(),
+                table: t,
+                index,
+                name: info.name.clone(),
+                path: path.to_path_buf(),
+            });
+            plugin(info, table)
+        })
+        .collect())
+}
+
+/// Checks what an entry point returned: version, table size, then every table's kind,
+/// functions and strings. Returns each table's info and address.
+///
+/// # Safety
+/// `lib_ptr` is null or points to a `PluginLibrary` whose first two fields are readable; when
+/// those match this ABI, the whole library and its tables must be valid.
+unsafe fn check(
+    lib_ptr: *const PluginLibrary,
+    path: &Path,
+) -> Result<Vec<(PluginInfo, *const PluginTable)>, String> {
+    let at = path.display();
     if lib_ptr.is_null() {
         return Err(format!(
             "{at}: the plugin's entry point failed (it panicked while listing its plugins)"
         ));
     }
     // The first two fields are fixed in every ABI version: read them before anything else.
-    let (version, table_size) = unsafe {
+    let (version, table_size) = {
         let head = lib_ptr as *const u32;
         (head.read(), head.add(1).read())
     };
@@ -444,14 +473,13 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
             abi::ABI_VERSION
         ));
     }
-    let header: &PluginLibrary = unsafe { &*lib_ptr };
+    let header: &PluginLibrary = &*lib_ptr;
     if header.count == 0 || header.tables.is_null() {
         return Err(format!("{at}: the library exports no plugins"));
     }
-    let tables = unsafe { abi::slice(header.tables, header.count) };
-    let library = Arc::new(library);
-    let mut plugins = Vec::new();
-    for (index, t) in tables.iter().enumerate() {
+    let tables = abi::slice(header.tables, header.count);
+    let mut out = Vec::new();
+    for t in tables {
         let name = text(t.name, "name", path)?;
         let Some(kind) = abi::kind_of_code(t.kind) else {
             return Err(format!(
@@ -466,8 +494,8 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
         };
         if !abi::loadable(kind) {
             return Err(format!(
-                "{at}: plugin `{name}` is a {kind}, which cannot be loaded from a shared library \
-                 (ABI version {} loads orientation, selector and arm plugins)",
+                "{at}: plugin `{name}` has the stage kind `{kind}`, which cannot be loaded from a \
+                 shared library (ABI version {} loads orientation, selector and arm plugins)",
                 abi::ABI_VERSION
             ));
         }
@@ -482,7 +510,8 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
         };
         if !present {
             return Err(format!(
-                "{at}: plugin `{name}` is a {kind} but its table lacks the {kind} functions"
+                "{at}: plugin `{name}` has the stage kind `{kind}` but its table lacks the \
+                 {kind} functions"
             ));
         }
         if name.is_empty() {
@@ -491,22 +520,15 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
         let options = option_docs(&text(t.options_doc, "option docs", path)?)
             .ok_or_else(|| format!("{at}: plugin `{name}`: malformed option docs"))?;
         let info = PluginInfo {
-            name: name.clone(),
+            name,
             kind,
             description: text(t.description, "description", path)?,
             version: text(t.version, "version", path)?,
             options,
         };
-        let table = Arc::new(Table {
-            _library: library.clone(),
-            table: t as *const PluginTable,
-            index,
-            name,
-            path: path.to_path_buf(),
-        });
-        plugins.push(plugin(info, table));
+        out.push((info, t as *const PluginTable));
     }
-    Ok(plugins)
+    Ok(out)
 }
 
 fn plugin(info: PluginInfo, table: Arc<Table>) -> Plugin {
@@ -558,4 +580,115 @@ pub fn add_to(registry: &mut crate::registry::Registry, path: &Path) -> Result<u
         registry.add(p)?;
     }
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    //! The checks of an entry point's tables, on tables made here (the error cases that need
+    //! a real library file are in `tests/dynamic_plugins.rs`).
+    use super::*;
+    use hairloop_api::abi::{ArmCalls, Buf, Context, Handle, OrientationCalls, SelectorCalls};
+
+    unsafe extern "C" fn free_string(_: Buf<u8>) {}
+    unsafe extern "C" fn validate(_: usize, _: Str, _: *mut ErrorOut) -> u32 {
+        status::OK
+    }
+    unsafe extern "C" fn create(
+        _: usize,
+        _: Str,
+        _: *const Context,
+        _: *mut Handle,
+        _: *mut ErrorOut,
+    ) -> u32 {
+        status::OK
+    }
+    unsafe extern "C" fn destroy(_: Handle) {}
+    unsafe extern "C" fn stop(_: Handle, _: *mut ErrorOut) -> u32 {
+        status::OK
+    }
+
+    fn table(kind: u32, name: &'static str) -> PluginTable {
+        PluginTable {
+            kind,
+            name: Str::new(name),
+            description: Str::new("d"),
+            version: Str::new("1"),
+            options_doc: Str::new("[[option]]\nkey = \"k\"\ndefault = \"1\"\ndoc = \"a key\"\n"),
+            free_string,
+            validate,
+            create,
+            destroy,
+            orientation: OrientationCalls {
+                extract: None,
+                free_field: None,
+            },
+            selector: SelectorCalls {
+                select: None,
+                free_selections: None,
+            },
+            arm: ArmCalls {
+                execute: None,
+                stop: Some(stop),
+            },
+        }
+    }
+
+    fn checked(tables: &[PluginTable], table_size: u32) -> Result<Vec<PluginInfo>, String> {
+        let lib = PluginLibrary {
+            abi_version: abi::ABI_VERSION,
+            table_size,
+            count: tables.len(),
+            tables: tables.as_ptr(),
+        };
+        unsafe { check(&lib, Path::new("lib.so")) }
+            .map(|v| v.into_iter().map(|(info, _)| info).collect())
+    }
+
+    const SIZE: u32 = std::mem::size_of::<PluginTable>() as u32;
+
+    #[test]
+    fn a_wrong_table_size_is_refused() {
+        let e = checked(&[table(abi::kind::ARM, "a")], SIZE - 8).unwrap_err();
+        assert!(
+            e.contains(&format!("table size {} bytes, expected {SIZE}", SIZE - 8)),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_unknown_kind_or_missing_functions_are_refused() {
+        let e = checked(&[table(99, "odd")], SIZE).unwrap_err();
+        assert!(
+            e.contains("`odd` has the unknown stage kind code 99"),
+            "{e}"
+        );
+        // an arm table without `execute`
+        let e = checked(&[table(abi::kind::ARM, "half")], SIZE).unwrap_err();
+        assert!(
+            e.contains("`half` is a arm but its table lacks the arm functions"),
+            "{e}"
+        );
+        let e = checked(&[], SIZE).unwrap_err();
+        assert!(e.contains("exports no plugins"), "{e}");
+        let e = unsafe { check(std::ptr::null(), Path::new("lib.so")) }.unwrap_err();
+        assert!(e.contains("entry point failed"), "{e}");
+    }
+
+    #[test]
+    fn a_good_table_gives_its_info_and_option_docs() {
+        unsafe extern "C" fn execute(
+            _: Handle,
+            _: *const abi::TrajectoryView,
+            _: *mut abi::ExecutionOut,
+            _: *mut ErrorOut,
+        ) -> u32 {
+            status::OK
+        }
+        let mut t = table(abi::kind::ARM, "fine");
+        t.arm.execute = Some(execute);
+        let infos = checked(&[t], SIZE).unwrap();
+        assert_eq!(infos[0].name, "fine");
+        assert_eq!(infos[0].kind, StageKind::Arm);
+        assert_eq!(infos[0].options, vec![OptionDoc::new("k", "1", "a key")]);
+    }
 }

@@ -441,7 +441,8 @@ fn each_bad_library_is_refused_with_a_clear_error() {
     // a stage kind that cannot be loaded
     let e = load_error(&lib("hairloop-test-plugin-wrong-kind"));
     assert!(
-        e.contains("plugin `no-world` is a world") && e.contains("cannot be loaded"),
+        e.contains("plugin `no-world` has the stage kind `world`")
+            && e.contains("cannot be loaded"),
         "{e}"
     );
     // a name that is already registered
