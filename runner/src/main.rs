@@ -113,6 +113,9 @@ struct PhotoArgs {
     /// Stage options: segmenter.KEY=VALUE, aligner.KEY=VALUE, orientation.KEY=VALUE.
     #[arg(long = "set", value_name = "STAGE.KEY=VALUE")]
     set: Vec<String>,
+    /// A plugin library whose stages may be named here (PLUGINS.md). Repeatable.
+    #[arg(long = "plugin", value_name = "PATH")]
+    plugins: Vec<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -298,6 +301,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             mask,
             stages,
         } => {
+            let registry = with_plugins(registry, &stages.plugins)?;
             let photo_stages = stages.build(&registry, "none")?;
             let files = photo::orient(
                 &image,
@@ -321,6 +325,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             aligner,
             stages,
         } => {
+            let registry = with_plugins(registry, &stages.plugins)?;
             let photo_stages = stages.build(&registry, &aligner)?;
             let cfg = hairloop::config::PerceptionConfig {
                 erosion: stages.erosion,
@@ -362,6 +367,14 @@ impl PhotoArgs {
             options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,
         })
     }
+}
+
+/// The registry with the plugins of these libraries added.
+fn with_plugins(mut registry: Registry, paths: &[PathBuf]) -> Result<Registry, Failure> {
+    for path in paths {
+        hairloop::dynamic::add_to(&mut registry, path).map_err(Failure::usage)?;
+    }
+    Ok(registry)
 }
 
 /// Puts `value` at a dotted path in a table, creating tables on the way.

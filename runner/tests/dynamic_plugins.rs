@@ -539,3 +539,45 @@ fn the_cli_lists_a_library_and_checks_files_that_name_one() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn the_orient_command_uses_a_loaded_orientation_extractor() {
+    let dir = tempfile::tempdir().unwrap();
+    let hairloop = || Command::new(env!("CARGO_BIN_EXE_hairloop"));
+    let render = dir.path().join("render");
+    let out = hairloop()
+        .args(["sim", "render", "--style", "natural", "--out"])
+        .arg(&render)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let picture = dir.path().join("field.png");
+    let orient = |with_plugin: bool| {
+        let mut cmd = hairloop();
+        cmd.arg("orient")
+            .arg(render.join("rgb.png"))
+            .arg("--mask")
+            .arg(render.join("mask.png"))
+            .arg("--out")
+            .arg(&picture)
+            .args(["--orientation", "structure-tensor"]);
+        if with_plugin {
+            cmd.arg("--plugin").arg(example());
+        }
+        cmd.output().unwrap()
+    };
+    let out = orient(false);
+    assert_eq!(out.status.code(), Some(1), "not built in");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown orientation `structure-tensor`"));
+    let out = orient(true);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(picture.exists() && picture.with_extension("npy").exists());
+}
