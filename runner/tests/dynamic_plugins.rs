@@ -364,7 +364,8 @@ fn a_panicking_plugin_is_an_error_not_an_abort() {
                 m.contains("plugin `panics`") && m.contains("panicked"),
                 "{m}"
             );
-            assert!(m.contains("panics on purpose"), "{m}");
+            assert!(m.contains("panics on purpose (at "), "{m}");
+            assert!(m.contains("misbehave/src/lib.rs:"), "the place: {m}");
         }
         other => panic!("{other:?}"),
     }

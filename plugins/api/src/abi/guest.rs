@@ -34,6 +34,7 @@ static GUEST: OnceLock<Guest> = OnceLock::new();
 
 /// The body of the entry point: builds the tables once. Null when `plugins` panics.
 pub fn entry(plugins: fn() -> Vec<Plugin>) -> *const PluginLibrary {
+    install_panic_hook();
     match catch_unwind(|| GUEST.get_or_init(|| build(plugins())) as *const Guest) {
         Ok(g) => unsafe { &(*g).library as *const PluginLibrary },
         Err(_) => std::ptr::null(),
@@ -134,9 +135,42 @@ unsafe fn write_error(err: *mut ErrorOut, key: &str, message: &str) {
     }
 }
 
+thread_local! {
+    /// Inside a [`guard`]ed call: where the last panic happened (`None` outside).
+    static PANIC_AT: std::cell::RefCell<Option<String>> = const { std::cell::RefCell::new(None) };
+}
+
+/// A panic inside a guarded call is not printed: its place goes into the error message.
+/// Panics elsewhere (e.g. in threads a plugin starts) go to the previous hook as before.
+fn install_panic_hook() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let previous = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let guarded = PANIC_AT
+                .try_with(|at| {
+                    let mut at = at.borrow_mut();
+                    if at.is_some() {
+                        *at = Some(info.location().map_or_else(String::new, |l| l.to_string()));
+                        true
+                    } else {
+                        false
+                    }
+                })
+                .unwrap_or(false);
+            if !guarded {
+                previous(info);
+            }
+        }));
+    });
+}
+
 /// Runs `f`, catching panics; fills `err` and returns the status.
 fn guard(err: *mut ErrorOut, f: impl FnOnce() -> Result<(), StageError>) -> u32 {
-    let (code, key, message) = match catch_unwind(AssertUnwindSafe(f)) {
+    let outer = PANIC_AT.with(|at| at.replace(Some(String::new())));
+    let result = catch_unwind(AssertUnwindSafe(f));
+    let place = PANIC_AT.with(|at| at.replace(outer)).unwrap_or_default();
+    let (code, key, message) = match result {
         Ok(Ok(())) => return status::OK,
         Ok(Err(StageError::Options { key, message })) => (status::OPTIONS, key, message),
         Ok(Err(StageError::Input(m))) => (status::INPUT, String::new(), m),
@@ -144,7 +178,15 @@ fn guard(err: *mut ErrorOut, f: impl FnOnce() -> Result<(), StageError>) -> u32 
         Ok(Err(StageError::Interrupted)) => {
             (status::INTERRUPTED, String::new(), "interrupted".into())
         }
-        Err(payload) => (status::PANIC, String::new(), panic_message(&*payload)),
+        Err(payload) => {
+            let message = panic_message(&*payload);
+            let message = if place.is_empty() {
+                message
+            } else {
+                format!("{message} (at {place})")
+            };
+            (status::PANIC, String::new(), message)
+        }
     };
     unsafe { write_error(err, &key, &message) };
     code
