@@ -665,7 +665,7 @@ mod tests {
         // an arm table without `execute`
         let e = checked(&[table(abi::kind::ARM, "half")], SIZE).unwrap_err();
         assert!(
-            e.contains("`half` is a arm but its table lacks the arm functions"),
+            e.contains("`half` has the stage kind `arm` but its table lacks the arm functions"),
             "{e}"
         );
         let e = checked(&[], SIZE).unwrap_err();
