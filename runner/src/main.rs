@@ -52,6 +52,10 @@ enum Command {
         /// Print the reference of experiments/README.md (markdown) instead.
         #[arg(long)]
         markdown: bool,
+        /// List only what this plugin library provides (after loading and checking it as a
+        /// run would). Repeatable.
+        #[arg(long = "plugin", value_name = "PATH")]
+        plugins: Vec<PathBuf>,
     },
     /// Write the comparison report (report.html, report.md, plots) of finished runs.
     Report {
@@ -109,6 +113,9 @@ struct PhotoArgs {
     /// Stage options: segmenter.KEY=VALUE, aligner.KEY=VALUE, orientation.KEY=VALUE.
     #[arg(long = "set", value_name = "STAGE.KEY=VALUE")]
     set: Vec<String>,
+    /// A plugin library whose stages may be named here (PLUGINS.md). Repeatable.
+    #[arg(long = "plugin", value_name = "PATH")]
+    plugins: Vec<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -221,7 +228,24 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 Err(Failure::usage(messages.join("\n")))
             }
         }
-        Command::List { markdown } => {
+        Command::List { markdown, plugins } if !plugins.is_empty() => {
+            let mut all = registry;
+            let mut only = Registry::empty();
+            for path in &plugins {
+                let before = all.plugins().len();
+                hairloop::dynamic::add_to(&mut all, path).map_err(Failure::usage)?;
+                for p in &all.plugins()[before..] {
+                    only.add(p.clone()).map_err(Failure::usage)?;
+                }
+            }
+            if markdown {
+                print!("{}", only.markdown());
+            } else {
+                print!("{}", only.describe());
+            }
+            Ok(())
+        }
+        Command::List { markdown, .. } => {
             if markdown {
                 print!("{}", hairloop::pipeline::reference_markdown(&registry));
             } else {
@@ -277,6 +301,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             mask,
             stages,
         } => {
+            let registry = with_plugins(registry, &stages.plugins)?;
             let photo_stages = stages.build(&registry, "none")?;
             let files = photo::orient(
                 &image,
@@ -300,6 +325,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             aligner,
             stages,
         } => {
+            let registry = with_plugins(registry, &stages.plugins)?;
             let photo_stages = stages.build(&registry, &aligner)?;
             let cfg = hairloop::config::PerceptionConfig {
                 erosion: stages.erosion,
@@ -341,6 +367,14 @@ impl PhotoArgs {
             options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,
         })
     }
+}
+
+/// The registry with the plugins of these libraries added.
+fn with_plugins(mut registry: Registry, paths: &[PathBuf]) -> Result<Registry, Failure> {
+    for path in paths {
+        hairloop::dynamic::add_to(&mut registry, path).map_err(Failure::usage)?;
+    }
+    Ok(registry)
 }
 
 /// Puts `value` at a dotted path in a table, creating tables on the way.
