@@ -29,9 +29,13 @@ fn sim_gabor() -> GaborOptions {
 /// Mean undirected angular error (degrees) of the Gabor field against the ground truth over
 /// the eroded hair mask's pixels with confidence ≥ `confident`, and the share of them.
 fn gabor_error(obs: &Observation, confident: f32) -> (f64, f64) {
+    gabor_error_with(obs, confident, &sim_gabor())
+}
+
+fn gabor_error_with(obs: &Observation, confident: f32, options: &GaborOptions) -> (f64, f64) {
     let truth = obs.ground_truth.as_ref().expect("sim gives ground truth");
     let mask = truth.hair_mask.erode(15);
-    let field = gabor_field(&obs.rgb, &mask, &sim_gabor()).unwrap();
+    let field = gabor_field(&obs.rgb, &mask, options).unwrap();
     let (mut sum, mut n) = (0.0f64, 0usize);
     for i in 0..mask.len() {
         if mask.data()[i] && field.confidence.data()[i] >= confident {
@@ -69,6 +73,24 @@ fn gabor_field_matches_the_simulators_ground_truth() {
             share >= 0.25,
             "{style}: only {:.0}% of hair pixels are confident",
             share * 100.0
+        );
+    }
+}
+
+#[test]
+fn smoothing_lowers_the_error_over_all_hair_pixels() {
+    let smoothed = GaborOptions {
+        smoothing: 3.0,
+        ..sim_gabor()
+    };
+    for style in ["natural", "part-5-5"] {
+        let obs = world(&format!("initial = \"{style}\"")).capture().unwrap();
+        let (raw, _) = gabor_error(&obs, 0.0);
+        let (smooth, _) = gabor_error_with(&obs, 0.0, &smoothed);
+        eprintln!("{style}: {raw:.2}° without smoothing, {smooth:.2}° with sigma 3 px");
+        assert!(
+            smooth < 0.5 * raw,
+            "{style}: {smooth:.2}° smoothed vs {raw:.2}° raw"
         );
     }
 }

@@ -203,6 +203,21 @@ impl Mask {
         self.data.iter().filter(|&&b| b).count()
     }
 
+    /// Bounding box [x0, x1) × [y0, y1) of the `true` cells, `None` when there are none.
+    pub fn bounding_box(&self) -> Option<(usize, usize, usize, usize)> {
+        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+        for (y, row) in self.rows().enumerate() {
+            if let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m))
+            {
+                x0 = x0.min(a);
+                x1 = x1.max(b + 1);
+                y0 = y0.min(y);
+                y1 = y + 1;
+            }
+        }
+        (x0 != usize::MAX).then_some((x0, y0, x1, y1))
+    }
+
     /// Morphological erosion with a `size × size` square structuring element (paper eq. 2).
     /// Cells beyond the border count as outside, so hair touching the frame edge erodes too.
     /// Separable: a 1D minimum along rows, then along columns, each O(n) per line.

@@ -42,6 +42,101 @@ impl OrientationField {
             directed: false,
         }
     }
+
+    /// The field averaged over a Gaussian neighbourhood (`sigma` pixels) within `mask`:
+    /// confidence-weighted direction vectors (doubled angles when undirected, so θ and θ + π
+    /// agree) summed by normalised convolution. A pixel whose own response was weak takes its
+    /// confident neighbours' orientation; the new confidence is the vector sum's length over
+    /// the mask weight, so it is high only where neighbours agree. Off-mask cells are zero.
+    /// `sigma <= 0` returns the field unchanged.
+    pub fn smoothed(&self, mask: &Mask, sigma: f64) -> OrientationField {
+        if sigma <= 0.0 || !self.angle.same_size(mask) {
+            return self.clone();
+        }
+        let (w, h) = (self.width(), self.height());
+        let factor = if self.directed { 1.0 } else { 2.0 };
+        let mut vx = Grid::new(w, h, 0.0f32);
+        let mut vy = Grid::new(w, h, 0.0f32);
+        let mut weight = Grid::new(w, h, 0.0f32);
+        for i in 0..mask.len() {
+            let c = self.confidence.data()[i];
+            let a = self.angle.data()[i] * factor;
+            if mask.data()[i] && c.is_finite() && a.is_finite() {
+                let c = c.clamp(0.0, 1.0);
+                vx.data_mut()[i] = c * a.cos();
+                vy.data_mut()[i] = c * a.sin();
+                weight.data_mut()[i] = 1.0;
+            }
+        }
+        let Some(window) = mask.bounding_box() else {
+            return OrientationField::empty(w, h, self.directed);
+        };
+        let kernel = gaussian_kernel(sigma);
+        let (vx, vy, weight) = (
+            blur(&vx, &kernel, window),
+            blur(&vy, &kernel, window),
+            blur(&weight, &kernel, window),
+        );
+        let period = if self.directed { 2.0 * PI } else { PI };
+        let mut out = OrientationField::empty(w, h, self.directed);
+        for i in 0..mask.len() {
+            if !mask.data()[i] || weight.data()[i] <= 0.0 {
+                continue;
+            }
+            let (x, y) = (vx.data()[i], vy.data()[i]);
+            out.angle.data_mut()[i] = wrap(y.atan2(x) / factor, period);
+            out.confidence.data_mut()[i] = ((x * x + y * y).sqrt() / weight.data()[i]).min(1.0);
+        }
+        out
+    }
+}
+
+/// A normalised 1D Gaussian reaching 3 sigma each side.
+fn gaussian_kernel(sigma: f64) -> Vec<f32> {
+    let r = (3.0 * sigma).ceil().max(1.0) as i64;
+    let g: Vec<f64> = (-r..=r)
+        .map(|x| (-(x * x) as f64 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let sum: f64 = g.iter().sum();
+    g.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// Separable convolution with zeros outside the grid, evaluated where it can be non-zero
+/// for a grid that is zero outside `window` = [x0, x1) × [y0, y1), and read only there.
+fn blur(grid: &Grid<f32>, kernel: &[f32], window: (usize, usize, usize, usize)) -> Grid<f32> {
+    let (w, h) = (grid.width(), grid.height());
+    let r = kernel.len() / 2;
+    let (x0, y0, x1, y1) = window;
+    let src = grid.data();
+    // across: only the window's columns matter later, on its rows widened by the radius
+    let (ry0, ry1) = (y0.saturating_sub(r), (y1 + r).min(h));
+    let mut across = vec![0.0f32; w * h];
+    for y in ry0..ry1 {
+        for x in x0..x1 {
+            let mut acc = 0.0f32;
+            for (k, g) in kernel.iter().enumerate() {
+                let sx = (x + k) as i64 - r as i64;
+                if sx >= 0 && (sx as usize) < w {
+                    acc += g * src[y * w + sx as usize];
+                }
+            }
+            across[y * w + x] = acc;
+        }
+    }
+    let mut out = vec![0.0f32; w * h];
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let mut acc = 0.0f32;
+            for (k, g) in kernel.iter().enumerate() {
+                let sy = (y + k) as i64 - r as i64;
+                if sy >= 0 && (sy as usize) < h {
+                    acc += g * across[sy as usize * w + x];
+                }
+            }
+            out[y * w + x] = acc;
+        }
+    }
+    Grid::from_vec(w, h, out).expect("same size")
 }
 
 /// `a` reduced into [0, period).
@@ -154,6 +249,54 @@ mod tests {
             confidence: Grid::new(w, h, 1.0),
             directed,
         }
+    }
+
+    #[test]
+    fn smoothing_fills_weak_pixels_from_confident_neighbours() {
+        let (w, h) = (40, 30);
+        // strands at ±0.05 rad of horizontal, written on both sides of the π wrap (0.05 and
+        // π − 0.05), with every third column weak and pointing the wrong way
+        let field = OrientationField {
+            angle: Grid::from_fn(w, h, |x, y| match (x % 3, (x + y) % 2) {
+                (0, _) => 1.2,
+                (_, 0) => 0.05,
+                _ => PI - 0.05,
+            }),
+            confidence: Grid::from_fn(w, h, |x, _| if x % 3 == 0 { 0.05 } else { 0.9 }),
+            directed: false,
+        };
+        let mask: Mask = Grid::from_fn(w, h, |x, _| x < 30);
+        let smooth = field.smoothed(&mask, 2.0);
+        assert!(!smooth.directed);
+        for y in 5..25 {
+            for x in 5..25 {
+                let a = *smooth.angle.get(x, y);
+                assert!(angular_distance(a, 0.0, false) < 0.06, "({x}, {y}): {a}");
+                let c = *smooth.confidence.get(x, y);
+                // agreeing neighbours keep a high confidence, diluted by the weak third
+                assert!(c > 0.5 && c <= 1.0, "({x}, {y}): {c}");
+            }
+        }
+        // off the mask: nothing, as for any extractor
+        assert_eq!(*smooth.confidence.get(35, 10), 0.0);
+        // no smoothing: unchanged
+        assert_eq!(field.smoothed(&mask, 0.0), field);
+        // a directed field averages directions, not orientations: opposite halves cancel
+        let directed = OrientationField {
+            angle: Grid::from_fn(w, h, |x, _| if x < 20 { 0.0 } else { PI }),
+            confidence: Grid::new(w, h, 1.0),
+            directed: true,
+        };
+        let all: Mask = Grid::new(w, h, true);
+        let d = directed.smoothed(&all, 2.0);
+        assert!(d.directed);
+        assert!(angular_distance(*d.angle.get(5, 15), 0.0, true) < 1e-4);
+        assert!(angular_distance(*d.angle.get(35, 15), PI, true) < 1e-4);
+        assert!(
+            *d.confidence.get(20, 15) < 0.3,
+            "{}",
+            d.confidence.get(20, 15)
+        );
     }
 
     #[test]

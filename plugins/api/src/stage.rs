@@ -239,7 +239,8 @@ pub struct SelectionInput<'a> {
     /// Current strands near differences, most significant region first.
     pub candidates: &'a [CurrentStrand],
     pub root_hint: &'a RootHint,
-    /// How many target paths are wanted (`strokes_per_iteration`).
+    /// How many target paths are wanted, best first: `strokes_per_iteration` plus spares the
+    /// planner tries in order when a stroke cannot be combed.
     pub count: usize,
     /// This iteration's seed.
     pub seed: u64,

@@ -50,6 +50,10 @@ pub struct GaborOptions {
     pub gamma: f64,
     /// Refinement passes on the confidence map; 0 = none.
     pub iterations: usize,
+    /// Gaussian sigma (pixels) of a confidence-weighted averaging of the field over the mask
+    /// after the bank, so weak-response pixels take their confident neighbours' orientation;
+    /// 0 = none.
+    pub smoothing: f64,
     /// Relative kernel energy the harmonic decomposition may drop; 0 = filter with every
     /// kernel of the bank (exact, slower).
     pub tolerance: f64,
@@ -68,6 +72,7 @@ impl Default for GaborOptions {
             lambda: 4.0,
             gamma: 0.75,
             iterations: 0,
+            smoothing: 0.0,
             tolerance: 1e-6,
             threads: 0,
         }
@@ -94,6 +99,7 @@ impl GaborOptions {
             ("lambda", self.lambda, 1.0, 200.0),
             ("gamma", self.gamma, 0.05, 20.0),
             ("tolerance", self.tolerance, 0.0, 0.1),
+            ("smoothing", self.smoothing, 0.0, 50.0),
         ] {
             if !(v >= lo && v <= hi) {
                 return Err(StageError::option(
@@ -245,7 +251,7 @@ impl GaborBank {
                 }
             }
         }
-        Ok(field)
+        Ok(field.smoothed(mask, self.options.smoothing))
     }
 
     /// One pass of the bank: argmax kernel, coherence and contrast at every mask pixel.
@@ -256,7 +262,7 @@ impl GaborBank {
             coherence: Grid::new(w, h, 0.0),
             contrast: Grid::new(w, h, 0.0),
         };
-        let Some((x0, y0, x1, y1)) = bounding_box(mask) else {
+        let Some((x0, y0, x1, y1)) = mask.bounding_box() else {
             return out;
         };
         let (bw, bh) = (x1 - x0, y1 - y0);
@@ -482,20 +488,6 @@ fn to_field(response: &BankResponse, mask: &Mask, orientations: usize) -> Orient
     field
 }
 
-/// Bounding box [x0, x1) × [y0, y1) of the mask's true cells, `None` when it has none.
-fn bounding_box(mask: &Mask) -> Option<(usize, usize, usize, usize)> {
-    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-    for (y, row) in mask.rows().enumerate() {
-        if let (Some(a), Some(b)) = (row.iter().position(|&m| m), row.iter().rposition(|&m| m)) {
-            x0 = x0.min(a);
-            x1 = x1.max(b + 1);
-            y0 = y0.min(y);
-            y1 = y + 1;
-        }
-    }
-    (x0 != usize::MAX).then_some((x0, y0, x1, y1))
-}
-
 /// OpenCV's BORDER_REFLECT_101: …, 2, 1 | 0, 1, 2, …, n−1 | n−2, …
 pub fn reflect101(i: i64, n: usize) -> usize {
     if n == 1 {
@@ -574,6 +566,11 @@ pub fn plugins() -> Vec<Plugin> {
                     "iterations",
                     &d.iterations.to_string(),
                     "refinement passes of the bank on the confidence map (0 = none)",
+                ),
+                OptionDoc::new(
+                    "smoothing",
+                    &format!("{:?}", d.smoothing),
+                    "Gaussian sigma, px, of a confidence-weighted averaging of the field over the mask (0 = none)",
                 ),
                 OptionDoc::new(
                     "tolerance",

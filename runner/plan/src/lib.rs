@@ -36,6 +36,10 @@ pub struct PlanningConfig {
     pub seeds_per_region: usize,
     /// Strokes planned per iteration. Default 1.
     pub strokes_per_iteration: usize,
+    /// Selections asked for beyond `strokes_per_iteration`, tried in order when a stroke is
+    /// dropped (e.g. its root lies in the face keep-out zone), so an iteration is not lost to
+    /// one unreachable strand. Default 8.
+    pub spare_selections: usize,
     /// The stroke starts this far before the root, against the strand (eq. 6), pixels. Default 20.
     pub comb_length_px: f64,
     /// Degree of the least-squares Bezier curve smoothing the stroke (eq. 7). Default 5.
@@ -57,6 +61,7 @@ impl Default for PlanningConfig {
             max_regions: 8,
             seeds_per_region: 4,
             strokes_per_iteration: 1,
+            spare_selections: 8,
             comb_length_px: 20.0,
             bezier_degree: 5,
             stroke_spacing_px: 2.0,
@@ -116,6 +121,12 @@ impl PlanningConfig {
             "1 to 100",
         )?;
         check(
+            "spare_selections",
+            self.spare_selections <= 100,
+            self.spare_selections,
+            "0 to 100",
+        )?;
+        check(
             "comb_length_px",
             (0.0..=1000.0).contains(&self.comb_length_px),
             self.comb_length_px,
@@ -167,6 +178,11 @@ impl PlanningConfig {
                 "strokes_per_iteration",
                 "1",
                 "strokes planned per iteration",
+            ),
+            OptionDoc::new(
+                "spare_selections",
+                "8",
+                "selections beyond strokes_per_iteration, tried in order when a stroke is dropped",
             ),
             OptionDoc::new(
                 "comb_length_px",
@@ -221,7 +237,8 @@ pub struct Plan {
     pub regions: Vec<Region>,
     /// Current strands traced through them (root first), region by region.
     pub candidates: Vec<CurrentStrand>,
-    /// What the selector chose, one per stroke.
+    /// What the selector chose and the planner tried, in order: one per stroke, plus those
+    /// whose stroke was dropped.
     pub selections: Vec<Selection>,
     /// The comb strokes, in execution order, each with its [`StrokeOrigin`].
     pub strokes: Vec<Stroke>,
@@ -277,12 +294,11 @@ pub fn plan_avoiding(
         difference: input.difference,
         candidates: &candidates,
         root_hint: input.root_hint,
-        count: cfg.strokes_per_iteration,
+        count: cfg.strokes_per_iteration + cfg.spare_selections,
         seed: derive_seed(input.seed, "plan/select"),
         trace: &cfg.trace,
     };
     let mut selections = selector.select(&selection_input)?;
-    selections.truncate(cfg.strokes_per_iteration);
     let mut strokes = Vec::with_capacity(selections.len());
     let mut dropped = 0;
     let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
@@ -292,7 +308,12 @@ pub fn plan_avoiding(
         outside_keep_out(p)
             && (in_mask(Some(input.current_mask), p) || in_mask(Some(input.target_mask), p))
     };
+    let mut tried = 0;
     for (i, s) in selections.iter().enumerate() {
+        if strokes.len() == cfg.strokes_per_iteration {
+            break;
+        }
+        tried = i + 1;
         let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
         if !finite(&s.root) || !s.path.points.iter().all(finite) {
             return Err(StageError::runtime(format!(
@@ -325,6 +346,7 @@ pub fn plan_avoiding(
             },
         });
     }
+    selections.truncate(tried);
     Ok(Plan {
         regions,
         candidates,
@@ -580,6 +602,76 @@ mod tests {
         // replayable
         let again = plan(&input(&f), &mut Down, &cfg).unwrap();
         assert_eq!(again.strokes, p.strokes);
+    }
+
+    /// Straight-down paths from fixed roots, in order; records how many were asked for.
+    struct Listed {
+        roots: Vec<Vec2>,
+        asked: usize,
+    }
+    impl StrandSelector for Listed {
+        fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+            self.asked = input.count;
+            Ok(self
+                .roots
+                .iter()
+                .take(input.count)
+                .map(|&root| Selection {
+                    root,
+                    path: Strand::new(
+                        (0..20)
+                            .map(|i| root + Vec2::new(0.0, 2.0 * i as f64))
+                            .collect(),
+                    ),
+                    ..Selection::default()
+                })
+                .collect())
+        }
+    }
+
+    #[test]
+    fn a_dropped_stroke_is_replaced_by_the_next_selection() {
+        let f = frame();
+        // the first root lies in the keep-out zone (below y = 60): its stroke is cut to nothing
+        let keep_out: Mask = Grid::from_fn(120, 100, |_, y| y > 60);
+        let roots = vec![
+            Vec2::new(50.0, 80.0),
+            Vec2::new(40.0, 70.0),
+            Vec2::new(45.0, 25.0),
+            Vec2::new(55.0, 30.0),
+        ];
+        let mut selector = Listed {
+            roots: roots.clone(),
+            asked: 0,
+        };
+        let p = plan_avoiding(
+            &input(&f),
+            Some(&keep_out),
+            &mut selector,
+            &PlanningConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(
+            selector.asked,
+            1 + 8,
+            "strokes_per_iteration + spare_selections"
+        );
+        assert_eq!(p.strokes.len(), 1);
+        assert_eq!(p.strokes[0].origin.root, Some(roots[2]));
+        assert_eq!(p.dropped, 2);
+        // the selections tried, in order, end with the one that was combed
+        let tried: Vec<Vec2> = p.selections.iter().map(|s| s.root).collect();
+        assert_eq!(tried, roots[..3]);
+
+        // without spares the iteration combs nothing
+        let cfg = PlanningConfig {
+            spare_selections: 0,
+            ..PlanningConfig::default()
+        };
+        let p = plan_avoiding(&input(&f), Some(&keep_out), &mut selector, &cfg).unwrap();
+        assert_eq!(selector.asked, 1);
+        assert!(p.strokes.is_empty());
+        assert_eq!((p.dropped, p.selections.len()), (1, 1));
     }
 
     #[test]
