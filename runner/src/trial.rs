@@ -2,7 +2,9 @@
 
 use crate::config::{Experiment, MethodConfig};
 use crate::pipeline::act;
-use crate::pipeline::perceive::{ground_truth_score, perceive, PerceptionStages, Target};
+use crate::pipeline::perceive::{
+    ground_truth_in_view, ground_truth_score, perceive, PerceptionStages, Target,
+};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
@@ -235,6 +237,7 @@ fn run_iterations(
             seed,
             score: seen.difference.score,
             gt_score: ground_truth_score(&current, seen.difference.directed, &exp.file.perception),
+            gt_view_score: ground_truth_in_view(&current, &seen, &exp.file.perception),
             directed: seen.difference.directed,
             mask_px: seen.current_mask.count() as u64,
             mismatched_px: seen.difference.mismatched as u64,

@@ -135,3 +135,67 @@ fn landmarks_align_a_shifted_rolled_scaled_target_within_2_px() {
     let (te, ce) = (t.get("left_eye").unwrap(), c.get("left_eye").unwrap());
     assert!((te - ce).norm() > 10.0);
 }
+
+/// `gt_view_score` is the ground truth over the masks perception used: equal to `gt_score`
+/// when those masks are the simulator's own (raw segmentation, no erosion, target seen from
+/// the same pose),
+/// and different once the paper's erosion narrows them.
+#[test]
+fn ground_truth_in_view_equals_ground_truth_on_the_raw_masks() {
+    use hairloop::registry::Registry;
+    use hairloop::run::{run, RunOptions};
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("view.toml");
+    std::fs::write(
+        &file,
+        r#"
+[experiment]
+name = "view"
+trials = 1
+iterations = 1
+seed = 3
+[world]
+kind = "sim"
+# the target photographed from the mannequin's own pose: no alignment needed
+target_view = { same_pose = true }
+[segmenter]
+kind = "sim"
+[aligner]
+kind = "none"
+[orientation]
+kind = "gabor"
+[arm]
+kind = "sim"
+[report]
+panels = false
+[[method]]
+name = "random"
+selector = "random"
+"#,
+    )
+    .unwrap();
+    let scores = |erosion: &str| {
+        let opts = RunOptions {
+            overrides: vec![hairloop::config::Override::parse(&format!(
+                "perception.erosion={erosion}"
+            ))
+            .unwrap()],
+            out: Some(dir.path().to_path_buf()),
+            resume: None,
+            quiet: true,
+        };
+        let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let outcome = run(&file, &opts, &Registry::builtin(), cancel).unwrap();
+        outcome
+            .records
+            .iter()
+            .map(|r| (r.gt_score.unwrap(), r.gt_view_score.unwrap()))
+            .collect::<Vec<_>>()
+    };
+    for (gt, view) in scores("1") {
+        assert_eq!(gt, view);
+    }
+    for (gt, view) in scores("15") {
+        assert!((gt - view).abs() > 1e-3, "eroded view {view} vs raw {gt}");
+    }
+}

@@ -225,6 +225,19 @@ fn comparison_table_agrees_with_the_stored_trials() {
     .unwrap();
     let gt_p: f64 = column(&comparison, "gt_p_value")[0].parse().unwrap();
     assert_eq!(gt_p, gt_test.p);
+    // and on the ground truth over the perceived masks
+    let (va, vb) = (
+        of("root-centric", "final_gt_view_score"),
+        of("random", "final_gt_view_score"),
+    );
+    let view_test = hairloop::stats::mann_whitney(&va, &vb).unwrap();
+    let view_p: f64 = column(&comparison, "gt_view_p_value")[0].parse().unwrap();
+    assert_eq!(view_p, view_test.p);
+    let view_reduction: f64 = column(&comparison, "gt_view_reduction_pct")[0]
+        .parse()
+        .unwrap();
+    let (ma, mb) = (hairloop::stats::mean(&va), hairloop::stats::mean(&vb));
+    assert!((view_reduction - 100.0 * (mb - ma) / mb).abs() < 1e-9);
 }
 
 #[test]

@@ -135,10 +135,35 @@ pub fn ground_truth_score(
 ) -> Option<f64> {
     let gt = current.ground_truth.as_ref()?;
     let target = gt.target.as_ref()?;
-    let (a, b) = if directed {
+    let (a, b) = true_fields(current, directed)?;
+    Some(DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch).score)
+}
+
+/// The ground truth's angles compared over the masks perception used (`seen`): the score
+/// perfect orientation perception would give. The world's target truth is in the current
+/// camera frame, as the aligned target is.
+pub fn ground_truth_in_view(
+    current: &Observation,
+    seen: &Perceived,
+    cfg: &PerceptionConfig,
+) -> Option<f64> {
+    let (a, b) = true_fields(current, seen.difference.directed)?;
+    if !(a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask)) {
+        return None;
+    }
+    Some(DifferenceMap::compute(&a, &seen.current_mask, &b, &seen.target_mask, cfg.mismatch).score)
+}
+
+/// The current and target ground-truth fields, folded to undirected unless `directed`.
+fn true_fields(
+    current: &Observation,
+    directed: bool,
+) -> Option<(OrientationField, OrientationField)> {
+    let gt = current.ground_truth.as_ref()?;
+    let target = gt.target.as_ref()?;
+    Some(if directed {
         (gt.orientation.clone(), target.orientation.clone())
     } else {
         (gt.orientation.undirected(), target.orientation.undirected())
-    };
-    Some(DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch).score)
+    })
 }

@@ -41,6 +41,11 @@ pub struct IterationRecord {
     pub score: f64,
     /// The same metric from the simulator's ground truth, when the world has one.
     pub gt_score: Option<f64>,
+    /// The ground truth's angles over the perceived (eroded, aligned) masks: what the score
+    /// would be with perfect orientation perception. `score − gt_view_score` is what
+    /// orientation perception adds; `gt_view_score − gt_score` what the masks' view changes.
+    #[serde(default)]
+    pub gt_view_score: Option<f64>,
     /// Whether the directed (2π) distance was used.
     pub directed: bool,
     pub mask_px: u64,

@@ -41,6 +41,7 @@ pub fn iterations(records: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("seed", r, |x| x.seed),
         col("score", r, |x| x.score),
         col("gt_score", r, |x| x.gt_score),
+        col("gt_view_score", r, |x| x.gt_view_score),
         col("directed", r, |x| x.directed),
         col("mask_px", r, |x| x.mask_px),
         col("mismatched_px", r, |x| x.mismatched_px),
@@ -70,6 +71,7 @@ pub struct TrialRow {
     pub best_score: f64,
     pub initial_gt_score: Option<f64>,
     pub final_gt_score: Option<f64>,
+    pub final_gt_view_score: Option<f64>,
     pub strokes_executed: u32,
     pub strokes_refused: u32,
     pub fallbacks: u32,
@@ -91,6 +93,7 @@ pub fn trial_rows(sorted: &[IterationRecord]) -> Vec<TrialRow> {
                 best_score: rs.iter().map(|r| r.score).fold(f64::INFINITY, f64::min),
                 initial_gt_score: first.gt_score,
                 final_gt_score: last.gt_score,
+                final_gt_view_score: last.gt_view_score,
                 strokes_executed: rs.iter().map(|r| r.strokes_executed).sum(),
                 strokes_refused: rs.iter().map(|r| r.strokes_refused).sum(),
                 fallbacks: rs.iter().map(|r| r.fallbacks).sum(),
@@ -110,6 +113,7 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("best_score", rows, |x| x.best_score),
         col("initial_gt_score", rows, |x| x.initial_gt_score),
         col("final_gt_score", rows, |x| x.final_gt_score),
+        col("final_gt_view_score", rows, |x| x.final_gt_view_score),
         col("strokes_executed", rows, |x| x.strokes_executed),
         col("strokes_refused", rows, |x| x.strokes_refused),
         col("fallbacks", rows, |x| x.fallbacks),
@@ -129,6 +133,7 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
         initial_mean: f64,
         gt_mean: Option<f64>,
         gt_std: Option<f64>,
+        gt_view_mean: Option<f64>,
     }
     let s: Vec<S> = methods
         .iter()
@@ -136,8 +141,13 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
             let mine: Vec<&TrialRow> = rows.iter().filter(|r| &r.method == m).collect();
             let finals: Vec<f64> = mine.iter().map(|r| r.final_score).collect();
             let initials: Vec<f64> = mine.iter().map(|r| r.initial_score).collect();
-            let gts: Vec<f64> = mine.iter().filter_map(|r| r.final_gt_score).collect();
-            let has_gt = !gts.is_empty() && gts.len() == mine.len();
+            // only when every trial has one
+            let all = |f: fn(&TrialRow) -> Option<f64>| -> Option<Vec<f64>> {
+                let v: Option<Vec<f64>> = mine.iter().map(|r| f(r)).collect();
+                v.filter(|v| !v.is_empty())
+            };
+            let gts = all(|r| r.final_gt_score);
+            let gt_views = all(|r| r.final_gt_view_score);
             S {
                 method: m.clone(),
                 trials: mine.len() as u32,
@@ -147,8 +157,9 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
                 q1: stats::quantile(&finals, 0.25),
                 q3: stats::quantile(&finals, 0.75),
                 initial_mean: stats::mean(&initials),
-                gt_mean: has_gt.then(|| stats::mean(&gts)),
-                gt_std: has_gt.then(|| stats::std_dev(&gts)),
+                gt_mean: gts.as_deref().map(stats::mean),
+                gt_std: gts.as_deref().map(stats::std_dev),
+                gt_view_mean: gt_views.as_deref().map(stats::mean),
             }
         })
         .collect();
@@ -164,6 +175,7 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
         col("initial_mean", &s, |x| x.initial_mean),
         col("final_gt_mean", &s, |x| x.gt_mean),
         col("final_gt_std", &s, |x| x.gt_std),
+        col("final_gt_view_mean", &s, |x| x.gt_view_mean),
     ])
 }
 
@@ -191,6 +203,8 @@ pub fn comparison(
         test: Option<stats::MannWhitney>,
         /// The same by the world's ground truth, when every trial of both has one.
         gt: Option<(f64, f64, stats::MannWhitney)>,
+        /// And by the ground truth over the perceived masks (`gt_view_score`).
+        gt_view: Option<(f64, f64, stats::MannWhitney)>,
     }
     let finals = |m: &str| -> Vec<f64> {
         rows.iter()
@@ -198,11 +212,13 @@ pub fn comparison(
             .map(|r| r.final_score)
             .collect()
     };
-    let gt_finals = |m: &str| -> Option<Vec<f64>> {
-        rows.iter()
-            .filter(|r| r.method == m)
-            .map(|r| r.final_gt_score)
-            .collect()
+    // means and the test of an optional per-trial value, when every trial of both has one
+    let optional = |m: &str, base: &str, f: fn(&TrialRow) -> Option<f64>| {
+        let of = |name: &str| -> Option<Vec<f64>> {
+            rows.iter().filter(|r| r.method == name).map(f).collect()
+        };
+        let (a, b) = (of(m)?, of(base)?);
+        stats::mann_whitney(&a, &b).map(|t| (stats::mean(&a), stats::mean(&b), t))
     };
     let c: Vec<C> = match with.baseline {
         None => Vec::new(),
@@ -222,11 +238,8 @@ pub fn comparison(
                         baseline_mean: stats::mean(&b),
                         ci: stats::bootstrap_mean_difference(&a, &b, with.bootstrap, 0.95, seed),
                         test: stats::mann_whitney(&a, &b),
-                        gt: match (gt_finals(m), gt_finals(base)) {
-                            (Some(ga), Some(gb)) => stats::mann_whitney(&ga, &gb)
-                                .map(|t| (stats::mean(&ga), stats::mean(&gb), t)),
-                            _ => None,
-                        },
+                        gt: optional(m, base, |r| r.final_gt_score),
+                        gt_view: optional(m, base, |r| r.final_gt_view_score),
                     }
                 })
                 .collect()
@@ -254,6 +267,14 @@ pub fn comparison(
             x.gt.map(|g| 100.0 * (g.1 - g.0) / g.1)
         }),
         col("gt_p_value", &c, |x| x.gt.map(|g| g.2.p)),
+        col("gt_view_final_mean", &c, |x| x.gt_view.map(|g| g.0)),
+        col("gt_view_baseline_final_mean", &c, |x| {
+            x.gt_view.map(|g| g.1)
+        }),
+        col("gt_view_reduction_pct", &c, |x| {
+            x.gt_view.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("gt_view_p_value", &c, |x| x.gt_view.map(|g| g.2.p)),
     ])
 }
 

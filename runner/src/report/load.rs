@@ -67,6 +67,9 @@ pub struct Comparison {
     pub p_method: Option<String>,
     /// By the world's ground truth: reduction in % and p-value.
     pub gt: Option<(f64, f64)>,
+    /// The same over the masks perception used (`gt_view_score`); `None` also for runs
+    /// written before that column existed.
+    pub gt_view: Option<(f64, f64)>,
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
@@ -221,6 +224,12 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .collect();
         let gt_red = f64s(&comparison, "gt_reduction_pct")?;
         let gt_p = f64s(&comparison, "gt_p_value")?;
+        let optional =
+            |name: &str| f64s(&comparison, name).unwrap_or_else(|_| vec![None; method.len()]);
+        let (gt_view_red, gt_view_p) = (
+            optional("gt_view_reduction_pct"),
+            optional("gt_view_p_value"),
+        );
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -232,6 +241,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 p: p[i],
                 p_method: pm[i].clone(),
                 gt: gt_red[i].zip(gt_p[i]),
+                gt_view: gt_view_red[i].zip(gt_view_p[i]),
             })
             .collect())
     })()

@@ -87,6 +87,7 @@ fn comparison_table(runs: &[Run]) -> Table {
             "Mann–Whitney U",
             "p (two-sided)",
             "ground truth: reduction, p",
+            "ground truth over the perceived masks: reduction, p",
         ],
         rows: runs
             .iter()
@@ -103,14 +104,19 @@ fn comparison_table(runs: &[Run]) -> Table {
                             (Some(p), Some(m)) => format!("{} ({m})", p_value(p)),
                             _ => "–".into(),
                         },
-                        c.gt.map_or("–".into(), |(r, p)| {
-                            format!("{r:.1} %, p = {}", p_value(p))
-                        }),
+                        reduction_and_p(c.gt),
+                        reduction_and_p(c.gt_view),
                     ]
                 })
             })
             .collect(),
     }
+}
+
+fn reduction_and_p(v: Option<(f64, f64)>) -> String {
+    v.map_or("–".into(), |(r, p)| {
+        format!("{r:.1} %, p = {}", p_value(p))
+    })
 }
 
 /// One sentence per comparison, saying what it means at the 5 % level.
@@ -132,14 +138,23 @@ fn verdict(c: &Comparison) -> String {
         num(c.difference),
         p_value(p)
     );
-    if let Some((r, p)) = c.gt {
-        let _ = write!(
-            text,
-            " By the world's ground truth it ends {:.1} % {} (p = {}).",
-            r.abs(),
-            if r > 0.0 { "lower" } else { "higher" },
-            p_value(p)
-        );
+    let by_truth = [
+        ("By the world's ground truth it ends", c.gt),
+        (
+            "With the true angles over the masks perception used it ends",
+            c.gt_view,
+        ),
+    ];
+    for (lead, v) in by_truth {
+        if let Some((r, p)) = v {
+            let _ = write!(
+                text,
+                " {lead} {:.1} % {} (p = {}).",
+                r.abs(),
+                if r > 0.0 { "lower" } else { "higher" },
+                p_value(p)
+            );
+        }
     }
     text
 }
