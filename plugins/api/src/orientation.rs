@@ -101,42 +101,40 @@ fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     g.iter().map(|v| (v / sum) as f32).collect()
 }
 
-/// Separable convolution with zeros outside the grid, evaluated where it can be non-zero
-/// for a grid that is zero outside `window` = [x0, x1) × [y0, y1), and read only there.
+/// Separable convolution with zeros outside the grid, for a grid that is zero outside
+/// `window` = [x0, x1) × [y0, y1), evaluated only there (where it is read).
 fn blur(grid: &Grid<f32>, kernel: &[f32], window: (usize, usize, usize, usize)) -> Grid<f32> {
     let (w, h) = (grid.width(), grid.height());
-    let r = kernel.len() / 2;
-    let (x0, y0, x1, y1) = window;
-    let src = grid.data();
-    // across: only the window's columns matter later, on its rows widened by the radius
-    let (ry0, ry1) = (y0.saturating_sub(r), (y1 + r).min(h));
-    let mut across = vec![0.0f32; w * h];
-    for y in ry0..ry1 {
-        for x in x0..x1 {
-            let mut acc = 0.0f32;
-            for (k, g) in kernel.iter().enumerate() {
-                let sx = (x + k) as i64 - r as i64;
-                if sx >= 0 && (sx as usize) < w {
-                    acc += g * src[y * w + sx as usize];
-                }
-            }
-            across[y * w + x] = acc;
-        }
-    }
+    let across = convolve_1d(grid.data(), w, h, kernel, window, (1, 0));
+    let down = convolve_1d(&across, w, h, kernel, window, (0, 1));
+    Grid::from_vec(w, h, down).expect("same size")
+}
+
+/// One 1D pass along `(dx, dy)` over `window` of a row-major `w × h` plane; zero elsewhere.
+fn convolve_1d(
+    src: &[f32],
+    w: usize,
+    h: usize,
+    kernel: &[f32],
+    (x0, y0, x1, y1): (usize, usize, usize, usize),
+    (dx, dy): (i64, i64),
+) -> Vec<f32> {
+    let r = (kernel.len() / 2) as i64;
     let mut out = vec![0.0f32; w * h];
     for y in y0..y1 {
         for x in x0..x1 {
             let mut acc = 0.0f32;
             for (k, g) in kernel.iter().enumerate() {
-                let sy = (y + k) as i64 - r as i64;
-                if sy >= 0 && (sy as usize) < h {
-                    acc += g * across[sy as usize * w + x];
+                let o = k as i64 - r;
+                let (sx, sy) = (x as i64 + o * dx, y as i64 + o * dy);
+                if sx >= 0 && sy >= 0 && (sx as usize) < w && (sy as usize) < h {
+                    acc += g * src[sy as usize * w + sx as usize];
                 }
             }
             out[y * w + x] = acc;
         }
     }
-    Grid::from_vec(w, h, out).expect("same size")
+    out
 }
 
 /// `a` reduced into [0, period).
