@@ -4,8 +4,9 @@
 //! field's sign is chosen by continuity with the previous step; a directed field's sign is
 //! its own (root → tip). Integration stops outside the mask, at low confidence, at a sharp
 //! turn, or at the maximum length; the strand is returned root first, resampled at even
-//! arc length. With a per-pixel root map from the world, a jump in the map ends the strand at
-//! its own root rather than on hair lying over it.
+//! arc length. With a per-pixel root map from the world, the root is the end the map falls
+//! toward (each small step along the trace votes; steps onto another strand do not), and a
+//! jump in the map ends the strand at its own root rather than on hair lying over it.
 
 use crate::grid::Mask;
 use crate::observation::RootHint;
@@ -184,12 +185,18 @@ impl OrientationField {
         let (root_sign, mut along, mut against) = if self.directed {
             // the field points root → tip, so marching against it reaches the root
             (-1.0, None, None)
-        } else if let RootHint::Map(_) = hint {
-            // a root map is compared a few steps from the seed, on the seed's own strand
-            let probe = (ROOT_MAP_PROBE_STEPS + 1) as f64 * params.step_px;
-            let rootward_along =
-                hint.is_rootward(&end(&march(1.0, probe)), &end(&march(-1.0, probe)));
-            (if rootward_along { 1.0 } else { -1.0 }, None, None)
+        } else if let RootHint::Map(map) = hint {
+            // the map falls toward the root along one strand, but the trace crosses strands
+            // lying over each other, whose values are unrelated: each small step votes, jumps
+            // do not, and without a majority the ends decide as for geometric hints
+            let (a, b) = (march(1.0, full), march(-1.0, full));
+            let votes = root_map_votes(map, seed, &a) - root_map_votes(map, seed, &b);
+            let rootward_along = match votes.cmp(&0) {
+                std::cmp::Ordering::Less => true,
+                std::cmp::Ordering::Greater => false,
+                std::cmp::Ordering::Equal => hint.is_rootward(&end(&a), &end(&b)),
+            };
+            (if rootward_along { 1.0 } else { -1.0 }, Some(a), Some(b))
         } else {
             // geometric hints compare the ends, where the difference is largest
             let (a, b) = (march(1.0, full), march(-1.0, full));
@@ -321,8 +328,34 @@ impl OrientationField {
     }
 }
 
-/// Steps from the seed at which the two halves are compared under a root map.
-const ROOT_MAP_PROBE_STEPS: usize = 4;
+/// A step whose root-map change exceeds this many times the half's median change has
+/// crossed onto another strand, and does not vote.
+const ROOT_MAP_STEP_FACTOR: f32 = 3.0;
+
+/// Along `half` (marched from `seed`): the steps where the root map rises minus those where
+/// it falls, counting only steps on one strand (no larger than a few median steps).
+fn root_map_votes(map: &crate::grid::Grid<f32>, seed: Vec2, half: &[Vec2]) -> i64 {
+    let value = |p: Vec2| map.at(p).copied().filter(|v| v.is_finite());
+    let changes: Vec<f32> = std::iter::once(seed)
+        .chain(half.iter().copied())
+        .map(value)
+        .collect::<Vec<_>>()
+        .windows(2)
+        .filter_map(|w| Some(w[1]? - w[0]?))
+        .collect();
+    let mut sizes: Vec<f32> = changes.iter().map(|c| c.abs()).collect();
+    if sizes.is_empty() {
+        return 0;
+    }
+    let mid = sizes.len() / 2;
+    let median = *sizes.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let limit = ROOT_MAP_STEP_FACTOR * median;
+    changes
+        .iter()
+        .filter(|c| c.abs() <= limit && **c != 0.0)
+        .map(|c| if *c > 0.0 { 1 } else { -1 })
+        .sum()
+}
 
 /// A rise of the root map this many times the mean step change is a jump onto another strand.
 const ROOT_JUMP_FACTOR: f32 = 5.0;
@@ -453,6 +486,33 @@ mod tests {
             .trace(Vec2::new(30.0, 80.0), &mask, &p, &RootHint::Up)
             .unwrap();
         assert!(s.root().unwrap().y < 3.0);
+    }
+
+    #[test]
+    fn a_root_map_decides_the_root_by_the_steps_along_the_strand_not_one_probe() {
+        let f = field(64, 100, false, |_, _| PI / 2.0);
+        let mask = Grid::new(64, 100, true);
+        // arc length from a root at the top, except a strand lying across rows 86..=93 just
+        // below the seed whose own values are near its root (small): one probe ten pixels
+        // down would land on it and call "down" rootward
+        let arc = Grid::from_fn(64, 100, |_, y| {
+            if (86..=93).contains(&y) {
+                1.0 + (y - 86) as f32 * 0.1
+            } else {
+                y as f32
+            }
+        });
+        let s = f
+            .trace(
+                Vec2::new(30.0, 80.0),
+                &mask,
+                &TraceParams::default(),
+                &RootHint::Map(arc),
+            )
+            .unwrap();
+        let (root, tip) = (s.root().unwrap(), s.tip().unwrap());
+        assert!(root.y < 3.0, "root {root}");
+        assert!(tip.y > 96.0, "tip {tip}");
     }
 
     #[test]
