@@ -238,6 +238,7 @@ pub struct SelectionInput<'a> {
     pub difference: &'a DifferenceMap,
     /// Current strands near differences, most significant region first.
     pub candidates: &'a [CurrentStrand],
+    /// Where the aligned target's strands have their roots (target strands are traced with it).
     pub root_hint: &'a RootHint,
     /// How many target paths are wanted, best first: `strokes_per_iteration` plus spares the
     /// planner tries in order when a stroke cannot be combed.

@@ -225,7 +225,10 @@ pub struct PlanInput<'a> {
     pub target: &'a OrientationField,
     pub target_mask: &'a Mask,
     pub difference: &'a DifferenceMap,
+    /// Where the current strands have their roots.
     pub root_hint: &'a RootHint,
+    /// Where the aligned target's strands have their roots (what the selector traces with).
+    pub target_root_hint: &'a RootHint,
     /// This iteration's seed.
     pub seed: u64,
 }
@@ -293,7 +296,7 @@ pub fn plan_avoiding(
         target_mask: input.target_mask,
         difference: input.difference,
         candidates: &candidates,
-        root_hint: input.root_hint,
+        root_hint: input.target_root_hint,
         count: cfg.strokes_per_iteration + cfg.spare_selections,
         seed: derive_seed(input.seed, "plan/select"),
         trace: &cfg.trace,
@@ -565,6 +568,7 @@ mod tests {
             target_mask: &f.mask,
             difference: &f.difference,
             root_hint: &f.hint,
+            target_root_hint: &f.hint,
             seed: 3,
         }
     }

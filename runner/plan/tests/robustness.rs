@@ -89,6 +89,7 @@ fn random_inputs_never_panic() {
             target_mask: &target_mask,
             difference: &difference,
             root_hint: &hint,
+            target_root_hint: &hint,
             seed: case,
         };
         let mut selectors: Vec<Box<dyn StrandSelector>> = vec![

@@ -24,6 +24,7 @@ pub fn plan(
         target_mask: &seen.target_mask,
         difference: &seen.difference,
         root_hint: &current.root_hint,
+        target_root_hint: &seen.target_root_hint,
         seed,
     };
     let keep_out = match (&current.landmarks, settings.safety.face_keep_out) {

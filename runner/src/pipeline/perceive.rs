@@ -4,7 +4,7 @@
 use crate::config::PerceptionConfig;
 use hairloop_api::{
     Aligner, DifferenceMap, Mask, Observation, OrientationExtractor, OrientationField, RgbImage,
-    Segmenter, Similarity, StageError,
+    RootHint, Segmenter, Similarity, StageError,
 };
 
 /// The three swappable perception stages of one method.
@@ -23,6 +23,9 @@ pub struct Perceived {
     pub aligned_rgb: RgbImage,
     pub target_mask: Mask,
     pub target_field: OrientationField,
+    /// Where the target's strands have their roots, in the current frame (the target's own
+    /// hint carried through the alignment).
+    pub target_root_hint: RootHint,
     pub difference: DifferenceMap,
     pub alignment: Similarity,
 }
@@ -33,7 +36,7 @@ pub struct Target {
     /// Segmentation of the target in its own frame (before warping and erosion).
     raw_mask: Mask,
     /// The last alignment and what it produced, reused while the alignment is unchanged.
-    cached: Option<(Similarity, RgbImage, Mask, OrientationField)>,
+    cached: Option<(Similarity, RgbImage, Mask, OrientationField, RootHint)>,
 }
 
 impl Target {
@@ -105,9 +108,11 @@ pub fn perceive(
             .erode(cfg.erosion as usize);
         let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
         check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
-        target.cached = Some((alignment, aligned_rgb, aligned_mask, field));
+        let hint = aligned_root_hint(&target.observation.root_hint, &alignment, w, h);
+        target.cached = Some((alignment, aligned_rgb, aligned_mask, field, hint));
     }
-    let (_, aligned_rgb, target_mask, target_field) = target.cached.clone().expect("filled above");
+    let (_, aligned_rgb, target_mask, target_field, target_root_hint) =
+        target.cached.clone().expect("filled above");
     let difference = DifferenceMap::compute(
         &current_field,
         &current_mask,
@@ -121,9 +126,26 @@ pub fn perceive(
         aligned_rgb,
         target_mask,
         target_field,
+        target_root_hint,
         difference,
         alignment,
     })
+}
+
+/// `hint` (in the target's frame) carried into the current frame by `alignment`: a root map is
+/// warped (nearest value: values of neighbouring strands must not blend), a point moved; "up"
+/// stays up (alignments are close to upright).
+fn aligned_root_hint(hint: &RootHint, alignment: &Similarity, w: usize, h: usize) -> RootHint {
+    match hint {
+        RootHint::Up => RootHint::Up,
+        RootHint::Toward(c) => {
+            let p = alignment.transform_point(&hairloop_api::nalgebra::Point2::from(*c));
+            RootHint::Toward(p.coords)
+        }
+        RootHint::Map(map) => RootHint::Map(map.warp(alignment, w, h, f32::NAN, |m, x, y| {
+            m.at(hairloop_api::Vec2::new(x, y)).copied()
+        })),
+    }
 }
 
 /// The remaining difference by the simulator's ground truth (no alignment, no perception),
@@ -166,4 +188,41 @@ fn true_fields(
     } else {
         (gt.orientation.undirected(), target.orientation.undirected())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hairloop_api::{nalgebra, Grid, Vec2};
+
+    #[test]
+    fn the_targets_root_hint_follows_the_alignment() {
+        let shift = Similarity::new(nalgebra::Vector2::new(3.0, 1.0), 0.0, 1.0);
+        // a root map with one known value moves with the target image; nothing is blended
+        let map = Grid::from_fn(8, 8, |x, y| if (x, y) == (2, 3) { 5.0 } else { 1.0 });
+        let RootHint::Map(moved) = aligned_root_hint(&RootHint::Map(map), &shift, 8, 8) else {
+            panic!("a map stays a map");
+        };
+        assert_eq!(*moved.get(5, 4), 5.0);
+        assert_eq!(*moved.get(4, 3), 1.0);
+        assert!(
+            moved.get(0, 0).is_nan(),
+            "outside the target image: unknown"
+        );
+        assert!(moved
+            .data()
+            .iter()
+            .all(|v| v.is_nan() || *v == 1.0 || *v == 5.0));
+        // a point moves; up stays up
+        let RootHint::Toward(c) =
+            aligned_root_hint(&RootHint::Toward(Vec2::new(1.0, 2.0)), &shift, 8, 8)
+        else {
+            panic!("a point stays a point");
+        };
+        assert_eq!(c, Vec2::new(4.0, 3.0));
+        assert!(matches!(
+            aligned_root_hint(&RootHint::Up, &shift, 8, 8),
+            RootHint::Up
+        ));
+    }
 }

@@ -21,6 +21,8 @@ pub struct SimFrame {
     pub target_hair: Mask,
     pub difference: DifferenceMap,
     pub root_hint: RootHint,
+    /// The target truth carries no root map: its strands are rooted upward.
+    pub target_root_hint: RootHint,
     /// The face below the brows, 8 px margin.
     pub keep_out: Mask,
 }
@@ -55,6 +57,7 @@ impl SimFrame {
         .unwrap();
         SimFrame {
             root_hint: observation.root_hint.clone(),
+            target_root_hint: RootHint::Up,
             keep_out,
             current_hair: truth.hair_mask.clone(),
             observation,
@@ -75,6 +78,7 @@ impl SimFrame {
             target_mask: &self.target_hair,
             difference: &self.difference,
             root_hint: &self.root_hint,
+            target_root_hint: &self.target_root_hint,
             seed,
         }
     }
