@@ -2,9 +2,7 @@
 
 use crate::config::{Experiment, MethodConfig};
 use crate::pipeline::act;
-use crate::pipeline::perceive::{
-    ground_truth_in_view, ground_truth_score, perceive, PerceptionStages, Target,
-};
+use crate::pipeline::perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
@@ -230,14 +228,15 @@ fn run_iterations(
         )
         .map_err(fail("perception"))?;
         timing.perceive_ms = ms(t);
+        let (gt_score, gt_view_score) = ground_truth_scores(&current, &seen, &exp.file.perception);
         let mut record = IterationRecord {
             method: method.name.clone(),
             trial: job.trial,
             iteration: i,
             seed,
             score: seen.difference.score,
-            gt_score: ground_truth_score(&current, seen.difference.directed, &exp.file.perception),
-            gt_view_score: ground_truth_in_view(&current, &seen, &exp.file.perception),
+            gt_score,
+            gt_view_score,
             directed: seen.difference.directed,
             mask_px: seen.current_mask.count() as u64,
             mismatched_px: seen.difference.mismatched as u64,

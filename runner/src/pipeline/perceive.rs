@@ -36,7 +36,7 @@ pub struct Target {
     /// Segmentation of the target in its own frame (before warping and erosion).
     raw_mask: Mask,
     /// The last alignment and what it produced, reused while the alignment is unchanged.
-    cached: Option<(Similarity, RgbImage, Mask, OrientationField, RootHint)>,
+    cached: Option<Aligned>,
 }
 
 impl Target {
@@ -52,6 +52,17 @@ impl Target {
             cached: None,
         })
     }
+}
+
+/// The target carried into the current frame by one alignment.
+#[derive(Clone)]
+struct Aligned {
+    alignment: Similarity,
+    rgb: RgbImage,
+    /// Eroded.
+    mask: Mask,
+    field: OrientationField,
+    root_hint: RootHint,
 }
 
 fn check_size<T, U>(
@@ -92,7 +103,7 @@ pub fn perceive(
     )?;
 
     let alignment = stages.aligner.align(&target.observation, current)?;
-    let reuse = matches!(&target.cached, Some((a, rgb, ..)) if *a == alignment && rgb.width() == w && rgb.height() == h);
+    let reuse = matches!(&target.cached, Some(c) if c.alignment == alignment && c.rgb.width() == w && c.rgb.height() == h);
     if !reuse {
         let aligned_rgb = target
             .observation
@@ -108,25 +119,30 @@ pub fn perceive(
             .erode(cfg.erosion as usize);
         let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
         check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
-        let hint = aligned_root_hint(&target.observation.root_hint, &alignment, w, h);
-        target.cached = Some((alignment, aligned_rgb, aligned_mask, field, hint));
+        let root_hint = aligned_root_hint(&target.observation.root_hint, &alignment, w, h);
+        target.cached = Some(Aligned {
+            alignment,
+            rgb: aligned_rgb,
+            mask: aligned_mask,
+            field,
+            root_hint,
+        });
     }
-    let (_, aligned_rgb, target_mask, target_field, target_root_hint) =
-        target.cached.clone().expect("filled above");
+    let aligned = target.cached.clone().expect("filled above");
     let difference = DifferenceMap::compute(
         &current_field,
         &current_mask,
-        &target_field,
-        &target_mask,
+        &aligned.field,
+        &aligned.mask,
         cfg.mismatch,
     );
     Ok(Perceived {
         current_mask,
         current_field,
-        aligned_rgb,
-        target_mask,
-        target_field,
-        target_root_hint,
+        aligned_rgb: aligned.rgb,
+        target_mask: aligned.mask,
+        target_field: aligned.field,
+        target_root_hint: aligned.root_hint,
         difference,
         alignment,
     })
@@ -148,46 +164,34 @@ fn aligned_root_hint(hint: &RootHint, alignment: &Similarity, w: usize, h: usize
     }
 }
 
-/// The remaining difference by the simulator's ground truth (no alignment, no perception),
-/// compared the way perception compares (undirected unless perception is directed).
-pub fn ground_truth_score(
-    current: &Observation,
-    directed: bool,
-    cfg: &PerceptionConfig,
-) -> Option<f64> {
-    let gt = current.ground_truth.as_ref()?;
-    let target = gt.target.as_ref()?;
-    let (a, b) = true_fields(current, directed)?;
-    Some(DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch).score)
-}
-
-/// The ground truth's angles compared over the masks perception used (`seen`): the score
-/// perfect orientation perception would give. The world's target truth is in the current
-/// camera frame, as the aligned target is.
-pub fn ground_truth_in_view(
+/// The remaining difference by the simulator's ground truth, compared the way perception
+/// compares (undirected unless perception was directed), twice: over the world's own hair
+/// masks (no alignment, no perception: `gt_score`) and over the masks perception used
+/// (`seen`: the score perfect orientation perception would give, `gt_view_score`). The
+/// world's target truth is in the current camera frame, as the aligned target is. `None`s
+/// without ground truth.
+pub fn ground_truth_scores(
     current: &Observation,
     seen: &Perceived,
     cfg: &PerceptionConfig,
-) -> Option<f64> {
-    let (a, b) = true_fields(current, seen.difference.directed)?;
-    if !(a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask)) {
-        return None;
-    }
-    Some(DifferenceMap::compute(&a, &seen.current_mask, &b, &seen.target_mask, cfg.mismatch).score)
-}
-
-/// The current and target ground-truth fields, folded to undirected unless `directed`.
-fn true_fields(
-    current: &Observation,
-    directed: bool,
-) -> Option<(OrientationField, OrientationField)> {
-    let gt = current.ground_truth.as_ref()?;
-    let target = gt.target.as_ref()?;
-    Some(if directed {
+) -> (Option<f64>, Option<f64>) {
+    let Some(gt) = current.ground_truth.as_ref() else {
+        return (None, None);
+    };
+    let Some(target) = gt.target.as_ref() else {
+        return (None, None);
+    };
+    let (a, b) = if seen.difference.directed {
         (gt.orientation.clone(), target.orientation.clone())
     } else {
         (gt.orientation.undirected(), target.orientation.undirected())
-    })
+    };
+    let score = |current_mask: &Mask, target_mask: &Mask| {
+        DifferenceMap::compute(&a, current_mask, &b, target_mask, cfg.mismatch).score
+    };
+    let in_view = (a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask))
+        .then(|| score(&seen.current_mask, &seen.target_mask));
+    (Some(score(&gt.hair_mask, &target.hair_mask)), in_view)
 }
 
 #[cfg(test)]
