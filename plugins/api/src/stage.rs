@@ -230,9 +230,12 @@ pub struct CurrentStrand {
 /// Everything a strand selector sees in one iteration.
 #[derive(Clone, Copy, Debug)]
 pub struct SelectionInput<'a> {
+    /// The current field strands are traced on (averaged when `[planning] trace_smoothing`
+    /// is set; the difference map is always the perceived one).
     pub current: &'a OrientationField,
     pub current_mask: &'a Mask,
-    /// The aligned target's field and mask, in the current frame.
+    /// The aligned target's field (as `current`, the one strands are traced on) and mask, in
+    /// the current frame.
     pub target: &'a OrientationField,
     pub target_mask: &'a Mask,
     pub difference: &'a DifferenceMap,

@@ -49,6 +49,10 @@ pub struct PlanningConfig {
     /// Strokes shorter than this (after any cut at the keep-out zone) are dropped, pixels.
     /// Default 10.
     pub min_stroke_length_px: f64,
+    /// Gaussian sigma, pixels, of a confidence-weighted averaging of both orientation fields
+    /// before strands are traced on them (0 = trace on the fields as perceived). Only tracing
+    /// sees the averaged fields; the difference map and the score do not. Default 0.
+    pub trace_smoothing: f64,
     /// Strand tracing (`[planning.trace]`).
     pub trace: TraceParams,
 }
@@ -66,6 +70,7 @@ impl Default for PlanningConfig {
             bezier_degree: 5,
             stroke_spacing_px: 2.0,
             min_stroke_length_px: 10.0,
+            trace_smoothing: 0.0,
             trace: TraceParams::default(),
         }
     }
@@ -150,6 +155,12 @@ impl PlanningConfig {
             self.min_stroke_length_px,
             "0 to 10000 pixels",
         )?;
+        check(
+            "trace_smoothing",
+            (0.0..=50.0).contains(&self.trace_smoothing),
+            self.trace_smoothing,
+            "0 to 50 pixels",
+        )?;
         self.trace.validate().map_err(|e| match e {
             StageError::Options { key, message } => StageError::Options {
                 key: format!("trace.{key}"),
@@ -203,6 +214,11 @@ impl PlanningConfig {
                 "min_stroke_length_px",
                 "10.0",
                 "strokes shorter than this (after any keep-out cut) are dropped, pixels",
+            ),
+            OptionDoc::new(
+                "trace_smoothing",
+                "0.0",
+                "Gaussian sigma, px, of the averaging of both fields strands are traced on (0 = none; the score is unaffected)",
             ),
         ];
         docs.extend(TraceParams::option_docs().into_iter().map(|d| OptionDoc {
@@ -288,11 +304,27 @@ pub fn plan_avoiding(
     if regions.is_empty() {
         return Ok(Plan::default());
     }
-    let candidates = trace_candidates(input, &regions, cfg);
+    // a noisy per-pixel field ends traces within a few steps (low confidence, sharp turns);
+    // averaged fields let strands run to their roots
+    let smoothed = (cfg.trace_smoothing > 0.0).then(|| {
+        (
+            input
+                .current
+                .smoothed(input.current_mask, cfg.trace_smoothing),
+            input
+                .target
+                .smoothed(input.target_mask, cfg.trace_smoothing),
+        )
+    });
+    let (current, target) = match &smoothed {
+        Some((c, t)) => (c, t),
+        None => (input.current, input.target),
+    };
+    let candidates = trace_candidates(input, current, &regions, cfg);
     let selection_input = SelectionInput {
-        current: input.current,
+        current,
         current_mask: input.current_mask,
-        target: input.target,
+        target,
         target_mask: input.target_mask,
         difference: input.difference,
         candidates: &candidates,
@@ -437,10 +469,11 @@ fn check_sizes(input: &PlanInput<'_>, keep_out: Option<&Mask>) -> Result<(), Sta
     Ok(())
 }
 
-/// Current strands through each region: seeded at its strongest pixel, then at random pixels
-/// of it; within a region, the strand crossing the most difference first.
+/// Current strands through each region, traced on `field`: seeded at its strongest pixel, then
+/// at random pixels of it; within a region, the strand crossing the most difference first.
 fn trace_candidates(
     input: &PlanInput<'_>,
+    field: &OrientationField,
     regions: &[Region],
     cfg: &PlanningConfig,
 ) -> Vec<CurrentStrand> {
@@ -466,10 +499,7 @@ fn trace_candidates(
                 region.pixels[rng.gen_range(0..region.pixels.len())]
             };
             let seed = Vec2::new((i % w) as f64, (i / w) as f64);
-            let Some(strand) =
-                input
-                    .current
-                    .trace(seed, input.current_mask, &cfg.trace, input.root_hint)
+            let Some(strand) = field.trace(seed, input.current_mask, &cfg.trace, input.root_hint)
             else {
                 continue;
             };
@@ -715,6 +745,72 @@ mod tests {
         assert!(face_keep_out(&Landmarks::default(), 100, 100, 5.0).is_none());
     }
 
+    /// A selector that keeps what it was shown: the target field's angles and the candidates.
+    #[derive(Default)]
+    struct Seen {
+        target_angles: Vec<f32>,
+        candidates: Vec<CurrentStrand>,
+    }
+    impl StrandSelector for Seen {
+        fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+            self.target_angles = input.target.angle.data().to_vec();
+            self.candidates = input.candidates.to_vec();
+            Ok(Vec::new())
+        }
+    }
+
+    #[test]
+    fn trace_smoothing_lets_strands_cross_a_noisy_field_and_leaves_the_difference_alone() {
+        let mut f = frame();
+        // the block's horizontal hair with ±0.4 rad alternating in 4 × 4 pixel cells: crossing
+        // into the next cell turns by more than max_turn_rad (0.6), so raw traces end there
+        let noisy =
+            |x: usize, y: usize, a: f32| a + if (x / 4 + y / 4) % 2 == 0 { 0.4 } else { -0.4 };
+        let block = |x: usize, y: usize| (30..70).contains(&x) && (20..60).contains(&y);
+        f.current.angle = Grid::from_fn(120, 100, |x, y| {
+            noisy(x, y, if block(x, y) { 0.0 } else { PI / 2.0 })
+        });
+        f.target.angle = Grid::from_fn(120, 100, |x, y| noisy(x, y, PI / 2.0));
+        f.difference =
+            DifferenceMap::compute(&f.current, &f.mask, &f.target, &f.mask, MismatchRule::Max);
+        let longest =
+            |c: &[CurrentStrand]| c.iter().map(|c| c.strand.length()).fold(0.0f64, f64::max);
+        let mut raw = Seen::default();
+        let p_raw = plan(&input(&f), &mut raw, &PlanningConfig::default()).unwrap();
+        let cfg = PlanningConfig {
+            trace_smoothing: 4.0,
+            ..PlanningConfig::default()
+        };
+        let mut smooth = Seen::default();
+        let p_smooth = plan(&input(&f), &mut smooth, &cfg).unwrap();
+        // the regions come from the perceived difference map either way
+        assert_eq!(p_raw.regions, p_smooth.regions);
+        assert_eq!(p_smooth.regions.len(), 1);
+        assert!(
+            longest(&raw.candidates) < 12.0,
+            "{}",
+            longest(&raw.candidates)
+        );
+        // averaged, the block is horizontal again and strands run across it (40 px)
+        assert!(
+            longest(&smooth.candidates) > 36.0,
+            "{}",
+            longest(&smooth.candidates)
+        );
+        // the selector traces target strands on the averaged target field too
+        let spread = |a: &[f32]| {
+            a.iter()
+                .map(|v| (v - PI / 2.0).abs())
+                .fold(0.0f32, f32::max)
+        };
+        assert!(spread(&raw.target_angles) > 0.39);
+        assert!(
+            spread(&smooth.target_angles) < 0.15,
+            "{}",
+            spread(&smooth.target_angles)
+        );
+    }
+
     #[test]
     fn no_significant_difference_plans_nothing() {
         let mut f = frame();
@@ -775,6 +871,7 @@ mod tests {
             ("strokes_per_iteration = 0", "strokes_per_iteration"),
             ("comb_length_px = -1.0", "comb_length_px"),
             ("bezier_degree = 40", "bezier_degree"),
+            ("trace_smoothing = -1.0", "trace_smoothing"),
             ("[trace]\nmin_confidence = 2.0", "trace.min_confidence"),
         ];
         for (text, want) in cases {
