@@ -764,8 +764,13 @@ mod tests {
         let mut f = frame();
         // the block's horizontal hair with ±0.4 rad alternating in 4 × 4 pixel cells: crossing
         // into the next cell turns by more than max_turn_rad (0.6), so raw traces end there
-        let noisy =
-            |x: usize, y: usize, a: f32| a + if (x / 4 + y / 4) % 2 == 0 { 0.4 } else { -0.4 };
+        let noisy = |x: usize, y: usize, a: f32| {
+            a + if (x / 4 + y / 4).is_multiple_of(2) {
+                0.4
+            } else {
+                -0.4
+            }
+        };
         let block = |x: usize, y: usize| (30..70).contains(&x) && (20..60).contains(&y);
         f.current.angle = Grid::from_fn(120, 100, |x, y| {
             noisy(x, y, if block(x, y) { 0.0 } else { PI / 2.0 })
