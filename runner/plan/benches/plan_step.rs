@@ -83,6 +83,16 @@ fn bench_frame(erosion: usize) {
         let mut random = hairloop_random::RandomSelector::new(Default::default());
         measure("random", &frame, &mut random, &cfg);
     }
+    // the experiments' setting: both fields averaged before tracing
+    let cfg = PlanningConfig {
+        trace_smoothing: 3.0,
+        ..PlanningConfig::default()
+    };
+    println!("trace_smoothing {} px:", cfg.trace_smoothing);
+    let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
+    measure("root-centric", &frame, &mut rc, &cfg);
+    let mut random = hairloop_random::RandomSelector::new(Default::default());
+    measure("random", &frame, &mut random, &cfg);
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
     let p = plan_avoiding(&frame.input(0), Some(&frame.keep_out), &mut rc, &cfg).expect("planning");
