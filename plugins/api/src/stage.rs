@@ -243,8 +243,10 @@ pub struct SelectionInput<'a> {
     pub candidates: &'a [CurrentStrand],
     /// Where the aligned target's strands have their roots (target strands are traced with it).
     pub root_hint: &'a RootHint,
-    /// How many target paths are wanted, best first: `strokes_per_iteration` plus spares the
-    /// planner tries in order when a stroke cannot be combed.
+    /// How many target paths are wanted, best first: `strokes_per_iteration`, or, when one of
+    /// those could not be combed, that plus the spares the planner then tries in order. The
+    /// answer to a larger count must begin with the answer to a smaller one (the planner asks
+    /// again and continues where the first answer ended).
     pub count: usize,
     /// This iteration's seed.
     pub seed: u64,

@@ -321,7 +321,11 @@ pub fn plan_avoiding(
         None => (input.current, input.target),
     };
     let candidates = trace_candidates(input, current, &regions, cfg);
-    let selection_input = SelectionInput {
+    // the selector is asked for the strokes first, and for the spares only when a stroke is
+    // dropped: most iterations need none and a root-centric selection costs milliseconds.
+    // Selectors answer a larger count with the same first selections, so the second answer
+    // continues the first.
+    let mut selection_input = SelectionInput {
         current,
         current_mask: input.current_mask,
         target,
@@ -329,12 +333,12 @@ pub fn plan_avoiding(
         difference: input.difference,
         candidates: &candidates,
         root_hint: input.target_root_hint,
-        count: cfg.strokes_per_iteration + cfg.spare_selections,
+        count: cfg.strokes_per_iteration,
         seed: derive_seed(input.seed, "plan/select"),
         trace: &cfg.trace,
     };
     let mut selections = selector.select(&selection_input)?;
-    let mut strokes = Vec::with_capacity(selections.len());
+    let mut strokes = Vec::with_capacity(cfg.strokes_per_iteration);
     let mut dropped = 0;
     let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
     let outside_keep_out = |p: Vec2| !in_mask(keep_out, p);
@@ -344,11 +348,21 @@ pub fn plan_avoiding(
             && (in_mask(Some(input.current_mask), p) || in_mask(Some(input.target_mask), p))
     };
     let mut tried = 0;
-    for (i, s) in selections.iter().enumerate() {
-        if strokes.len() == cfg.strokes_per_iteration {
-            break;
+    let mut asked_for_spares = false;
+    while strokes.len() < cfg.strokes_per_iteration {
+        if tried == selections.len() {
+            if asked_for_spares || cfg.spare_selections == 0 {
+                break;
+            }
+            asked_for_spares = true;
+            selection_input.count = cfg.strokes_per_iteration + cfg.spare_selections;
+            let more = selector.select(&selection_input)?;
+            selections.extend(more.into_iter().skip(tried));
+            continue;
         }
-        tried = i + 1;
+        let i = tried;
+        let s = &selections[i];
+        tried += 1;
         let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
         if !finite(&s.root) || !s.path.points.iter().all(finite) {
             return Err(StageError::runtime(format!(
@@ -365,8 +379,8 @@ pub fn plan_avoiding(
             dropped += 1; // a path without length cannot be combed
             continue;
         };
-        let smoothed = stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px);
-        let path = stroke::cut_at_first_forbidden(&smoothed, &outside_keep_out);
+        let curve = stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px);
+        let path = stroke::cut_at_first_forbidden(&curve, &outside_keep_out);
         if path.len() < 2 || Strand::new(path.clone()).length() < cfg.min_stroke_length_px {
             dropped += 1;
             continue;
