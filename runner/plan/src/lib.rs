@@ -711,6 +711,21 @@ mod tests {
         let tried: Vec<Vec2> = p.selections.iter().map(|s| s.root).collect();
         assert_eq!(tried, roots[..3]);
 
+        // when the first selection can be combed, the spares are never asked for
+        let mut combable = Listed {
+            roots: roots[2..].to_vec(),
+            asked: 0,
+        };
+        let p = plan_avoiding(
+            &input(&f),
+            Some(&keep_out),
+            &mut combable,
+            &PlanningConfig::default(),
+        )
+        .unwrap();
+        assert_eq!(combable.asked, 1);
+        assert_eq!((p.strokes.len(), p.dropped, p.selections.len()), (1, 0, 1));
+
         // without spares the iteration combs nothing
         let cfg = PlanningConfig {
             spare_selections: 0,
