@@ -174,20 +174,23 @@ selector = "random"
 "#,
     )
     .unwrap();
-    let scores = |erosion: &str| {
+    let records = |overrides: &[&str]| {
         let opts = RunOptions {
-            overrides: vec![hairloop::config::Override::parse(&format!(
-                "perception.erosion={erosion}"
-            ))
-            .unwrap()],
+            overrides: overrides
+                .iter()
+                .map(|o| hairloop::config::Override::parse(o).unwrap())
+                .collect(),
             out: Some(dir.path().to_path_buf()),
             resume: None,
             quiet: true,
         };
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-        let outcome = run(&file, &opts, &Registry::builtin(), cancel).unwrap();
-        outcome
+        run(&file, &opts, &Registry::builtin(), cancel)
+            .unwrap()
             .records
+    };
+    let scores = |erosion: &str| {
+        records(&[&format!("perception.erosion={erosion}")])
             .iter()
             .map(|r| (r.gt_score.unwrap(), r.gt_view_score.unwrap()))
             .collect::<Vec<_>>()
@@ -198,4 +201,12 @@ selector = "random"
     for (gt, view) in scores("15") {
         assert!((gt - view).abs() > 1e-3, "eroded view {view} vs raw {gt}");
     }
+    // perfect orientation perception: the perceived score is the ground truth in view
+    let truth = records(&["perception.truth_orientation=true"]);
+    assert_eq!(truth.len(), 2, "iteration 0 and the final state");
+    for r in &truth {
+        assert_eq!(r.score, r.gt_view_score.unwrap());
+    }
+    let gabor = records(&[]);
+    assert!((gabor[0].score - truth[0].score).abs() > 0.05);
 }

@@ -89,6 +89,12 @@ pub struct PerceptionConfig {
     /// Scoring of current-hair pixels where the aligned target has none.
     #[serde(default)]
     pub mismatch: MismatchRule,
+    /// Both orientation maps from the world's ground truth (undirected) instead of the
+    /// orientation extractor: perfect orientation perception, to tell the planner's share of
+    /// a result from the extractor's. Masks and alignment stay as perceived. Worlds without
+    /// ground truth refuse it.
+    #[serde(default)]
+    pub truth_orientation: bool,
 }
 
 impl Default for PerceptionConfig {
@@ -96,6 +102,7 @@ impl Default for PerceptionConfig {
         PerceptionConfig {
             erosion: defaults::erosion(),
             mismatch: MismatchRule::default(),
+            truth_orientation: false,
         }
     }
 }

@@ -94,13 +94,20 @@ pub fn perceive(
     let current_mask = stages.segmenter.segment(current)?;
     check_size("segmenter", &current_mask, &current.rgb)?;
     let current_mask = current_mask.erode(cfg.erosion as usize);
-    let current_field = stages.orientation.extract(&current.rgb, &current_mask)?;
-    check_size("orientation extractor", &current_field.angle, &current.rgb)?;
-    check_size(
-        "orientation extractor",
-        &current_field.confidence,
-        &current.rgb,
-    )?;
+    let truth = if cfg.truth_orientation {
+        Some(truth_fields(current)?)
+    } else {
+        None
+    };
+    let current_field = match &truth {
+        Some((field, _)) => field.clone(),
+        None => {
+            let field = stages.orientation.extract(&current.rgb, &current_mask)?;
+            check_size("orientation extractor", &field.angle, &current.rgb)?;
+            check_size("orientation extractor", &field.confidence, &current.rgb)?;
+            field
+        }
+    };
 
     let alignment = stages.aligner.align(&target.observation, current)?;
     let reuse = matches!(&target.cached, Some(c) if c.alignment == alignment && c.rgb.width() == w && c.rgb.height() == h);
@@ -128,7 +135,11 @@ pub fn perceive(
             root_hint,
         });
     }
-    let aligned = target.cached.clone().expect("filled above");
+    let mut aligned = target.cached.clone().expect("filled above");
+    if let Some((_, target_field)) = truth {
+        // the world's target truth is already in the current frame
+        aligned.field = target_field;
+    }
     let difference = DifferenceMap::compute(
         &current_field,
         &current_mask,
@@ -146,6 +157,25 @@ pub fn perceive(
         difference,
         alignment,
     })
+}
+
+/// The world's true orientation of the current hair and of the target style in the current
+/// frame, undirected as the paper's metric is (`perception.truth_orientation`).
+fn truth_fields(current: &Observation) -> Result<(OrientationField, OrientationField), StageError> {
+    let refused = |what: &str| {
+        StageError::input(format!(
+            "perception.truth_orientation: the world gives no {what} (world `sim` does)"
+        ))
+    };
+    let gt = current
+        .ground_truth
+        .as_ref()
+        .ok_or_else(|| refused("ground truth"))?;
+    let target = gt
+        .target
+        .as_ref()
+        .ok_or_else(|| refused("target ground truth"))?;
+    Ok((gt.orientation.undirected(), target.orientation.undirected()))
 }
 
 /// `hint` (in the target's frame) carried into the current frame by `alignment`: a root map is
@@ -228,5 +258,25 @@ mod tests {
             aligned_root_hint(&RootHint::Up, &shift, 8, 8),
             RootHint::Up
         ));
+    }
+
+    #[test]
+    fn truth_orientation_needs_the_worlds_ground_truth() {
+        let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
+        let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
+        let mut obs = hairloop_api::World::capture(&mut world).unwrap();
+        let (current, target) = truth_fields(&obs).unwrap();
+        assert!(!current.directed && !target.directed);
+        assert!(current.angle.same_size(&obs.rgb));
+        obs.ground_truth.as_mut().unwrap().target = None;
+        let message = |e: StageError| e.to_string();
+        let e = message(truth_fields(&obs).unwrap_err());
+        assert!(e.contains("perception.truth_orientation") && e.contains("target ground truth"));
+        obs.ground_truth = None;
+        let e = message(truth_fields(&obs).unwrap_err());
+        assert!(
+            e.contains("perception.truth_orientation") && e.contains("no ground truth"),
+            "{e}"
+        );
     }
 }
