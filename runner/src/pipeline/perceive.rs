@@ -94,19 +94,14 @@ pub fn perceive(
     let current_mask = stages.segmenter.segment(current)?;
     check_size("segmenter", &current_mask, &current.rgb)?;
     let current_mask = current_mask.erode(cfg.erosion as usize);
-    let truth = if cfg.truth_orientation {
-        Some(truth_fields(current)?)
+    let (current_field, truth_target_field) = if cfg.truth_orientation {
+        let (current_field, target_field) = truth_fields(current)?;
+        (current_field, Some(target_field))
     } else {
-        None
-    };
-    let current_field = match &truth {
-        Some((field, _)) => field.clone(),
-        None => {
-            let field = stages.orientation.extract(&current.rgb, &current_mask)?;
-            check_size("orientation extractor", &field.angle, &current.rgb)?;
-            check_size("orientation extractor", &field.confidence, &current.rgb)?;
-            field
-        }
+        let field = stages.orientation.extract(&current.rgb, &current_mask)?;
+        check_size("orientation extractor", &field.angle, &current.rgb)?;
+        check_size("orientation extractor", &field.confidence, &current.rgb)?;
+        (field, None)
     };
 
     let alignment = stages.aligner.align(&target.observation, current)?;
@@ -136,9 +131,9 @@ pub fn perceive(
         });
     }
     let mut aligned = target.cached.clone().expect("filled above");
-    if let Some((_, target_field)) = truth {
+    if let Some(field) = truth_target_field {
         // the world's target truth is already in the current frame
-        aligned.field = target_field;
+        aligned.field = field;
     }
     let difference = DifferenceMap::compute(
         &current_field,
