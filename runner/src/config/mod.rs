@@ -86,7 +86,8 @@ pub struct PerceptionConfig {
     /// Side of the square erosion element (paper eq. 2); odd; 1 = no erosion.
     #[serde(default = "defaults::erosion")]
     pub erosion: u32,
-    /// Scoring of current-hair pixels where the aligned target has none.
+    /// Scoring of current-hair pixels where the aligned target has none. (Pixels where the
+    /// target has hair but the erosion removed it are not scored at all.)
     #[serde(default)]
     pub mismatch: MismatchRule,
     /// Both orientation maps from the world's ground truth (undirected) instead of the

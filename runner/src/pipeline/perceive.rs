@@ -18,6 +18,9 @@ pub struct PerceptionStages {
 pub struct Perceived {
     /// Eroded hair mask of the current image (M'_current).
     pub current_mask: Mask,
+    /// The pixels of `current_mask` the difference map scores: all but those where the
+    /// target has hair whose orientation the erosion removed (see `scored_region`).
+    pub scored_mask: Mask,
     pub current_field: OrientationField,
     /// The target warped onto the current face (I_aligned) and its eroded mask.
     pub aligned_rgb: RgbImage,
@@ -61,6 +64,8 @@ struct Aligned {
     rgb: RgbImage,
     /// Eroded.
     mask: Mask,
+    /// Not eroded: where the aligned target has hair at all.
+    hair: Mask,
     field: OrientationField,
     root_hint: RootHint,
 }
@@ -113,12 +118,10 @@ pub fn perceive(
             .warp(&alignment, w, h, [0, 0, 0], |img, x, y| {
                 img.bilinear_rgb(x, y)
             });
-        let aligned_mask = target
-            .raw_mask
-            .warp(&alignment, w, h, false, |m, x, y| {
-                m.at(hairloop_api::Vec2::new(x, y)).copied()
-            })
-            .erode(cfg.erosion as usize);
+        let aligned_hair = target.raw_mask.warp(&alignment, w, h, false, |m, x, y| {
+            m.at(hairloop_api::Vec2::new(x, y)).copied()
+        });
+        let aligned_mask = aligned_hair.erode(cfg.erosion as usize);
         let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
         check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
         let root_hint = aligned_root_hint(&target.observation.root_hint, &alignment, w, h);
@@ -126,6 +129,7 @@ pub fn perceive(
             alignment,
             rgb: aligned_rgb,
             mask: aligned_mask,
+            hair: aligned_hair,
             field,
             root_hint,
         });
@@ -135,15 +139,17 @@ pub fn perceive(
         // the world's target truth is already in the current frame
         aligned.field = field;
     }
+    let scored_mask = scored_region(&current_mask, &aligned.hair, &aligned.mask);
     let difference = DifferenceMap::compute(
         &current_field,
-        &current_mask,
+        &scored_mask,
         &aligned.field,
         &aligned.mask,
         cfg.mismatch,
     );
     Ok(Perceived {
         current_mask,
+        scored_mask,
         current_field,
         aligned_rgb: aligned.rgb,
         target_mask: aligned.mask,
@@ -152,6 +158,19 @@ pub fn perceive(
         difference,
         alignment,
     })
+}
+
+/// The current-mask pixels a difference is scored at. Where the target has hair but the
+/// erosion took its orientation away (a band along the target's outline, about half the
+/// erosion element wide) the target is neither known nor absent: counting those pixels as
+/// "target has no hair" (the mismatch rule) put some 7 % of every score at π/2 and drew
+/// planning regions along the outline where both images have hair.
+fn scored_region(current: &Mask, target_hair: &Mask, target_eroded: &Mask) -> Mask {
+    let (mut scored, hair, eroded) = (current.clone(), target_hair.data(), target_eroded.data());
+    for (i, s) in scored.data_mut().iter_mut().enumerate() {
+        *s &= eroded[i] || !hair[i];
+    }
+    scored
 }
 
 /// The world's true orientation of the current hair and of the target style in the current
@@ -215,7 +234,7 @@ pub fn ground_truth_scores(
         DifferenceMap::compute(&a, current_mask, &b, target_mask, cfg.mismatch).score
     };
     let in_view = (a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask))
-        .then(|| score(&seen.current_mask, &seen.target_mask));
+        .then(|| score(&seen.scored_mask, &seen.target_mask));
     (Some(score(&gt.hair_mask, &target.hair_mask)), in_view)
 }
 
@@ -272,6 +291,71 @@ mod tests {
         assert!(
             e.contains("perception.truth_orientation") && e.contains("no ground truth"),
             "{e}"
+        );
+    }
+
+    /// Hands out fixed masks in order: the target's (segmented first), then the current's.
+    struct GivenMasks(Vec<Mask>);
+
+    impl Segmenter for GivenMasks {
+        fn segment(&mut self, _: &Observation) -> Result<Mask, StageError> {
+            Ok(self.0.remove(0))
+        }
+    }
+
+    /// The same orientation everywhere, so only the masks decide the score.
+    struct Uniform;
+
+    impl OrientationExtractor for Uniform {
+        fn extract(&mut self, rgb: &RgbImage, _: &Mask) -> Result<OrientationField, StageError> {
+            Ok(OrientationField {
+                angle: Grid::new(rgb.width(), rgb.height(), 0.5),
+                confidence: Grid::new(rgb.width(), rgb.height(), 1.0),
+                directed: false,
+            })
+        }
+    }
+
+    #[test]
+    fn target_hair_whose_orientation_was_eroded_is_not_scored_as_missing() {
+        let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
+        let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
+        let obs = hairloop_api::World::capture(&mut world).unwrap();
+        let (w, h) = (obs.rgb.width(), obs.rgb.height());
+        let rows = |top: usize, bottom: usize| {
+            Grid::from_fn(w, h, |x, y| {
+                (100..200).contains(&x) && (top..bottom).contains(&y)
+            })
+        };
+        // the current hair reaches 6 rows further down than the target's
+        let (target_hair, current_hair) = (rows(100, 194), rows(100, 200));
+        let mut stages = PerceptionStages {
+            segmenter: Box::new(GivenMasks(vec![target_hair, current_hair])),
+            aligner: Box::new(hairloop_align::IdentityAligner),
+            orientation: Box::new(Uniform),
+        };
+        let mut target = Target::new(obs.clone(), stages.segmenter.as_mut()).unwrap();
+        let cfg = PerceptionConfig {
+            erosion: 9,
+            ..PerceptionConfig::default()
+        };
+        let seen = perceive(&obs, &mut target, &mut stages, &cfg).unwrap();
+        // eroded by 4 px: current rows 104..196, target rows 104..190 with hair to row 194
+        let scored_rows: Vec<usize> = (0..h).filter(|&y| *seen.scored_mask.get(150, y)).collect();
+        let expected: Vec<usize> = (104..190).chain(194..196).collect();
+        assert_eq!(scored_rows, expected);
+        for y in 190..194 {
+            assert!(*seen.current_mask.get(150, y), "row {y} is current hair");
+            assert!(seen.difference.values.get(150, y).is_nan(), "row {y}");
+        }
+        // only the two rows past the target's hair count as missing target hair
+        let columns = 92;
+        assert_eq!(seen.difference.mismatched, 2 * columns);
+        let expected_score = 2.0 / (86.0 + 2.0) * std::f64::consts::FRAC_PI_2;
+        assert!(
+            (seen.difference.score - expected_score).abs() < 1e-6,
+            "{} vs {expected_score}",
+            seen.difference.score
         );
     }
 }
