@@ -8,9 +8,9 @@
 
 use hairloop_api::abi::{self, status, ErrorOut, PluginLibrary, PluginTable, Str};
 use hairloop_api::{
-    Arm, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin,
-    PluginInfo, RgbImage, Selection, SelectionInput, StageContext, StageError, StageKind, Strand,
-    StrandSelector, Trajectory, Vec2,
+    Arm, Capabilities, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor,
+    OrientationField, Plugin, PluginInfo, RgbImage, Selection, SelectionInput, StageContext,
+    StageError, StageKind, Strand, StrandSelector, Trajectory, Vec2,
 };
 use libloading::Library;
 use std::path::{Path, PathBuf};
@@ -375,12 +375,17 @@ fn text(s: Str, field: &str, path: &Path) -> Result<String, String> {
         .ok_or_else(|| format!("{}: plugin {field} is not UTF-8", path.display()))
 }
 
-fn option_docs(text: &str) -> Option<Vec<OptionDoc>> {
-    let t: toml::Table = text.parse().ok()?;
-    let Some(options) = t.get("option") else {
-        return Some(Vec::new());
+/// The option docs and capabilities of a table's `options_doc` TOML.
+fn option_docs(text: &str) -> Option<(Vec<OptionDoc>, Capabilities)> {
+    let mut t: toml::Table = text.parse().ok()?;
+    let capabilities = match t.remove("capabilities") {
+        Some(c) => c.try_into().ok()?,
+        None => Capabilities::default(),
     };
-    options
+    let Some(options) = t.get("option") else {
+        return Some((Vec::new(), capabilities));
+    };
+    let docs = options
         .as_array()?
         .iter()
         .map(|o| {
@@ -391,7 +396,8 @@ fn option_docs(text: &str) -> Option<Vec<OptionDoc>> {
                 doc: s("doc")?,
             })
         })
-        .collect()
+        .collect::<Option<Vec<_>>>()?;
+    Some((docs, capabilities))
 }
 
 /// Loads every plugin of the shared library at `path`. Errors name the path and say what is
@@ -402,6 +408,7 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
     if !path.exists() {
         return Err(format!("plugin library {at}: file not found"));
     }
+    check_elf_extents(path).map_err(|e| format!("{at}: not a loadable shared library ({e})"))?;
     // An absolute path: the loader searches its library path for a bare file name.
     let absolute = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
     // Loading runs the library's initialisers: libraries are trusted code, named by the user.
@@ -424,7 +431,7 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
     Ok(checked
         .into_iter()
         .enumerate()
-        .map(|(index, (info, t))| {
+        .map(|(index, (info, capabilities, t))| {
             let table = Arc::new(Table {
                 _library: library.clone(),
                 table: t,
@@ -432,9 +439,95 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
                 name: info.name.clone(),
                 path: path.to_path_buf(),
             });
-            plugin(info, table)
+            plugin(info, capabilities, table)
         })
         .collect())
+}
+
+/// An ELF file must hold everything its headers point into. The loader maps the file, and
+/// touching a mapped page past the end of a truncated file kills the process with SIGBUS
+/// instead of returning an error, so a cut-off library is refused before it is opened. Files
+/// that are not ELF are left to the loader, which refuses them with an error of its own.
+fn check_elf_extents(path: &Path) -> Result<(), String> {
+    use std::io::{Read, Seek, SeekFrom};
+    let mut file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let len = file.metadata().map_err(|e| e.to_string())?.len();
+    let mut ident = [0u8; 64];
+    let n = file.read(&mut ident).map_err(|e| e.to_string())?;
+    if n < 16 || &ident[..4] != b"\x7fELF" {
+        return Ok(());
+    }
+    let wide = match ident[4] {
+        1 => false,
+        2 => true,
+        c => return Err(format!("unknown ELF class {c}")),
+    };
+    let big = match ident[5] {
+        1 => false,
+        2 => true,
+        d => return Err(format!("unknown ELF byte order {d}")),
+    };
+    let header_len = if wide { 64 } else { 52 };
+    if n < header_len {
+        return Err(format!("the file ends inside its ELF header ({len} bytes)"));
+    }
+    let read = |bytes: &[u8], at: usize, size: usize| -> u64 {
+        let b = &bytes[at..at + size];
+        let mut v = 0u64;
+        for i in 0..size {
+            let byte = if big { b[i] } else { b[size - 1 - i] };
+            v = v << 8 | byte as u64;
+        }
+        v
+    };
+    let word = if wide { 8 } else { 4 };
+    // after e_ident (16), e_type, e_machine (2 each), e_version (4) and e_entry (a word):
+    // e_phoff, e_shoff, e_flags (4), e_ehsize (2), then e_phentsize, e_phnum, e_shentsize,
+    // e_shnum (2 each)
+    let (phoff, shoff) = (
+        read(&ident, 24 + word, word),
+        read(&ident, 24 + 2 * word, word),
+    );
+    let at16 = 24 + 3 * word + 4 + 2;
+    let (phentsize, phnum) = (read(&ident, at16, 2), read(&ident, at16 + 2, 2));
+    let (shentsize, shnum) = (read(&ident, at16 + 4, 2), read(&ident, at16 + 6, 2));
+    let table = |what: &str, off: u64, entsize: u64, num: u64| -> Result<Vec<u8>, String> {
+        let size = entsize * num;
+        if off.checked_add(size).is_none_or(|end| end > len) {
+            return Err(format!(
+                "its {what} table ({num} entries at byte {off}) lies beyond the end of the \
+                 {len}-byte file: the file is truncated"
+            ));
+        }
+        let mut buf = vec![0u8; size as usize];
+        let mut f = &file;
+        f.seek(SeekFrom::Start(off)).map_err(|e| e.to_string())?;
+        f.read_exact(&mut buf).map_err(|e| e.to_string())?;
+        Ok(buf)
+    };
+    let segments = table("program header", phoff, phentsize, phnum)?;
+    for (i, ph) in segments.chunks(phentsize.max(1) as usize).enumerate() {
+        if ph.len() < if wide { 56 } else { 32 } {
+            return Err("malformed program headers".into());
+        }
+        // p_offset and p_filesz
+        let (offset, filesz) = if wide {
+            (read(ph, 8, 8), read(ph, 32, 8))
+        } else {
+            (read(ph, 4, 4), read(ph, 16, 4))
+        };
+        if offset.checked_add(filesz).is_none_or(|end| end > len) {
+            return Err(format!(
+                "segment {i} (bytes {offset}..{}) lies beyond the end of the {len}-byte file: \
+                 the file is truncated",
+                offset.saturating_add(filesz)
+            ));
+        }
+    }
+    if shoff != 0 {
+        table("section header", shoff, shentsize, shnum)?;
+    }
+    Ok(())
 }
 
 /// Checks what an entry point returned: version, table size, then every table's kind,
@@ -446,7 +539,7 @@ pub fn load(path: &Path) -> Result<Vec<Plugin>, String> {
 unsafe fn check(
     lib_ptr: *const PluginLibrary,
     path: &Path,
-) -> Result<Vec<(PluginInfo, *const PluginTable)>, String> {
+) -> Result<Vec<(PluginInfo, Capabilities, *const PluginTable)>, String> {
     let at = path.display();
     if lib_ptr.is_null() {
         return Err(format!(
@@ -517,7 +610,7 @@ unsafe fn check(
         if name.is_empty() {
             return Err(format!("{at}: a plugin has an empty name"));
         }
-        let options = option_docs(&text(t.options_doc, "option docs", path)?)
+        let (options, capabilities) = option_docs(&text(t.options_doc, "option docs", path)?)
             .ok_or_else(|| format!("{at}: plugin `{name}`: malformed option docs"))?;
         let info = PluginInfo {
             name,
@@ -526,12 +619,12 @@ unsafe fn check(
             version: text(t.version, "version", path)?,
             options,
         };
-        out.push((info, t as *const PluginTable));
+        out.push((info, capabilities, t as *const PluginTable));
     }
     Ok(out)
 }
 
-fn plugin(info: PluginInfo, table: Arc<Table>) -> Plugin {
+fn plugin(info: PluginInfo, capabilities: Capabilities, table: Arc<Table>) -> Plugin {
     let v = table.clone();
     let validate = Arc::new(move |o: &toml::Table| v.validate(o));
     macro_rules! make {
@@ -555,6 +648,7 @@ fn plugin(info: PluginInfo, table: Arc<Table>) -> Plugin {
         info,
         validate,
         factory,
+        capabilities,
     }
 }
 
@@ -641,7 +735,7 @@ mod tests {
             tables: tables.as_ptr(),
         };
         unsafe { check(&lib, Path::new("lib.so")) }
-            .map(|v| v.into_iter().map(|(info, _)| info).collect())
+            .map(|v| v.into_iter().map(|(info, _, _)| info).collect())
     }
 
     const SIZE: u32 = std::mem::size_of::<PluginTable>() as u32;
@@ -690,5 +784,20 @@ mod tests {
         assert_eq!(infos[0].name, "fine");
         assert_eq!(infos[0].kind, StageKind::Arm);
         assert_eq!(infos[0].options, vec![OptionDoc::new("k", "1", "a key")]);
+    }
+
+    #[test]
+    fn capabilities_come_with_the_option_docs() {
+        let (docs, caps) = option_docs(
+            "[[option]]\nkey = \"k\"\ndefault = \"1\"\ndoc = \"d\"\n\
+             [capabilities]\nscene = \"physical\"\nexclusive_device = true\n",
+        )
+        .unwrap();
+        assert_eq!(docs.len(), 1);
+        assert_eq!(caps, Capabilities::scene("physical").exclusive());
+        // a library written before capabilities existed declares none
+        assert_eq!(option_docs("").unwrap().1, Capabilities::default());
+        // a misspelt capability is malformed, not ignored
+        assert!(option_docs("[capabilities]\nscen = \"sim\"\n").is_none());
     }
 }

@@ -6,6 +6,7 @@ use hairloop::config::{self, Override};
 use hairloop::photo;
 use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
+use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -66,6 +67,11 @@ enum Command {
         /// `reports/compare/<timestamp>`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also compare every method with this one, across runs: a label as the report
+        /// prints it (`RUN/METHOD`), `N/METHOD` (N = the run folder's position here), or a
+        /// method name only one run has.
+        #[arg(long, value_name = "METHOD")]
+        baseline: Option<String>,
     },
     /// The simulated mannequin.
     #[command(subcommand)]
@@ -93,8 +99,9 @@ enum Command {
         current_mask: Option<PathBuf>,
         #[arg(long)]
         target_mask: Option<PathBuf>,
-        /// Aligner: `landmarks` (needs landmarks JSON beside both photos), `haar` or `none`.
-        #[arg(long, default_value = "landmarks")]
+        /// Aligner: `auto` (`landmarks` when both photos have a landmarks JSON beside them,
+        /// else `haar`, which finds the face itself), `landmarks`, `haar` or `none`.
+        #[arg(long, default_value = "auto")]
         aligner: String,
         #[command(flatten)]
         stages: PhotoArgs,
@@ -167,7 +174,9 @@ fn main() -> ExitCode {
     match dispatch(cli.command) {
         Ok(()) => ExitCode::SUCCESS,
         Err(f) => {
-            eprintln!("error: {}", f.message);
+            // not eprintln!: after SIGHUP the terminal may be gone, and a failed write must
+            // not turn the exit code into a panic's
+            let _ = writeln!(std::io::stderr(), "error: {}", f.message);
             ExitCode::from(f.code)
         }
     }
@@ -192,11 +201,13 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             let cancel = interrupt_flag();
             match run::run(&file, &opts, &registry, cancel) {
                 Ok(outcome) => {
-                    if !quiet {
-                        if let Ok(text) = hairloop::report::summary_text(&outcome.run_dir) {
-                            println!("{text}");
-                        }
+                    for n in &outcome.notes {
+                        eprintln!("note: {n}");
                     }
+                    // the summary even with --quiet (which hides the progress bar only)
+                    let text = hairloop::report::summary_text(&outcome.run_dir)
+                        .map_err(Failure::runtime)?;
+                    println!("{text}");
                     println!("run folder: {}", outcome.run_dir.display());
                     println!(
                         "report: {}",
@@ -211,7 +222,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             let overrides = parse_overrides(&set)?;
             let mut messages = Vec::new();
             for f in &files {
-                match config::load(f, &overrides, &registry) {
+                match run::prepare(f, &overrides, &registry) {
                     Ok(exp) => println!(
                         "{}: ok ({} methods × {} trials × {} iterations)",
                         f.display(),
@@ -253,7 +264,11 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Report { run_dirs, out } => {
+        Command::Report {
+            run_dirs,
+            out,
+            baseline,
+        } => {
             let out = match (out, run_dirs.as_slice()) {
                 (Some(o), _) => o,
                 (None, [one]) => one.clone(),
@@ -261,7 +276,8 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
                 ),
             };
-            let written = hairloop::report::write(&run_dirs, &out).map_err(Failure::runtime)?;
+            let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref())
+                .map_err(Failure::runtime)?;
             for dir in &run_dirs {
                 let text = hairloop::report::summary_text(dir).map_err(Failure::runtime)?;
                 println!("{}\n{text}", dir.display());
@@ -326,6 +342,13 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             stages,
         } => {
             let registry = with_plugins(registry, &stages.plugins)?;
+            let aligner = match aligner.as_str() {
+                "auto" if photo::has_landmarks(&current) && photo::has_landmarks(&target) => {
+                    "landmarks".to_string()
+                }
+                "auto" => "haar".to_string(),
+                _ => aligner,
+            };
             let photo_stages = stages.build(&registry, &aligner)?;
             let cfg = hairloop::config::PerceptionConfig {
                 erosion: stages.erosion,
@@ -359,13 +382,16 @@ impl PhotoArgs {
                 self.erosion
             )));
         }
-        Ok(photo::PhotoStages {
+        let stages = photo::PhotoStages {
             registry,
             segmenter: &self.segmenter,
             aligner,
             orientation: &self.orientation,
             options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,
-        })
+        };
+        // names and options are usage, as in an experiment file; what fails later is the data
+        stages.check().map_err(Failure::usage)?;
+        Ok(stages)
     }
 }
 
@@ -420,18 +446,30 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
     match e {
         RunError::Config(c) => Failure::usage(c.to_string()),
         RunError::Usage(m) => Failure::usage(m),
-        RunError::Failed { message, run_dir } => Failure::runtime(match run_dir {
-            Some(d) => format!("{message}\n{}", resume_hint(&d)),
-            None => message,
+        RunError::Failed {
+            message,
+            run_dir,
+            resumable,
+        } => Failure::runtime(match (run_dir, resumable) {
+            (Some(d), true) => format!("{message}\n{}", resume_hint(&d)),
+            (Some(d), false) => format!(
+                "{message}\nfinished iterations are kept in {}; this failure comes from the \
+                 experiment's input, so resuming would stop at the same place: fix the cause \
+                 and start a new run",
+                d.display()
+            ),
+            (None, _) => message,
         }),
-        RunError::Interrupted { run_dir } => {
-            Failure::runtime(format!("interrupted\n{}", resume_hint(&run_dir)))
-        }
+        RunError::Interrupted { run_dir } => Failure::runtime(format!(
+            "interrupted; the arm was stopped\n{}",
+            resume_hint(&run_dir)
+        )),
     }
 }
 
-/// A flag set by the first Ctrl-C (stages stop, the arm is stopped, the journal is kept);
-/// a second Ctrl-C exits at once.
+/// A flag set by the first SIGINT, SIGTERM or SIGHUP (Ctrl-C, a scheduler's kill, a closed
+/// terminal): stages stop, the arm is sent STOP, the journal is kept; a second signal exits at
+/// once.
 fn interrupt_flag() -> Arc<AtomicBool> {
     let flag = Arc::new(AtomicBool::new(false));
     let f = flag.clone();
@@ -439,7 +477,11 @@ fn interrupt_flag() -> Arc<AtomicBool> {
         if f.swap(true, Ordering::SeqCst) {
             std::process::exit(130);
         }
-        eprintln!("\ninterrupt: stopping after the current stage (Ctrl-C again to quit at once)");
+        let _ = writeln!(
+            std::io::stderr(),
+            "\ninterrupt: stopping the arm and the run after the current stage (again to quit \
+             at once)"
+        );
     });
     flag
 }

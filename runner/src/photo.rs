@@ -18,17 +18,12 @@ use std::path::{Path, PathBuf};
 /// `intrinsics.json` beside it or a guess (focal length = the larger side), no depth.
 pub fn load_photo(path: &Path) -> Result<Observation, String> {
     let rgb = image_io::read_rgb(path)?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let stem = path
-        .file_stem()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let beside = |names: &[String]| names.iter().map(|n| dir.join(n)).find(|p| p.exists());
-    let landmarks = match beside(&[format!("{stem}.landmarks.json"), "landmarks.json".into()]) {
+    let landmarks = match landmarks_file(path) {
         Some(p) => Some(read_json::<Landmarks>(&p)?),
         None => None,
     };
-    let intrinsics = match beside(&["intrinsics.json".into()]) {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let intrinsics = match Some(dir.join("intrinsics.json")).filter(|p| p.exists()) {
         Some(p) => read_json::<Intrinsics>(&p)?,
         None => {
             let f = rgb.width().max(rgb.height()) as f64;
@@ -51,6 +46,23 @@ pub fn load_photo(path: &Path) -> Result<Observation, String> {
         ground_truth: None,
         root_hint: RootHint::Up,
     })
+}
+
+/// The landmarks file of a photo: `<stem>.landmarks.json`, else `landmarks.json`, beside it.
+/// Its format is one JSON object of named image points, `{"left_eye": [x, y], ...}`, in
+/// pixels (x right, y down); see `hairloop_api::Landmarks` for the names aligners use.
+fn landmarks_file(photo: &Path) -> Option<PathBuf> {
+    let dir = photo.parent().unwrap_or(Path::new("."));
+    let stem = photo.file_stem()?.to_string_lossy().into_owned();
+    [format!("{stem}.landmarks.json"), "landmarks.json".into()]
+        .into_iter()
+        .map(|n| dir.join(n))
+        .find(|p| p.exists())
+}
+
+/// Whether a photo has a landmarks file beside it (see [`load_photo`]).
+pub fn has_landmarks(photo: &Path) -> bool {
+    landmarks_file(photo).is_some()
 }
 
 fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
@@ -94,6 +106,27 @@ pub struct PhotoStages<'a> {
 }
 
 impl PhotoStages<'_> {
+    /// The stage names exist and their options are valid (nothing is built).
+    pub fn check(&self) -> Result<(), String> {
+        use hairloop_api::StageKind;
+        for (kind, name) in [
+            (StageKind::Segmenter, self.segmenter),
+            (StageKind::Aligner, self.aligner),
+            (StageKind::Orientation, self.orientation),
+        ] {
+            let plugin = self
+                .registry
+                .find(kind, name)
+                .map_err(|e| format!("--{kind}: {e}"))?;
+            let options = self.options.get(kind.name()).cloned().unwrap_or_default();
+            (plugin.validate)(&options).map_err(|e| match e {
+                StageError::Options { key, message } => format!("`--set {kind}.{key}`: {message}"),
+                other => format!("{kind} `{name}`: {other}"),
+            })?;
+        }
+        Ok(())
+    }
+
     fn build(&self) -> Result<PerceptionStages, String> {
         let ctx = StageContext::detached(0);
         let opts = |stage: &str| self.options.get(stage).cloned().unwrap_or_default();

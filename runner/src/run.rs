@@ -2,11 +2,13 @@
 //! asked — a journal line per finished iteration, and the tables at the end.
 
 use crate::config::{self, ConfigError, Experiment, Override};
-use crate::record::journal::{self, Entry, Journal};
-use crate::record::provenance::{self, Provenance, TrialSeed};
+use crate::record::folder::{LockError, RunLock};
+use crate::record::journal::{self, Entry, Journal, JournalError};
+use crate::record::provenance::{self, Provenance};
 use crate::record::{tables, IterationRecord};
 use crate::registry::Registry;
 use crate::trial::{run_trial, trial_seed, TrialEnv, TrialError, TrialJob};
+use hairloop_api::StageKind;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -38,6 +40,9 @@ pub enum RunError {
     Failed {
         message: String,
         run_dir: Option<PathBuf>,
+        /// Whether `--resume` can get further: false when the failure comes from the input
+        /// (the same iteration would fail the same way again).
+        resumable: bool,
     },
     #[error("interrupted")]
     Interrupted { run_dir: PathBuf },
@@ -49,6 +54,8 @@ pub struct RunOutcome {
     pub run_dir: PathBuf,
     pub experiment: Experiment,
     pub records: Vec<IterationRecord>,
+    /// Things the user should know (a dropped journal line, trials run one at a time).
+    pub notes: Vec<String>,
 }
 
 const CONFIG_FILE: &str = "config.toml";
@@ -59,21 +66,78 @@ fn config_hash(text: &str) -> String {
     format!("{:016x}", hairloop_api::derive_seed(0, text))
 }
 
+/// Loads an experiment and builds every stage its run would build (`hairloop check`): what
+/// passes here does not fail for its configuration once running.
+pub fn prepare(
+    file: &Path,
+    overrides: &[Override],
+    registry: &Registry,
+) -> Result<Experiment, ConfigError> {
+    let exp = config::load(file, overrides, registry)?;
+    let problems = crate::trial::probe_stages(&exp);
+    if problems.is_empty() {
+        Ok(exp)
+    } else {
+        Err(exp.problems(problems))
+    }
+}
+
+/// Trials that may run at once: as configured (0 = one per core), never more than there are
+/// trials to run, and one when a stage owns a device that trials cannot share.
+fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
+    let exclusive = [StageKind::World, StageKind::Arm]
+        .into_iter()
+        .find_map(|kind| {
+            let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
+            exp.registry
+                .get(kind, &spec.kind)
+                .filter(|p| p.capabilities.exclusive_device)
+                .map(|_| format!("{kind} `{}`", spec.kind))
+        });
+    if let Some(stage) = exclusive {
+        let note = (exp.file.experiment.threads != 1 && jobs > 1)
+            .then(|| format!("{stage} owns one device: its trials run one at a time"));
+        return (1, note);
+    }
+    let configured = match exp.file.experiment.threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    (configured.min(jobs).max(1), None)
+}
+
 pub fn run(
     file: &Path,
     opts: &RunOptions,
     registry: &Registry,
     cancel: Arc<AtomicBool>,
 ) -> Result<RunOutcome, RunError> {
-    let exp = config::load(file, &opts.overrides, registry)?;
+    let exp = prepare(file, &opts.overrides, registry)?;
     let registry = &exp.registry.clone(); // with the experiment's `[plugins]`
     let hash = config_hash(&exp.effective_toml);
     let failed = |message: String, run_dir: Option<&Path>| RunError::Failed {
         message,
         run_dir: run_dir.map(Path::to_path_buf),
+        resumable: true,
     };
+    let methods: Vec<String> = exp.file.methods.iter().map(|m| m.name.clone()).collect();
+    let e = &exp.file.experiment;
+    let seed_of = |m: &str, t: u32| trial_seed(e.seed, m, t);
+    let expected = journal::Expected {
+        experiment: &e.name,
+        config_hash: &hash,
+        methods: &methods,
+        trials: e.trials,
+        iterations: e.iterations,
+        seed: &seed_of,
+    };
+    let journal_failure = |err: JournalError, dir: &Path| match err {
+        JournalError::Refused(m) => RunError::Usage(m),
+        JournalError::Io(m) => failed(m, Some(dir)),
+    };
+    let mut notes = Vec::new();
 
-    let (run_dir, mut journal, existing) = match &opts.resume {
+    let (run_dir, _lock, mut journal, existing) = match &opts.resume {
         Some(dir) => {
             let saved = std::fs::read_to_string(dir.join(CONFIG_FILE)).map_err(|e| {
                 RunError::Usage(format!(
@@ -90,17 +154,11 @@ pub fn run(
                     dir.join(CONFIG_FILE).display()
                 )));
             }
-            let (journal, entries) = Journal::reopen(dir).map_err(|e| failed(e, Some(dir)))?;
-            match entries.first() {
-                Some(Entry::Run { config_hash, .. }) if *config_hash == hash => {}
-                _ => {
-                    return Err(RunError::Usage(format!(
-                        "{}: its journal belongs to another configuration",
-                        dir.display()
-                    )))
-                }
-            }
-            (dir.clone(), journal, journal::iterations(&entries))
+            let lock = lock(dir)?;
+            let (journal, verified) =
+                Journal::reopen(dir, &expected).map_err(|e| journal_failure(e, dir))?;
+            notes.extend(verified.warnings);
+            (dir.clone(), lock, journal, verified.records)
         }
         None => {
             let parent = opts
@@ -109,31 +167,27 @@ pub fn run(
                 .unwrap_or_else(|| exp.file.output.dir.clone())
                 .join(&exp.file.experiment.name);
             let dir = new_run_dir(&parent).map_err(|e| failed(e, None))?;
+            let lock = lock(&dir)?;
             let write = |name: &str, text: &str| {
                 std::fs::write(dir.join(name), text)
                     .map_err(|e| failed(format!("{}: {e}", dir.join(name).display()), Some(&dir)))
             };
             write(CONFIG_FILE, &exp.effective_toml)?;
             write(RESOLVED_FILE, &resolved_toml(&exp))?;
-            let journal = Journal::create(&dir, &exp.file.experiment.name, &hash)
-                .map_err(|e| failed(format!("cannot create the journal: {e}"), Some(&dir)))?;
-            (dir, journal, Vec::new())
+            let journal = Journal::create(&dir, &exp.file.experiment.name, &hash).map_err(|e| {
+                failed(
+                    format!(
+                        "cannot create the journal {}: {e}",
+                        dir.join(journal::FILE_NAME).display()
+                    ),
+                    Some(&dir),
+                )
+            })?;
+            (dir, lock, journal, Vec::new())
         }
     };
 
-    let methods: Vec<String> = exp.file.methods.iter().map(|m| m.name.clone()).collect();
-    let e = &exp.file.experiment;
-    let seeds: Vec<TrialSeed> = methods
-        .iter()
-        .flat_map(|m| {
-            (0..e.trials).map(move |t| TrialSeed {
-                method: m.clone(),
-                trial: t,
-                seed: trial_seed(e.seed, m, t),
-            })
-        })
-        .collect();
-    let prov = Provenance::collect(registry, e.seed, seeds, opts.resume.is_some());
+    let prov = Provenance::collect(registry, e.seed, opts.resume.is_some());
     let prov_name = if opts.resume.is_some() {
         format!(
             "provenance.resume-{}.json",
@@ -146,7 +200,12 @@ pub fn run(
         run_dir.join(&prov_name),
         serde_json::to_string_pretty(&prov).expect("serializable"),
     )
-    .map_err(|e| failed(format!("writing {prov_name}: {e}"), Some(&run_dir)))?;
+    .map_err(|e| {
+        failed(
+            format!("writing {}: {e}", run_dir.join(&prov_name).display()),
+            Some(&run_dir),
+        )
+    })?;
 
     // What is done already, by (method, trial).
     let mut done: BTreeMap<(String, u32), BTreeMap<u32, IterationRecord>> = BTreeMap::new();
@@ -169,12 +228,9 @@ pub fn run(
     let already: u64 = done.values().map(|d| d.len() as u64).sum();
     let bar = progress_bar(total, opts.quiet);
     bar.set_position(already);
+    let (threads, note) = worker_threads(&exp, jobs.len());
+    notes.extend(note);
 
-    let threads = if e.threads == 0 {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    } else {
-        e.threads
-    };
     let env = TrialEnv {
         experiment: &exp,
         registry,
@@ -186,7 +242,7 @@ pub fn run(
 
     if let Some(e) = journal_error {
         return Err(failed(
-            format!("journal {}: {e}", journal.path().display()),
+            format!("writing the journal {}: {e}", journal.path().display()),
             Some(&run_dir),
         ));
     }
@@ -197,16 +253,20 @@ pub fn run(
         } else {
             String::new()
         };
-        return Err(failed(format!("{first}{tail}"), Some(&run_dir)));
+        return Err(RunError::Failed {
+            message: format!("{first}{tail}"),
+            run_dir: Some(run_dir),
+            resumable: first.resumable(),
+        });
     }
     if !errors.is_empty() || cancel.load(Ordering::Relaxed) {
         return Err(RunError::Interrupted { run_dir });
     }
 
     // Tables come from what the journal holds, not from memory.
-    let (entries, _) =
-        journal::read_entries(journal.path()).map_err(|e| failed(e, Some(&run_dir)))?;
-    let records = journal::iterations(&entries);
+    let records = journal::load(journal.path(), &expected)
+        .map_err(|e| journal_failure(e, &run_dir))?
+        .records;
     let with = tables::CompareWith {
         baseline: exp.file.report.baseline_of(&methods),
         bootstrap: exp.file.report.bootstrap,
@@ -214,12 +274,25 @@ pub fn run(
     };
     tables::write_all(&run_dir, &records, &methods, &with)
         .map_err(|e| failed(e, Some(&run_dir)))?;
-    crate::report::write(std::slice::from_ref(&run_dir), &run_dir)
+    crate::report::write(std::slice::from_ref(&run_dir), &run_dir, None)
         .map_err(|e| failed(format!("report: {e}"), Some(&run_dir)))?;
     Ok(RunOutcome {
         run_dir,
         experiment: exp,
         records: tables::sorted(&records, &methods),
+        notes,
+    })
+}
+
+/// The run folder's lock; a folder another process writes into is refused.
+fn lock(dir: &Path) -> Result<RunLock, RunError> {
+    RunLock::acquire(dir).map_err(|e| match e {
+        LockError::Held { .. } => RunError::Usage(e.to_string()),
+        LockError::Io(m) => RunError::Failed {
+            message: m,
+            run_dir: Some(dir.to_path_buf()),
+            resumable: true,
+        },
     })
 }
 

@@ -1,6 +1,6 @@
 //! One trial of one method: the closed loop of DESIGN §1, iteration after iteration.
 
-use crate::config::{Experiment, MethodConfig};
+use crate::config::{Experiment, KeyPath, MethodConfig};
 use crate::pipeline::act;
 use crate::pipeline::perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
@@ -54,6 +54,15 @@ impl TrialError {
     pub fn interrupted(&self) -> bool {
         self.error == StageError::Interrupted
     }
+
+    /// Whether running the trial again can get further: not when its input or options are at
+    /// fault, since the loop is deterministic and would fail at the same place.
+    pub fn resumable(&self) -> bool {
+        !matches!(
+            self.error,
+            StageError::Input(_) | StageError::Options { .. }
+        )
+    }
 }
 
 /// What a trial needs from the run.
@@ -103,7 +112,7 @@ pub fn run_trial(
         })?;
     }
     let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
-        .map_err(|(stage, e)| fail(None, stage)(e))?;
+        .map_err(|(kind, e)| fail(None, kind.name())(e))?;
     let result = run_iterations(env, method, job, seed, &mut stages, output_dir, emit);
     if result.is_err() {
         // Whatever went wrong, the arm stops before the error travels on.
@@ -112,13 +121,36 @@ pub fn run_trial(
     result
 }
 
+/// Builds every stage a run builds — each method's, as its trial 0 would — and drops them:
+/// models are loaded, files opened, devices found; nothing is written and nothing moves. What
+/// fails is returned at the key path of the stage's table.
+pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
+    let env = TrialEnv {
+        experiment: exp,
+        registry: &exp.registry,
+        run_dir: None,
+        cancel: Arc::new(AtomicBool::new(false)),
+    };
+    let mut problems: Vec<(KeyPath, StageError)> = Vec::new();
+    for (i, method) in exp.file.methods.iter().enumerate() {
+        let seed = trial_seed(exp.file.experiment.seed, &method.name, 0);
+        if let Err((kind, e)) = build_stages(&env, method, 0, seed, None) {
+            let key = exp.stage_key(i, kind);
+            if !problems.iter().any(|(k, _)| *k == key) {
+                problems.push((key, e));
+            }
+        }
+    }
+    problems
+}
+
 fn build_stages(
     env: &TrialEnv<'_>,
     method: &MethodConfig,
     trial: u32,
     seed: u64,
     output_dir: Option<PathBuf>,
-) -> Result<Stages, (&'static str, StageError)> {
+) -> Result<Stages, (StageKind, StageError)> {
     let exp = env.experiment;
     let specs = exp.stages_for(method);
     let ctx = |label: &str, world_state| StageContext {
@@ -133,7 +165,7 @@ fn build_stages(
     world_ctx.seed = world_seed(exp.file.experiment.seed, trial);
     let world = r
         .world(&specs.world.kind, &specs.world.options, &world_ctx)
-        .map_err(|e| ("world", e))?;
+        .map_err(|e| (StageKind::World, e))?;
     let shared = world.shared_state();
     let c = |kind: StageKind| ctx(kind.name(), shared.clone());
     let (seg, ali, ori, sel, arm) = (
@@ -145,19 +177,19 @@ fn build_stages(
     );
     let segmenter = r
         .segmenter(&seg.kind, &seg.options, &c(StageKind::Segmenter))
-        .map_err(|e| ("segmenter", e))?;
+        .map_err(|e| (StageKind::Segmenter, e))?;
     let aligner = r
         .aligner(&ali.kind, &ali.options, &c(StageKind::Aligner))
-        .map_err(|e| ("aligner", e))?;
+        .map_err(|e| (StageKind::Aligner, e))?;
     let orientation = r
         .orientation(&ori.kind, &ori.options, &c(StageKind::Orientation))
-        .map_err(|e| ("orientation", e))?;
+        .map_err(|e| (StageKind::Orientation, e))?;
     let selector = r
         .selector(&sel.kind, &sel.options, &c(StageKind::Selector))
-        .map_err(|e| ("selector", e))?;
+        .map_err(|e| (StageKind::Selector, e))?;
     let arm = r
         .arm(&arm.kind, &arm.options, &c(StageKind::Arm))
-        .map_err(|e| ("arm", e))?;
+        .map_err(|e| (StageKind::Arm, e))?;
     Ok(Stages {
         world,
         perception: PerceptionStages {

@@ -409,3 +409,414 @@ fn sim_render_then_orient_and_diff_photos() {
         stderr(&missing)
     );
 }
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+#[test]
+fn nothing_to_score_is_an_error_not_a_difference_of_zero() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    // a 64×64 image is too small for the 15×15 erosion: once `final_mean 0.0`, `mask_px 0`
+    let o = run(&[
+        "run",
+        "experiments/quickstart.toml",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "world.width=64",
+        "--set",
+        "world.height=64",
+        "--set",
+        "experiment.trials=2",
+        "--set",
+        "experiment.iterations=2",
+    ]);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("nothing to score") && e.contains("too small for the erosion"),
+        "{e}"
+    );
+    // deterministic: resuming would fail the same way, so it is not advised
+    assert!(!e.contains("--resume"), "{e}");
+    assert!(!stdout(&o).contains("0.0"), "{}", stdout(&o));
+
+    // a photo compared with an erosion that leaves nothing: once `0.0000 rad`
+    let frame = tmp.path().join("frame");
+    let r = run(&[
+        "sim",
+        "render",
+        "--style",
+        "natural",
+        "--out",
+        frame.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&r), 0, "{}", stderr(&r));
+    let rgb = frame.join("rgb.png");
+    let o = run(&[
+        "diff",
+        rgb.to_str().unwrap(),
+        rgb.to_str().unwrap(),
+        "--current-mask",
+        frame.join("mask.png").to_str().unwrap(),
+        "--target-mask",
+        frame.join("mask.png").to_str().unwrap(),
+        "--erosion",
+        "255",
+        "--out",
+        tmp.path().join("d.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 1, "{}", stdout(&o));
+    assert!(stderr(&o).contains("nothing to score"), "{}", stderr(&o));
+    assert!(stdout(&o).is_empty(), "no score printed: {}", stdout(&o));
+}
+
+#[test]
+fn check_is_as_strict_as_run_and_a_refused_run_leaves_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    let long = format!("method[0].name={}", "m".repeat(300));
+    for set in [
+        "method[0].name=..",
+        "method[0].name=.",
+        long.as_str(),
+        "orientation={ kind = \"onnx\", model = \"no-such.onnx\" }",
+        "aligner={ kind = \"haar\", face_cascade = \"no-such.xml\" }",
+        "arm={ kind = \"mycobot\", port = \"/dev/no-such-port\" }",
+        "arm.kind=dry-run",
+        "experiment.threads=1000000",
+    ] {
+        let mut sets = vec!["--set", set];
+        if set.starts_with("arm={") {
+            sets.extend(["--set", "experiment.open_loop=true"]);
+        }
+        let mut check = vec!["check", "experiments/quickstart.toml"];
+        check.extend(&sets);
+        let c = run(&check);
+        assert_eq!(code(&c), 2, "check --set {set}: {}", stderr(&c));
+        let mut args = vec!["run", "experiments/quickstart.toml", "--quiet", "--out"];
+        args.push(out.to_str().unwrap());
+        args.extend(&sets);
+        let r = run(&args);
+        assert_eq!(code(&r), 2, "run --set {set}: {}", stderr(&r));
+        assert_eq!(
+            stderr(&c).lines().next(),
+            stderr(&r).lines().next(),
+            "check and run refuse alike"
+        );
+        assert!(!out.exists(), "run --set {set} left {out:?} behind");
+    }
+}
+
+/// A finished tiny run into `out`, returning its folder.
+fn tiny_run(out: &Path) -> PathBuf {
+    let o = run(&[
+        "run",
+        "experiments/quickstart.toml",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "experiment.trials=1",
+        "--set",
+        "experiment.iterations=1",
+        "--set",
+        "report.panels=false",
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    only_run_dir(out)
+}
+
+fn resume(run_dir: &Path) -> Output {
+    run(&[
+        "run",
+        "experiments/quickstart.toml",
+        "--quiet",
+        "--resume",
+        run_dir.to_str().unwrap(),
+        "--set",
+        "experiment.trials=1",
+        "--set",
+        "experiment.iterations=1",
+        "--set",
+        "report.panels=false",
+    ])
+}
+
+#[test]
+fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tiny_run(&tmp.path().join("out"));
+    let journal = dir.join("journal.jsonl");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+
+    // a repeated line is ignored, with a note
+    std::fs::write(&journal, format!("{text}{}\n", lines[1])).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 repeated line(s) ignored"),
+        "{}",
+        stderr(&o)
+    );
+    let iterations = table_without_timing(&dir, "iterations");
+    assert_eq!(iterations.len(), 1 + 2 * 2, "no row twice: {iterations:?}");
+
+    // a line of another seed is refused with its line number, and no resume is advised
+    let at = lines[1].find("\"seed\":").unwrap() + "\"seed\":".len();
+    let digits = lines[1][at..].find(|c: char| !c.is_ascii_digit()).unwrap();
+    let foreign = format!("{}7{}", &lines[1][..at], &lines[1][at + digits..]);
+    std::fs::write(&journal, format!("{text}{foreign}\n")).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains(&format!("journal.jsonl:{}:", lines.len() + 1)),
+        "{e}"
+    );
+    assert!(e.contains("another experiment or seed"), "{e}");
+    assert!(!e.contains("continue with"), "{e}");
+
+    // a malformed last line (a crash mid-write) is dropped, and the run completes
+    std::fs::write(&journal, format!("{text}{{\"type\":\"iter\n")).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("the last line is incomplete"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_to_string(&journal).unwrap(), text);
+
+    // a folder another process holds is refused, naming the holder
+    let held = hairloop::record::folder::RunLock::acquire(&dir).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!(
+            "in use by another hairloop process (pid {}",
+            std::process::id()
+        )),
+        "{}",
+        stderr(&o)
+    );
+    drop(held);
+    assert_eq!(code(&resume(&dir)), 0);
+}
+
+#[test]
+fn provenance_names_the_build_not_the_working_directory_and_stays_small() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("out");
+    // run from a folder that is no git repository at all
+    let o = bin()
+        .args([
+            "run",
+            repo().join("experiments/quickstart.toml").to_str().unwrap(),
+            "--quiet",
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "experiment.trials=1",
+            "--set",
+            "experiment.iterations=1",
+            "--set",
+            "report.panels=false",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let dir = only_run_dir(&out);
+    let text = std::fs::read_to_string(dir.join("provenance.json")).unwrap();
+    let p: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let head = Command::new("git")
+        .args(["-C", repo().to_str().unwrap(), "rev-parse", "HEAD"])
+        .output()
+        .unwrap();
+    let head = String::from_utf8_lossy(&head.stdout).trim().to_string();
+    assert_eq!(p["git_commit"].as_str(), Some(head.as_str()), "{text}");
+    assert!(p.get("trial_seeds").is_none(), "{text}");
+    assert!(text.len() < 4000, "{} bytes", text.len());
+
+    // and the saved configuration re-runs from anywhere
+    let c = bin()
+        .args(["check", dir.join("config.toml").to_str().unwrap()])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(code(&c), 0, "{}", stderr(&c));
+}
+
+/// A small file system of its own, unmounted when dropped.
+struct Tmpfs(PathBuf);
+
+impl Tmpfs {
+    /// `None` when this process may not mount (not root).
+    fn mount(at: &Path, size: &str) -> Option<Tmpfs> {
+        std::fs::create_dir_all(at).unwrap();
+        let status = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(at)
+            .stderr(Stdio::null())
+            .status()
+            .ok()?;
+        status.success().then(|| Tmpfs(at.to_path_buf()))
+    }
+
+    /// Writes a file until the file system is full.
+    fn fill(&self, name: &str) {
+        use std::io::Write;
+        let mut f = std::fs::File::create(self.0.join(name)).unwrap();
+        let chunk = vec![0u8; 4096];
+        while f.write_all(&chunk).is_ok() {}
+        let _ = f.sync_all();
+    }
+}
+
+impl Drop for Tmpfs {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg("-l").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_names_the_file_keeps_the_journal_and_resumes_once_space_is_back() {
+    let tmp = tempfile::tempdir().unwrap();
+    let Some(disk) = Tmpfs::mount(&tmp.path().join("small"), "16m") else {
+        let root = Command::new("id").arg("-u").output().unwrap().stdout == b"0\n";
+        assert!(!root, "as root, mounting a tmpfs must work");
+        eprintln!("skipped: mounting a small file system needs root (CI runs as root)");
+        return;
+    };
+    let out = disk.0.join("out");
+    let sets = [
+        "--set",
+        "experiment.trials=2",
+        "--set",
+        "experiment.iterations=6",
+        "--set",
+        "experiment.threads=1",
+        "--set",
+        "report.panels=false",
+    ];
+    let mut args = vec!["run", "experiments/quickstart.toml", "--quiet", "--out"];
+    args.push(out.to_str().unwrap());
+    args.extend(sets);
+    let child = bin()
+        .args(&args)
+        .current_dir(repo())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    let run_dir = loop {
+        let dir = std::fs::read_dir(out.join("quickstart"))
+            .ok()
+            .and_then(|mut d| d.next())
+            .map(|e| e.unwrap().path());
+        if let Some(d) = dir.filter(|d| journal_iterations(d) >= 2) {
+            break d;
+        }
+        assert!(start.elapsed() < Duration::from_secs(300), "no progress");
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    disk.fill("filler");
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("journal.jsonl") && e.contains("No space left on device"),
+        "{e}"
+    );
+    assert!(e.contains("--resume"), "a full disk is worth resuming: {e}");
+    let kept = journal_iterations(&run_dir);
+    assert!((2..28).contains(&kept), "{kept} iterations kept");
+
+    std::fs::remove_file(disk.0.join("filler")).unwrap();
+    let mut again = vec!["run", "experiments/quickstart.toml", "--quiet", "--resume"];
+    again.push(run_dir.to_str().unwrap());
+    again.extend(sets);
+    let o = run(&again);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(journal_iterations(&run_dir), 2 * 2 * 7);
+    let tables = table_without_timing(&run_dir, "iterations");
+
+    // the tables, with one page to spare: the Parquet writer's failure names the file
+    std::fs::remove_dir_all(run_dir.join("tables")).unwrap();
+    std::fs::write(disk.0.join("spare"), vec![0u8; 4096]).unwrap();
+    disk.fill("filler");
+    std::fs::remove_file(disk.0.join("spare")).unwrap();
+    let o = run(&again);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("No space left on device"), "{e}");
+    assert!(!e.contains("thrift"), "{e}");
+    assert_eq!(
+        journal_iterations(&run_dir),
+        2 * 2 * 7,
+        "the journal is intact"
+    );
+    std::fs::remove_file(disk.0.join("filler")).unwrap();
+    let o = run(&again);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(table_without_timing(&run_dir, "iterations"), tables);
+}
+
+#[test]
+fn photo_commands_work_with_their_defaults_and_usage_errors_exit_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    // a portrait with no landmarks file beside it: `diff` finds the face itself (haar)
+    let photo = repo().join("plugins/haar/tests/data/astronaut_face.png");
+    let copy = tmp.path().join("portrait.png");
+    std::fs::copy(&photo, &copy).unwrap();
+    let heat = tmp.path().join("diff.png");
+    let o = run(&[
+        "diff",
+        copy.to_str().unwrap(),
+        copy.to_str().unwrap(),
+        "--out",
+        heat.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let score: f64 = stdout(&o)
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(score < 0.05, "a photo against itself scores {score}");
+    assert!(heat.exists());
+    let o = run(&[
+        "orient",
+        copy.to_str().unwrap(),
+        "--out",
+        tmp.path().join("o.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+
+    // usage errors exit 2, as everywhere else
+    for args in [
+        vec!["--set", "segmenter.nope=1"],
+        vec!["--segmenter", "nonesuch"],
+        vec!["--aligner", "nonesuch"],
+        vec!["--set", "orientation.orientations=1"],
+        vec!["--erosion", "4"],
+    ] {
+        let mut full = vec![
+            "diff",
+            copy.to_str().unwrap(),
+            copy.to_str().unwrap(),
+            "--out",
+            heat.to_str().unwrap(),
+        ];
+        full.extend(&args);
+        let o = run(&full);
+        assert_eq!(code(&o), 2, "{args:?}: {}", stderr(&o));
+    }
+}

@@ -4,6 +4,7 @@
 
 use hairloop::config::{self, Location, Override};
 use hairloop::registry::Registry;
+use hairloop::run;
 use std::path::{Path, PathBuf};
 
 fn data_dir() -> PathBuf {
@@ -55,7 +56,8 @@ fn every_bad_file_fails_at_the_named_place() {
     for file in files {
         let text = std::fs::read_to_string(&file).unwrap();
         let want = expectation(&text, &file);
-        let err = match config::load(&file, &[], &registry) {
+        // `check`'s strictness: the stages are built too (models, cascades, ports)
+        let err = match run::prepare(&file, &[], &registry) {
             Ok(_) => panic!("{} loaded but should fail", file.display()),
             Err(e) => e,
         };
@@ -164,4 +166,141 @@ fn several_problems_are_reported_together() {
     )
     .unwrap_err();
     assert_eq!(err.problems.len(), 3, "{err}");
+}
+
+/// Every `--set KEY=VALUE` the READMEs show, in the order written.
+fn documented_overrides() -> Vec<String> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut found = Vec::new();
+    for doc in ["README.md", "experiments/README.md"] {
+        let text = std::fs::read_to_string(root.join(doc)).unwrap();
+        for (i, _) in text.match_indices("--set ") {
+            let rest = text[i + "--set ".len()..].trim_start_matches('\'');
+            let end = rest
+                .find(|c: char| c.is_whitespace() || matches!(c, '\'' | '`' | ')' | ','))
+                .unwrap_or(rest.len());
+            let example = &rest[..end];
+            // placeholders, not examples
+            if example.contains('=') && !example.contains("KEY") && !example.contains('…') {
+                found.push(example.to_string());
+            }
+        }
+    }
+    found
+}
+
+#[test]
+fn every_documented_override_works_on_the_shipped_files() {
+    let registry = Registry::builtin();
+    let examples = documented_overrides();
+    for wanted in [
+        "method[0].selector.eps=0.4",
+        "world.target=part-7-3",
+        "experiment.trials=3",
+    ] {
+        assert!(
+            examples.iter().any(|e| e == wanted),
+            "{wanted} not found in {examples:?}"
+        );
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let file = entry.unwrap().path();
+        if file.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        for example in &examples {
+            let o = Override::parse(example).unwrap();
+            config::load(&file, &[o], &registry)
+                .unwrap_or_else(|e| panic!("--set {example} on {}: {e}", file.display()));
+        }
+    }
+}
+
+#[test]
+fn a_stage_table_or_option_defaults_its_kind_and_a_bare_name_takes_options() {
+    let registry = Registry::builtin();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("bare.toml");
+    // no [world], no [orientation]; selectors written as bare names
+    std::fs::write(
+        &file,
+        "[experiment]\nname = \"bare\"\n\n[[method]]\nname = \"a\"\nselector = \"root-centric\"\n",
+    )
+    .unwrap();
+    let exp = config::load(
+        &file,
+        &sets(&[
+            "world.target=part-7-3",
+            "orientation.sigma=2.0",
+            "method[0].selector.eps=0.4",
+        ]),
+        &registry,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(exp.file.world.kind, "sim");
+    assert_eq!(exp.file.orientation.kind, "gabor");
+    let selector = &exp.file.methods[0].selector;
+    assert_eq!(selector.kind, "root-centric");
+    assert_eq!(
+        selector.options.get("eps").and_then(|v| v.as_float()),
+        Some(0.4)
+    );
+    // an option the implementation does not have is still an error, at the override
+    let err = config::load(&file, &sets(&["method[0].selector.epz=0.4"]), &registry).unwrap_err();
+    assert!(err.to_string().contains("unknown field `epz`"), "{err}");
+}
+
+#[test]
+fn counts_are_bounded_with_the_range_in_the_error() {
+    let registry = Registry::builtin();
+    for (set, says) in [
+        ("experiment.threads=1000000", "must be within [0, 256]"),
+        ("experiment.trials=1000000", "must be within [1, 100000]"),
+        ("experiment.iterations=100000", "must be within [1, 10000]"),
+        ("world.width=100000", "64..=4096"),
+        ("world.hair.strands=10000000", "1..=20000"),
+    ] {
+        let err = config::load(&quickstart(), &sets(&[set]), &registry).unwrap_err();
+        assert!(err.to_string().contains(says), "{set}: {err}");
+    }
+}
+
+#[test]
+fn an_arm_that_cannot_act_on_the_world_is_refused_unless_the_loop_is_declared_open() {
+    let registry = Registry::builtin();
+    let err = config::load(&quickstart(), &sets(&["arm.kind=dry-run"]), &registry).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("arm `dry-run` moves nothing") && text.contains("open_loop = true"),
+        "{text}"
+    );
+    let exp = config::load(
+        &quickstart(),
+        &sets(&["arm.kind=dry-run", "experiment.open_loop=true"]),
+        &registry,
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    assert!(exp.file.experiment.open_loop);
+}
+
+#[test]
+fn the_effective_configuration_records_where_relative_paths_resolve() {
+    let registry = Registry::builtin();
+    let exp = config::load(&quickstart(), &[], &registry).unwrap();
+    let dir = std::fs::canonicalize(quickstart().parent().unwrap()).unwrap();
+    assert_eq!(exp.base_dir, dir);
+    assert!(
+        exp.effective_toml
+            .contains(&format!("base_dir = {:?}", dir.to_str().unwrap())),
+        "{}",
+        exp.effective_toml
+    );
+    // the effective configuration, saved elsewhere, loads to the same experiment
+    let tmp = tempfile::tempdir().unwrap();
+    let copy = tmp.path().join("config.toml");
+    std::fs::write(&copy, &exp.effective_toml).unwrap();
+    let again = config::load(&copy, &[], &registry).unwrap();
+    assert_eq!(again.base_dir, dir);
+    assert_eq!(again.effective_toml, exp.effective_toml);
 }

@@ -107,6 +107,10 @@ kind = "sim"
 initial = "natural"
 target = "part-5-5"
 
+[segmenter]
+kind = "sim"
+close = 9
+
 [orientation]
 kind = "structure-tensor"
 sigma = 2.0
@@ -430,6 +434,19 @@ fn each_bad_library_is_refused_with_a_clear_error() {
         e.contains("notes.so") && e.contains("not a loadable shared library"),
         "{e}"
     );
+    // a library cut short (a copy interrupted): refused, not a SIGBUS when it is mapped
+    let bytes = std::fs::read(example()).unwrap();
+    for cut in [100_000, bytes.len() - 1, 40] {
+        let truncated = dir.path().join(format!("cut-{cut}.so"));
+        std::fs::write(&truncated, &bytes[..cut.min(bytes.len())]).unwrap();
+        let e = load_error(&truncated);
+        assert!(
+            e.contains(&format!("cut-{cut}.so")) && e.contains("not a loadable shared library"),
+            "{e}"
+        );
+    }
+    let e = load_error(&dir.path().join("cut-100000.so"));
+    assert!(e.contains("truncated"), "{e}");
     // no entry symbol
     let e = load_error(&lib("hairloop-test-plugin-no-entry"));
     assert!(e.contains("no entry symbol `hairloop_plugin_entry`"), "{e}");
@@ -572,7 +589,7 @@ fn the_orient_command_uses_a_loaded_orientation_extractor() {
         cmd.output().unwrap()
     };
     let out = orient(false);
-    assert_eq!(out.status.code(), Some(1), "not built in");
+    assert_eq!(out.status.code(), Some(2), "not built in: a usage error");
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown orientation `structure-tensor`"));
     let out = orient(true);
     assert!(

@@ -181,14 +181,19 @@ fn a_failing_stage_keeps_the_journal_and_names_the_place() {
         Err(RunError::Failed {
             message,
             run_dir: Some(run_dir),
+            ..
         }) => {
             assert!(
                 message.contains("iteration 3") && message.contains("world"),
                 "{message}"
             );
             assert!(message.contains("fails at capture 3"), "{message}");
-            let (entries, _) = journal::read_entries(&run_dir.join(journal::FILE_NAME)).unwrap();
-            let records = journal::iterations(&entries);
+            let text = std::fs::read_to_string(run_dir.join(journal::FILE_NAME)).unwrap();
+            let records: Vec<journal::Entry> = text
+                .lines()
+                .map(|l| serde_json::from_str(l).unwrap())
+                .filter(|e| matches!(e, journal::Entry::Iteration(_)))
+                .collect();
             assert_eq!(records.len(), 3, "the three finished iterations are kept");
             assert!(!run_dir.join("tables").exists());
         }

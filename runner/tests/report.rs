@@ -254,19 +254,75 @@ fn several_runs_in_one_report_and_bad_folders() {
         out.to_str().unwrap(),
     ]));
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
-    // same experiment twice: labels carry the folder names
-    let label = |d: &Path| {
-        format!(
-            "quickstart@{}/root-centric",
-            d.file_name().unwrap().to_string_lossy()
-        )
+    // same experiment twice: every row carries its run's id (the folder name, and the
+    // position when two folders have the same name), in Table I and in the comparisons
+    let name = |d: &Path| d.file_name().unwrap().to_string_lossy().into_owned();
+    let ids: Vec<String> = if name(&one) == name(&two) {
+        vec![
+            format!("quickstart@{}#1", name(&one)),
+            format!("quickstart@{}#2", name(&two)),
+        ]
+    } else {
+        vec![
+            format!("quickstart@{}", name(&one)),
+            format!("quickstart@{}", name(&two)),
+        ]
     };
-    assert!(
-        md.contains(&label(&one)) && md.contains(&label(&two)),
-        "{md}"
-    );
-    assert_eq!(md.matches("## Run `quickstart`").count(), 2);
+    for id in &ids {
+        assert!(md.contains(&format!("## Run `{id}`")), "{md}");
+        assert!(md.contains(&format!("| {id}/root-centric | 4 |")), "{md}");
+        assert!(
+            md.contains(&format!("| {id}/root-centric | {id}/random |")),
+            "comparison rows name their run: {md}"
+        );
+    }
     assert!(out.join("plots").join("boxplot.svg").exists());
+
+    // a method of one run against another run's baseline
+    let across = tmp.path().join("across");
+    ok(&run(&[
+        "report",
+        one.to_str().unwrap(),
+        two.to_str().unwrap(),
+        "--out",
+        across.to_str().unwrap(),
+        "--baseline",
+        "2/random",
+    ]));
+    let md = std::fs::read_to_string(across.join("report.md")).unwrap();
+    let row = format!("| {}/root-centric | {}/random |", ids[0], ids[1]);
+    assert!(md.contains(&row), "{row} missing from\n{md}");
+    // the cross-run statistics are those of the stored finals
+    let finals = |d: &Path, method: &str| -> Vec<f64> {
+        let rows = csv(d, "trials");
+        let m = column(&rows, "method");
+        column(&rows, "final_score")
+            .iter()
+            .zip(m)
+            .filter(|(_, n)| n == method)
+            .map(|(v, _)| v.parse().unwrap())
+            .collect()
+    };
+    let (a, b) = (finals(&one, "root-centric"), finals(&two, "random"));
+    let p = hairloop::stats::mann_whitney(&a, &b).unwrap().p;
+    let shown = if p < 1e-4 {
+        format!("{p:.2e}")
+    } else {
+        format!("{p:.4}")
+    };
+    let line = md.lines().find(|l| l.starts_with(&row)).unwrap();
+    assert!(line.contains(&shown), "p = {shown} not in {line}");
+    let o = run(&[
+        "report",
+        one.to_str().unwrap(),
+        two.to_str().unwrap(),
+        "--out",
+        across.to_str().unwrap(),
+        "--baseline",
+        "nonesuch",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("names no single method"));
 
     // a folder that is not a finished run: a clear error, exit 1, nothing written
     let empty = tmp.path().join("empty");
@@ -281,4 +337,88 @@ fn several_runs_in_one_report_and_bad_folders() {
     let o = run(&["report", unfinished.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+}
+
+#[test]
+fn an_open_loop_run_says_so_first_and_the_header_shows_the_seed_used() {
+    let tmp = tempfile::tempdir().unwrap();
+    // the shipped quickstart without its `seed` line: the default seed applies
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("experiments/quickstart.toml")).unwrap();
+    let file = tmp.path().join("noseed.toml");
+    std::fs::write(
+        &file,
+        text.lines()
+            .filter(|l| !l.starts_with("seed"))
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let o = run(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "experiment.trials=2",
+        "--set",
+        "experiment.iterations=2",
+        "--set",
+        "arm.kind=dry-run",
+        "--set",
+        "experiment.open_loop=true",
+    ]);
+    ok(&o);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert!(
+        stdout.starts_with("OPEN LOOP: nothing was combed"),
+        "{stdout}"
+    );
+    // the terminal summary ends with the comparison the report has
+    let lines: Vec<&str> = stdout.lines().collect();
+    let folder_line = lines
+        .iter()
+        .position(|l| l.starts_with("run folder:"))
+        .unwrap();
+    let verdict = lines[folder_line - 1];
+    assert!(
+        verdict.starts_with("root-centric ends ") && verdict.contains("random (difference"),
+        "{stdout}"
+    );
+    let dir = std::fs::read_dir(out.join("quickstart"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        md.lines()
+            .next()
+            .unwrap()
+            .contains("OPEN LOOP, nothing was combed"),
+        "{md}"
+    );
+    assert!(md.contains(&format!("\n- {verdict}\n")), "{md}");
+    assert!(md.contains("experiment seed 1"), "{md}");
+    assert!(
+        !md.contains("seed ?") && !md.contains("seed unknown"),
+        "{md}"
+    );
+    // iteration ticks: 0, 1, 2, once each
+    let svg = std::fs::read_to_string(dir.join("plots/convergence.svg")).unwrap();
+    let labels: Vec<&str> = svg
+        .split("<text")
+        .skip(1)
+        .filter_map(|t| t.split_once('>').and_then(|(_, r)| r.split_once("</text>")))
+        .map(|(text, _)| text.trim())
+        .collect();
+    let whole: Vec<&str> = labels
+        .iter()
+        .copied()
+        .filter(|l| l.parse::<u32>().is_ok())
+        .collect();
+    assert_eq!(whole, ["0", "1", "2"], "{labels:?}");
 }

@@ -480,7 +480,9 @@ pub struct PluginTable {
     pub name: Str,
     pub description: Str,
     pub version: Str,
-    /// The option docs as TOML: `[[option]]` tables with `key`, `default` and `doc` strings.
+    /// The option docs as TOML: `[[option]]` tables with `key`, `default` and `doc` strings,
+    /// and an optional `[capabilities]` table (`Capabilities`: `scene`, `exclusive_device`;
+    /// absent = none, which is also what a library written before it declares).
     pub options_doc: Str,
     /// Frees a string the plugin returned (error keys and messages).
     pub free_string: unsafe extern "C" fn(Buf<u8>),

@@ -27,7 +27,7 @@ pub use observation::{GroundTruth, Observation, RootHint, TargetTruth};
 pub use orientation::{angular_distance, DifferenceMap, MismatchRule, OrientationField};
 pub use seed::derive_seed;
 pub use stage::{
-    parse_options, Aligner, Arm, CurrentStrand, Execution, Factory, OptionDoc,
+    parse_options, Aligner, Arm, Capabilities, CurrentStrand, Execution, Factory, OptionDoc,
     OrientationExtractor, Plugin, PluginInfo, Segmenter, Selection, SelectionInput, StageContext,
     StageError, StageKind, StrandSelector, World,
 };

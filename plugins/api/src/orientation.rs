@@ -230,7 +230,8 @@ impl DifferenceMap {
         }
         DifferenceMap {
             values,
-            score: if n == 0 { 0.0 } else { sum / n as f64 },
+            // nothing scored is no difference known, not a difference of 0
+            score: if n == 0 { f64::NAN } else { sum / n as f64 },
             directed,
             mismatched,
         }

@@ -320,6 +320,41 @@ impl Factory {
 
 type Validate = Arc<dyn Fn(&toml::Table) -> Result<(), StageError> + Send + Sync>;
 
+/// What a stage can do beyond its trait, declared so that the runner can refuse combinations
+/// that cannot work — decided from these facts, never from a plugin's name.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Capabilities {
+    /// The scene a world shows or an arm moves: the loop is closed only when the arm moves the
+    /// scene the world shows. [`Capabilities::SIM_SCENE`]: the simulator's hair (shared through
+    /// [`World::shared_state`]); [`Capabilities::PHYSICAL_SCENE`]: a real head in front of a
+    /// real camera. `None`: nothing (an arm that only records poses).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scene: Option<String>,
+    /// The stage owns one device (a serial port, a camera): two trials cannot use it at once,
+    /// so the runner runs such trials one after another.
+    pub exclusive_device: bool,
+}
+
+impl Capabilities {
+    pub const SIM_SCENE: &'static str = "sim";
+    pub const PHYSICAL_SCENE: &'static str = "physical";
+
+    /// Shows or moves `scene`.
+    pub fn scene(scene: &str) -> Self {
+        Capabilities {
+            scene: Some(scene.to_string()),
+            ..Default::default()
+        }
+    }
+
+    /// The same, owning one device.
+    pub fn exclusive(mut self) -> Self {
+        self.exclusive_device = true;
+        self
+    }
+}
+
 /// A registered implementation of one stage kind.
 #[derive(Clone)]
 pub struct Plugin {
@@ -327,6 +362,8 @@ pub struct Plugin {
     /// Checks options without building anything (no device opened, no model loaded).
     pub validate: Validate,
     pub factory: Factory,
+    /// Defaults to none: no scene, no exclusive device.
+    pub capabilities: Capabilities,
 }
 
 impl fmt::Debug for Plugin {
@@ -353,7 +390,14 @@ impl Plugin {
             info,
             validate: Arc::new(|table: &toml::Table| parse_options::<O>(table).map(|_| ())),
             factory,
+            capabilities: Capabilities::default(),
         }
+    }
+
+    /// The same plugin, declaring these capabilities.
+    pub fn with_capabilities(mut self, capabilities: Capabilities) -> Self {
+        self.capabilities = capabilities;
+        self
     }
 }
 

@@ -87,11 +87,13 @@ const CSV_HEADER: &str = "index,stroke,waypoint,phase,speed_m_s,\
 camera_x,camera_y,camera_z,camera_qx,camera_qy,camera_qz,camera_qw,\
 base_x,base_y,base_z,base_roll_deg,base_pitch_deg,base_yaw_deg";
 
-/// The dry-run arm: nothing moves, everything is written down.
+/// The dry-run arm: nothing moves, everything is written down (kept in memory only when the
+/// stage is built where nothing may be written, as `hairloop check` builds it).
 pub struct DryRun {
     opts: DryRunOptions,
     json: PathBuf,
     csv: PathBuf,
+    write_files: bool,
     record: Record,
     cancel: Arc<AtomicBool>,
 }
@@ -130,7 +132,25 @@ impl DryRun {
             opts,
             json,
             csv,
+            write_files: true,
             record,
+            cancel,
+        })
+    }
+
+    /// An arm that records in memory only.
+    pub fn in_memory(opts: DryRunOptions, cancel: Arc<AtomicBool>) -> Result<DryRun, StageError> {
+        opts.validate()?;
+        Ok(DryRun {
+            json: PathBuf::new(),
+            csv: PathBuf::new(),
+            write_files: false,
+            record: Record {
+                arm: "dry-run".into(),
+                version: env!("CARGO_PKG_VERSION").into(),
+                trajectories: Vec::new(),
+            },
+            opts,
             cancel,
         })
     }
@@ -187,6 +207,9 @@ impl DryRun {
     }
 
     fn write(&self, added: &Recorded) -> Result<(), StageError> {
+        if !self.write_files {
+            return Ok(());
+        }
         // JSON: the whole record, replaced atomically so a crash never leaves half a file
         let tmp = self.json.with_extension("json.tmp");
         let text = serde_json::to_string_pretty(&self.record)
@@ -276,12 +299,10 @@ impl Arm for DryRun {
 }
 
 fn make(opts: DryRunOptions, ctx: &StageContext) -> Result<Box<dyn Arm>, StageError> {
-    let dir = ctx.output_dir.as_ref().ok_or_else(|| {
-        StageError::runtime(
-            "the dry-run arm records poses into the trial's output folder, and none was given",
-        )
-    })?;
-    Ok(Box::new(DryRun::new(opts, dir, ctx.cancel.clone())?))
+    Ok(Box::new(match &ctx.output_dir {
+        Some(dir) => DryRun::new(opts, dir, ctx.cancel.clone())?,
+        None => DryRun::in_memory(opts, ctx.cancel.clone())?,
+    }))
 }
 
 /// The `dry-run` arm plugin.

@@ -128,12 +128,20 @@ fn refuses_bad_poses_without_recording_them() {
 }
 
 #[test]
-fn needs_an_output_folder_and_valid_options() {
-    match build("", &StageContext::detached(1)) {
-        Err(StageError::Runtime(m)) => assert!(m.contains("output folder"), "{m}"),
-        Err(e) => panic!("{e:?}"),
-        Ok(_) => panic!("built without an output folder"),
-    }
+fn without_an_output_folder_it_writes_nothing_and_options_are_checked() {
+    // as `hairloop check` builds it: no folder to write into, so the poses stay in memory
+    let cwd_before: Vec<_> = std::fs::read_dir(".")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    let mut arm = build("", &StageContext::detached(1)).unwrap();
+    let t = trajectory(2, 0.1);
+    assert_eq!(arm.execute(&t).unwrap().waypoints_done, t.waypoints.len());
+    let cwd_after: Vec<_> = std::fs::read_dir(".")
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(cwd_before, cwd_after, "no file written");
     let p = plugins().remove(0);
     assert_eq!(p.info.name, "dry-run");
     let bad: toml::Table = toml::from_str("file_stem = \"../x\"").unwrap();

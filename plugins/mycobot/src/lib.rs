@@ -14,8 +14,62 @@ pub mod protocol;
 pub use arm::{open, pose_to_coords, preflight, MyCobot, MyCobotOptions};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorCore, Fault, FaultKind, Snapshot};
 
-use hairloop_api::{parse_options, Arm, Factory, OptionDoc, Plugin, PluginInfo, StageKind};
+use hairloop_api::{
+    parse_options, Arm, Capabilities, Execution, Factory, OptionDoc, Plugin, PluginInfo,
+    StageError, StageKind, Trajectory,
+};
+use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
+
+/// The arm as a run builds it: the port is checked to exist when the stage is built (so
+/// `hairloop check` finds a wrong port without touching the robot — opening a serial port can
+/// reset the M5's controller) and opened at the first motion.
+struct OnFirstMotion {
+    opts: MyCobotOptions,
+    cancel: Arc<AtomicBool>,
+    arm: Option<MyCobot<Box<dyn serialport::SerialPort>>>,
+}
+
+impl OnFirstMotion {
+    fn new(opts: MyCobotOptions, cancel: Arc<AtomicBool>) -> Result<Self, StageError> {
+        opts.validate()?;
+        if let Err(e) = std::fs::metadata(&opts.port) {
+            return Err(StageError::option(
+                "port",
+                format!(
+                    "the serial device `{}` cannot be found ({e}): is the robot connected, or \
+                     the emulator running?",
+                    opts.port
+                ),
+            ));
+        }
+        Ok(OnFirstMotion {
+            opts,
+            cancel,
+            arm: None,
+        })
+    }
+}
+
+impl Arm for OnFirstMotion {
+    fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
+        let arm = match &mut self.arm {
+            Some(arm) => arm,
+            None => self
+                .arm
+                .insert(open(self.opts.clone(), self.cancel.clone())?),
+        };
+        arm.execute(trajectory)
+    }
+
+    /// Nothing to stop before the port was opened: this stage has sent nothing.
+    fn stop(&mut self) -> Result<(), StageError> {
+        match &mut self.arm {
+            Some(arm) => arm.stop(),
+            None => Ok(()),
+        }
+    }
+}
 
 /// The `mycobot` arm plugin.
 pub fn plugins() -> Vec<Plugin> {
@@ -79,10 +133,11 @@ pub fn plugins() -> Vec<Plugin> {
         ],
     };
     let mut plugin = Plugin::new(info, Factory::Arm, |opts: MyCobotOptions, ctx| {
-        let arm = open(opts, ctx.cancel.clone())?;
+        let arm = OnFirstMotion::new(opts, ctx.cancel.clone())?;
         Ok(Box::new(arm) as Box<dyn Arm>)
     });
     // validation parses and range-checks; it never opens the port
     plugin.validate = Arc::new(|table| parse_options::<MyCobotOptions>(table)?.validate());
-    vec![plugin]
+    // a real arm in front of a real camera, on one serial port
+    vec![plugin.with_capabilities(Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive())]
 }

@@ -203,7 +203,7 @@ fn an_unpowered_robot_is_powered_on_or_refused() {
 }
 
 #[test]
-fn the_plugin_validates_without_opening_the_port() {
+fn the_plugin_validates_and_builds_without_opening_the_port() {
     let p = plugins().remove(0);
     assert_eq!(p.info.name, "mycobot");
     let table: toml::Table = toml::from_str("port = \"/dev/no-such-port\"\nspeed = 40").unwrap();
@@ -221,11 +221,29 @@ fn the_plugin_validates_without_opening_the_port() {
     let Factory::Arm(make) = &p.factory else {
         panic!("an arm")
     };
+    // building the stage (what `hairloop check` does) refuses a device that does not exist,
+    // at the `port` option
     match make(&table, &StageContext::detached(1)) {
-        Err(StageError::Runtime(m)) => assert!(m.contains("/dev/no-such-port"), "{m}"),
+        Err(StageError::Options { key, message }) => {
+            assert_eq!(key, "port");
+            assert!(message.contains("/dev/no-such-port"), "{message}");
+        }
         Err(e) => panic!("{e:?}"),
-        Ok(_) => panic!("opened a port that does not exist"),
+        Ok(_) => panic!("built an arm on a port that does not exist"),
     }
+    // and sends nothing to one that exists: the port is opened at the first motion
+    let emu = emulator(&[], false);
+    let at_emulator: toml::Table =
+        toml::from_str(&format!("port = {:?}\npoll_interval_ms = 5", emu.path())).unwrap();
+    let mut arm = make(&at_emulator, &StageContext::detached(1)).unwrap();
+    arm.stop().unwrap();
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(
+        emu.snapshot().received.is_empty(),
+        "built and stopped: nothing sent"
+    );
+    assert_eq!(arm.execute(&trajectory(3)).unwrap().waypoints_done, 3);
+    assert_eq!(emu.snapshot().moves_completed, 3);
     // every documented option parses with its documented default
     let doc: String = p
         .info

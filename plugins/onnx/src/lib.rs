@@ -148,10 +148,10 @@ impl OnnxExtractor {
             ));
         }
         let model = tract_onnx::onnx().model_for_path(&path).map_err(|e| {
-            StageError::runtime(format!(
-                "orientation `onnx`: cannot load {} as an ONNX model: {e}",
-                path.display()
-            ))
+            StageError::option(
+                "model",
+                format!("cannot load {} as an ONNX model: {e}", path.display()),
+            )
         })?;
         if model.inputs.len() != 1 || model.outputs.len() != 1 {
             return Err(shape_error(

@@ -17,7 +17,7 @@ pub mod script;
 pub mod style;
 pub mod world;
 
-use hairloop_api::{Factory, Plugin, PluginInfo, StageError, StageKind};
+use hairloop_api::{Capabilities, Factory, Plugin, PluginInfo, StageError, StageKind};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -44,6 +44,7 @@ pub fn plugins() -> Vec<Plugin> {
     );
     // validation includes the range checks, not only parsing
     world.validate = Arc::new(|t: &toml::Table| WorldOptions::parse(t).map(|_| ()));
+    let world = world.with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE));
     let arm = Plugin::new(
         PluginInfo {
             name: "sim".into(),
@@ -58,7 +59,8 @@ pub fn plugins() -> Vec<Plugin> {
             Ok(Box::new(SimArm::new(ctx.world_state.clone(), ctx.seed)?)
                 as Box<dyn hairloop_api::Arm>)
         },
-    );
+    )
+    .with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE));
     vec![world, arm]
 }
 

@@ -13,7 +13,7 @@ pub use path::{KeyPath, Seg};
 
 use crate::pipeline::Settings;
 use crate::registry::Registry;
-use hairloop_api::{MismatchRule, StageError, StageKind};
+use hairloop_api::{MismatchRule, Plugin, StageError, StageKind};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -77,7 +77,22 @@ pub struct ExperimentSection {
     pub threads: usize,
     #[serde(default)]
     pub description: String,
+    /// Run although the arm does not move the scene the world shows (e.g. arm `dry-run` on
+    /// world `sim`): every method then sees the same, uncombed hair, and the report says so.
+    #[serde(default)]
+    pub open_loop: bool,
+    /// The folder relative paths in this file resolve from (plugin libraries, models,
+    /// cascades). Written into a run's `config.toml` as an absolute path, so that file re-runs
+    /// the experiment from any working directory; default: the experiment file's folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base_dir: Option<PathBuf>,
 }
+
+/// Upper bounds of the counts in `[experiment]`: beyond them a run cannot work on any machine
+/// this runs on (threads), or would take years and fill the disk (trials, iterations).
+pub const MAX_THREADS: usize = 256;
+pub const MAX_TRIALS: u32 = 100_000;
+pub const MAX_ITERATIONS: u32 = 10_000;
 
 /// `[perception]`: the runner's own perception steps.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -96,6 +111,11 @@ pub struct PerceptionConfig {
     /// ground truth refuse it.
     #[serde(default)]
     pub truth_orientation: bool,
+    /// Fewest pixels, as a fraction of the image, the score may be the mean over: an image
+    /// too small for the erosion, or one where no hair was found, is an error, never a
+    /// difference of 0.
+    #[serde(default = "defaults::min_scored_fraction")]
+    pub min_scored_fraction: f64,
 }
 
 impl Default for PerceptionConfig {
@@ -104,6 +124,7 @@ impl Default for PerceptionConfig {
             erosion: defaults::erosion(),
             mismatch: MismatchRule::default(),
             truth_orientation: false,
+            min_scored_fraction: defaults::min_scored_fraction(),
         }
     }
 }
@@ -236,6 +257,9 @@ mod defaults {
     pub fn erosion() -> u32 {
         15
     }
+    pub fn min_scored_fraction() -> f64 {
+        0.01
+    }
     pub fn yes() -> bool {
         true
     }
@@ -275,9 +299,55 @@ pub struct Experiment {
     /// The registry the stages were checked against and are built from: the one given to
     /// [`load`] plus the plugins of `[plugins] paths`.
     pub registry: Registry,
+    /// Where the file came from, to place problems found after loading (see [`Experiment::problems`]).
+    source: Source,
+}
+
+/// The experiment file as read, and the overrides applied to it.
+#[derive(Clone, Debug)]
+struct Source {
+    path: PathBuf,
+    text: String,
+    overrides: Vec<Override>,
 }
 
 impl Experiment {
+    /// Problems found after loading (e.g. while building the stages), each placed in the file
+    /// or the override it comes from, as [`load`] places its own.
+    pub fn problems(&self, found: Vec<(KeyPath, StageError)>) -> ConfigError {
+        let original: ImDocument<String> = match self.source.text.clone().parse() {
+            Ok(doc) => doc,
+            Err(_) => unreachable!("the text parsed when it was loaded"),
+        };
+        let mut checker = Checker {
+            path: &self.source.path,
+            original: Some((&self.source.text, &original)),
+            overrides: &self.source.overrides,
+            problems: Vec::new(),
+        };
+        for (at, e) in found {
+            checker.stage_error(at, e);
+        }
+        checker.into_error()
+    }
+
+    /// The key path of a method's stage: its own override, else the experiment's section.
+    pub fn stage_key(&self, method: usize, kind: StageKind) -> KeyPath {
+        let m = &self.file.methods[method];
+        let own = match kind {
+            StageKind::Selector => true,
+            StageKind::Segmenter => m.segmenter.is_some(),
+            StageKind::Aligner => m.aligner.is_some(),
+            StageKind::Orientation => m.orientation.is_some(),
+            StageKind::World | StageKind::Arm => false,
+        };
+        if own {
+            KeyPath::root().key("method").index(method).key(kind.name())
+        } else {
+            KeyPath::root().key(kind.name())
+        }
+    }
+
     /// The stages a method runs with: its own overrides, else the experiment's.
     pub fn stages_for<'a>(&'a self, method: &'a MethodConfig) -> MethodStages<'a> {
         let f = &self.file;
@@ -472,14 +542,17 @@ pub fn load_str(
         }
     }
     checker.finish()?;
+    let file_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    record_base_dir(&mut doc, &file_dir);
     let effective_toml = doc.to_string();
-    let value: toml::Value = match toml::from_str(&effective_toml) {
+    let mut value: toml::Value = match toml::from_str(&effective_toml) {
         Ok(v) => v,
         Err(e) => {
             checker.report(KeyPath::root(), format!("after overrides: {}", e.message()));
             return Err(checker.into_error());
         }
     };
+    default_stage_kinds(&mut value);
     let file: ExperimentFile = match serde_path_to_error::deserialize(value) {
         Ok(f) => f,
         Err(e) => {
@@ -489,7 +562,10 @@ pub fn load_str(
             return Err(checker.into_error());
         }
     };
-    let base_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let base_dir = match &file.experiment.base_dir {
+        Some(d) => file_dir.join(d),
+        None => file_dir,
+    };
     let registry = checker.load_plugins(&file, &base_dir, registry);
     checker.check_ranges(&file);
     checker.check_stages(&file, &registry);
@@ -506,7 +582,58 @@ pub fn load_str(
         base_dir,
         effective_toml,
         registry,
+        source: Source {
+            path: path.to_path_buf(),
+            text: text.to_string(),
+            overrides: overrides.to_vec(),
+        },
     })
+}
+
+/// Writes `[experiment] base_dir` as an absolute path when the file has none (or a relative
+/// one), so the effective configuration names the folder its relative paths resolve from.
+fn record_base_dir(doc: &mut DocumentMut, file_dir: &Path) {
+    let Some(section) = doc
+        .get_mut("experiment")
+        .and_then(|i| i.as_table_like_mut())
+    else {
+        return; // reported as missing when deserialized
+    };
+    let given = section
+        .get("base_dir")
+        .and_then(|i| i.as_str())
+        .map(PathBuf::from);
+    if matches!(&given, Some(g) if g.is_absolute()) {
+        return;
+    }
+    let dir = file_dir.join(given.unwrap_or_default());
+    let Ok(absolute) = std::path::absolute(&dir) else {
+        return;
+    };
+    let absolute = std::fs::canonicalize(&absolute).unwrap_or(absolute);
+    if let Some(text) = absolute.to_str() {
+        section.insert("base_dir", toml_edit::value(text));
+    }
+}
+
+/// The stage sections of the experiment (not of a method) default their `kind`: a table
+/// without one (`[world] target = ...`, or made by `--set world.target=...`) names the
+/// default implementation.
+fn default_stage_kinds(value: &mut toml::Value) {
+    let Some(top) = value.as_table_mut() else {
+        return;
+    };
+    for (section, kind) in [
+        ("world", defaults::world()),
+        ("segmenter", defaults::segmenter()),
+        ("aligner", defaults::aligner()),
+        ("orientation", defaults::orientation()),
+        ("arm", defaults::arm()),
+    ] {
+        if let Some(toml::Value::Table(t)) = top.get_mut(section) {
+            t.entry("kind").or_insert(toml::Value::String(kind.kind));
+        }
+    }
 }
 
 /// serde reports an unknown or missing field at its parent's path, naming the field in the
@@ -567,6 +694,18 @@ fn set_in(
                 let mut t = toml_edit::Table::new();
                 t.set_implicit(true);
                 table.insert(k, toml_edit::Item::Table(t));
+            }
+            // a stage written as a bare name (`selector = "root-centric"`) takes options
+            // once it is a table with that `kind`
+            let bare_stage = StageKind::ALL.iter().any(|s| s.name() == k);
+            if let Some(name) = table
+                .get(k)
+                .and_then(|it| it.as_str())
+                .filter(|_| bare_stage)
+            {
+                let mut t = toml_edit::InlineTable::new();
+                t.insert("kind", name.into());
+                table.insert(k, toml_edit::value(t));
             }
             let inner = table
                 .get_mut(k)
@@ -661,31 +800,38 @@ impl Checker<'_> {
     fn check_ranges(&mut self, f: &ExperimentFile) {
         let e = &f.experiment;
         let at = || KeyPath::root().key("experiment");
-        if e.name.is_empty()
-            || !e
-                .name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
-            || e.name.starts_with('.')
-        {
+        if let Err(m) = crate::record::folder::check_name(&e.name) {
+            self.report(at().key("name"), m);
+        }
+        if !(1..=MAX_TRIALS).contains(&e.trials) {
             self.report(
-                at().key("name"),
+                at().key("trials"),
+                format!("must be within [1, {MAX_TRIALS}] (got {})", e.trials),
+            );
+        }
+        if !(1..=MAX_ITERATIONS).contains(&e.iterations) {
+            self.report(
+                at().key("iterations"),
                 format!(
-                    "`{}` cannot name a folder: use letters, digits, `-`, `_` and `.`",
-                    e.name
+                    "must be within [1, {MAX_ITERATIONS}] (got {})",
+                    e.iterations
                 ),
             );
         }
-        if e.trials < 1 {
+        if e.threads > MAX_THREADS {
             self.report(
-                at().key("trials"),
-                format!("must be at least 1 (got {})", e.trials),
+                at().key("threads"),
+                format!(
+                    "must be within [0, {MAX_THREADS}] (got {}; 0 = one per core)",
+                    e.threads
+                ),
             );
         }
-        if e.iterations < 1 {
+        let fraction = f.perception.min_scored_fraction;
+        if !(0.0..=1.0).contains(&fraction) {
             self.report(
-                at().key("iterations"),
-                format!("must be at least 1 (got {})", e.iterations),
+                KeyPath::root().key("perception").key("min_scored_fraction"),
+                format!("must be within [0, 1] (got {fraction})"),
             );
         }
         let erosion = f.perception.erosion;
@@ -723,19 +869,8 @@ impl Checker<'_> {
         let mut seen = std::collections::BTreeMap::new();
         for (i, m) in f.methods.iter().enumerate() {
             let key = KeyPath::root().key("method").index(i).key("name");
-            if m.name.is_empty()
-                || !m
-                    .name
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
-            {
-                self.report(
-                    key.clone(),
-                    format!(
-                        "`{}` cannot name a folder: use letters, digits, `-`, `_`, `.`",
-                        m.name
-                    ),
-                );
+            if let Err(m) = crate::record::folder::check_name(&m.name) {
+                self.report(key.clone(), m);
             }
             if let Some(first) = seen.insert(m.name.clone(), i) {
                 self.report(
@@ -743,6 +878,50 @@ impl Checker<'_> {
                     format!("method `{}` is already defined by method[{first}]", m.name),
                 );
             }
+        }
+    }
+
+    /// The arm must move the scene the world shows, or the experiment must say it measures
+    /// an open loop: otherwise every method scores the same uncombed hair.
+    fn check_loop(&mut self, f: &ExperimentFile, world: &Plugin, arm: &Plugin) {
+        let closed = world.capabilities.scene.is_some()
+            && world.capabilities.scene == arm.capabilities.scene;
+        let key = KeyPath::root().key("experiment").key("open_loop");
+        match (closed, f.experiment.open_loop) {
+            (false, false) => {
+                let moves = arm
+                    .capabilities
+                    .scene
+                    .as_deref()
+                    .map_or("moves nothing".to_string(), |s| {
+                        format!("moves the {s} scene")
+                    });
+                let shows = world
+                    .capabilities
+                    .scene
+                    .as_deref()
+                    .map_or("no scene an arm can move".to_string(), |s| {
+                        format!("the {s} scene")
+                    });
+                self.report(
+                    KeyPath::root().key("arm").key("kind"),
+                    format!(
+                        "arm `{}` {moves}, but world `{}` shows {shows}: the hair would never \
+                         move and every method would score the same. Choose an arm that acts on \
+                         the world (e.g. `sim` for world `sim`), or set `[experiment] open_loop \
+                         = true` to measure perception on an open loop",
+                        f.arm.kind, f.world.kind
+                    ),
+                );
+            }
+            (true, true) => self.report(
+                key,
+                format!(
+                    "arm `{}` moves world `{}`'s hair: the loop is closed, remove `open_loop`",
+                    f.arm.kind, f.world.kind
+                ),
+            ),
+            _ => {}
         }
     }
 
@@ -773,6 +952,12 @@ impl Checker<'_> {
             root().key("orientation"),
         );
         check(self, StageKind::Arm, &f.arm, root().key("arm"));
+        if let (Ok(world), Ok(arm)) = (
+            registry.find(StageKind::World, &f.world.kind),
+            registry.find(StageKind::Arm, &f.arm.kind),
+        ) {
+            self.check_loop(f, world, arm);
+        }
         for (i, m) in f.methods.iter().enumerate() {
             let at = root().key("method").index(i);
             check(

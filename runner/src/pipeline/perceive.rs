@@ -96,9 +96,9 @@ pub fn perceive(
     cfg: &PerceptionConfig,
 ) -> Result<Perceived, StageError> {
     let (w, h) = (current.rgb.width(), current.rgb.height());
-    let current_mask = stages.segmenter.segment(current)?;
-    check_size("segmenter", &current_mask, &current.rgb)?;
-    let current_mask = current_mask.erode(cfg.erosion as usize);
+    let current_hair = stages.segmenter.segment(current)?;
+    check_size("segmenter", &current_hair, &current.rgb)?;
+    let current_mask = current_hair.erode(cfg.erosion as usize);
     let (current_field, truth_target_field) = if cfg.truth_orientation {
         let (current_field, target_field) = truth_fields(current)?;
         (current_field, Some(target_field))
@@ -147,6 +147,7 @@ pub fn perceive(
         &aligned.mask,
         cfg.mismatch,
     );
+    check_scored(&difference, &current_hair, &current_mask, &aligned, cfg)?;
     Ok(Perceived {
         current_mask,
         scored_mask,
@@ -158,6 +159,52 @@ pub fn perceive(
         difference,
         alignment,
     })
+}
+
+/// A score must be a mean over enough pixels to mean something: fewer than
+/// `min_scored_fraction` of the image is an error naming the likely cause, never a score.
+fn check_scored(
+    difference: &DifferenceMap,
+    current_hair: &Mask,
+    current_mask: &Mask,
+    target: &Aligned,
+    cfg: &PerceptionConfig,
+) -> Result<(), StageError> {
+    let (w, h) = (current_mask.width(), current_mask.height());
+    let least = (cfg.min_scored_fraction * (w * h) as f64).ceil().max(1.0) as usize;
+    let scored = difference
+        .values
+        .data()
+        .iter()
+        .filter(|v| !v.is_nan())
+        .count();
+    let target_px = target.mask.count();
+    if scored >= least && target_px >= least {
+        return Ok(());
+    }
+    let e = cfg.erosion;
+    let hair = |what: &str, raw: usize, eroded: usize| {
+        let cause = if raw < least {
+            "no hair was found"
+        } else {
+            "the erosion removed nearly all of it — the image is too small for the erosion, or \
+             the mask is sparse (gaps between strands; a closing of the segmentation, e.g. \
+             `[segmenter] close = 9`, fills them)"
+        };
+        format!(
+            "{what} hair mask has {eroded} px after the {e}×{e} erosion ({raw} before): {cause}"
+        )
+    };
+    let why = if target_px < least {
+        hair("the aligned target's", target.hair.count(), target_px)
+    } else {
+        hair("the current", current_hair.count(), current_mask.count())
+    };
+    Err(StageError::input(format!(
+        "nothing to score: {scored} px would be scored, fewer than perception.min_scored_fraction \
+         = {} of the {w}×{h} image ({least} px); {why}",
+        cfg.min_scored_fraction
+    )))
 }
 
 /// The current-mask pixels a difference is scored at. Where the target has hair but the

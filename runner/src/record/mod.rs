@@ -1,5 +1,6 @@
 //! What a run leaves behind: the journal of finished iterations, provenance, and tables.
 
+pub mod folder;
 pub mod journal;
 pub mod provenance;
 pub mod tables;

@@ -2,8 +2,6 @@
 
 use serde::Serialize;
 use std::collections::BTreeMap;
-use std::path::Path;
-use std::process::Command;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 pub const FILE_NAME: &str = "provenance.json";
@@ -11,6 +9,8 @@ pub const FILE_NAME: &str = "provenance.json";
 #[derive(Clone, Debug, Serialize)]
 pub struct Provenance {
     pub hairloop_version: String,
+    /// The commit the running hairloop was built from, and whether its tracked files differed
+    /// from it (both read when it was built; `None` for a build outside a git checkout).
     pub git_commit: Option<String>,
     pub git_dirty: Option<bool>,
     /// Crate versions of the registered implementations, by `kind/name`.
@@ -21,27 +21,31 @@ pub struct Provenance {
     pub started_utc: String,
     pub command_line: Vec<String>,
     pub experiment_seed: u64,
-    /// The seed of every (method, trial).
-    pub trial_seeds: Vec<TrialSeed>,
+    /// How every (method, trial) seed derives from the experiment seed (each is also in the
+    /// journal and the tables); a rule, not a list, so the record stays small at any size.
+    pub trial_seed_rule: String,
     /// Set when this record was written by `--resume`.
     pub resumed: bool,
 }
 
-#[derive(Clone, Debug, Serialize)]
-pub struct TrialSeed {
-    pub method: String,
-    pub trial: u32,
-    pub seed: u64,
+/// The build's commit and dirty flag, as embedded by `build.rs`.
+pub fn build_commit() -> (Option<String>, Option<bool>) {
+    let commit = option_env!("HAIRLOOP_GIT_COMMIT").filter(|c| !c.is_empty());
+    let dirty = option_env!("HAIRLOOP_GIT_DIRTY").and_then(|d| match d {
+        "true" => Some(true),
+        "false" => Some(false),
+        _ => None,
+    });
+    (commit.map(str::to_string), commit.and(dirty))
 }
 
 impl Provenance {
     pub fn collect(
         registry: &crate::registry::Registry,
         experiment_seed: u64,
-        trial_seeds: Vec<TrialSeed>,
         resumed: bool,
     ) -> Provenance {
-        let (git_commit, git_dirty) = git_state(Path::new("."));
+        let (git_commit, git_dirty) = build_commit();
         Provenance {
             hairloop_version: env!("CARGO_PKG_VERSION").to_string(),
             git_commit,
@@ -64,30 +68,12 @@ impl Provenance {
             started_utc: utc_timestamp(SystemTime::now()),
             command_line: std::env::args().collect(),
             experiment_seed,
-            trial_seeds,
+            trial_seed_rule: "derive_seed(experiment_seed, \"<method>/<trial>\") (FNV-1a \
+                              mixed by SplitMix64; hairloop_api::derive_seed)"
+                .to_string(),
             resumed,
         }
     }
-}
-
-/// The commit checked out in `dir` and whether tracked files differ from it; `None` outside git.
-pub fn git_state(dir: &Path) -> (Option<String>, Option<bool>) {
-    let run = |args: &[&str]| {
-        Command::new("git")
-            .arg("-C")
-            .arg(dir)
-            .args(args)
-            .output()
-            .ok()
-            .filter(|o| o.status.success())
-            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_string())
-    };
-    let commit = run(&["rev-parse", "HEAD"]);
-    let dirty = commit
-        .as_ref()
-        .and_then(|_| run(&["status", "--porcelain", "--untracked-files=no"]))
-        .map(|s| !s.is_empty());
-    (commit, dirty)
 }
 
 /// `YYYY-MM-DDTHH:MM:SSZ`.

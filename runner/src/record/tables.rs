@@ -4,6 +4,7 @@ use super::IterationRecord;
 use crate::stats;
 use polars::prelude::*;
 use std::fs::File;
+use std::io::Write;
 use std::path::Path;
 
 pub const DIR: &str = "tables";
@@ -303,22 +304,31 @@ pub fn write_all(
 }
 
 /// Writes `name.parquet` and `name.csv`, each via a temporary file renamed into place, so a
-/// crash never leaves a half-written table under the final name.
+/// crash never leaves a half-written table under the final name. The table is encoded in
+/// memory first: a failing write is then an I/O error that says what failed ("No space left on
+/// device"), not an encoder's ("Invalid thrift: transport error").
 fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
     let write = |ext: &str, df: &mut DataFrame| -> Result<(), String> {
         let path = dir.join(format!("{name}.{ext}"));
         let tmp = dir.join(format!(".{name}.{ext}.tmp"));
         let err = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
-        let mut file = File::create(&tmp).map_err(|e| err(&e))?;
+        let mut bytes = Vec::new();
         match ext {
-            "csv" => CsvWriter::new(&mut file).finish(df).map_err(|e| err(&e))?,
+            "csv" => CsvWriter::new(&mut bytes)
+                .finish(df)
+                .map_err(|e| format!("encoding table {name} as CSV: {e}"))?,
             _ => {
-                ParquetWriter::new(&mut file)
+                ParquetWriter::new(&mut bytes)
                     .finish(df)
-                    .map_err(|e| err(&e))?;
+                    .map_err(|e| format!("encoding table {name} as Parquet: {e}"))?;
             }
         }
-        file.sync_all().map_err(|e| err(&e))?;
+        let mut file = File::create(&tmp).map_err(|e| err(&e))?;
+        let written = file.write_all(&bytes).and_then(|()| file.sync_all());
+        if let Err(e) = written {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(err(&e));
+        }
         std::fs::rename(&tmp, &path).map_err(|e| err(&e))
     };
     write("parquet", df)?;

@@ -16,9 +16,12 @@ pub struct Run {
     pub config_text: String,
     pub started_utc: Option<String>,
     pub git_commit: Option<String>,
+    /// The experiment seed the run used (from provenance; the file may have left the default).
     pub seed: Option<u64>,
     pub trials: u32,
     pub iterations: u32,
+    /// `[experiment] open_loop`: the arm moved nothing the world shows.
+    pub open_loop: bool,
     pub methods: Vec<Method>,
     pub comparisons: Vec<Comparison>,
 }
@@ -38,6 +41,10 @@ pub struct Method {
     pub gt_std: Option<f64>,
     /// Final difference of every trial, in trial order.
     pub finals: Vec<f64>,
+    /// The same by the world's ground truth, and over the perceived masks (`gt_view`), when
+    /// every trial has one.
+    pub gt_finals: Option<Vec<f64>>,
+    pub gt_view_finals: Option<Vec<f64>>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -151,6 +158,19 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         );
         let trial_method = strs(&trials, "method")?;
         let trial_final = f64s(&trials, "final_score")?;
+        let trial_gt = f64s(&trials, "final_gt_score")?;
+        let trial_gt_view =
+            f64s(&trials, "final_gt_view_score").unwrap_or_else(|_| vec![None; trial_method.len()]);
+        // every trial's value of a column, or none when a trial lacks it
+        let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
+            let v: Option<Vec<f64>> = trial_method
+                .iter()
+                .zip(column)
+                .filter(|(m, _)| *m == name)
+                .map(|(_, v)| *v)
+                .collect();
+            v.filter(|v| !v.is_empty())
+        };
         let it_method = strs(&iterations, "method")?;
         let it_iteration = u32s(&iterations, "iteration")?;
         let it_score = f64s(&iterations, "score")?;
@@ -194,6 +214,8 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     gt_mean: gt_mean[i],
                     gt_std: gt_std[i],
                     finals,
+                    gt_finals: of_method(name, &trial_gt),
+                    gt_view_finals: of_method(name, &trial_gt_view),
                     curve,
                     panels: Vec::new(),
                     panels_dir,
@@ -254,9 +276,15 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         config_text,
         started_utc: provenance["started_utc"].as_str().map(str::to_string),
         git_commit: provenance["git_commit"].as_str().map(str::to_string),
-        seed: int("seed").map(|s| s as u64),
+        seed: provenance["experiment_seed"]
+            .as_u64()
+            .or(int("seed").map(|s| s as u64)),
         trials: int("trials").unwrap_or(0) as u32,
         iterations: int("iterations").unwrap_or(0) as u32,
+        open_loop: section
+            .and_then(|s| s.get("open_loop"))
+            .and_then(|v| v.as_bool())
+            .unwrap_or(false),
         methods,
         comparisons,
     })
@@ -272,31 +300,59 @@ fn read_panels(dir: &Path) -> Result<Vec<PanelRecord>, String> {
     }
 }
 
-/// A method with the label it carries in plots: its name, or `run/method` when several runs
-/// are compared.
+/// A method with the label it carries in tables and plots: its name, or `run/method` when
+/// several runs are reported (see [`run_ids`]).
 pub struct Labelled<'a> {
     pub label: String,
     pub method: &'a Method,
 }
 
+/// How each run is named in a report of several: its experiment's name, with the run
+/// folder's name added when two runs share an experiment — so two `root-centric` rows of two
+/// runs are always told apart. One run needs no name.
+pub fn run_ids(runs: &[Run]) -> Vec<String> {
+    let named: Vec<String> = runs
+        .iter()
+        .map(|r| {
+            let same = runs.iter().filter(|o| o.experiment == r.experiment).count();
+            let folder = r.dir.file_name().map(|f| f.to_string_lossy().to_string());
+            match (same > 1, folder) {
+                (true, Some(f)) => format!("{}@{f}", r.experiment),
+                _ => r.experiment.clone(),
+            }
+        })
+        .collect();
+    // two folders of the same name (runs started in the same second under different parents)
+    // are told apart by their position on the command line
+    named
+        .iter()
+        .enumerate()
+        .map(|(i, id)| {
+            if named.iter().filter(|o| *o == id).count() > 1 {
+                format!("{id}#{}", i + 1)
+            } else {
+                id.clone()
+            }
+        })
+        .collect()
+}
+
+/// A method's label in a report of `runs` (`id` from [`run_ids`]).
+pub fn method_label(runs: &[Run], id: &str, method: &str) -> String {
+    if runs.len() > 1 {
+        format!("{id}/{method}")
+    } else {
+        method.to_string()
+    }
+}
+
 pub fn label(runs: &[Run]) -> Vec<Labelled<'_>> {
-    let several = runs.len() > 1;
-    let run_name = |r: &Run| {
-        let same = runs.iter().filter(|o| o.experiment == r.experiment).count();
-        let folder = r.dir.file_name().map(|f| f.to_string_lossy().to_string());
-        match (same > 1, folder) {
-            (true, Some(f)) => format!("{}@{f}", r.experiment),
-            _ => r.experiment.clone(),
-        }
-    };
+    let ids = run_ids(runs);
     runs.iter()
-        .flat_map(|run| {
+        .zip(ids)
+        .flat_map(|(run, id)| {
             run.methods.iter().map(move |method| Labelled {
-                label: if several {
-                    format!("{}/{}", run_name(run), method.name)
-                } else {
-                    method.name.clone()
-                },
+                label: method_label(runs, &id, &method.name),
                 method,
             })
         })

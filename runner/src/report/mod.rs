@@ -5,11 +5,12 @@
 //! Everything comes from what the run folders hold — their tables, `panels.json` and panel
 //! pictures — so a report written again from a finished folder equals the one its run wrote.
 
+mod across;
 mod load;
 mod page;
 mod plots;
 
-pub use load::{load, Method, Run};
+pub use load::{load, Comparison, Method, Run};
 
 use crate::record::tables;
 use polars::prelude::*;
@@ -27,8 +28,14 @@ pub struct Written {
     pub markdown: PathBuf,
 }
 
-/// Writes the report of `run_dirs` into `out_dir` (created if missing).
-pub fn write(run_dirs: &[PathBuf], out_dir: &Path) -> Result<Written, String> {
+/// Writes the report of `run_dirs` into `out_dir` (created if missing). Each run's methods are
+/// compared with its own baseline; with `baseline` (a method of one of the runs, see
+/// `across::find`) every method is also compared with that one, across runs.
+pub fn write(
+    run_dirs: &[PathBuf],
+    out_dir: &Path,
+    baseline: Option<&str>,
+) -> Result<Written, String> {
     if run_dirs.is_empty() {
         return Err("no run folder to report on".into());
     }
@@ -37,15 +44,53 @@ pub fn write(run_dirs: &[PathBuf], out_dir: &Path) -> Result<Written, String> {
         .map(|d| load(d))
         .collect::<Result<Vec<_>, _>>()?;
     let labelled = load::label(&runs);
+    let comparisons = comparisons(&runs, &labelled, baseline)?;
     let plots_dir = out_dir.join(PLOTS_DIR);
     std::fs::create_dir_all(&plots_dir)
         .map_err(|e| format!("cannot create {}: {e}", plots_dir.display()))?;
     let figures = plots::draw_all(&labelled, &plots_dir)?;
     let html = out_dir.join(HTML_FILE);
     let markdown = out_dir.join(MARKDOWN_FILE);
-    write_atomically(&html, &page::html(&runs, &labelled, &figures)?)?;
-    write_atomically(&markdown, &page::markdown(&runs, &labelled, &figures))?;
+    let page = page::Page {
+        runs: &runs,
+        methods: &labelled,
+        comparisons: &comparisons,
+        figures: &figures,
+    };
+    write_atomically(&html, &page.html()?)?;
+    write_atomically(&markdown, &page.markdown())?;
     Ok(Written { html, markdown })
+}
+
+/// Every run's own comparisons, labelled as the report labels methods, then those against
+/// the cross-run `baseline`.
+fn comparisons(
+    runs: &[Run],
+    labelled: &[load::Labelled<'_>],
+    baseline: Option<&str>,
+) -> Result<Vec<Comparison>, String> {
+    let ids = load::run_ids(runs);
+    let mut all: Vec<Comparison> = runs
+        .iter()
+        .zip(&ids)
+        .flat_map(|(run, id)| {
+            run.comparisons.iter().map(move |c| Comparison {
+                method: load::method_label(runs, id, &c.method),
+                baseline: load::method_label(runs, id, &c.baseline),
+                ..c.clone()
+            })
+        })
+        .collect();
+    if let Some(wanted) = baseline {
+        let positions: Vec<usize> = runs
+            .iter()
+            .enumerate()
+            .flat_map(|(i, r)| std::iter::repeat_n(i, r.methods.len()))
+            .collect();
+        let base = across::find(labelled, &positions, wanted)?;
+        all.extend(across::comparisons(labelled, base));
+    }
+    Ok(all)
 }
 
 /// Through a temporary file renamed into place: an interrupted write never leaves half a report.
@@ -56,8 +101,25 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
-/// The summary table of a run folder, as text (floats to 4 decimals).
+/// What the terminal shows of a finished run: a warning first when nothing was combed, the
+/// summary table, and last the comparison sentences the report has.
 pub fn summary_text(run_dir: &Path) -> Result<String, String> {
+    let run = load(run_dir)?;
+    let mut text = String::new();
+    if run.open_loop {
+        text.push_str(page::OPEN_LOOP);
+        text.push('\n');
+    }
+    text.push_str(&summary_table(run_dir)?);
+    for c in &run.comparisons {
+        text.push('\n');
+        text.push_str(&page::verdict(c));
+    }
+    Ok(text)
+}
+
+/// The summary table of a run folder, as text (floats to 4 decimals).
+fn summary_table(run_dir: &Path) -> Result<String, String> {
     let df = tables::read(run_dir, "summary")?;
     let rounded: Vec<Column> = df
         .get_columns()

@@ -66,17 +66,8 @@ fn table_one(methods: &[Labelled<'_>]) -> Table {
     }
 }
 
-fn comparison_label(run: &Run, several: bool, name: &str) -> String {
-    if several {
-        format!("{}/{name}", run.experiment)
-    } else {
-        name.to_string()
-    }
-}
-
-/// Each method against its run's baseline.
-fn comparison_table(runs: &[Run]) -> Table {
-    let several = runs.len() > 1;
+/// Each method against its baseline: its run's own, or the one chosen across runs.
+fn comparison_table(comparisons: &[Comparison]) -> Table {
     Table {
         header: vec![
             "method",
@@ -89,25 +80,23 @@ fn comparison_table(runs: &[Run]) -> Table {
             "ground truth: reduction, p",
             "ground truth over the perceived masks: reduction, p",
         ],
-        rows: runs
+        rows: comparisons
             .iter()
-            .flat_map(|run| {
-                run.comparisons.iter().map(move |c| {
-                    vec![
-                        comparison_label(run, several, &c.method),
-                        comparison_label(run, several, &c.baseline),
-                        num(c.difference),
-                        c.ci.map_or("–".into(), |(a, b)| format!("[{}, {}]", num(a), num(b))),
-                        format!("{:.1} %", c.reduction_pct),
-                        c.u.map_or("–".into(), |u| format!("{u}")),
-                        match (c.p, &c.p_method) {
-                            (Some(p), Some(m)) => format!("{} ({m})", p_value(p)),
-                            _ => "–".into(),
-                        },
-                        reduction_and_p(c.gt),
-                        reduction_and_p(c.gt_view),
-                    ]
-                })
+            .map(|c| {
+                vec![
+                    c.method.clone(),
+                    c.baseline.clone(),
+                    num(c.difference),
+                    c.ci.map_or("–".into(), |(a, b)| format!("[{}, {}]", num(a), num(b))),
+                    format!("{:.1} %", c.reduction_pct),
+                    c.u.map_or("–".into(), |u| format!("{u}")),
+                    match (c.p, &c.p_method) {
+                        (Some(p), Some(m)) => format!("{} ({m})", p_value(p)),
+                        _ => "–".into(),
+                    },
+                    reduction_and_p(c.gt),
+                    reduction_and_p(c.gt_view),
+                ]
             })
             .collect(),
     }
@@ -120,7 +109,7 @@ fn reduction_and_p(v: Option<(f64, f64)>) -> String {
 }
 
 /// One sentence per comparison, saying what it means at the 5 % level.
-fn verdict(c: &Comparison) -> String {
+pub fn verdict(c: &Comparison) -> String {
     let (Some(p), true) = (c.p, c.reduction_pct.is_finite()) else {
         return format!("`{}` and `{}` cannot be compared.", c.method, c.baseline);
     };
@@ -169,7 +158,7 @@ fn run_facts(run: &Run) -> Vec<String> {
         "{} trials × {} iterations per method, experiment seed {}",
         run.trials,
         run.iterations,
-        run.seed.map_or("?".into(), |s| s.to_string())
+        run.seed.map_or("unknown".into(), |s| s.to_string())
     ));
     if let Some(t) = &run.started_utc {
         v.push(format!("started {t}"));
@@ -180,55 +169,98 @@ fn run_facts(run: &Run) -> Vec<String> {
     v
 }
 
+/// The first line of a report, and of a run's terminal summary, when nothing was combed.
+pub const OPEN_LOOP: &str = "OPEN LOOP: nothing was combed — the arm does not move the hair \
+the world shows (`[experiment] open_loop = true`), so every method saw the same hair and any \
+difference between them is perception noise, not styling.";
+
 fn title(runs: &[Run]) -> String {
-    let names: Vec<&str> = runs.iter().map(|r| r.experiment.as_str()).collect();
-    format!("hairloop report: {}", names.join(" vs "))
+    let ids = super::load::run_ids(runs);
+    let open = runs.iter().any(|r| r.open_loop);
+    format!(
+        "hairloop report: {}{}",
+        ids.join(" vs "),
+        if open {
+            " — OPEN LOOP, nothing was combed"
+        } else {
+            ""
+        }
+    )
+}
+
+/// The open-loop warning for the runs that are open loops.
+fn open_loop_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let open: Vec<&str> = runs
+        .iter()
+        .zip(&ids)
+        .filter(|(r, _)| r.open_loop)
+        .map(|(_, id)| id.as_str())
+        .collect();
+    match open.as_slice() {
+        [] => None,
+        _ if runs.len() == 1 => Some(OPEN_LOOP.to_string()),
+        _ => Some(format!("{OPEN_LOOP} (runs: {})", open.join(", "))),
+    }
+}
+
+/// What a report shows: the runs, their labelled methods, the comparisons and the figures.
+pub struct Page<'a> {
+    pub runs: &'a [Run],
+    pub methods: &'a [Labelled<'a>],
+    pub comparisons: &'a [Comparison],
+    pub figures: &'a Figures,
 }
 
 const EXPLAIN: &str = "Difference = the mean angular difference (radians) between the current and \
 the aligned target orientation maps over the eroded hair masks (paper eq. 3); lower is closer \
 to the target. Final = after the last iteration.";
 
-pub fn markdown(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "# {}\n", title(runs));
-    for run in runs {
-        let _ = writeln!(s, "## Run `{}`\n", run.experiment);
-        for f in run_facts(run) {
-            let _ = writeln!(s, "- {f}");
+impl Page<'_> {
+    pub fn markdown(&self) -> String {
+        let (runs, methods, figures) = (self.runs, self.methods, self.figures);
+        let mut s = String::new();
+        let _ = writeln!(s, "# {}\n", title(runs));
+        if let Some(w) = open_loop_warning(runs) {
+            let _ = writeln!(s, "**{w}**\n");
         }
-        s.push('\n');
-    }
-    let _ = writeln!(s, "## Table I: final orientation difference\n\n{EXPLAIN}\n");
-    md_table(&mut s, &table_one(methods));
-    let comparisons = comparison_table(runs);
-    if !comparisons.rows.is_empty() {
-        let _ = writeln!(s, "## Against the baseline\n");
-        md_table(&mut s, &comparisons);
-        for c in runs.iter().flat_map(|r| &r.comparisons) {
-            let _ = writeln!(s, "- {}", verdict(c));
+        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+            let _ = writeln!(s, "## Run `{id}`\n");
+            for f in run_facts(run) {
+                let _ = writeln!(s, "- {f}");
+            }
+            s.push('\n');
         }
-        s.push('\n');
-    }
-    if let Some(f) = &figures.boxplot {
-        let _ = writeln!(
+        let _ = writeln!(s, "## Table I: final orientation difference\n\n{EXPLAIN}\n");
+        md_table(&mut s, &table_one(methods));
+        if !self.comparisons.is_empty() {
+            let _ = writeln!(s, "## Against the baseline\n");
+            md_table(&mut s, &comparison_table(self.comparisons));
+            for c in self.comparisons {
+                let _ = writeln!(s, "- {}", verdict(c));
+            }
+            s.push('\n');
+        }
+        if let Some(f) = &figures.boxplot {
+            let _ = writeln!(
             s,
             "## Final differences (Fig. 4)\n\n![box plot]({PLOTS_DIR}/{f}.png)\n\n[SVG]({PLOTS_DIR}/{f}.svg)\n"
         );
-    }
-    if let Some(f) = &figures.convergence {
-        let _ = writeln!(
+        }
+        if let Some(f) = &figures.convergence {
+            let _ = writeln!(
             s,
             "## Convergence (Fig. 3)\n\n![convergence]({PLOTS_DIR}/{f}.png)\n\n[SVG]({PLOTS_DIR}/{f}.svg)\n"
         );
-    }
-    if !figures.panels.is_empty() {
-        let _ = writeln!(s, "## Against every target (Fig. 5)\n");
-        for (label, file) in &figures.panels {
-            let _ = writeln!(s, "### {label}\n\n![{label}]({PLOTS_DIR}/{file})\n");
         }
+        if !figures.panels.is_empty() {
+            let _ = writeln!(s, "## Against every target (Fig. 5)\n");
+            for (label, file) in &figures.panels {
+                let _ = writeln!(s, "### {label}\n\n![{label}]({PLOTS_DIR}/{file})\n");
+            }
+        }
+        s
     }
-    s
 }
 
 fn md_table(s: &mut String, t: &Table) {
@@ -240,93 +272,98 @@ fn md_table(s: &mut String, t: &Table) {
     s.push('\n');
 }
 
-pub fn html(runs: &[Run], methods: &[Labelled<'_>], figures: &Figures) -> Result<String, String> {
-    let image = |file: &str, alt: &str| -> Result<String, String> {
-        let path = figures.dir.join(file);
-        let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-        Ok(format!(
-            "<img alt=\"{}\" src=\"data:image/png;base64,{}\">",
-            escape(alt),
-            base64(&bytes)
-        ))
-    };
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
-         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
-         <title>{}</title><style>{STYLE}</style></head><body>\n<h1>{}</h1>\n",
-        escape(&title(runs)),
-        escape(&title(runs))
-    );
-    for run in runs {
+impl Page<'_> {
+    pub fn html(&self) -> Result<String, String> {
+        let (runs, methods, figures) = (self.runs, self.methods, self.figures);
+        let image = |file: &str, alt: &str| -> Result<String, String> {
+            let path = figures.dir.join(file);
+            let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            Ok(format!(
+                "<img alt=\"{}\" src=\"data:image/png;base64,{}\">",
+                escape(alt),
+                base64(&bytes)
+            ))
+        };
+        let mut s = String::new();
         let _ = write!(
             s,
-            "<h2>Run <code>{}</code></h2><ul>",
-            escape(&run.experiment)
+            "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>{}</title><style>{STYLE}</style></head><body>\n<h1>{}</h1>\n",
+            escape(&title(runs)),
+            escape(&title(runs))
         );
-        for f in run_facts(run) {
-            let _ = write!(s, "<li>{}</li>", escape(&f));
+        if let Some(w) = open_loop_warning(runs) {
+            let _ = writeln!(
+                s,
+                "<p class=\"warning\"><strong>{}</strong></p>",
+                escape(&w)
+            );
         }
-        s.push_str("</ul>\n");
-    }
-    let _ = write!(
-        s,
-        "<h2>Table I: final orientation difference</h2><p>{}</p>",
-        escape(EXPLAIN)
-    );
-    html_table(&mut s, &table_one(methods));
-    let comparisons = comparison_table(runs);
-    if !comparisons.rows.is_empty() {
-        s.push_str("<h2>Against the baseline</h2>");
-        html_table(&mut s, &comparisons);
-        s.push_str("<ul>");
-        for c in runs.iter().flat_map(|r| &r.comparisons) {
-            let _ = write!(s, "<li>{}</li>", escape(&verdict(c)));
+        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+            let _ = write!(s, "<h2>Run <code>{}</code></h2><ul>", escape(&id));
+            for f in run_facts(run) {
+                let _ = write!(s, "<li>{}</li>", escape(&f));
+            }
+            s.push_str("</ul>\n");
         }
-        s.push_str("</ul>\n");
-    }
-    let mut figure_row = Vec::new();
-    if let Some(f) = &figures.boxplot {
-        figure_row.push(format!(
+        let _ = write!(
+            s,
+            "<h2>Table I: final orientation difference</h2><p>{}</p>",
+            escape(EXPLAIN)
+        );
+        html_table(&mut s, &table_one(methods));
+        if !self.comparisons.is_empty() {
+            s.push_str("<h2>Against the baseline</h2>");
+            html_table(&mut s, &comparison_table(self.comparisons));
+            s.push_str("<ul>");
+            for c in self.comparisons {
+                let _ = write!(s, "<li>{}</li>", escape(&verdict(c)));
+            }
+            s.push_str("</ul>\n");
+        }
+        let mut figure_row = Vec::new();
+        if let Some(f) = &figures.boxplot {
+            figure_row.push(format!(
             "<figure>{}<figcaption>Final differences per method (paper Fig. 4); dots are trials.</figcaption></figure>",
             image(&format!("{f}.png"), "box plot of final differences")?
         ));
-    }
-    if let Some(f) = &figures.convergence {
-        figure_row.push(format!(
+        }
+        if let Some(f) = &figures.convergence {
+            figure_row.push(format!(
             "<figure>{}<figcaption>Difference over iterations, mean ± 1 s.d. over trials (paper Fig. 3).</figcaption></figure>",
             image(&format!("{f}.png"), "convergence curves")?
         ));
-    }
-    if !figure_row.is_empty() {
-        let _ = writeln!(
-            s,
-            "<h2>Plots</h2><div class=\"plots\">{}</div>",
-            figure_row.join("")
-        );
-    }
-    if !figures.panels.is_empty() {
-        s.push_str("<h2>Against every target (Fig. 5)</h2>");
-        for (label, file) in &figures.panels {
+        }
+        if !figure_row.is_empty() {
             let _ = writeln!(
+                s,
+                "<h2>Plots</h2><div class=\"plots\">{}</div>",
+                figure_row.join("")
+            );
+        }
+        if !figures.panels.is_empty() {
+            s.push_str("<h2>Against every target (Fig. 5)</h2>");
+            for (label, file) in &figures.panels {
+                let _ = writeln!(
                 s,
                 "<figure>{}<figcaption>{}: trial 0, initial and final state, each compared with every target; red = larger difference.</figcaption></figure>",
                 image(file, label)?,
                 escape(label)
             );
+            }
         }
-    }
-    for run in runs {
-        let _ = writeln!(
+        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+            let _ = writeln!(
             s,
             "<details><summary>Configuration of <code>{}</code></summary><pre>{}</pre></details>",
-            escape(&run.experiment),
+            escape(&id),
             escape(&run.config_text)
         );
+        }
+        s.push_str("</body></html>\n");
+        Ok(s)
     }
-    s.push_str("</body></html>\n");
-    Ok(s)
 }
 
 fn html_table(s: &mut String, t: &Table) {
@@ -352,7 +389,8 @@ th,td{border:1px solid #ccc;padding:.3em .6em;text-align:right}th{background:#f3
 td:first-child,th:first-child{text-align:left}img{max-width:100%;height:auto}\
 .plots{display:grid;grid-template-columns:repeat(auto-fit,minmax(460px,1fr));gap:1em}\
 figure{margin:0}figcaption{font-size:.9em;color:#555}pre{background:#f7f7f7;padding:.8em;overflow:auto}\
-code{background:#f3f3f3;padding:0 .2em}";
+code{background:#f3f3f3;padding:0 .2em}.warning{background:#fff3cd;border:1px solid #e0b000;\
+padding:.6em}";
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;")

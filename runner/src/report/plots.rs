@@ -285,7 +285,15 @@ fn convergence<DB: DrawingBackend>(
     chart
         .configure_mesh()
         .x_desc("iteration")
-        .x_label_formatter(&|x| format!("{x:.0}"))
+        // at most one label per iteration, and only at whole iterations: never "0 0 1 1 2"
+        .x_labels((last as usize + 1).min(16))
+        .x_label_formatter(&|x| {
+            if (x - x.round()).abs() < 1e-9 {
+                format!("{x:.0}")
+            } else {
+                String::new()
+            }
+        })
         .y_desc("difference (rad)")
         .label_style((FONT, 20))
         .axis_desc_style((FONT, 20))

@@ -232,22 +232,25 @@ fn info(name: &str, kind: StageKind) -> PluginInfo {
 /// The doubles, as a registry (plus whatever `extra` adds).
 pub fn registry() -> Registry {
     let mut r = Registry::empty();
-    r.add(Plugin::new(
-        info("double", StageKind::World),
-        Factory::World,
-        |o: WorldOptions, _ctx| {
-            let state = Arc::new(Mutex::new(Hair {
-                angles: vec![o.initial; SIZE * SIZE],
-                target: o.target,
-            }));
-            Ok(Box::new(DoubleWorld {
-                state,
-                target: o.target,
-                captures: 0,
-                fail_at: o.fail_at_capture,
-            }) as Box<dyn World>)
-        },
-    ))
+    r.add(
+        Plugin::new(
+            info("double", StageKind::World),
+            Factory::World,
+            |o: WorldOptions, _ctx| {
+                let state = Arc::new(Mutex::new(Hair {
+                    angles: vec![o.initial; SIZE * SIZE],
+                    target: o.target,
+                }));
+                Ok(Box::new(DoubleWorld {
+                    state,
+                    target: o.target,
+                    captures: 0,
+                    fail_at: o.fail_at_capture,
+                }) as Box<dyn World>)
+            },
+        )
+        .with_capabilities(Capabilities::scene("double")),
+    )
     .unwrap();
     r.add(Plugin::new(
         info("double", StageKind::Segmenter),
@@ -273,22 +276,25 @@ pub fn registry() -> Registry {
         |_: NoOptions, _| Ok(Box::new(StraightSelector) as Box<dyn StrandSelector>),
     ))
     .unwrap();
-    r.add(Plugin::new(
-        info("double", StageKind::Arm),
-        Factory::Arm,
-        |o: ArmOptions, ctx: &StageContext| {
-            let state = ctx
-                .world_state
-                .clone()
-                .and_then(|s| s.downcast::<HairState>().ok())
-                .ok_or_else(|| StageError::input("arm `double` needs world `double`"))?;
-            Ok(Box::new(DoubleArm {
-                state,
-                rate: o.rate.unwrap_or(0.5),
-                rng: ctx.seed,
-            }) as Box<dyn Arm>)
-        },
-    ))
+    r.add(
+        Plugin::new(
+            info("double", StageKind::Arm),
+            Factory::Arm,
+            |o: ArmOptions, ctx: &StageContext| {
+                let state = ctx
+                    .world_state
+                    .clone()
+                    .and_then(|s| s.downcast::<HairState>().ok())
+                    .ok_or_else(|| StageError::input("arm `double` needs world `double`"))?;
+                Ok(Box::new(DoubleArm {
+                    state,
+                    rate: o.rate.unwrap_or(0.5),
+                    rng: ctx.seed,
+                }) as Box<dyn Arm>)
+            },
+        )
+        .with_capabilities(Capabilities::scene("double")),
+    )
     .unwrap();
     r
 }

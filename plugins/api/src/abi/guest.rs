@@ -56,6 +56,9 @@ fn options_doc(p: &Plugin) -> String {
         .collect();
     let mut t = toml::Table::new();
     t.insert("option".into(), toml::Value::Array(options));
+    if let Ok(toml::Value::Table(c)) = toml::Value::try_from(&p.capabilities) {
+        t.insert("capabilities".into(), toml::Value::Table(c));
+    }
     toml::to_string(&t).unwrap_or_default()
 }
 
