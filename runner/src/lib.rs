@@ -13,5 +13,6 @@ pub mod registry;
 pub mod render;
 pub mod report;
 pub mod run;
+pub mod signals;
 pub mod stats;
 pub mod trial;

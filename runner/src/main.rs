@@ -9,8 +9,6 @@ use hairloop::run::{self, RunError, RunOptions};
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -198,7 +196,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 resume,
                 quiet,
             };
-            let cancel = interrupt_flag();
+            let cancel = hairloop::signals::install();
             match run::run(&file, &opts, &registry, cancel) {
                 Ok(outcome) => {
                     for n in &outcome.notes {
@@ -207,10 +205,11 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     // the summary even with --quiet (which hides the progress bar only)
                     let text = hairloop::report::summary_text(&outcome.run_dir)
                         .map_err(Failure::runtime)?;
-                    println!("{text}");
-                    println!("run folder: {}", outcome.run_dir.display());
-                    println!(
-                        "report: {}",
+                    // not println!: a terminal closed at the end must not make this a panic
+                    let _ = writeln!(
+                        std::io::stdout(),
+                        "{text}\nrun folder: {}\nreport: {}",
+                        outcome.run_dir.display(),
                         outcome.run_dir.join(hairloop::report::HTML_FILE).display()
                     );
                     Ok(())
@@ -465,23 +464,4 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
             resume_hint(&run_dir)
         )),
     }
-}
-
-/// A flag set by the first SIGINT, SIGTERM or SIGHUP (Ctrl-C, a scheduler's kill, a closed
-/// terminal): stages stop, the arm is sent STOP, the journal is kept; a second signal exits at
-/// once.
-fn interrupt_flag() -> Arc<AtomicBool> {
-    let flag = Arc::new(AtomicBool::new(false));
-    let f = flag.clone();
-    let _ = ctrlc::set_handler(move || {
-        if f.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        let _ = writeln!(
-            std::io::stderr(),
-            "\ninterrupt: stopping the arm and the run after the current stage (again to quit \
-             at once)"
-        );
-    });
-    flag
 }

@@ -113,12 +113,31 @@ pub fn run_trial(
     }
     let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
         .map_err(|(kind, e)| fail(None, kind.name())(e))?;
-    let result = run_iterations(env, method, job, seed, &mut stages, output_dir, emit);
-    if result.is_err() {
-        // Whatever went wrong, the arm stops before the error travels on.
-        let _ = stages.arm.stop();
+    // A panic in a stage is an error like any other: the arm must still be stopped.
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_iterations(env, method, job, seed, &mut stages, output_dir, emit)
+    }))
+    .unwrap_or_else(|panic| {
+        let what = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "a panic".into());
+        Err(fail(None, "trial loop")(StageError::runtime(format!(
+            "panicked: {what} (a bug: please report it)"
+        ))))
+    });
+    match result {
+        Ok(()) => Ok(()),
+        // Whatever went wrong, the arm stops before the error travels on; if it cannot be
+        // stopped, that is what the user must hear first.
+        Err(first) => match stages.arm.stop() {
+            Ok(()) => Err(first),
+            Err(e) => Err(fail(first.iteration, "arm (STOP)")(StageError::runtime(
+                format!("STOP failed ({e}) after: {first} — the arm may still be moving"),
+            ))),
+        },
     }
-    result
 }
 
 /// Builds every stage a run builds — each method's, as its trial 0 would — and drops them:
@@ -368,7 +387,8 @@ pub struct PanelRecord {
     pub state: String,
     pub iteration: u32,
     pub target: String,
-    pub score: f64,
+    /// `None`: not scored (too few pixels to score against this target; the picture says so).
+    pub score: Option<f64>,
     /// The picture, relative to the panels folder.
     pub file: String,
 }
@@ -419,19 +439,25 @@ impl Panels {
                 target,
                 &mut stages.perception,
                 &exp.file.perception,
-            )
-            .map_err(|e| ("perception (panel)", e))?;
+            );
+            // a figure is no reason to stop a trial: a target this state cannot be scored
+            // against is shown as "not scored"
+            let (picture, score) = match seen {
+                Ok(seen) => (
+                    crate::render::scored_heatmap(&current.rgb, &seen.difference),
+                    Some(seen.difference.score),
+                ),
+                Err(StageError::Input(_)) => (crate::render::not_scored(&current.rgb), None),
+                Err(e) => return Err(("perception (panel)", e)),
+            };
             let file = format!("{state}-{name}.png");
-            crate::image_io::write_rgb(
-                &self.dir.join(&file),
-                &crate::render::scored_heatmap(&current.rgb, &seen.difference),
-            )
-            .map_err(|e| ("output", StageError::runtime(e)))?;
+            crate::image_io::write_rgb(&self.dir.join(&file), &picture)
+                .map_err(|e| ("output", StageError::runtime(e)))?;
             self.written.push(PanelRecord {
                 state: state.to_string(),
                 iteration,
                 target: name.clone(),
-                score: seen.difference.score,
+                score,
                 file,
             });
         }

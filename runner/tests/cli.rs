@@ -755,7 +755,10 @@ fn a_full_disk_names_the_file_keeps_the_journal_and_resumes_once_space_is_back()
     let o = run(&again);
     assert_eq!(code(&o), 1, "{}", stderr(&o));
     let e = stderr(&o);
-    assert!(e.contains("No space left on device"), "{e}");
+    assert!(
+        e.contains("No space left on device") && e.contains("tables/"),
+        "the failing table is named: {e}"
+    );
     assert!(!e.contains("thrift"), "{e}");
     assert_eq!(
         journal_iterations(&run_dir),

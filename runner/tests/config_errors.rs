@@ -211,7 +211,8 @@ fn every_documented_override_works_on_the_shipped_files() {
         }
         for example in &examples {
             let o = Override::parse(example).unwrap();
-            config::load(&file, &[o], &registry)
+            // as `check` takes it: the stages are built too
+            run::prepare(&file, &[o], &registry)
                 .unwrap_or_else(|e| panic!("--set {example} on {}: {e}", file.display()));
         }
     }

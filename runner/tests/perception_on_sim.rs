@@ -160,6 +160,7 @@ kind = "sim"
 target_view = { same_pose = true }
 [segmenter]
 kind = "sim"
+close = 1  # the simulator's own mask
 [aligner]
 kind = "none"
 [orientation]

@@ -33,22 +33,39 @@ struct OnFirstMotion {
 impl OnFirstMotion {
     fn new(opts: MyCobotOptions, cancel: Arc<AtomicBool>) -> Result<Self, StageError> {
         opts.validate()?;
-        if let Err(e) = std::fs::metadata(&opts.port) {
-            return Err(StageError::option(
-                "port",
-                format!(
-                    "the serial device `{}` cannot be found ({e}): is the robot connected, or \
-                     the emulator running?",
-                    opts.port
-                ),
-            ));
-        }
+        check_port(&opts.port).map_err(|m| StageError::option("port", m))?;
         Ok(OnFirstMotion {
             opts,
             cancel,
             arm: None,
         })
     }
+}
+
+/// That `port` is a character device this process may read and write — without opening it.
+fn check_port(port: &str) -> Result<(), String> {
+    use std::os::unix::fs::FileTypeExt;
+    let meta = std::fs::metadata(port).map_err(|e| {
+        format!(
+            "the serial device `{port}` cannot be found ({e}): is the robot connected, or the \
+             emulator running?"
+        )
+    })?;
+    if !meta.file_type().is_char_device() {
+        return Err(format!(
+            "`{port}` is not a serial device (not a character device)"
+        ));
+    }
+    nix::unistd::access(
+        port,
+        nix::unistd::AccessFlags::R_OK | nix::unistd::AccessFlags::W_OK,
+    )
+    .map_err(|e| {
+        format!(
+            "the serial device `{port}` cannot be read and written by this user ({e}); on \
+                 Debian, serial ports belong to the `dialout` group"
+        )
+    })
 }
 
 impl Arm for OnFirstMotion {

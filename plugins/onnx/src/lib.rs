@@ -262,7 +262,7 @@ impl OnnxExtractor {
             ));
         }
         if out.iter().any(|v| !v.is_finite()) {
-            return Err(StageError::runtime(format!(
+            return Err(StageError::input(format!(
                 "orientation `onnx`: model {} returned NaN or infinite values",
                 self.path.display()
             )));

@@ -146,7 +146,8 @@ fn wrong_output_shape_and_nan_are_errors() {
     }
     let mut nan = OnnxExtractor::new(options("nan_output.onnx"), &model_dir()).unwrap();
     match nan.field(&img, &mask) {
-        Err(StageError::Runtime(m)) => assert!(m.contains("NaN"), "{m}"),
+        // the model's doing, not the machine's: an input error, which resuming would repeat
+        Err(StageError::Input(m)) => assert!(m.contains("NaN"), "{m}"),
         other => panic!("{other:?}"),
     }
 }

@@ -24,13 +24,15 @@ use std::sync::Arc;
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SimOptions {
-    /// Side of a square closing applied to the ground-truth mask; 1 = the raw mask.
+    /// Side of a square closing applied to the ground-truth mask; 1 = the raw mask. Default 9:
+    /// the raw mask has gaps between strands that the paper's region segmenter would not, and
+    /// the 15 × 15 erosion then leaves too little hair to score.
     pub close: u32,
 }
 
 impl Default for SimOptions {
     fn default() -> Self {
-        SimOptions { close: 1 }
+        SimOptions { close: 9 }
     }
 }
 
@@ -52,12 +54,6 @@ impl SimOptions {
 #[derive(Debug)]
 pub struct SimSegmenter {
     pub close: usize,
-}
-
-impl Default for SimSegmenter {
-    fn default() -> Self {
-        SimSegmenter { close: 1 }
-    }
 }
 
 impl Segmenter for SimSegmenter {
@@ -113,7 +109,7 @@ pub fn plugins() -> Vec<Plugin> {
                 version: env!("CARGO_PKG_VERSION").into(),
                 options: vec![OptionDoc::new(
                     "close",
-                    "1",
+                    &SimOptions::default().close.to_string(),
                     "side of a square closing of the ground-truth mask (odd); fills the gaps \
                      the renderer leaves between strands, as a region segmenter would; 1 = none",
                 )],
@@ -219,7 +215,7 @@ mod tests {
     #[test]
     fn sim_returns_the_ground_truth_mask() {
         let mask = Grid::from_fn(8, 6, |x, y| x > y);
-        let got = SimSegmenter::default()
+        let got = SimSegmenter { close: 1 }
             .segment(&observation(Some(mask.clone())))
             .unwrap();
         assert_eq!(got, mask);
@@ -244,7 +240,7 @@ mod tests {
 
     #[test]
     fn sim_without_ground_truth_names_the_fix() {
-        match SimSegmenter::default().segment(&observation(None)) {
+        match (SimSegmenter { close: 1 }).segment(&observation(None)) {
             Err(StageError::Input(m)) => {
                 assert!(m.contains("world `sim`") && m.contains("`color`"), "{m}")
             }

@@ -542,7 +542,11 @@ pub fn load_str(
         }
     }
     checker.finish()?;
-    let file_dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    // `quickstart.toml` has the parent "": the working directory
+    let file_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
     record_base_dir(&mut doc, &file_dir);
     let effective_toml = doc.to_string();
     let mut value: toml::Value = match toml::from_str(&effective_toml) {

@@ -78,7 +78,8 @@ fn check_size<T, U>(
     if got.same_size(want) {
         Ok(())
     } else {
-        Err(StageError::runtime(format!(
+        // the stage would answer the same again: not worth resuming
+        Err(StageError::input(format!(
             "{what} returned a {}×{} result for a {}×{} image",
             got.width(),
             got.height(),
@@ -183,6 +184,17 @@ fn check_scored(
         return Ok(());
     }
     let e = cfg.erosion;
+    if target_px >= least && current_mask.count() >= least {
+        // both have hair; they barely meet (a failed alignment, or `mismatch = "ignore"`)
+        return Err(StageError::input(format!(
+            "nothing to score: {scored} px would be scored, fewer than \
+             perception.min_scored_fraction = {} of the {w}×{h} image ({least} px): the current \
+             hair ({} px after the {e}×{e} erosion) and the aligned target's ({target_px} px) \
+             hardly overlap — is the alignment right?",
+            cfg.min_scored_fraction,
+            current_mask.count()
+        )));
+    }
     let hair = |what: &str, raw: usize, eroded: usize| {
         let cause = if raw < least {
             "no hair was found"

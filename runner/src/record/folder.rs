@@ -59,9 +59,14 @@ impl RunLock {
             Err(std::fs::TryLockError::WouldBlock) => {
                 let mut holder = String::new();
                 let _ = file.read_to_string(&mut holder);
+                let holder = match holder.trim() {
+                    // the holder is between taking the lock and writing its pid
+                    "" => "pid not yet written".to_string(),
+                    h => h.to_string(),
+                };
                 return Err(LockError::Held {
                     run_dir: run_dir.to_path_buf(),
-                    holder: holder.trim().to_string(),
+                    holder,
                 });
             }
             Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),

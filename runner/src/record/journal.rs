@@ -239,7 +239,18 @@ struct Lines {
 /// write a crash cut short and is dropped; a malformed line before the last is an error.
 fn read_lines(path: &Path) -> Result<Lines, JournalError> {
     let io = |e: std::io::Error| JournalError::Io(format!("cannot read {}: {e}", path.display()));
-    let mut reader = BufReader::new(File::open(path).map_err(io)?);
+    let file = match File::open(path) {
+        Ok(f) => f,
+        // no journal is nothing to resume, however often one tries
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(JournalError::Refused(format!(
+                "{} does not exist: this folder has no journal to resume — start a new run",
+                path.display()
+            )))
+        }
+        Err(e) => return Err(io(e)),
+    };
+    let mut reader = BufReader::new(file);
     let mut raw: Vec<(usize, Vec<u8>)> = Vec::new();
     let mut buf = Vec::new();
     let mut number = 0;
