@@ -679,7 +679,7 @@ pub fn add_to(registry: &mut crate::registry::Registry, path: &Path) -> Result<u
 #[cfg(test)]
 mod tests {
     //! The checks of an entry point's tables, on tables made here (the error cases that need
-    //! a real library file are in `tests/dynamic_plugins.rs`).
+    //! a real library file are in `tests/suite/dynamic_plugins.rs`).
     use super::*;
     use hairloop_api::abi::{ArmCalls, Buf, Context, Handle, OrientationCalls, SelectorCalls};
 

@@ -257,7 +257,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
         }
         Command::List { markdown, .. } => {
             if markdown {
-                print!("{}", hairloop::pipeline::reference_markdown(&registry));
+                print!("{}", hairloop::config::reference_markdown(&registry));
             } else {
                 print!("{}", registry.describe());
             }

@@ -3,13 +3,13 @@
 
 use crate::config::{Override, Seg};
 use crate::image_io;
-use crate::pipeline::perceive::{perceive, PerceptionStages, Target};
 use crate::registry::Registry;
 use crate::render;
 use hairloop_api::{
     Grid, Intrinsics, Landmarks, Mask, Observation, OrientationField, RootHint, Segmenter,
     StageContext, StageError,
 };
+use hairloop_perceive::{perceive, PerceptionStages, Target};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -207,7 +207,7 @@ pub fn diff(
     target: &Path,
     masks: (Option<&Path>, Option<&Path>),
     stages: &PhotoStages<'_>,
-    cfg: &crate::config::PerceptionConfig,
+    cfg: &hairloop_perceive::PerceptionConfig,
     out: &Path,
 ) -> Result<f64, String> {
     let cur = load_photo(current)?;

@@ -1,11 +1,11 @@
-//! One trial of one method: the closed loop of DESIGN §1, iteration after iteration.
+//! One trial of one method: the closed loop of docs/design.md §1, iteration after iteration.
 
 use crate::config::{Experiment, KeyPath, MethodConfig};
 use crate::pipeline::act;
-use crate::pipeline::perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
+use hairloop_perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use std::fmt;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;

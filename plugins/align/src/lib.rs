@@ -3,65 +3,31 @@
 //! `none` is the identity, for targets already shot from the same pose.
 
 use hairloop_api::nalgebra::{Matrix2, Point2, Vector2};
+use hairloop_api::options::within;
 use hairloop_api::{
-    parse_options, Aligner, Factory, Landmarks, Observation, OptionDoc, Plugin, PluginInfo,
-    Similarity, StageError, StageKind, Vec2,
+    Aligner, Factory, Landmarks, NoOptions, Observation, Plugin, PluginInfo, Similarity,
+    StageError, StageKind, Vec2,
 };
-use serde::Deserialize;
-use std::sync::Arc;
 
-/// Options of aligner `landmarks`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct LandmarkOptions {
-    /// Landmark names to use; empty = every name both observations have.
-    pub names: Vec<String>,
-    /// Fewest common landmarks accepted (at least 2: a similarity has 4 degrees of freedom).
-    pub min_points: usize,
-    /// Largest accepted RMS residual of the fit in current-image pixels; a worse fit is an
-    /// error (the landmark sets probably do not correspond). 0 = no limit.
-    pub max_rms_px: f64,
-}
-
-impl Default for LandmarkOptions {
-    fn default() -> Self {
-        LandmarkOptions {
-            names: Vec::new(),
-            min_points: 2,
-            max_rms_px: 0.0,
-        }
+hairloop_api::options! {
+    /// Options of aligner `landmarks`.
+    pub struct LandmarkOptions {
+        /// landmark names to use, e.g. ["left_eye", "right_eye", "nose_tip"]; empty = all names both frames have
+        names: Vec<String> = Vec::new();
+        /// fewest common landmarks accepted (a similarity needs two point pairs)
+        min_points: usize = 2, within(2.0, 1000.0);
+        /// largest accepted RMS fit residual in current-image pixels (a worse fit means the landmark sets do not correspond); 0 = no limit
+        max_rms_px: f64 = 0.0, within(0.0, 1e6);
     }
-}
-
-impl LandmarkOptions {
-    pub fn check(&self) -> Result<(), StageError> {
-        if self.min_points < 2 {
-            return Err(StageError::option(
-                "min_points",
-                format!(
-                    "must be at least 2 (a similarity needs two point pairs), got {}",
-                    self.min_points
-                ),
-            ));
-        }
-        if !(self.max_rms_px >= 0.0 && self.max_rms_px.is_finite()) {
-            return Err(StageError::option(
-                "max_rms_px",
-                format!("must be a finite number ≥ 0, got {}", self.max_rms_px),
-            ));
-        }
-        if !self.names.is_empty() && self.names.len() < self.min_points {
+    check_together = |o: &LandmarkOptions| {
+        if !o.names.is_empty() && o.names.len() < o.min_points {
             return Err(StageError::option(
                 "names",
-                format!(
-                    "lists {} names but min_points is {}",
-                    self.names.len(),
-                    self.min_points
-                ),
+                format!("lists {} names but min_points is {}", o.names.len(), o.min_points),
             ));
         }
         Ok(())
-    }
+    };
 }
 
 /// Least-squares similarity `T` minimising Σ |T(src_i) − dst_i|² (Umeyama 1991, in 2D).
@@ -120,7 +86,7 @@ pub struct LandmarkAligner {
 
 impl LandmarkAligner {
     pub fn new(options: LandmarkOptions) -> Result<Self, StageError> {
-        options.check()?;
+        hairloop_api::Options::validate(&options)?;
         Ok(LandmarkAligner { options })
     }
 
@@ -223,11 +189,6 @@ impl Aligner for LandmarkAligner {
     }
 }
 
-/// Options of aligner `none` (there are none).
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NoneOptions {}
-
 /// Aligner `none`: the identity, for a target shot from the current camera and head pose.
 /// It still refuses frames of different sizes, where the identity cannot be meant.
 #[derive(Debug, Default)]
@@ -255,50 +216,27 @@ impl Aligner for IdentityAligner {
 
 /// The plugins of this crate: aligners `landmarks` and `none`.
 pub fn plugins() -> Vec<Plugin> {
-    let d = LandmarkOptions::default();
-    let mut landmarks = Plugin::new(
-        PluginInfo {
-            name: "landmarks".into(),
-            kind: StageKind::Aligner,
-            description: "least-squares similarity (Umeyama) from corresponding face landmarks"
-                .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![
-                OptionDoc::new(
-                    "names",
-                    "[]",
-                    "landmark names to use, e.g. [\"left_eye\", \"right_eye\", \"nose_tip\"]; \
-                     empty = all names both frames have",
-                ),
-                OptionDoc::new(
-                    "min_points",
-                    &d.min_points.to_string(),
-                    "fewest common landmarks accepted (≥ 2)",
-                ),
-                OptionDoc::new(
-                    "max_rms_px",
-                    &d.max_rms_px.to_string(),
-                    "largest accepted RMS fit residual in pixels; 0 = no limit",
-                ),
-            ],
-        },
-        Factory::Aligner,
-        |o: LandmarkOptions, _| Ok(Box::new(LandmarkAligner::new(o)?) as Box<dyn Aligner>),
-    );
-    landmarks.validate = Arc::new(|t| parse_options::<LandmarkOptions>(t)?.check());
+    let version = env!("CARGO_PKG_VERSION");
     vec![
-        landmarks,
         Plugin::new(
-            PluginInfo {
-                name: "none".into(),
-                kind: StageKind::Aligner,
-                description: "identity: the target already matches the current camera and pose"
-                    .into(),
-                version: env!("CARGO_PKG_VERSION").into(),
-                options: vec![],
-            },
+            PluginInfo::new(
+                "landmarks",
+                StageKind::Aligner,
+                "least-squares similarity (Umeyama) from corresponding face landmarks",
+                version,
+            ),
             Factory::Aligner,
-            |_: NoneOptions, _| Ok(Box::new(IdentityAligner) as Box<dyn Aligner>),
+            |o: LandmarkOptions, _| Ok(Box::new(LandmarkAligner::new(o)?) as Box<dyn Aligner>),
+        ),
+        Plugin::new(
+            PluginInfo::new(
+                "none",
+                StageKind::Aligner,
+                "identity: the target already matches the current camera and pose",
+                version,
+            ),
+            Factory::Aligner,
+            |_: NoOptions, _| Ok(Box::new(IdentityAligner) as Box<dyn Aligner>),
         ),
     ]
 }

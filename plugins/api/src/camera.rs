@@ -57,6 +57,26 @@ impl Landmarks {
         self.points.insert(name.to_string(), [p.x, p.y]);
     }
 
+    /// The line the face begins below, raised by `margin_px` (the face keep-out zone's edge,
+    /// docs/design.md §7): through the brows, or without brows the eye line lifted by a third
+    /// of the eye distance. `None` when the landmarks do not place it (no brows and no eyes, or
+    /// the two points less than a pixel apart across).
+    pub fn face_line(&self, margin_px: f64) -> Option<FaceLine> {
+        let (a, b) = match (self.get(Self::LEFT_BROW), self.get(Self::RIGHT_BROW)) {
+            (Some(a), Some(b)) => (a, b),
+            _ => {
+                let a = self.get(Self::LEFT_EYE)?;
+                let b = self.get(Self::RIGHT_EYE)?;
+                let lift = Vec2::new(0.0, (b - a).norm() / 3.0);
+                (a - lift, b - lift)
+            }
+        };
+        if (b.x - a.x).abs() < 1.0 || !margin_px.is_finite() {
+            return None;
+        }
+        Some(FaceLine { a, b, margin_px })
+    }
+
     /// Landmarks present in both sets, as pairs (self, other), in name order.
     pub fn correspondences(&self, other: &Landmarks) -> Vec<(String, Vec2, Vec2)> {
         self.points
@@ -68,6 +88,28 @@ impl Landmarks {
                     .map(|b| (k.clone(), Vec2::new(a[0], a[1]), Vec2::new(b[0], b[1])))
             })
             .collect()
+    }
+}
+
+/// The edge of the face zone in image pixels ([`Landmarks::face_line`]): points below it
+/// (larger y) are face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FaceLine {
+    a: Vec2,
+    b: Vec2,
+    margin_px: f64,
+}
+
+impl FaceLine {
+    /// The edge's height at column `x` (the line extended beyond the two points).
+    pub fn y_at(&self, x: f64) -> f64 {
+        let slope = (self.b.y - self.a.y) / (self.b.x - self.a.x);
+        self.a.y + slope * (x - self.a.x) - self.margin_px
+    }
+
+    /// Whether the pixel is in the face zone.
+    pub fn contains(&self, px: &Vec2) -> bool {
+        px.y > self.y_at(px.x)
     }
 }
 
@@ -89,5 +131,29 @@ mod tests {
         let p = k.unproject(&px, 0.4);
         assert!((k.project(&p) - px).norm() < 1e-9);
         assert!((p.z - 0.4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_face_line_runs_through_the_brows_else_above_the_eyes() {
+        let mut lm = Landmarks::default();
+        lm.insert(Landmarks::LEFT_EYE, Vec2::new(100.0, 200.0));
+        lm.insert(Landmarks::RIGHT_EYE, Vec2::new(160.0, 200.0));
+        // eyes only: 60 px apart, so 20 px above them, then the margin
+        let line = lm.face_line(5.0).unwrap();
+        assert!((line.y_at(130.0) - 175.0).abs() < 1e-12);
+        assert!(line.contains(&Vec2::new(130.0, 176.0)));
+        assert!(!line.contains(&Vec2::new(130.0, 174.0)));
+        lm.insert(Landmarks::LEFT_BROW, Vec2::new(100.0, 180.0));
+        lm.insert(Landmarks::RIGHT_BROW, Vec2::new(160.0, 190.0));
+        let line = lm.face_line(0.0).unwrap();
+        assert!(
+            (line.y_at(130.0) - 185.0).abs() < 1e-12,
+            "through the brows"
+        );
+        assert!(
+            (line.y_at(220.0) - 200.0).abs() < 1e-12,
+            "extended beyond them"
+        );
+        assert!(Landmarks::default().face_line(0.0).is_none());
     }
 }

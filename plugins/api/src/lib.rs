@@ -13,6 +13,7 @@ pub mod abi;
 pub mod camera;
 pub mod grid;
 pub mod observation;
+pub mod options;
 pub mod orientation;
 pub mod seed;
 pub mod stage;
@@ -20,16 +21,17 @@ pub mod strand;
 pub mod trace;
 pub mod trajectory;
 
-pub use camera::{Intrinsics, Landmarks};
+pub use camera::{FaceLine, Intrinsics, Landmarks};
 pub use grid::{DepthMap, Grid, Mask, RgbImage};
 pub use nalgebra;
 pub use observation::{GroundTruth, Observation, RootHint, TargetTruth};
+pub use options::{parse_options, NoOptions, OptionDoc, Options, StageError};
 pub use orientation::{angular_distance, DifferenceMap, MismatchRule, OrientationField};
 pub use seed::derive_seed;
 pub use stage::{
-    parse_options, Aligner, Arm, Capabilities, CurrentStrand, Execution, Factory, OptionDoc,
-    OrientationExtractor, Plugin, PluginInfo, Segmenter, Selection, SelectionInput, StageContext,
-    StageError, StageKind, StrandSelector, World,
+    Aligner, Arm, Capabilities, CurrentStrand, Execution, Factory, OrientationExtractor, Plugin,
+    PluginInfo, Segmenter, Selection, SelectionInput, StageContext, StageKind, StrandSelector,
+    World,
 };
 pub use strand::{Strand, Stroke, StrokeOrigin};
 pub use trace::TraceParams;

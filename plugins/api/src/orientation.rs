@@ -147,7 +147,7 @@ pub fn wrap(a: f32, period: f32) -> f32 {
     }
 }
 
-/// The angular distance of DESIGN §1: for undirected angles `|a − b| mod π` folded to
+/// The angular distance of docs/design.md §2: for undirected angles `|a − b| mod π` folded to
 /// [0, π/2]; for directed ones `|a − b| mod 2π` folded to [0, π].
 pub fn angular_distance(a: f32, b: f32, directed: bool) -> f32 {
     let period = if directed { 2.0 * PI } else { PI };

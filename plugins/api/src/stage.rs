@@ -5,12 +5,12 @@
 
 use crate::grid::{Mask, RgbImage};
 use crate::observation::{Observation, RootHint};
+use crate::options::{OptionDoc, Options, StageError};
 use crate::orientation::{DifferenceMap, OrientationField};
 use crate::strand::Strand;
 use crate::trace::TraceParams;
 use crate::trajectory::Trajectory;
 use crate::{Similarity, Vec2};
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::any::Any;
 use std::fmt;
@@ -18,56 +18,7 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
-/// An error from a stage. The runner adds where it happened (stage, method, trial, iteration).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum StageError {
-    /// A plugin option is wrong; `key` is its path inside the stage's table (e.g. `eps` or
-    /// `kernel.sigma`), so the runner can point at the file, line and column.
-    #[error("option `{key}`: {message}")]
-    Options { key: String, message: String },
-    /// The data given to the stage is unusable (e.g. no face found, wrong image size).
-    #[error("{0}")]
-    Input(String),
-    /// The stage failed while working (I/O, a device, a model).
-    #[error("{0}")]
-    Runtime(String),
-    /// The run was interrupted (Ctrl-C) while the stage was working.
-    #[error("interrupted")]
-    Interrupted,
-}
-
-impl StageError {
-    pub fn input(msg: impl fmt::Display) -> Self {
-        StageError::Input(msg.to_string())
-    }
-    pub fn runtime(msg: impl fmt::Display) -> Self {
-        StageError::Runtime(msg.to_string())
-    }
-    pub fn option(key: impl Into<String>, msg: impl fmt::Display) -> Self {
-        StageError::Options {
-            key: key.into(),
-            message: msg.to_string(),
-        }
-    }
-}
-
-/// Deserializes a stage's options table strictly (the options struct should use
-/// `#[serde(deny_unknown_fields)]` and defaults), reporting the failing key's path.
-pub fn parse_options<T: DeserializeOwned>(table: &toml::Table) -> Result<T, StageError> {
-    let de = toml::Value::Table(table.clone());
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let key = e.path().to_string();
-        let message = e.into_inner().to_string();
-        // toml's messages can carry a trailing newline and a redundant "for key" suffix
-        let message = message.trim().to_string();
-        StageError::Options {
-            key: if key == "." { String::new() } else { key },
-            message,
-        }
-    })
-}
-
-/// The stage kinds of DESIGN §3.
+/// The stage kinds (docs/design.md §1).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum StageKind {
@@ -108,25 +59,6 @@ impl fmt::Display for StageKind {
     }
 }
 
-/// One documented option of a plugin (shown by `hairloop list`, mirrored in experiments/README.md).
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct OptionDoc {
-    pub key: String,
-    /// The default, written as TOML.
-    pub default: String,
-    pub doc: String,
-}
-
-impl OptionDoc {
-    pub fn new(key: &str, default: &str, doc: &str) -> Self {
-        OptionDoc {
-            key: key.into(),
-            default: default.into(),
-            doc: doc.into(),
-        }
-    }
-}
-
 /// Who a plugin is.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PluginInfo {
@@ -135,7 +67,21 @@ pub struct PluginInfo {
     /// One line.
     pub description: String,
     pub version: String,
+    /// Filled from the plugin's [`Options`] declaration by [`Plugin::new`].
     pub options: Vec<OptionDoc>,
+}
+
+impl PluginInfo {
+    /// A plugin's identity; its option docs come from its declaration ([`Plugin::new`]).
+    pub fn new(name: &str, kind: StageKind, description: &str, version: &str) -> Self {
+        PluginInfo {
+            name: name.into(),
+            kind,
+            description: description.into(),
+            version: version.into(),
+            options: Vec::new(),
+        }
+    }
 }
 
 /// What every stage is built with, besides its options.
@@ -373,22 +319,21 @@ impl fmt::Debug for Plugin {
 }
 
 impl Plugin {
-    /// A plugin whose options are the serde type `O` (strict, with defaults): validation is
-    /// parsing `O`; the factory receives the parsed options.
-    pub fn new<O, T: ?Sized>(
-        info: PluginInfo,
+    /// A plugin whose options are the declared type `O` ([`options!`](crate::options!)): its
+    /// docs are `O`'s, validation parses `O` strictly and checks every range, and the factory
+    /// receives the checked options.
+    pub fn new<O: Options, T: ?Sized>(
+        mut info: PluginInfo,
         wrap: fn(Make<T>) -> Factory,
         make: impl Fn(O, &StageContext) -> Result<Box<T>, StageError> + Send + Sync + 'static,
-    ) -> Plugin
-    where
-        O: DeserializeOwned + 'static,
-    {
+    ) -> Plugin {
+        info.options = O::docs();
         let factory = wrap(Arc::new(move |table: &toml::Table, ctx: &StageContext| {
-            make(parse_options::<O>(table)?, ctx)
+            make(O::parse(table)?, ctx)
         }));
         Plugin {
             info,
-            validate: Arc::new(|table: &toml::Table| parse_options::<O>(table).map(|_| ())),
+            validate: Arc::new(|table: &toml::Table| O::parse(table).map(|_| ())),
             factory,
             capabilities: Capabilities::default(),
         }
@@ -404,6 +349,7 @@ impl Plugin {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::options::parse_options;
 
     #[derive(Deserialize, Debug)]
     #[serde(deny_unknown_fields)]

@@ -1,4 +1,4 @@
-//! Strand tracing on an orientation field (DESIGN §1, "Strand tracing").
+//! Strand tracing on an orientation field (docs/design.md §3, "Strand tracing").
 //!
 //! From a seed the field is integrated both ways with a midpoint (RK2) rule. An undirected
 //! field's sign is chosen by continuity with the previous step; a directed field's sign is
@@ -10,110 +10,36 @@
 
 use crate::grid::Mask;
 use crate::observation::RootHint;
+use crate::options::{within, StageError};
 use crate::orientation::OrientationField;
-use crate::stage::{OptionDoc, StageError};
 use crate::strand::Strand;
 use crate::Vec2;
-use serde::{Deserialize, Serialize};
 
-/// How strands are traced (the `[planning.trace]` table).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TraceParams {
-    /// Integration step, pixels. Default 2.
-    pub step_px: f64,
-    /// Longest strand kept, pixels (measured from the root). Default 250.
-    pub max_length_px: f64,
-    /// Shorter traces are discarded, pixels. Default 10.
-    pub min_length_px: f64,
-    /// Tracing stops where the field's confidence falls below this, [0, 1]. Default 0.05.
-    pub min_confidence: f32,
-    /// Tracing stops where the direction turns more than this in one step, radians. Default 0.6.
-    pub max_turn_rad: f64,
-    /// Spacing of the returned strand's points, pixels. Default 2.
-    pub spacing_px: f64,
-}
-
-impl Default for TraceParams {
-    fn default() -> Self {
-        TraceParams {
-            step_px: 2.0,
-            max_length_px: 250.0,
-            min_length_px: 10.0,
-            min_confidence: 0.05,
-            max_turn_rad: 0.6,
-            spacing_px: 2.0,
-        }
+crate::options! {
+    /// How strands are traced (the `[planning.trace]` table).
+    pub struct TraceParams {
+        /// integration step, pixels
+        step_px: f64 = 2.0, within(0.1, 20.0);
+        /// longest strand kept, pixels from the root
+        max_length_px: f64 = 250.0, within(1.0, 100_000.0);
+        /// shorter traces are discarded, pixels
+        min_length_px: f64 = 10.0, within(0.0, 100_000.0);
+        /// stop where the field confidence is lower
+        min_confidence: f32 = 0.05, within(0.0, 1.0);
+        /// stop where the direction turns more than this in one step, radians
+        max_turn_rad: f64 = 0.6, within(0.01, std::f64::consts::PI);
+        /// spacing of the strand's points, pixels
+        spacing_px: f64 = 2.0, within(0.1, 100.0);
     }
-}
-
-impl TraceParams {
-    /// Range checks; the error's key is the field name (callers nesting the table prefix it).
-    pub fn validate(&self) -> Result<(), StageError> {
-        let in_range = |key: &str, v: f64, lo: f64, hi: f64| {
-            if v >= lo && v <= hi {
-                Ok(())
-            } else {
-                Err(StageError::option(
-                    key,
-                    format!("{v} is out of range: expected {lo} to {hi}"),
-                ))
-            }
-        };
-        in_range("step_px", self.step_px, 0.1, 20.0)?;
-        in_range("max_length_px", self.max_length_px, 1.0, 100_000.0)?;
-        in_range("min_length_px", self.min_length_px, 0.0, 100_000.0)?;
-        in_range("min_confidence", self.min_confidence as f64, 0.0, 1.0)?;
-        in_range(
-            "max_turn_rad",
-            self.max_turn_rad,
-            0.01,
-            std::f64::consts::PI,
-        )?;
-        in_range("spacing_px", self.spacing_px, 0.1, 100.0)?;
-        if self.min_length_px > self.max_length_px {
+    check_together = |p: &TraceParams| {
+        if p.min_length_px > p.max_length_px {
             return Err(StageError::option(
                 "min_length_px",
-                format!(
-                    "{} is longer than max_length_px ({})",
-                    self.min_length_px, self.max_length_px
-                ),
+                format!("must not exceed max_length_px ({}), got {}", p.max_length_px, p.min_length_px),
             ));
         }
         Ok(())
-    }
-
-    /// One entry per option, defaults written as TOML.
-    pub fn option_docs() -> Vec<OptionDoc> {
-        vec![
-            OptionDoc::new("step_px", "2.0", "integration step, pixels"),
-            OptionDoc::new(
-                "max_length_px",
-                "250.0",
-                "longest strand kept, pixels from the root",
-            ),
-            OptionDoc::new(
-                "min_length_px",
-                "10.0",
-                "shorter traces are discarded, pixels",
-            ),
-            OptionDoc::new(
-                "min_confidence",
-                "0.05",
-                "stop where the field confidence is lower",
-            ),
-            OptionDoc::new(
-                "max_turn_rad",
-                "0.6",
-                "stop where the direction turns more than this in one step",
-            ),
-            OptionDoc::new(
-                "spacing_px",
-                "2.0",
-                "spacing of the strand's points, pixels",
-            ),
-        ]
-    }
+    };
 }
 
 /// The two halves of a trace, each starting next to the seed.
@@ -681,6 +607,24 @@ mod tests {
         assert_eq!(p.max_length_px, 250.0);
         let t: toml::Table = toml::from_str("stepsize = 1.5").unwrap();
         assert!(crate::parse_options::<TraceParams>(&t).is_err());
-        assert_eq!(TraceParams::option_docs().len(), 6);
+        use crate::Options;
+        let docs = TraceParams::docs();
+        assert_eq!(docs.len(), 6);
+        // the f32 default reads as written, not as its f64 widening
+        assert_eq!(docs[3].default, "0.05");
+        let both = TraceParams {
+            min_length_px: 300.0,
+            ..TraceParams::default()
+        };
+        match both.validate() {
+            Err(StageError::Options { key, message }) => {
+                assert_eq!(key, "min_length_px");
+                assert!(
+                    message.contains("must not exceed max_length_px (250)"),
+                    "{message}"
+                );
+            }
+            other => panic!("{other:?}"),
+        }
     }
 }

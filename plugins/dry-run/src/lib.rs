@@ -3,9 +3,10 @@
 //! CSV (`<file_stem>.csv`, one row per waypoint, appended) in the trial's output folder.
 //! For real images with no robot attached.
 
+use hairloop_api::options::{within, FILE_NAME};
 use hairloop_api::{
-    Arm, Execution, Factory, OptionDoc, Phase, Plugin, PluginInfo, StageContext, StageError,
-    StageKind, Trajectory, Waypoint,
+    Arm, Execution, Factory, Phase, Plugin, PluginInfo, StageContext, StageError, StageKind,
+    Trajectory, Waypoint,
 };
 use serde::{Deserialize, Serialize};
 use std::fs;
@@ -14,41 +15,22 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
-/// Options of the `dry-run` arm (`[arm]` table).
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DryRunOptions {
-    /// Name of the files written (without extension).
-    pub file_stem: String,
-    /// Refuse flange poses outside this box (base frame, metres); the myCobot 280's limits.
-    pub check_limits: bool,
-    pub workspace_min_m: [f64; 3],
-    pub workspace_max_m: [f64; 3],
-}
-
-impl Default for DryRunOptions {
-    fn default() -> Self {
-        DryRunOptions {
-            file_stem: "poses".into(),
-            check_limits: true,
-            workspace_min_m: [-0.28145, -0.28145, -0.07],
-            workspace_max_m: [0.28145, 0.28145, 0.41267],
-        }
+hairloop_api::options! {
+    /// Options of the `dry-run` arm (`[arm]` table).
+    pub struct DryRunOptions {
+        /// name of the .json and .csv files written in the trial folder
+        file_stem: String = "poses".into(), FILE_NAME;
+        /// refuse flange poses outside the workspace box
+        check_limits: bool = true;
+        /// lower corner of the box, base frame (m); the myCobot 280's limits
+        workspace_min_m: [f64; 3] = [-0.28145, -0.28145, -0.07], within(-10.0, 10.0);
+        /// upper corner of the box, base frame (m)
+        workspace_max_m: [f64; 3] = [0.28145, 0.28145, 0.41267], within(-10.0, 10.0);
     }
-}
-
-impl DryRunOptions {
-    pub fn validate(&self) -> Result<(), StageError> {
-        let stem = self.file_stem.trim();
-        if stem.is_empty() || stem.contains(['/', '\\']) || stem.starts_with('.') {
-            return Err(StageError::option(
-                "file_stem",
-                format!("must be a plain file name, got {:?}", self.file_stem),
-            ));
-        }
+    check_together = |o: &DryRunOptions| {
         for i in 0..3 {
-            let (lo, hi) = (self.workspace_min_m[i], self.workspace_max_m[i]);
-            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+            let (lo, hi) = (o.workspace_min_m[i], o.workspace_max_m[i]);
+            if lo >= hi {
                 return Err(StageError::option(
                     "workspace_max_m",
                     format!(
@@ -59,7 +41,7 @@ impl DryRunOptions {
             }
         }
         Ok(())
-    }
+    };
 }
 
 /// One trajectory as recorded.
@@ -109,7 +91,7 @@ impl DryRun {
         dir: &Path,
         cancel: Arc<AtomicBool>,
     ) -> Result<DryRun, StageError> {
-        opts.validate()?;
+        hairloop_api::Options::validate(&opts)?;
         fs::create_dir_all(dir).map_err(|e| io(dir, "create folder", e))?;
         let json = dir.join(format!("{}.json", opts.file_stem));
         let csv = dir.join(format!("{}.csv", opts.file_stem));
@@ -140,7 +122,7 @@ impl DryRun {
 
     /// An arm that records in memory only.
     pub fn in_memory(opts: DryRunOptions, cancel: Arc<AtomicBool>) -> Result<DryRun, StageError> {
-        opts.validate()?;
+        hairloop_api::Options::validate(&opts)?;
         Ok(DryRun {
             json: PathBuf::new(),
             csv: PathBuf::new(),
@@ -307,38 +289,11 @@ fn make(opts: DryRunOptions, ctx: &StageContext) -> Result<Box<dyn Arm>, StageEr
 
 /// The `dry-run` arm plugin.
 pub fn plugins() -> Vec<Plugin> {
-    let d = DryRunOptions::default();
-    let info = PluginInfo {
-        name: "dry-run".into(),
-        kind: StageKind::Arm,
-        description: "checks trajectories and records the poses it would execute (JSON + CSV)"
-            .into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        options: vec![
-            OptionDoc::new(
-                "file_stem",
-                &format!("{:?}", d.file_stem),
-                "name of the .json and .csv files written in the trial folder",
-            ),
-            OptionDoc::new(
-                "check_limits",
-                &d.check_limits.to_string(),
-                "refuse flange poses outside the workspace box",
-            ),
-            OptionDoc::new(
-                "workspace_min_m",
-                &format!("{:?}", d.workspace_min_m),
-                "lower corner of the box, base frame (m); the myCobot 280's limits",
-            ),
-            OptionDoc::new(
-                "workspace_max_m",
-                &format!("{:?}", d.workspace_max_m),
-                "upper corner of the box, base frame (m)",
-            ),
-        ],
-    };
-    let mut plugin = Plugin::new(info, Factory::Arm, make);
-    plugin.validate =
-        Arc::new(|table| hairloop_api::parse_options::<DryRunOptions>(table)?.validate());
-    vec![plugin]
+    let info = PluginInfo::new(
+        "dry-run",
+        StageKind::Arm,
+        "checks trajectories and records the poses it would execute (JSON + CSV)",
+        env!("CARGO_PKG_VERSION"),
+    );
+    vec![Plugin::new(info, Factory::Arm, make)]
 }

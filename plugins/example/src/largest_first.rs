@@ -6,42 +6,23 @@
 //! tipward from the current root): the comb engages the current root and follows the target.
 //! One stroke per region, up to the number of strokes wanted.
 
+use hairloop_api::options::within;
 use hairloop_api::{
-    Factory, OptionDoc, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
-    StrandSelector,
+    Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind, StrandSelector,
 };
-use serde::Deserialize;
 
-/// Options of `largest-first`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct Options {
-    /// How many regions, largest first, may get a stroke.
-    pub regions: usize,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options { regions: 3 }
-    }
-}
-
-impl Options {
-    pub fn check(&self) -> Result<(), StageError> {
-        if !(1..=1000).contains(&self.regions) {
-            return Err(StageError::option(
-                "regions",
-                format!("{} is out of range: expected 1 to 1000", self.regions),
-            ));
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Options of `largest-first`.
+    pub struct LargestFirstOptions {
+        /// regions, largest first, that may get a stroke
+        regions: usize = 3, within(1.0, 1000.0);
     }
 }
 
 /// The selector.
 #[derive(Clone, Debug)]
 pub struct LargestFirst {
-    pub options: Options,
+    pub options: LargestFirstOptions,
 }
 
 impl StrandSelector for LargestFirst {
@@ -80,24 +61,17 @@ impl StrandSelector for LargestFirst {
 
 /// The registration of `largest-first`.
 pub fn plugin() -> Plugin {
-    let mut p = Plugin::new::<Options, dyn StrandSelector>(
-        PluginInfo {
-            name: "largest-first".into(),
-            kind: StageKind::Selector,
-            description: "per region, largest difference first: the target strand from a current root (example dynamic plugin)".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![OptionDoc::new(
-                "regions",
-                &Options::default().regions.to_string(),
-                "regions, largest first, that may get a stroke",
-            )],
-        },
+    Plugin::new(
+        PluginInfo::new(
+            "largest-first",
+            StageKind::Selector,
+            "per region, largest difference first: the target strand from a current root \
+             (example dynamic plugin)",
+            env!("CARGO_PKG_VERSION"),
+        ),
         Factory::Selector,
-        |options: Options, _ctx| {
-            options.check()?;
-            Ok(Box::new(LargestFirst { options }))
+        |options: LargestFirstOptions, _ctx| {
+            Ok(Box::new(LargestFirst { options }) as Box<dyn StrandSelector>)
         },
-    );
-    p.validate = std::sync::Arc::new(|t| hairloop_api::parse_options::<Options>(t)?.check());
-    p
+    )
 }

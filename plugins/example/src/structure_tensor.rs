@@ -7,57 +7,27 @@
 //! confidence is the coherence ((λ1 − λ2) / (λ1 + λ2))², 0 where the image is flat and
 //! outside the mask.
 
+use hairloop_api::options::{above, within};
 use hairloop_api::{
-    Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin, PluginInfo,
-    RgbImage, StageError, StageKind,
+    Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin, PluginInfo, RgbImage,
+    StageError, StageKind,
 };
-use serde::Deserialize;
 use std::f32::consts::PI;
 
-/// Options of `structure-tensor`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct Options {
-    /// Gaussian sigma of the tensor's averaging window, pixels.
-    pub sigma: f32,
-    /// Gaussian sigma applied to the grey image before the gradient, pixels (0 = none).
-    pub pre_sigma: f32,
-}
-
-impl Default for Options {
-    fn default() -> Self {
-        Options {
-            sigma: 2.5,
-            pre_sigma: 1.0,
-        }
-    }
-}
-
-impl Options {
-    pub fn check(&self) -> Result<(), StageError> {
-        if !(self.sigma > 0.0 && self.sigma <= 50.0) {
-            return Err(StageError::option(
-                "sigma",
-                format!(
-                    "{} is out of range: expected more than 0 and at most 50",
-                    self.sigma
-                ),
-            ));
-        }
-        if !(0.0..=50.0).contains(&self.pre_sigma) {
-            return Err(StageError::option(
-                "pre_sigma",
-                format!("{} is out of range: expected 0 to 50", self.pre_sigma),
-            ));
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Options of `structure-tensor`.
+    pub struct TensorOptions {
+        /// Gaussian window of the tensor, px
+        sigma: f32 = 2.5, above(0.0, 50.0);
+        /// Gaussian blur of the grey image before the gradient, px (0 = none)
+        pre_sigma: f32 = 1.0, within(0.0, 50.0);
     }
 }
 
 /// The extractor.
 #[derive(Clone, Debug)]
 pub struct StructureTensor {
-    pub options: Options,
+    pub options: TensorOptions,
 }
 
 /// A normalised 1D Gaussian kernel (radius 3σ).
@@ -175,30 +145,19 @@ impl OrientationExtractor for StructureTensor {
 
 /// The registration of `structure-tensor`.
 pub fn plugin() -> Plugin {
-    let d = Options::default();
-    let mut p = Plugin::new::<Options, dyn OrientationExtractor>(
-        PluginInfo {
-            name: "structure-tensor".into(),
-            kind: StageKind::Orientation,
-            description: "smoothed gradient structure tensor: orientation in [0, π), coherence as confidence (example dynamic plugin)".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![
-                OptionDoc::new("sigma", &format!("{:?}", d.sigma), "Gaussian window of the tensor, px"),
-                OptionDoc::new(
-                    "pre_sigma",
-                    &format!("{:?}", d.pre_sigma),
-                    "Gaussian blur of the grey image before the gradient, px (0 = none)",
-                ),
-            ],
-        },
+    Plugin::new(
+        PluginInfo::new(
+            "structure-tensor",
+            StageKind::Orientation,
+            "smoothed gradient structure tensor: orientation in [0, π), coherence as confidence \
+             (example dynamic plugin)",
+            env!("CARGO_PKG_VERSION"),
+        ),
         Factory::Orientation,
-        |options: Options, _ctx| {
-            options.check()?;
-            Ok(Box::new(StructureTensor { options }))
+        |options: TensorOptions, _ctx| {
+            Ok(Box::new(StructureTensor { options }) as Box<dyn OrientationExtractor>)
         },
-    );
-    p.validate = std::sync::Arc::new(|t| hairloop_api::parse_options::<Options>(t)?.check());
-    p
+    )
 }
 
 #[cfg(test)]
@@ -219,7 +178,7 @@ mod tests {
             });
             let mask = Grid::new(n, n, true);
             let f = StructureTensor {
-                options: Options::default(),
+                options: TensorOptions::default(),
             }
             .extract(&rgb, &mask)
             .unwrap();

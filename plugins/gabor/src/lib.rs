@@ -24,105 +24,43 @@ pub mod synthetic;
 use argmax::{padded, Evaluator, PixelResult};
 use bank::{decompose, BankParams, Decomposition};
 use fft2::{kernel_pair_spectrum, smooth_size, Fft2, Work};
+use hairloop_api::options::{odd, within};
 use hairloop_api::{
-    parse_options, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin,
-    PluginInfo, RgbImage, StageError, StageKind,
+    Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin, PluginInfo, RgbImage,
+    StageError, StageKind,
 };
 use rustfft::num_complex::Complex32;
-use serde::Deserialize;
 use std::collections::HashMap;
 use std::f32::consts::PI;
 use std::sync::{Arc, Mutex};
 
-/// Options of orientation extractor `gabor`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct GaborOptions {
-    /// Number of kernel orientations over [0, π).
-    pub orientations: usize,
-    /// Odd kernel side in pixels.
-    pub kernel_size: usize,
-    /// Gaussian sigma across the strand (OpenCV `sigma`), pixels.
-    pub sigma: f64,
-    /// Wavelength of the cosine (OpenCV `lambd`), pixels.
-    pub lambda: f64,
-    /// Spatial aspect ratio (OpenCV `gamma`): sigma along the strand is sigma / gamma.
-    pub gamma: f64,
-    /// Refinement passes on the confidence map; 0 = none.
-    pub iterations: usize,
-    /// Gaussian sigma (pixels) of a confidence-weighted averaging of the field over the mask
-    /// after the bank, so weak-response pixels take their confident neighbours' orientation;
-    /// 0 = none.
-    pub smoothing: f64,
-    /// Relative kernel energy the harmonic decomposition may drop; 0 = filter with every
-    /// kernel of the bank (exact, slower).
-    pub tolerance: f64,
-    /// Worker threads; 0 = all cores.
-    pub threads: usize,
-}
-
-impl Default for GaborOptions {
-    fn default() -> Self {
-        // sigma 1.8 across, 2.4 along (gamma 0.75) and a 4 px wavelength: the filter of
-        // Paris et al. 2004, widely reused for hair orientation maps.
-        GaborOptions {
-            orientations: 32,
-            kernel_size: 17,
-            sigma: 1.8,
-            lambda: 4.0,
-            gamma: 0.75,
-            iterations: 0,
-            smoothing: 0.0,
-            tolerance: 1e-6,
-            threads: 0,
-        }
+// The defaults — sigma 1.8 across, 2.4 along (gamma 0.75) and a 4 px wavelength — are the
+// filter of Paris et al. 2004, widely reused for hair orientation maps.
+hairloop_api::options! {
+    /// Options of orientation extractor `gabor`.
+    pub struct GaborOptions {
+        /// kernels over [0, π); the field is quantised to π/orientations
+        orientations: usize = 32, within(2.0, 720.0);
+        /// kernel side, px
+        kernel_size: usize = 17, odd(3, 101);
+        /// Gaussian sigma across the strand, px (OpenCV sigma)
+        sigma: f64 = 1.8, within(0.1, 50.0);
+        /// cosine wavelength, px (OpenCV lambd)
+        lambda: f64 = 4.0, within(1.0, 200.0);
+        /// aspect ratio; sigma along the strand = sigma / gamma (OpenCV gamma)
+        gamma: f64 = 0.75, within(0.05, 20.0);
+        /// refinement passes of the bank on the confidence map (0 = none)
+        iterations: usize = 0, within(0.0, 20.0);
+        /// Gaussian sigma, px, of a confidence-weighted averaging of the field over the mask, so weak-response pixels take their confident neighbours' orientation (0 = none)
+        smoothing: f64 = 0.0, within(0.0, 50.0);
+        /// kernel energy the angular-harmonic decomposition may drop; 0 = exact bank
+        tolerance: f64 = 1e-6, within(0.0, 0.1);
+        /// worker threads; 0 = all cores
+        threads: usize = 0, within(0.0, 256.0);
     }
 }
 
 impl GaborOptions {
-    /// Range checks, each naming its key.
-    pub fn check(&self) -> Result<(), StageError> {
-        if !(2..=720).contains(&self.orientations) {
-            return Err(StageError::option(
-                "orientations",
-                format!("must be in 2..=720, got {}", self.orientations),
-            ));
-        }
-        if self.kernel_size.is_multiple_of(2) || !(3..=101).contains(&self.kernel_size) {
-            return Err(StageError::option(
-                "kernel_size",
-                format!("must be odd and in 3..=101, got {}", self.kernel_size),
-            ));
-        }
-        for (key, v, lo, hi) in [
-            ("sigma", self.sigma, 0.1, 50.0),
-            ("lambda", self.lambda, 1.0, 200.0),
-            ("gamma", self.gamma, 0.05, 20.0),
-            ("tolerance", self.tolerance, 0.0, 0.1),
-            ("smoothing", self.smoothing, 0.0, 50.0),
-        ] {
-            if !(v >= lo && v <= hi) {
-                return Err(StageError::option(
-                    key,
-                    format!("must be in [{lo}, {hi}], got {v}"),
-                ));
-            }
-        }
-        if self.iterations > 20 {
-            return Err(StageError::option(
-                "iterations",
-                format!("must be at most 20, got {}", self.iterations),
-            ));
-        }
-        if self.threads > 256 {
-            return Err(StageError::option(
-                "threads",
-                format!("must be at most 256, got {}", self.threads),
-            ));
-        }
-        Ok(())
-    }
-
     pub fn bank_params(&self) -> BankParams {
         BankParams {
             orientations: self.orientations,
@@ -180,7 +118,7 @@ impl std::fmt::Debug for GaborBank {
 
 impl GaborBank {
     pub fn new(options: GaborOptions) -> Result<Self, StageError> {
-        options.check()?;
+        hairloop_api::Options::validate(&options)?;
         let decomposition = decompose(&options.bank_params(), options.tolerance);
         Ok(GaborBank {
             options,
@@ -529,66 +467,16 @@ impl OrientationExtractor for GaborExtractor {
 
 /// The plugins of this crate: orientation extractor `gabor`.
 pub fn plugins() -> Vec<Plugin> {
-    let d = GaborOptions::default();
-    let mut gabor = Plugin::new(
-        PluginInfo {
-            name: "gabor".into(),
-            kind: StageKind::Orientation,
-            description: "Gabor filter bank: argmax orientation in [0, π) and a confidence".into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![
-                OptionDoc::new(
-                    "orientations",
-                    &d.orientations.to_string(),
-                    "kernels over [0, π) (2..=720); the field is quantised to π/orientations",
-                ),
-                OptionDoc::new(
-                    "kernel_size",
-                    &d.kernel_size.to_string(),
-                    "odd kernel side, px",
-                ),
-                OptionDoc::new(
-                    "sigma",
-                    &format!("{:?}", d.sigma),
-                    "Gaussian sigma across the strand, px (OpenCV sigma)",
-                ),
-                OptionDoc::new(
-                    "lambda",
-                    &format!("{:?}", d.lambda),
-                    "cosine wavelength, px (OpenCV lambd)",
-                ),
-                OptionDoc::new(
-                    "gamma",
-                    &format!("{:?}", d.gamma),
-                    "aspect ratio; sigma along the strand = sigma / gamma (OpenCV gamma)",
-                ),
-                OptionDoc::new(
-                    "iterations",
-                    &d.iterations.to_string(),
-                    "refinement passes of the bank on the confidence map (0 = none)",
-                ),
-                OptionDoc::new(
-                    "smoothing",
-                    &format!("{:?}", d.smoothing),
-                    "Gaussian sigma, px, of a confidence-weighted averaging of the field over the mask (0 = none)",
-                ),
-                OptionDoc::new(
-                    "tolerance",
-                    &format!("{:e}", d.tolerance),
-                    "kernel energy the angular-harmonic decomposition may drop; 0 = exact bank",
-                ),
-                OptionDoc::new(
-                    "threads",
-                    &d.threads.to_string(),
-                    "worker threads; 0 = all cores",
-                ),
-            ],
-        },
+    vec![Plugin::new(
+        PluginInfo::new(
+            "gabor",
+            StageKind::Orientation,
+            "Gabor filter bank: argmax orientation in [0, π) and a confidence",
+            env!("CARGO_PKG_VERSION"),
+        ),
         Factory::Orientation,
         |o: GaborOptions, _| Ok(Box::new(GaborExtractor::new(o)?) as Box<dyn OrientationExtractor>),
-    );
-    gabor.validate = Arc::new(|t| parse_options::<GaborOptions>(t)?.check());
-    vec![gabor]
+    )]
 }
 
 #[cfg(test)]

@@ -6,77 +6,34 @@
 //! Cascade files default to those Debian's `opencv-data` installs under
 //! `/usr/share/opencv4/haarcascades`; relative paths resolve against the experiment's folder.
 
+use hairloop_api::options::{above, within};
 use hairloop_api::{
-    parse_options, Aligner, Factory, Landmarks, Observation, OptionDoc, Plugin, PluginInfo,
-    RgbImage, Similarity, StageContext, StageError, StageKind, Vec2,
+    Aligner, Factory, Landmarks, Observation, Plugin, PluginInfo, RgbImage, Similarity,
+    StageContext, StageError, StageKind, Vec2,
 };
 use opencv::core::{Mat, Rect, Size, Vector};
 use opencv::objdetect::{CascadeClassifier, CascadeClassifierTrait};
 use opencv::prelude::*;
-use serde::Deserialize;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 /// Where Debian's `opencv-data` puts the cascades.
 pub const DEBIAN_CASCADES: &str = "/usr/share/opencv4/haarcascades";
 
-/// Options of aligner `haar`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct HaarOptions {
-    /// Face cascade file.
-    pub face_cascade: PathBuf,
-    /// Eye cascade file.
-    pub eye_cascade: PathBuf,
-    /// Image pyramid step of the detector (> 1).
-    pub scale_factor: f64,
-    /// Neighbouring detections a face needs to count.
-    pub face_min_neighbors: i32,
-    /// Neighbouring detections an eye needs to count.
-    pub eye_min_neighbors: i32,
-    /// Smallest face, as a fraction of the image's shorter side.
-    pub min_face_fraction: f64,
-}
-
-impl Default for HaarOptions {
-    fn default() -> Self {
-        HaarOptions {
-            face_cascade: Path::new(DEBIAN_CASCADES).join("haarcascade_frontalface_default.xml"),
-            eye_cascade: Path::new(DEBIAN_CASCADES).join("haarcascade_eye.xml"),
-            scale_factor: 1.1,
-            face_min_neighbors: 5,
-            eye_min_neighbors: 3,
-            min_face_fraction: 0.15,
-        }
-    }
-}
-
-impl HaarOptions {
-    pub fn check(&self) -> Result<(), StageError> {
-        if !(self.scale_factor > 1.0 && self.scale_factor <= 2.0) {
-            return Err(StageError::option(
-                "scale_factor",
-                format!("must be in (1, 2], got {}", self.scale_factor),
-            ));
-        }
-        for (key, v) in [
-            ("face_min_neighbors", self.face_min_neighbors),
-            ("eye_min_neighbors", self.eye_min_neighbors),
-        ] {
-            if !(0..=50).contains(&v) {
-                return Err(StageError::option(
-                    key,
-                    format!("must be in 0..=50, got {v}"),
-                ));
-            }
-        }
-        if !(self.min_face_fraction > 0.0 && self.min_face_fraction <= 1.0) {
-            return Err(StageError::option(
-                "min_face_fraction",
-                format!("must be in (0, 1], got {}", self.min_face_fraction),
-            ));
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Options of aligner `haar`.
+    pub struct HaarOptions {
+        /// face cascade XML (relative paths: from the experiment file's folder)
+        face_cascade: PathBuf = Path::new(DEBIAN_CASCADES).join("haarcascade_frontalface_default.xml");
+        /// eye cascade XML
+        eye_cascade: PathBuf = Path::new(DEBIAN_CASCADES).join("haarcascade_eye.xml");
+        /// detector pyramid step
+        scale_factor: f64 = 1.1, above(1.0, 2.0);
+        /// neighbouring detections a face needs
+        face_min_neighbors: i32 = 5, within(0.0, 50.0);
+        /// neighbouring detections an eye needs
+        eye_min_neighbors: i32 = 3, within(0.0, 50.0);
+        /// smallest face, as a fraction of the image's shorter side
+        min_face_fraction: f64 = 0.15, above(0.0, 1.0);
     }
 }
 
@@ -145,7 +102,7 @@ fn load_cascade(key: &str, path: &Path) -> Result<CascadeClassifier, StageError>
 impl HaarDetector {
     /// Loads the cascades; relative paths resolve against `base_dir`.
     pub fn new(options: HaarOptions, base_dir: &Path) -> Result<Self, StageError> {
-        options.check()?;
+        hairloop_api::Options::validate(&options)?;
         let face = load_cascade("face_cascade", &base_dir.join(&options.face_cascade))?;
         let eye = load_cascade("eye_cascade", &base_dir.join(&options.eye_cascade))?;
         Ok(HaarDetector { options, face, eye })
@@ -311,50 +268,14 @@ impl Aligner for HaarAligner {
 
 /// The plugins of this crate: aligner `haar`.
 pub fn plugins() -> Vec<Plugin> {
-    let d = HaarOptions::default();
-    let mut haar = Plugin::new(
-        PluginInfo {
-            name: "haar".into(),
-            kind: StageKind::Aligner,
-            description: "OpenCV Haar cascades for face and eyes; eye centres give the similarity"
-                .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![
-                OptionDoc::new(
-                    "face_cascade",
-                    &format!("{:?}", d.face_cascade.display().to_string()),
-                    "face cascade XML (relative paths: from the experiment file's folder)",
-                ),
-                OptionDoc::new(
-                    "eye_cascade",
-                    &format!("{:?}", d.eye_cascade.display().to_string()),
-                    "eye cascade XML",
-                ),
-                OptionDoc::new(
-                    "scale_factor",
-                    &format!("{:?}", d.scale_factor),
-                    "detector pyramid step, in (1, 2]",
-                ),
-                OptionDoc::new(
-                    "face_min_neighbors",
-                    &d.face_min_neighbors.to_string(),
-                    "neighbouring detections a face needs",
-                ),
-                OptionDoc::new(
-                    "eye_min_neighbors",
-                    &d.eye_min_neighbors.to_string(),
-                    "neighbouring detections an eye needs",
-                ),
-                OptionDoc::new(
-                    "min_face_fraction",
-                    &format!("{:?}", d.min_face_fraction),
-                    "smallest face, as a fraction of the image's shorter side",
-                ),
-            ],
-        },
+    vec![Plugin::new(
+        PluginInfo::new(
+            "haar",
+            StageKind::Aligner,
+            "OpenCV Haar cascades for face and eyes; eye centres give the similarity",
+            env!("CARGO_PKG_VERSION"),
+        ),
         Factory::Aligner,
         |o: HaarOptions, ctx| Ok(Box::new(HaarAligner::new(o, ctx)?) as Box<dyn Aligner>),
-    );
-    haar.validate = Arc::new(|t| parse_options::<HaarOptions>(t)?.check());
-    vec![haar]
+    )]
 }

@@ -1,8 +1,8 @@
 //! The arm backend: checked trajectories sent as SEND_COORDS over a serial port.
 
 use crate::protocol::{self, cmd, Frame, FrameParser, Mode};
+use hairloop_api::options::{above, within, Accepts};
 use hairloop_api::{Arm, Execution, Pose, StageError, Trajectory};
-use serde::Deserialize;
 use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -13,94 +13,39 @@ pub const LIMIT_XY_MM: f64 = 281.45;
 pub const LIMIT_Z_MIN_MM: f64 = -70.0;
 pub const LIMIT_Z_MAX_MM: f64 = 412.67;
 
-/// Options of the `mycobot` arm (`[arm]` table).
-#[derive(Clone, Debug, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MyCobotOptions {
-    /// Serial device of the robot's M5 (or the emulator's pty).
-    pub port: String,
-    pub baud: u32,
-    /// Highest speed byte sent (1–100, percent of the firmware's full speed).
-    pub speed: u8,
-    /// Tool speed the firmware moves at with speed 100 (mm/s): turns the trajectory's speed
-    /// into a speed byte, capped by `speed`.
-    pub full_speed_mm_s: f64,
-    /// Longest wait for any reply (milliseconds).
-    pub reply_timeout_ms: u64,
-    /// Longest wait for one waypoint to be reached (seconds).
-    pub move_timeout_s: f64,
-    /// Longest time the robot may stand still short of the waypoint (seconds): a pose its
-    /// firmware will not go to (e.g. no inverse kinematics solution) fails after this.
-    pub stall_timeout_s: f64,
-    /// Time between position polls (milliseconds).
-    pub poll_interval_ms: u64,
-    /// How close the GET_COORDS readback must be to the commanded position (mm).
-    pub position_tolerance_mm: f64,
-    /// Send POWER_ON when the robot reports its servos off (else refuse to move).
-    pub power_on: bool,
-}
-
-impl Default for MyCobotOptions {
-    fn default() -> Self {
-        MyCobotOptions {
-            port: "/dev/ttyUSB0".into(),
-            baud: 115_200,
-            speed: 30,
-            full_speed_mm_s: 200.0,
-            reply_timeout_ms: 500,
-            move_timeout_s: 20.0,
-            stall_timeout_s: 3.0,
-            poll_interval_ms: 50,
-            position_tolerance_mm: 5.0,
-            power_on: true,
-        }
+hairloop_api::options! {
+    /// Options of the `mycobot` arm (`[arm]` table).
+    pub struct MyCobotOptions {
+        /// serial device of the robot (or the emulator's pty)
+        port: String = "/dev/ttyUSB0".into(), NON_EMPTY;
+        /// baud rate (the M5 uses 115200)
+        baud: u32 = 115_200, within(1_200.0, 4_000_000.0);
+        /// highest speed byte sent, % of the firmware's full speed
+        speed: u8 = 30, within(1.0, 100.0);
+        /// tool speed at speed 100, to turn the trajectory's speed into a speed byte, mm/s
+        full_speed_mm_s: f64 = 200.0, above(0.0, 10_000.0);
+        /// longest wait for any reply, ms
+        reply_timeout_ms: u64 = 500, within(1.0, 60_000.0);
+        /// longest wait for one waypoint to be reached, s
+        move_timeout_s: f64 = 20.0, above(0.0, 3600.0);
+        /// longest standstill short of a waypoint before failing (a pose the firmware will not go to), s
+        stall_timeout_s: f64 = 3.0, above(0.0, 3600.0);
+        /// time between IS_IN_POSITION / IS_MOVING polls, ms
+        poll_interval_ms: u64 = 50, within(1.0, 10_000.0);
+        /// largest GET_COORDS readback error accepted, mm
+        position_tolerance_mm: f64 = 5.0, above(0.0, 1000.0);
+        /// send POWER_ON if the servos are off (else refuse)
+        power_on: bool = true;
     }
 }
 
-impl MyCobotOptions {
-    /// Range checks; errors name the option.
-    pub fn validate(&self) -> Result<(), StageError> {
-        if self.port.trim().is_empty() {
-            return Err(StageError::option("port", "must name a serial device"));
-        }
-        if !(1_200..=4_000_000).contains(&self.baud) {
-            return Err(StageError::option(
-                "baud",
-                format!("must be within [1200, 4000000], got {}", self.baud),
-            ));
-        }
-        if !(1..=100).contains(&self.speed) {
-            return Err(StageError::option(
-                "speed",
-                format!("must be within [1, 100], got {}", self.speed),
-            ));
-        }
-        let pos = |key: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(StageError::option(key, format!("must be > 0, got {v}")))
-            }
-        };
-        pos("full_speed_mm_s", self.full_speed_mm_s)?;
-        pos("move_timeout_s", self.move_timeout_s)?;
-        pos("stall_timeout_s", self.stall_timeout_s)?;
-        pos("position_tolerance_mm", self.position_tolerance_mm)?;
-        if !(1..=60_000).contains(&self.reply_timeout_ms) {
-            return Err(StageError::option(
-                "reply_timeout_ms",
-                format!("must be within [1, 60000], got {}", self.reply_timeout_ms),
-            ));
-        }
-        if !(1..=10_000).contains(&self.poll_interval_ms) {
-            return Err(StageError::option(
-                "poll_interval_ms",
-                format!("must be within [1, 10000], got {}", self.poll_interval_ms),
-            ));
-        }
-        Ok(())
-    }
-}
+const NON_EMPTY: Accepts = Accepts::Rule {
+    check: |v| match v.as_str() {
+        Some(s) if s.trim().is_empty() => Err("must name a serial device".into()),
+        _ => Ok(()),
+    },
+    describe: "a device path",
+};
 
 /// myCobot coordinates of a flange pose in the base frame: x, y, z in millimetres, then
 /// rx, ry, rz in degrees (fixed-axis roll about x, pitch about y, yaw about z: R = Rz·Ry·Rx).
@@ -165,7 +110,7 @@ pub fn open(
     opts: MyCobotOptions,
     cancel: Arc<AtomicBool>,
 ) -> Result<MyCobot<Box<dyn serialport::SerialPort>>, StageError> {
-    opts.validate()?;
+    hairloop_api::Options::validate(&opts)?;
     let port = serialport::new(&opts.port, opts.baud)
         .timeout(Duration::from_millis(opts.reply_timeout_ms))
         .open()

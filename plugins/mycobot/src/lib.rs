@@ -15,8 +15,7 @@ pub use arm::{open, pose_to_coords, preflight, MyCobot, MyCobotOptions};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorCore, Fault, FaultKind, Snapshot};
 
 use hairloop_api::{
-    parse_options, Arm, Capabilities, Execution, Factory, OptionDoc, Plugin, PluginInfo,
-    StageError, StageKind, Trajectory,
+    Arm, Capabilities, Execution, Factory, Plugin, PluginInfo, StageError, StageKind, Trajectory,
 };
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -32,7 +31,7 @@ struct OnFirstMotion {
 
 impl OnFirstMotion {
     fn new(opts: MyCobotOptions, cancel: Arc<AtomicBool>) -> Result<Self, StageError> {
-        opts.validate()?;
+        hairloop_api::Options::validate(&opts)?;
         check_port(&opts.port).map_err(|m| StageError::option("port", m))?;
         Ok(OnFirstMotion {
             opts,
@@ -90,71 +89,16 @@ impl Arm for OnFirstMotion {
 
 /// The `mycobot` arm plugin.
 pub fn plugins() -> Vec<Plugin> {
-    let d = MyCobotOptions::default();
-    let info = PluginInfo {
-        name: "mycobot".into(),
-        kind: StageKind::Arm,
-        description: "myCobot 280 M5 over its serial protocol (SEND_COORDS, linear mode)".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        options: vec![
-            OptionDoc::new(
-                "port",
-                &format!("{:?}", d.port),
-                "serial device of the robot (or the emulator's pty)",
-            ),
-            OptionDoc::new(
-                "baud",
-                &d.baud.to_string(),
-                "baud rate (the M5 uses 115200)",
-            ),
-            OptionDoc::new(
-                "speed",
-                &d.speed.to_string(),
-                "highest speed byte sent, 1–100 (% of full speed)",
-            ),
-            OptionDoc::new(
-                "full_speed_mm_s",
-                &format!("{:.1}", d.full_speed_mm_s),
-                "tool speed at speed 100, to turn the trajectory's speed into a speed byte",
-            ),
-            OptionDoc::new(
-                "reply_timeout_ms",
-                &d.reply_timeout_ms.to_string(),
-                "longest wait for any reply",
-            ),
-            OptionDoc::new(
-                "move_timeout_s",
-                &format!("{:.1}", d.move_timeout_s),
-                "longest wait for one waypoint to be reached",
-            ),
-            OptionDoc::new(
-                "stall_timeout_s",
-                &format!("{:.1}", d.stall_timeout_s),
-                "longest standstill short of a waypoint before failing",
-            ),
-            OptionDoc::new(
-                "poll_interval_ms",
-                &d.poll_interval_ms.to_string(),
-                "time between IS_IN_POSITION / IS_MOVING polls",
-            ),
-            OptionDoc::new(
-                "position_tolerance_mm",
-                &format!("{:.1}", d.position_tolerance_mm),
-                "largest GET_COORDS readback error accepted",
-            ),
-            OptionDoc::new(
-                "power_on",
-                &d.power_on.to_string(),
-                "send POWER_ON if the servos are off (else refuse)",
-            ),
-        ],
-    };
-    let mut plugin = Plugin::new(info, Factory::Arm, |opts: MyCobotOptions, ctx| {
+    let info = PluginInfo::new(
+        "mycobot",
+        StageKind::Arm,
+        "myCobot 280 M5 over its serial protocol (SEND_COORDS, linear mode)",
+        env!("CARGO_PKG_VERSION"),
+    );
+    let plugin = Plugin::new(info, Factory::Arm, |opts: MyCobotOptions, ctx| {
         let arm = OnFirstMotion::new(opts, ctx.cancel.clone())?;
         Ok(Box::new(arm) as Box<dyn Arm>)
     });
-    // validation parses and range-checks; it never opens the port
-    plugin.validate = Arc::new(|table| parse_options::<MyCobotOptions>(table)?.validate());
     // a real arm in front of a real camera, on one serial port
     vec![plugin.with_capabilities(Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive())]
 }

@@ -10,12 +10,12 @@
 //! back; `input_width = input_height = 0` feeds the image at its own size (for fully
 //! convolutional models), with one optimised plan kept per size.
 
+use hairloop_api::options::{above, within, Accepts};
 use hairloop_api::orientation::wrap;
 use hairloop_api::{
-    parse_options, Factory, Grid, Mask, OptionDoc, OrientationExtractor, OrientationField, Plugin,
-    PluginInfo, RgbImage, StageContext, StageError, StageKind,
+    Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin, PluginInfo, RgbImage,
+    StageContext, StageError, StageKind,
 };
-use serde::Deserialize;
 use std::collections::HashMap;
 use std::f32::consts::PI;
 use std::path::{Path, PathBuf};
@@ -23,90 +23,52 @@ use std::sync::Arc;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
-/// Options of orientation extractor `onnx`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct OnnxOptions {
-    /// Path of the .onnx file (relative: from the experiment file's folder). Required.
-    pub model: PathBuf,
-    /// Model input width and height; 0 and 0 = the image's own size.
-    pub input_width: usize,
-    pub input_height: usize,
-    /// Per-channel normalisation applied after masking: (x − mean) / std.
-    pub mean: [f32; 3],
-    pub std: [f32; 3],
-    /// Output channel holding the x (rightward) component; the other holds y.
-    pub x_channel: usize,
-    /// Sign applied to the decoded x component (−1 if the model's x points left).
-    pub x_sign: f32,
-    /// Sign applied to the decoded y component (+1: the model's y points down the image, as
-    /// image rows do; −1 if it points up).
-    pub y_sign: f32,
-}
-
-impl Default for OnnxOptions {
-    fn default() -> Self {
-        OnnxOptions {
-            model: PathBuf::new(),
-            input_width: 512,
-            input_height: 512,
-            mean: [0.0; 3],
-            std: [1.0; 3],
-            x_channel: 0,
-            x_sign: 1.0,
-            y_sign: 1.0,
-        }
+hairloop_api::options! {
+    /// Options of orientation extractor `onnx`.
+    pub struct OnnxOptions {
+        /// path of the .onnx model (required; relative: from the experiment's folder)
+        model: PathBuf = PathBuf::new(), REQUIRED_PATH;
+        /// model input width; 0 with input_height 0 = the image's own size
+        input_width: usize = 512, within(0.0, 8192.0);
+        /// model input height
+        input_height: usize = 512, within(0.0, 8192.0);
+        /// per-channel mean subtracted after masking: (x − mean) / std
+        mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
+        /// per-channel divisor after the mean
+        std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
+        /// output channel holding the x (rightward) component (the other holds y)
+        x_channel: usize = 0, within(0.0, 1.0);
+        /// sign of the decoded x component (-1 if the model's x points left)
+        x_sign: f32 = 1.0, SIGN;
+        /// sign of the decoded y component: 1 = pointing down the image (as rows do), -1 = up
+        y_sign: f32 = 1.0, SIGN;
     }
-}
-
-impl OnnxOptions {
-    pub fn check(&self) -> Result<(), StageError> {
-        if self.model.as_os_str().is_empty() {
-            return Err(StageError::option(
-                "model",
-                "is required: the path of a HairStep-format .onnx strand-map model",
-            ));
-        }
-        if (self.input_width == 0) != (self.input_height == 0) {
+    check_together = |o: &OnnxOptions| {
+        if (o.input_width == 0) != (o.input_height == 0) {
             return Err(StageError::option(
                 "input_width",
                 "input_width and input_height must both be 0 (image size) or both be set",
             ));
         }
-        for (key, v) in [
-            ("input_width", self.input_width),
-            ("input_height", self.input_height),
-        ] {
-            if v > 8192 {
-                return Err(StageError::option(
-                    key,
-                    format!("must be at most 8192, got {v}"),
-                ));
-            }
-        }
-        if self.std.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(StageError::option(
-                "std",
-                format!("every entry must be > 0, got {:?}", self.std),
-            ));
-        }
-        if self.mean.iter().any(|m| !m.is_finite()) {
-            return Err(StageError::option("mean", "entries must be finite numbers"));
-        }
-        if self.x_channel > 1 {
-            return Err(StageError::option(
-                "x_channel",
-                format!("must be 0 or 1, got {}", self.x_channel),
-            ));
-        }
-        for (key, v) in [("x_sign", self.x_sign), ("y_sign", self.y_sign)] {
-            if v != 1.0 && v != -1.0 {
-                return Err(StageError::option(key, format!("must be 1 or -1, got {v}")));
-            }
-        }
         Ok(())
-    }
+    };
 }
+
+const SIGN: Accepts = Accepts::Rule {
+    check: |v| match v.as_float() {
+        Some(x) if x == 1.0 || x == -1.0 => Ok(()),
+        _ => Err(format!("must be 1 or -1, got {v}")),
+    },
+    describe: "1 or -1",
+};
+
+const REQUIRED_PATH: Accepts = Accepts::Rule {
+    check: |v| match v.as_str() {
+        Some(p) if !p.is_empty() => Ok(()),
+        _ => Err("is required: the path of a HairStep-format .onnx strand-map model".into()),
+    },
+    describe: "required",
+};
 
 type Plan = Arc<TypedRunnableModel>;
 
@@ -139,7 +101,7 @@ impl OnnxExtractor {
     /// Loads the model; a relative path resolves against `base_dir`. Checks its declared input
     /// shape, and builds the plan for a fixed input size at once, so a bad model fails here.
     pub fn new(options: OnnxOptions, base_dir: &Path) -> Result<Self, StageError> {
-        options.check()?;
+        hairloop_api::Options::validate(&options)?;
         let path = base_dir.join(&options.model);
         if !path.is_file() {
             return Err(StageError::option(
@@ -335,58 +297,16 @@ impl OrientationExtractor for OnnxExtractor {
 
 /// The plugins of this crate: orientation extractor `onnx`.
 pub fn plugins() -> Vec<Plugin> {
-    let d = OnnxOptions::default();
-    let mut onnx = Plugin::new(
-        PluginInfo {
-            name: "onnx".into(),
-            kind: StageKind::Orientation,
-            description: "HairStep-format ONNX strand-map model (tract): directed field in [0, 2π)"
-                .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: vec![
-                OptionDoc::new(
-                    "model",
-                    "\"\"",
-                    "path of the .onnx model (required; relative: from the experiment's folder)",
-                ),
-                OptionDoc::new(
-                    "input_width",
-                    &d.input_width.to_string(),
-                    "model input width; 0 with input_height 0 = the image's own size",
-                ),
-                OptionDoc::new(
-                    "input_height",
-                    &d.input_height.to_string(),
-                    "model input height",
-                ),
-                OptionDoc::new(
-                    "mean",
-                    "[0.0, 0.0, 0.0]",
-                    "per-channel mean subtracted after masking",
-                ),
-                OptionDoc::new(
-                    "std",
-                    "[1.0, 1.0, 1.0]",
-                    "per-channel divisor after the mean",
-                ),
-                OptionDoc::new(
-                    "x_channel",
-                    &d.x_channel.to_string(),
-                    "output channel holding the x component (the other holds y)",
-                ),
-                OptionDoc::new("x_sign", "1.0", "sign of the decoded x component (1 or -1)"),
-                OptionDoc::new(
-                    "y_sign",
-                    "1.0",
-                    "sign of the decoded y component: 1 = pointing down the image, -1 = up",
-                ),
-            ],
-        },
+    vec![Plugin::new(
+        PluginInfo::new(
+            "onnx",
+            StageKind::Orientation,
+            "HairStep-format ONNX strand-map model (tract): directed field in [0, 2π)",
+            env!("CARGO_PKG_VERSION"),
+        ),
         Factory::Orientation,
         |o: OnnxOptions, ctx: &StageContext| {
             Ok(Box::new(OnnxExtractor::new(o, &ctx.base_dir)?) as Box<dyn OrientationExtractor>)
         },
-    );
-    onnx.validate = Arc::new(|t| parse_options::<OnnxOptions>(t)?.check());
-    vec![onnx]
+    )]
 }

@@ -158,7 +158,7 @@ fn options_are_checked() {
     for (text, key) in [
         ("model = \"m.onnx\"\nx_channel = 2", "x_channel"),
         ("model = \"m.onnx\"\ny_sign = 0.5", "y_sign"),
-        ("model = \"m.onnx\"\nstd = [1.0, 0.0, 1.0]", "std"),
+        ("model = \"m.onnx\"\nstd = [1.0, 0.0, 1.0]", "std.1"),
         ("model = \"m.onnx\"\ninput_width = 0", "input_width"),
     ] {
         let t: toml::Table = toml::from_str(text).unwrap();

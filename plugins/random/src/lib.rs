@@ -1,69 +1,39 @@
-//! Strand selector `random`: the paper's baseline (DESIGN §1, "Random baseline").
+//! Strand selector `random`: the paper's baseline (docs/design.md §3, "The random baseline").
 //!
 //! Each stroke's target strand is seeded uniformly at random in the aligned target mask,
 //! traced both ways on the aligned target field, and combed from its own root: the same
 //! stroke generation as `root-centric`, without any correspondence to the current roots.
 
+use hairloop_api::options::within;
 use hairloop_api::{
-    derive_seed, Factory, OptionDoc, Plugin, PluginInfo, Selection, SelectionInput, StageError,
-    StageKind, StrandSelector, Vec2,
+    derive_seed, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
+    StrandSelector, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
-/// Options of selector `random`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RandomOptions {
-    /// Seeds tried per stroke before giving up on it (a seed fails when its trace is too
-    /// short or lands on low confidence). Default 100.
-    pub attempts: usize,
-}
-
-impl Default for RandomOptions {
-    fn default() -> Self {
-        RandomOptions { attempts: 100 }
-    }
-}
-
-impl RandomOptions {
-    pub fn validate(&self) -> Result<(), StageError> {
-        if !(1..=100_000).contains(&self.attempts) {
-            return Err(StageError::option(
-                "attempts",
-                format!("{} is out of range: expected 1 to 100000", self.attempts),
-            ));
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Options of selector `random`.
+    pub struct RandomOptions {
+        /// seeds tried per stroke before giving up on it (a seed fails when its trace is too short or lands on low confidence)
+        attempts: usize = 100, within(1.0, 100_000.0);
     }
 }
 
 /// The registration of `random`.
 pub fn plugins() -> Vec<Plugin> {
-    let info = PluginInfo {
-        name: "random".into(),
-        kind: StageKind::Selector,
-        description: "a target strand seeded uniformly in the aligned target mask, combed from its own root (the paper's baseline)".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        options: vec![OptionDoc::new(
-            "attempts",
-            "100",
-            "seeds tried per stroke before giving up on it",
-        )],
-    };
-    let mut plugin = Plugin::new::<RandomOptions, dyn StrandSelector>(
+    let info = PluginInfo::new(
+        "random",
+        StageKind::Selector,
+        "a target strand seeded uniformly in the aligned target mask, combed from its own root \
+         (the paper's baseline)",
+        env!("CARGO_PKG_VERSION"),
+    );
+    vec![Plugin::new::<RandomOptions, dyn StrandSelector>(
         info,
         Factory::Selector,
-        |options, _ctx| {
-            options.validate()?;
-            Ok(Box::new(RandomSelector::new(options)))
-        },
-    );
-    plugin.validate =
-        Arc::new(|table| hairloop_api::parse_options::<RandomOptions>(table)?.validate());
-    vec![plugin]
+        |options, _ctx| Ok(Box::new(RandomSelector::new(options))),
+    )]
 }
 
 /// The selector.

@@ -1,4 +1,4 @@
-//! Strand selector `root-centric` (paper §III-C-2, eq. 5; DESIGN §1).
+//! Strand selector `root-centric` (paper §III-C-2, eq. 5; docs/design.md §3).
 //!
 //! For a current strand's root `p_root`: target strands are seeded on the aligned target
 //! field within a radius of `p_root` and traced tipward; each becomes a feature (end point,
@@ -9,14 +9,13 @@
 
 pub mod dbscan;
 
+use hairloop_api::options::{above, within};
 use hairloop_api::{
-    derive_seed, CurrentStrand, Factory, OptionDoc, Plugin, PluginInfo, Selection, SelectionInput,
-    StageError, StageKind, Strand, StrandSelector, Vec2,
+    derive_seed, CurrentStrand, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError,
+    StageKind, Strand, StrandSelector, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
 /// Smallest spread used when standardising end points, pixels: parallel strands whose ends
 /// coincide must not be split by rounding noise.
@@ -24,112 +23,40 @@ const POSITION_SPREAD_FLOOR_PX: f64 = 1.0;
 /// Smallest spread used when standardising unit directions.
 const DIRECTION_SPREAD_FLOOR: f64 = 0.05;
 
-/// Options of selector `root-centric`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RootCentricOptions {
-    /// Target strands are seeded within this distance of `p_root`, pixels. Default 15.
-    pub seed_radius_px: f64,
-    /// Seeds drawn per radius tried. Default 48.
-    pub seeds: usize,
-    /// Weight of the standardised direction against the standardised end point. Default 1.
-    pub direction_weight: f64,
-    /// DBSCAN neighbourhood radius in standardised feature units. Default 0.5.
-    pub eps: f64,
-    /// DBSCAN core size (the point itself included). Default 5.
-    pub min_points: usize,
-    /// Times the seed radius doubles while fewer than `min_points` target strands are found
-    /// (e.g. no target hair right at `p_root`). Default 2.
-    pub radius_doublings: usize,
-    /// Current strands of a region tried per stroke: the one whose representative path
-    /// crosses the most difference is combed (1 = the region's first candidate). Default 4.
-    pub candidates_per_stroke: usize,
-}
-
-impl Default for RootCentricOptions {
-    fn default() -> Self {
-        RootCentricOptions {
-            seed_radius_px: 15.0,
-            seeds: 48,
-            direction_weight: 1.0,
-            eps: 0.5,
-            min_points: 5,
-            radius_doublings: 2,
-            candidates_per_stroke: 4,
-        }
-    }
-}
-
-impl RootCentricOptions {
-    pub fn validate(&self) -> Result<(), StageError> {
-        let bad = |key: &str, v: &dyn std::fmt::Display, expected: &str| {
-            Err(StageError::option(
-                key,
-                format!("{v} is out of range: expected {expected}"),
-            ))
-        };
-        if !(self.seed_radius_px > 0.0 && self.seed_radius_px <= 1000.0) {
-            return bad(
-                "seed_radius_px",
-                &self.seed_radius_px,
-                "0 < radius ≤ 1000 pixels",
-            );
-        }
-        if !(1..=10_000).contains(&self.seeds) {
-            return bad("seeds", &self.seeds, "1 to 10000");
-        }
-        if !(self.direction_weight >= 0.0 && self.direction_weight <= 100.0) {
-            return bad("direction_weight", &self.direction_weight, "0 to 100");
-        }
-        if !(self.eps >= 1e-6 && self.eps <= 100.0) {
-            return bad("eps", &self.eps, "1e-6 to 100");
-        }
-        if !(1..=10_000).contains(&self.min_points) {
-            return bad("min_points", &self.min_points, "1 to 10000");
-        }
-        if self.radius_doublings > 8 {
-            return bad("radius_doublings", &self.radius_doublings, "0 to 8");
-        }
-        if !(1..=1000).contains(&self.candidates_per_stroke) {
-            return bad(
-                "candidates_per_stroke",
-                &self.candidates_per_stroke,
-                "1 to 1000",
-            );
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Options of selector `root-centric`.
+    pub struct RootCentricOptions {
+        /// target strands are seeded within this distance of the current root, pixels
+        seed_radius_px: f64 = 15.0, above(0.0, 1000.0);
+        /// seeds drawn per radius tried
+        seeds: usize = 48, within(1.0, 10_000.0);
+        /// weight of the standardised direction against the standardised end point
+        direction_weight: f64 = 1.0, within(0.0, 100.0);
+        /// DBSCAN neighbourhood radius, standardised feature units
+        eps: f64 = 0.5, within(1e-6, 100.0);
+        /// DBSCAN core size, the point itself included
+        min_points: usize = 5, within(1.0, 10_000.0);
+        /// times the radius doubles while fewer than min_points strands are found (e.g. no target hair right at the root)
+        radius_doublings: usize = 2, within(0.0, 8.0);
+        /// current strands of a region tried per stroke; the one whose path crosses the most difference is combed
+        candidates_per_stroke: usize = 4, within(1.0, 1000.0);
     }
 }
 
 /// The registration of `root-centric`.
 pub fn plugins() -> Vec<Plugin> {
-    let info = PluginInfo {
-        name: "root-centric".into(),
-        kind: StageKind::Selector,
-        description: "target strands seeded at the current root, DBSCAN, mean of the largest cluster (paper §III-C-2)".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
-        options: vec![
-            OptionDoc::new("seed_radius_px", "15.0", "target strands are seeded within this distance of the current root, pixels"),
-            OptionDoc::new("seeds", "48", "seeds drawn per radius tried"),
-            OptionDoc::new("direction_weight", "1.0", "weight of the standardised direction against the standardised end point"),
-            OptionDoc::new("eps", "0.5", "DBSCAN neighbourhood radius, standardised feature units"),
-            OptionDoc::new("min_points", "5", "DBSCAN core size, the point itself included"),
-            OptionDoc::new("radius_doublings", "2", "times the radius doubles while fewer than min_points strands are found"),
-            OptionDoc::new("candidates_per_stroke", "4", "current strands of a region tried per stroke; the one whose path crosses the most difference is combed"),
-        ],
-    };
-    let mut plugin = Plugin::new::<RootCentricOptions, dyn StrandSelector>(
+    let info = PluginInfo::new(
+        "root-centric",
+        StageKind::Selector,
+        "target strands seeded at the current root, DBSCAN, mean of the largest cluster (paper \
+         §III-C-2)",
+        env!("CARGO_PKG_VERSION"),
+    );
+    vec![Plugin::new::<RootCentricOptions, dyn StrandSelector>(
         info,
         Factory::Selector,
-        |options, _ctx| {
-            options.validate()?;
-            Ok(Box::new(RootCentric::new(options)))
-        },
-    );
-    // range checks at validation time too, not only when the stage is built
-    plugin.validate =
-        Arc::new(|table| hairloop_api::parse_options::<RootCentricOptions>(table)?.validate());
-    vec![plugin]
+        |options, _ctx| Ok(Box::new(RootCentric::new(options))),
+    )]
 }
 
 /// The selector.

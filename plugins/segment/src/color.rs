@@ -2,84 +2,54 @@
 //! refined with GrabCut.
 
 use crate::morphology::{close, keep_largest_component, open};
+use hairloop_api::options::within;
 use hairloop_api::{Mask, Observation, RgbImage, Segmenter, StageError};
-use serde::Deserialize;
 
-/// Options of segmenter `color`. Defaults pick dark hair (value ≤ 0.35, any hue).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(deny_unknown_fields, default)]
-pub struct ColorOptions {
-    pub hue_min: f64,
-    pub hue_max: f64,
-    pub sat_min: f64,
-    pub sat_max: f64,
-    pub val_min: f64,
-    pub val_max: f64,
-    pub open: usize,
-    pub close: usize,
-    pub keep_largest: bool,
-    pub grabcut_iterations: usize,
-}
-
-impl Default for ColorOptions {
-    fn default() -> Self {
-        ColorOptions {
-            hue_min: 0.0,
-            hue_max: 360.0,
-            sat_min: 0.0,
-            sat_max: 1.0,
-            val_min: 0.0,
-            val_max: 0.35,
-            open: 3,
-            close: 7,
-            keep_largest: true,
-            grabcut_iterations: 0,
-        }
+hairloop_api::options! {
+    /// Options of segmenter `color`. Defaults pick dark hair (value ≤ 0.35, any hue).
+    pub struct ColorOptions {
+        /// lowest hue, degrees
+        hue_min: f64 = 0.0, within(0.0, 360.0);
+        /// highest hue, degrees; hue_min > hue_max wraps through red (0)
+        hue_max: f64 = 360.0, within(0.0, 360.0);
+        /// lowest HSV saturation
+        sat_min: f64 = 0.0, within(0.0, 1.0);
+        /// highest HSV saturation
+        sat_max: f64 = 1.0, within(0.0, 1.0);
+        /// lowest HSV value
+        val_min: f64 = 0.0, within(0.0, 1.0);
+        /// highest HSV value (hair is usually the dark part of a photo)
+        val_max: f64 = 0.35, within(0.0, 1.0);
+        /// square opening size in px (removes specks); 0 or 1 = none
+        open: usize = 3, within(0.0, 101.0);
+        /// square closing size in px (fills gaps between strands); 0 or 1 = none
+        close: usize = 7, within(0.0, 101.0);
+        /// keep only the largest 8-connected region
+        keep_largest: bool = true;
+        /// OpenCV GrabCut refinement iterations seeded by the threshold mask; 0 = off (needs the `grabcut` build feature)
+        grabcut_iterations: usize = 0, within(0.0, 50.0);
     }
+    check_together = |o: &ColorOptions| o.check_together_rules();
 }
 
 impl ColorOptions {
-    /// Range checks, each naming its key.
-    pub fn check(&self) -> Result<(), StageError> {
-        for (key, v, hi) in [
-            ("hue_min", self.hue_min, 360.0),
-            ("hue_max", self.hue_max, 360.0),
-            ("sat_min", self.sat_min, 1.0),
-            ("sat_max", self.sat_max, 1.0),
-            ("val_min", self.val_min, 1.0),
-            ("val_max", self.val_max, 1.0),
-        ] {
-            if !(0.0..=hi).contains(&v) {
-                return Err(StageError::option(
-                    key,
-                    format!("must be in [0, {hi}], got {v}"),
-                ));
-            }
-        }
+    fn check_together_rules(&self) -> Result<(), StageError> {
         if self.sat_min > self.sat_max {
             return Err(StageError::option(
                 "sat_min",
-                format!("is above sat_max ({} > {})", self.sat_min, self.sat_max),
+                format!(
+                    "must not exceed sat_max ({}), got {}",
+                    self.sat_max, self.sat_min
+                ),
             ));
         }
         if self.val_min > self.val_max {
             return Err(StageError::option(
                 "val_min",
-                format!("is above val_max ({} > {})", self.val_min, self.val_max),
-            ));
-        }
-        for (key, v) in [("open", self.open), ("close", self.close)] {
-            if v > 101 {
-                return Err(StageError::option(
-                    key,
-                    format!("must be at most 101 px, got {v}"),
-                ));
-            }
-        }
-        if self.grabcut_iterations > 50 {
-            return Err(StageError::option(
-                "grabcut_iterations",
-                format!("must be at most 50, got {}", self.grabcut_iterations),
+                format!(
+                    "must not exceed val_max ({}), got {}",
+                    self.val_max, self.val_min
+                ),
             ));
         }
         if self.grabcut_iterations > 0 && !cfg!(feature = "grabcut") {
@@ -123,7 +93,7 @@ pub fn rgb_to_hsv(p: [u8; 3]) -> (f64, f64, f64) {
 
 /// The `color` segmentation of an image (no erosion: the runner does that).
 pub fn segment_color(rgb: &RgbImage, options: &ColorOptions) -> Result<Mask, StageError> {
-    options.check()?;
+    hairloop_api::Options::validate(options)?;
     if rgb.is_empty() {
         return Err(StageError::input("segmenter `color`: the image is empty"));
     }

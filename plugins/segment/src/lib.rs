@@ -13,38 +13,16 @@ mod morphology;
 pub use color::{segment_color, ColorOptions, ColorSegmenter};
 pub use morphology::{close, dilate, keep_largest_component, open};
 
+use hairloop_api::options::odd;
 use hairloop_api::{
-    parse_options, Factory, Mask, Observation, OptionDoc, Plugin, PluginInfo, Segmenter,
-    StageError, StageKind,
+    Factory, Mask, Observation, Plugin, PluginInfo, Segmenter, StageError, StageKind,
 };
-use serde::Deserialize;
-use std::sync::Arc;
 
-/// Segmenter `sim`'s options.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimOptions {
-    /// Side of a square closing applied to the ground-truth mask; 1 = the raw mask. Default 9:
-    /// the raw mask has gaps between strands that the paper's region segmenter would not, and
-    /// the 15 × 15 erosion then leaves too little hair to score.
-    pub close: u32,
-}
-
-impl Default for SimOptions {
-    fn default() -> Self {
-        SimOptions { close: 9 }
-    }
-}
-
-impl SimOptions {
-    pub fn check(&self) -> Result<(), StageError> {
-        if self.close == 0 || self.close.is_multiple_of(2) || self.close > 63 {
-            return Err(StageError::option(
-                "close",
-                format!("must be an odd size between 1 and 63 (got {})", self.close),
-            ));
-        }
-        Ok(())
+hairloop_api::options! {
+    /// Segmenter `sim`'s options.
+    pub struct SimOptions {
+        /// side of a square closing of the ground-truth mask; fills the gaps the renderer leaves between strands, as a region segmenter would (without it the 15 × 15 erosion leaves too little hair to score); 1 = the raw mask
+        close: u32 = 9, odd(1, 63);
     }
 }
 
@@ -83,104 +61,31 @@ impl Segmenter for SimSegmenter {
 
 /// The plugins of this crate: segmenters `sim` and `color`.
 pub fn plugins() -> Vec<Plugin> {
-    let mut color = Plugin::new(
-        PluginInfo {
-            name: "color".into(),
-            kind: StageKind::Segmenter,
-            description: "HSV colour thresholds plus morphology, optional GrabCut refinement"
-                .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: color_option_docs(),
-        },
-        Factory::Segmenter,
-        |o: ColorOptions, _| {
-            o.check()?;
-            Ok(Box::new(ColorSegmenter::new(o)) as Box<dyn Segmenter>)
-        },
-    );
-    // validation (`hairloop check`) includes the range checks, not only parsing
-    color.validate = Arc::new(|table| parse_options::<ColorOptions>(table)?.check());
-    let mut plugins = vec![
+    let version = env!("CARGO_PKG_VERSION");
+    vec![
         Plugin::new(
-            PluginInfo {
-                name: "sim".into(),
-                kind: StageKind::Segmenter,
-                description: "the simulator's ground-truth hair mask (needs world `sim`)".into(),
-                version: env!("CARGO_PKG_VERSION").into(),
-                options: vec![OptionDoc::new(
-                    "close",
-                    &SimOptions::default().close.to_string(),
-                    "side of a square closing of the ground-truth mask (odd); fills the gaps \
-                     the renderer leaves between strands, as a region segmenter would; 1 = none",
-                )],
-            },
+            PluginInfo::new(
+                "sim",
+                StageKind::Segmenter,
+                "the simulator's ground-truth hair mask (needs world `sim`)",
+                version,
+            ),
             Factory::Segmenter,
             |o: SimOptions, _| {
-                o.check()?;
                 Ok(Box::new(SimSegmenter {
                     close: o.close as usize,
                 }) as Box<dyn Segmenter>)
             },
         ),
-        color,
-    ];
-    plugins[0].validate = Arc::new(|table| parse_options::<SimOptions>(table)?.check());
-    plugins
-}
-
-fn color_option_docs() -> Vec<OptionDoc> {
-    let d = ColorOptions::default();
-    vec![
-        OptionDoc::new(
-            "hue_min",
-            &d.hue_min.to_string(),
-            "lowest hue, degrees in [0, 360]",
-        ),
-        OptionDoc::new(
-            "hue_max",
-            &d.hue_max.to_string(),
-            "highest hue, degrees in [0, 360]; hue_min > hue_max wraps through red (0)",
-        ),
-        OptionDoc::new(
-            "sat_min",
-            &d.sat_min.to_string(),
-            "lowest HSV saturation, [0, 1]",
-        ),
-        OptionDoc::new(
-            "sat_max",
-            &d.sat_max.to_string(),
-            "highest HSV saturation, [0, 1]",
-        ),
-        OptionDoc::new(
-            "val_min",
-            &d.val_min.to_string(),
-            "lowest HSV value, [0, 1]",
-        ),
-        OptionDoc::new(
-            "val_max",
-            &d.val_max.to_string(),
-            "highest HSV value, [0, 1] (hair is usually the dark part of a photo)",
-        ),
-        OptionDoc::new(
-            "open",
-            &d.open.to_string(),
-            "square opening size in px (removes specks); 0 or 1 = none",
-        ),
-        OptionDoc::new(
-            "close",
-            &d.close.to_string(),
-            "square closing size in px (fills gaps between strands); 0 or 1 = none",
-        ),
-        OptionDoc::new(
-            "keep_largest",
-            &d.keep_largest.to_string(),
-            "keep only the largest 8-connected region",
-        ),
-        OptionDoc::new(
-            "grabcut_iterations",
-            &d.grabcut_iterations.to_string(),
-            "OpenCV GrabCut refinement iterations seeded by the threshold mask; 0 = off \
-             (needs the `grabcut` build feature)",
+        Plugin::new(
+            PluginInfo::new(
+                "color",
+                StageKind::Segmenter,
+                "HSV colour thresholds plus morphology, optional GrabCut refinement",
+                version,
+            ),
+            Factory::Segmenter,
+            |o: ColorOptions, _| Ok(Box::new(ColorSegmenter::new(o)) as Box<dyn Segmenter>),
         ),
     ]
 }

@@ -17,9 +17,8 @@ pub mod script;
 pub mod style;
 pub mod world;
 
-use hairloop_api::{Capabilities, Factory, Plugin, PluginInfo, StageError, StageKind};
+use hairloop_api::{Capabilities, Factory, Options, Plugin, PluginInfo, StageError, StageKind};
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
 
 pub use options::{ArmOptions, WorldOptions};
 pub use style::Style;
@@ -27,33 +26,27 @@ pub use world::{intrinsics, Scene, SharedScene, SimArm, SimWorld};
 
 /// World `sim` and arm `sim`.
 pub fn plugins() -> Vec<Plugin> {
-    let mut world = Plugin::new(
-        PluginInfo {
-            name: "sim".into(),
-            kind: StageKind::World,
-            description:
-                "simulated mannequin: head, front hair physics and renderer with ground truth"
-                    .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: options::world_option_docs(),
-        },
+    let version = env!("CARGO_PKG_VERSION");
+    let world = Plugin::new(
+        PluginInfo::new(
+            "sim",
+            StageKind::World,
+            "simulated mannequin: head, front hair physics and renderer with ground truth",
+            version,
+        ),
         Factory::World,
         |o: WorldOptions, ctx| {
             Ok(Box::new(SimWorld::new(o, ctx.seed)?) as Box<dyn hairloop_api::World>)
         },
-    );
-    // validation includes the range checks, not only parsing
-    world.validate = Arc::new(|t: &toml::Table| WorldOptions::parse(t).map(|_| ()));
-    let world = world.with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE));
+    )
+    .with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE));
     let arm = Plugin::new(
-        PluginInfo {
-            name: "sim".into(),
-            kind: StageKind::Arm,
-            description: "mock arm: moves a comb through world `sim`'s hair along each trajectory"
-                .into(),
-            version: env!("CARGO_PKG_VERSION").into(),
-            options: Vec::new(),
-        },
+        PluginInfo::new(
+            "sim",
+            StageKind::Arm,
+            "mock arm: moves a comb through world `sim`'s hair along each trajectory",
+            version,
+        ),
         Factory::Arm,
         |_: ArmOptions, ctx| {
             Ok(Box::new(SimArm::new(ctx.world_state.clone(), ctx.seed)?)

@@ -72,7 +72,7 @@ fn parse_style(name: &str, what: &str) -> Result<Style, StageError> {
 impl Scene {
     /// The mannequin in its initial style; `seed` varies the initial brushing per trial.
     pub fn new(options: WorldOptions, seed: u64) -> Result<Scene, StageError> {
-        options.check()?;
+        hairloop_api::Options::validate(&options)?;
         let style = parse_style(&options.initial, "initial")?;
         let pose = view_pose(&options.view);
         let physics = Physics::new(&options.physics, pose.dir_to_local(&Vec3::y()));

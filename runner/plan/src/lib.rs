@@ -1,233 +1,25 @@
-//! `hairloop-plan`: one planning step of the closed loop (paper §III-C, DESIGN §1).
+//! `hairloop-plan`: one planning step of the closed loop (paper §III-C, docs/design.md §1, §3).
 //!
 //! [`plan`] finds the significant-difference regions, traces current strands through them
 //! (their roots are the `p_root` of the paper), asks the strand selector plugin for target
 //! paths, and turns each path into a comb [`Stroke`] (comb-length root shift, Bezier
 //! smoothing, even resampling). [`draw_overlay`] draws what it did.
 
+mod config;
 mod overlay;
 mod regions;
 pub mod stroke;
 
+pub use config::PlanningConfig;
 pub use overlay::draw_overlay;
 pub use regions::{significant_regions, Region};
 
 use hairloop_api::{
-    derive_seed, CurrentStrand, DifferenceMap, Landmarks, Mask, OptionDoc, OrientationField,
-    RootHint, Selection, SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin,
-    TraceParams, Vec2,
+    derive_seed, CurrentStrand, DifferenceMap, Landmarks, Mask, OrientationField, RootHint,
+    Selection, SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use serde::{Deserialize, Serialize};
-
-/// The experiment file's `[planning]` table.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct PlanningConfig {
-    /// A pixel's difference is significant above this, radians. Default π/6.
-    pub threshold: f64,
-    /// Smallest significant region kept, pixels (8-connected). Default 50.
-    pub min_region_area: usize,
-    /// Most regions considered per iteration, largest summed difference first. Default 8.
-    pub max_regions: usize,
-    /// Current strands traced per region (the strongest difference pixel, then random ones).
-    /// Default 4.
-    pub seeds_per_region: usize,
-    /// Strokes planned per iteration. Default 1.
-    pub strokes_per_iteration: usize,
-    /// Selections asked for beyond `strokes_per_iteration`, tried in order when a stroke is
-    /// dropped (e.g. its root lies in the face keep-out zone), so an iteration is not lost to
-    /// one unreachable strand. Default 8.
-    pub spare_selections: usize,
-    /// The stroke starts this far before the root, against the strand (eq. 6), pixels. Default 20.
-    pub comb_length_px: f64,
-    /// Degree of the least-squares Bezier curve smoothing the stroke (eq. 7). Default 5.
-    pub bezier_degree: usize,
-    /// Spacing of the stroke's points, pixels. Default 2.
-    pub stroke_spacing_px: f64,
-    /// Strokes shorter than this (after any cut at the keep-out zone) are dropped, pixels.
-    /// Default 10.
-    pub min_stroke_length_px: f64,
-    /// Gaussian sigma, pixels, of a confidence-weighted averaging of both orientation fields
-    /// before strands are traced on them (0 = trace on the fields as perceived). Only tracing
-    /// sees the averaged fields; the difference map and the score do not. Default 0.
-    pub trace_smoothing: f64,
-    /// Strand tracing (`[planning.trace]`).
-    pub trace: TraceParams,
-}
-
-impl Default for PlanningConfig {
-    fn default() -> Self {
-        PlanningConfig {
-            threshold: std::f64::consts::FRAC_PI_6,
-            min_region_area: 50,
-            max_regions: 8,
-            seeds_per_region: 4,
-            strokes_per_iteration: 1,
-            spare_selections: 8,
-            comb_length_px: 20.0,
-            bezier_degree: 5,
-            stroke_spacing_px: 2.0,
-            min_stroke_length_px: 10.0,
-            trace_smoothing: 0.0,
-            trace: TraceParams::default(),
-        }
-    }
-}
-
-impl PlanningConfig {
-    /// Range checks; keys are relative to `[planning]` (e.g. `trace.step_px`).
-    pub fn validate(&self) -> Result<(), StageError> {
-        fn check(
-            key: &str,
-            ok: bool,
-            value: impl std::fmt::Display,
-            expected: &str,
-        ) -> Result<(), StageError> {
-            if ok {
-                Ok(())
-            } else {
-                Err(StageError::option(
-                    key,
-                    format!("{value} is out of range: expected {expected}"),
-                ))
-            }
-        }
-        let pi = std::f64::consts::PI;
-        check(
-            "threshold",
-            self.threshold > 0.0 && self.threshold <= pi,
-            self.threshold,
-            "0 < threshold ≤ π radians",
-        )?;
-        check(
-            "min_region_area",
-            (1..=10_000_000).contains(&self.min_region_area),
-            self.min_region_area,
-            "1 to 10000000 pixels",
-        )?;
-        check(
-            "max_regions",
-            (1..=1000).contains(&self.max_regions),
-            self.max_regions,
-            "1 to 1000",
-        )?;
-        check(
-            "seeds_per_region",
-            (1..=1000).contains(&self.seeds_per_region),
-            self.seeds_per_region,
-            "1 to 1000",
-        )?;
-        check(
-            "strokes_per_iteration",
-            (1..=100).contains(&self.strokes_per_iteration),
-            self.strokes_per_iteration,
-            "1 to 100",
-        )?;
-        check(
-            "spare_selections",
-            self.spare_selections <= 100,
-            self.spare_selections,
-            "0 to 100",
-        )?;
-        check(
-            "comb_length_px",
-            (0.0..=1000.0).contains(&self.comb_length_px),
-            self.comb_length_px,
-            "0 to 1000 pixels",
-        )?;
-        check(
-            "bezier_degree",
-            (1..=15).contains(&self.bezier_degree),
-            self.bezier_degree,
-            "1 to 15",
-        )?;
-        check(
-            "stroke_spacing_px",
-            (0.1..=100.0).contains(&self.stroke_spacing_px),
-            self.stroke_spacing_px,
-            "0.1 to 100 pixels",
-        )?;
-        check(
-            "min_stroke_length_px",
-            (0.0..=10_000.0).contains(&self.min_stroke_length_px),
-            self.min_stroke_length_px,
-            "0 to 10000 pixels",
-        )?;
-        check(
-            "trace_smoothing",
-            (0.0..=50.0).contains(&self.trace_smoothing),
-            self.trace_smoothing,
-            "0 to 50 pixels",
-        )?;
-        self.trace.validate().map_err(|e| match e {
-            StageError::Options { key, message } => StageError::Options {
-                key: format!("trace.{key}"),
-                message,
-            },
-            other => other,
-        })
-    }
-
-    /// One entry per key of `[planning]`, defaults written as TOML.
-    pub fn option_docs() -> Vec<OptionDoc> {
-        let mut docs = vec![
-            OptionDoc::new(
-                "threshold",
-                "0.5235987755982989",
-                "significant difference above this, radians (π/6)",
-            ),
-            OptionDoc::new(
-                "min_region_area",
-                "50",
-                "smallest significant region kept, pixels",
-            ),
-            OptionDoc::new("max_regions", "8", "most regions considered per iteration"),
-            OptionDoc::new("seeds_per_region", "4", "current strands traced per region"),
-            OptionDoc::new(
-                "strokes_per_iteration",
-                "1",
-                "strokes planned per iteration",
-            ),
-            OptionDoc::new(
-                "spare_selections",
-                "8",
-                "selections beyond strokes_per_iteration, tried in order when a stroke is dropped",
-            ),
-            OptionDoc::new(
-                "comb_length_px",
-                "20.0",
-                "stroke starts this far before the root, pixels",
-            ),
-            OptionDoc::new(
-                "bezier_degree",
-                "5",
-                "degree of the least-squares Bezier smoothing",
-            ),
-            OptionDoc::new(
-                "stroke_spacing_px",
-                "2.0",
-                "spacing of the stroke's points, pixels",
-            ),
-            OptionDoc::new(
-                "min_stroke_length_px",
-                "10.0",
-                "strokes shorter than this (after any keep-out cut) are dropped, pixels",
-            ),
-            OptionDoc::new(
-                "trace_smoothing",
-                "0.0",
-                "Gaussian sigma, px, of the averaging of both fields strands are traced on (0 = none; the score is unaffected)",
-            ),
-        ];
-        docs.extend(TraceParams::option_docs().into_iter().map(|d| OptionDoc {
-            key: format!("trace.{}", d.key),
-            ..d
-        }));
-        docs
-    }
-}
 
 /// What one planning step works on, all in the current camera frame.
 #[derive(Clone, Copy, Debug)]
@@ -293,7 +85,7 @@ pub fn plan_avoiding(
     selector: &mut dyn StrandSelector,
     cfg: &PlanningConfig,
 ) -> Result<Plan, StageError> {
-    cfg.validate()?;
+    hairloop_api::Options::validate(cfg)?;
     check_sizes(input, keep_out)?;
     let regions = significant_regions(
         input.difference,
@@ -416,25 +208,9 @@ pub fn face_keep_out(
     height: usize,
     margin_px: f64,
 ) -> Option<Mask> {
-    let (a, b) = match (
-        landmarks.get(Landmarks::LEFT_BROW),
-        landmarks.get(Landmarks::RIGHT_BROW),
-    ) {
-        (Some(a), Some(b)) => (a, b),
-        _ => {
-            let a = landmarks.get(Landmarks::LEFT_EYE)?;
-            let b = landmarks.get(Landmarks::RIGHT_EYE)?;
-            let lift = Vec2::new(0.0, (b - a).norm() / 3.0);
-            (a - lift, b - lift)
-        }
-    };
-    if (b.x - a.x).abs() < 1.0 || !margin_px.is_finite() {
-        return None;
-    }
-    let slope = (b.y - a.y) / (b.x - a.x);
+    let line = landmarks.face_line(margin_px)?;
     Some(Mask::from_fn(width, height, |x, y| {
-        let line = a.y + slope * (x as f64 - a.x) - margin_px;
-        y as f64 > line
+        line.contains(&Vec2::new(x as f64, y as f64))
     }))
 }
 
@@ -543,7 +319,7 @@ fn trace_candidates(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hairloop_api::{Grid, MismatchRule, Strand};
+    use hairloop_api::{Grid, MismatchRule, Options, Strand};
     use std::f32::consts::PI;
 
     /// Combs each candidate straight down from its root (a known answer for the strokes).
@@ -917,7 +693,7 @@ mod tests {
             }
         }
         // every documented default parses to the real default
-        for doc in PlanningConfig::option_docs() {
+        for doc in PlanningConfig::docs() {
             let text = match doc.key.split_once('.') {
                 Some((table, key)) => format!("[{table}]\n{key} = {}", doc.default),
                 None => format!("{} = {}", doc.key, doc.default),

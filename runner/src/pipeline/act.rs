@@ -1,9 +1,9 @@
 //! Planning and trajectories for one iteration, and its pictures.
 
-use super::perceive::Perceived;
-use super::Settings;
+use crate::config::Settings;
 use crate::{image_io, render};
 use hairloop_api::{derive_seed, Observation, StageError, StrandSelector, Stroke, Trajectory};
+use hairloop_perceive::Perceived;
 use hairloop_plan::{Plan, PlanInput};
 use std::path::Path;
 

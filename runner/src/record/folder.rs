@@ -4,31 +4,12 @@ use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-/// Longest name accepted for an experiment or a method: well inside the file system's
-/// 255-byte limit on one path component, with room for the suffixes a run adds.
-pub const MAX_NAME_LEN: usize = 100;
+pub use hairloop_api::options::MAX_NAME_LEN;
 
 /// A name that becomes one folder of a run (`reports/<experiment>/…`,
-/// `trials/<method>/…`): one safe path component — letters, digits, `-`, `_`, `.`, not
-/// starting with `.` (so never `.` or `..`), at most [`MAX_NAME_LEN`] characters.
+/// `trials/<method>/…`): one safe path component (`hairloop_api::options::check_file_name`).
 pub fn check_name(name: &str) -> Result<(), String> {
-    let allowed = |c: char| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.');
-    if name.is_empty() {
-        return Err("is empty: a name becomes a folder name".into());
-    }
-    if name.len() > MAX_NAME_LEN {
-        return Err(format!(
-            "is {} characters long: a name becomes a folder name, at most {MAX_NAME_LEN}",
-            name.len()
-        ));
-    }
-    if !name.chars().all(allowed) || name.starts_with('.') {
-        return Err(format!(
-            "`{name}` cannot name a folder: use letters, digits, `-`, `_` and `.`, not \
-             starting with `.`"
-        ));
-    }
-    Ok(())
+    hairloop_api::options::check_file_name(name)
 }
 
 pub const LOCK_FILE: &str = "run.lock";

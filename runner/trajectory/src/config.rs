@@ -1,5 +1,6 @@
 //! The experiment's `[trajectory]` and `[safety]` tables.
 
+use hairloop_api::options::{above, decode, within, Accepts};
 use hairloop_api::{Pose, StageError};
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -87,135 +88,65 @@ impl Transform {
     }
 }
 
-/// The `[trajectory]` table: how a 2D stroke becomes comb poses.
-///
-/// Default camera → base transform: the robot base sits 0.13 m below the optical axis and
-/// 0.15 m in front of the camera (out of its view), its x axis along the camera's +z (towards
-/// the head), y along the camera's −x and z up (the camera's −y):
-/// `xyz = [-0.15, 0, 0.13]`, `rpy = [-90, 0, -90]`. A head whose front is 0.33–0.38 m ahead of
-/// the camera then has its fringe 0.18–0.23 m in front of the base and 0.13–0.25 m above it;
-/// with the default 6 cm comb the flange stays within ~0.2 m of the myCobot 280's shoulder.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TrajectoryConfig {
-    /// A stroke pixel without a depth reading takes the mean of valid readings within this
-    /// radius (pixels); if there are none the stroke is refused.
-    pub hole_fill_radius_px: usize,
-    /// Half-width (pixels) of the band around the stroke whose depth points feed RANSAC.
-    pub ransac_band_px: f64,
-    /// RANSAC inlier distance to the plane (metres).
-    pub ransac_threshold_m: f64,
-    /// RANSAC iterations (random 3-point samples).
-    pub ransac_iterations: usize,
-    /// Fewest inliers (as a fraction of the band's points) for the plane to be trusted.
-    pub ransac_min_inlier_fraction: f64,
-    /// A contact point whose depth lies farther than this from the plane (a depth outlier,
-    /// or the stroke leaving the head) is taken on the plane instead (metres).
-    pub max_surface_offset_m: f64,
-    /// Distance between consecutive contact poses along the stroke (metres).
-    pub sample_spacing_m: f64,
-    /// Strokes shorter than this in 3D are refused (metres).
-    pub min_length_m: f64,
-    /// How far the comb is pushed into the hair past the measured surface, along tool +z (metres).
-    pub press_depth_m: f64,
-    /// Height of the approach and retreat poses above the first and last contact points (metres).
-    pub approach_height_m: f64,
-    /// Largest change of orientation between consecutive poses (degrees); larger turns are
-    /// spread over the following poses (slerp), so the comb does not flick.
-    pub max_rotation_step_deg: f64,
-    /// Tool speed along the path (metres per second).
-    pub speed_m_s: f64,
-    /// Pose of the camera in the robot base frame: p_base = T · p_camera.
-    pub camera_to_base: Transform,
-    /// Pose of the comb's tine-tip frame in the flange frame.
-    pub tool_offset: Transform,
-}
-
-impl Default for TrajectoryConfig {
-    fn default() -> Self {
-        TrajectoryConfig {
-            hole_fill_radius_px: 4,
-            ransac_band_px: 15.0,
-            ransac_threshold_m: 0.002,
-            ransac_iterations: 200,
-            ransac_min_inlier_fraction: 0.3,
-            max_surface_offset_m: 0.015,
-            sample_spacing_m: 0.003,
-            min_length_m: 0.005,
-            press_depth_m: 0.003,
-            approach_height_m: 0.03,
-            max_rotation_step_deg: 10.0,
-            speed_m_s: 0.02,
-            camera_to_base: Transform::from_xyz_rpy([-0.15, 0.0, 0.13], [-90.0, 0.0, -90.0]),
-            tool_offset: Transform::from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.0]),
-        }
+hairloop_api::options! {
+    /// The `[trajectory]` table: how a 2D stroke becomes comb poses.
+    ///
+    /// Default camera → base transform: the robot base sits 0.13 m below the optical axis and
+    /// 0.15 m in front of the camera (out of its view), its x axis along the camera's +z
+    /// (towards the head), y along the camera's −x and z up (the camera's −y):
+    /// `xyz = [-0.15, 0, 0.13]`, `rpy = [-90, 0, -90]`. A head whose front is 0.33–0.38 m ahead
+    /// of the camera then has its fringe 0.18–0.23 m in front of the base and 0.13–0.25 m above
+    /// it; with the default 6 cm comb the flange stays within ~0.2 m of the myCobot 280's
+    /// shoulder.
+    pub struct TrajectoryConfig {
+        /// a stroke pixel without depth takes the mean of the readings within this radius; none there refuses the stroke
+        hole_fill_radius_px: usize = 4, within(0.0, 50.0);
+        /// half-width of the band around the stroke whose depth points feed RANSAC (paper eq. 8), pixels
+        ransac_band_px: f64 = 15.0, within(1.0, 200.0);
+        /// RANSAC inlier distance to the plane, metres
+        ransac_threshold_m: f64 = 0.002, within(1e-5, 0.05);
+        /// RANSAC 3-point samples (seeded per iteration and stroke)
+        ransac_iterations: usize = 200, within(1.0, 100_000.0);
+        /// fewest inliers, as a fraction of the band's points, for the plane to be used
+        ransac_min_inlier_fraction: f64 = 0.3, within(0.0, 1.0);
+        /// stroke points whose depth is farther than this from the plane (a depth outlier, or the stroke leaving the head) are taken on the plane, metres
+        max_surface_offset_m: f64 = 0.015, above(0.0, 1.0);
+        /// distance between consecutive contact poses, metres
+        sample_spacing_m: f64 = 0.003, within(1e-4, 0.05);
+        /// shorter strokes (in 3D) are refused, metres
+        min_length_m: f64 = 0.005, within(0.0, 1.0);
+        /// how far the comb presses past the measured surface, along tool +z, metres
+        press_depth_m: f64 = 0.003, within(0.0, 0.02);
+        /// lift of the approach and retreat poses above the first and last contact, along tool -z, metres
+        approach_height_m: f64 = 0.03, within(0.005, 0.2);
+        /// largest orientation change between consecutive poses (slerp spreads larger turns, so the comb does not flick), degrees
+        max_rotation_step_deg: f64 = 10.0, within(0.1, 90.0);
+        /// tool speed along the path, m/s
+        speed_m_s: f64 = 0.02, above(0.0, 10.0);
+        /// pose of the camera in the robot base frame (p_base = T · p_camera): xyz (m) + rpy (degrees, R = Rz·Ry·Rx), or a row-major 4×4 matrix
+        camera_to_base: Transform = Transform::from_xyz_rpy([-0.15, 0.0, 0.13], [-90.0, 0.0, -90.0]), TRANSFORM;
+        /// pose of the comb's tine-tip frame in the flange frame (same forms)
+        tool_offset: Transform = Transform::from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.0]), TRANSFORM;
     }
 }
 
-fn positive(key: &str, v: f64) -> Result<(), StageError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(())
-    } else {
-        Err(StageError::option(key, format!("must be > 0, got {v}")))
-    }
-}
-
-fn in_range(key: &str, v: f64, lo: f64, hi: f64) -> Result<(), StageError> {
-    if v.is_finite() && v >= lo && v <= hi {
-        Ok(())
-    } else {
-        Err(StageError::option(
-            key,
-            format!("must be within [{lo}, {hi}], got {v}"),
-        ))
-    }
-}
+/// A [`Transform`] that is a rigid pose.
+const TRANSFORM: Accepts = Accepts::Rule {
+    check: |v| {
+        let t: Transform = decode(v)?;
+        t.to_pose()
+            .map(|_| ())
+            .map_err(|(sub, m)| format!("`{sub}`: {m}"))
+    },
+    describe: "a rigid transform",
+};
 
 fn transform(key: &str, t: &Transform) -> Result<Pose, StageError> {
     t.to_pose()
-        .map_err(|(sub, msg)| StageError::option(format!("{key}.{sub}"), msg))
+        .map_err(|(sub, msg)| StageError::option(key, format!("`{sub}`: {msg}")))
 }
 
 impl TrajectoryConfig {
-    /// Checks every value; errors name the key inside `[trajectory]`.
-    pub fn validate(&self) -> Result<(), StageError> {
-        if self.hole_fill_radius_px > 50 {
-            return Err(StageError::option(
-                "hole_fill_radius_px",
-                format!("must be at most 50, got {}", self.hole_fill_radius_px),
-            ));
-        }
-        in_range("ransac_band_px", self.ransac_band_px, 1.0, 200.0)?;
-        in_range("ransac_threshold_m", self.ransac_threshold_m, 1e-5, 0.05)?;
-        if !(1..=100_000).contains(&self.ransac_iterations) {
-            return Err(StageError::option(
-                "ransac_iterations",
-                format!("must be within [1, 100000], got {}", self.ransac_iterations),
-            ));
-        }
-        in_range(
-            "ransac_min_inlier_fraction",
-            self.ransac_min_inlier_fraction,
-            0.0,
-            1.0,
-        )?;
-        positive("max_surface_offset_m", self.max_surface_offset_m)?;
-        in_range("sample_spacing_m", self.sample_spacing_m, 1e-4, 0.05)?;
-        in_range("min_length_m", self.min_length_m, 0.0, 1.0)?;
-        in_range("press_depth_m", self.press_depth_m, 0.0, 0.02)?;
-        in_range("approach_height_m", self.approach_height_m, 0.005, 0.2)?;
-        in_range(
-            "max_rotation_step_deg",
-            self.max_rotation_step_deg,
-            0.1,
-            90.0,
-        )?;
-        positive("speed_m_s", self.speed_m_s)?;
-        transform("camera_to_base", &self.camera_to_base)?;
-        transform("tool_offset", &self.tool_offset)?;
-        Ok(())
-    }
-
     /// The camera → base and tool offset poses (validated).
     pub fn poses(&self) -> Result<(Pose, Pose), StageError> {
         Ok((
@@ -241,132 +172,82 @@ impl KeepOutBox {
     }
 }
 
-/// The `[safety]` table: rules every pose must pass before any motion.
-///
-/// Defaults: the workspace box and reach of the myCobot 280 (pymycobot's limits: x, y within
-/// ±281.45 mm, z −70..412.67 mm; reach 280 mm around the shoulder, 131.56 mm above the base),
-/// 50 mm/s at most, and the face below the brows kept out of.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SafetyConfig {
-    /// Lower corner of the workspace box, base frame (metres); checked for the flange.
-    pub workspace_min_m: [f64; 3],
-    /// Upper corner of the workspace box, base frame (metres).
-    pub workspace_max_m: [f64; 3],
-    /// Centre of the reach sphere, base frame (metres).
-    pub reach_center_m: [f64; 3],
-    /// Radius of the reach sphere (metres); checked for the flange.
-    pub reach_radius_m: f64,
-    /// Highest tool speed accepted (metres per second).
-    pub max_speed_m_s: f64,
-    /// Longest move between consecutive contact poses (metres).
-    pub max_step_m: f64,
-    /// Longest move between an approach or retreat pose and its contact pose (metres).
-    pub max_approach_m: f64,
-    /// Largest angle between the tool's z axis and the camera's optical axis (degrees):
-    /// the comb must press into the head, not towards the camera.
-    pub max_tilt_deg: f64,
-    /// Keep the comb out of the face below the brow line (from the observation's landmarks;
-    /// without brow or eye landmarks every stroke is refused while this is on).
-    pub face_keep_out: bool,
-    /// How far above the brow line the face zone starts (pixels).
-    pub face_margin_px: f64,
-    /// Half the width of the comb's row of tines (metres): both ends of the row, not only its
-    /// centre, must stay out of the face zone.
-    pub comb_half_width_m: f64,
-    /// More boxes no pose may enter, base frame.
-    pub keep_out: Vec<KeepOutBox>,
+hairloop_api::options! {
+    /// The `[safety]` table: rules every pose must pass before any motion.
+    ///
+    /// Defaults: the workspace box and reach of the myCobot 280 (pymycobot's limits: x, y
+    /// within ±281.45 mm, z −70..412.67 mm; reach 280 mm around the shoulder, 131.56 mm above
+    /// the base), 50 mm/s at most, and the face below the brows kept out of.
+    pub struct SafetyConfig {
+        /// lower corner of the workspace box for the flange, base frame (myCobot 280 limits), metres
+        workspace_min_m: [f64; 3] = [-0.28145, -0.28145, -0.07], within(-10.0, 10.0);
+        /// upper corner of the workspace box, metres
+        workspace_max_m: [f64; 3] = [0.28145, 0.28145, 0.41267], within(-10.0, 10.0);
+        /// centre of the reach sphere (the myCobot 280's shoulder), base frame, metres
+        reach_center_m: [f64; 3] = [0.0, 0.0, 0.13156], within(-10.0, 10.0);
+        /// radius of the reach sphere the flange must stay in, metres
+        reach_radius_m: f64 = 0.28, above(0.0, 10.0);
+        /// faster trajectories are refused, m/s
+        max_speed_m_s: f64 = 0.05, above(0.0, 10.0);
+        /// longest move between consecutive contact poses, metres
+        max_step_m: f64 = 0.02, above(0.0, 10.0);
+        /// longest move between an approach/retreat pose and its contact pose, metres
+        max_approach_m: f64 = 0.1, above(0.0, 10.0);
+        /// largest angle between the comb's z axis and the optical axis (the comb must press into the head, not towards the camera), degrees
+        max_tilt_deg: f64 = 80.0, within(0.0, 90.0);
+        /// keep the comb out of the face below the brows (needs brow or eye landmarks; without them every stroke is refused while this is on)
+        face_keep_out: bool = true;
+        /// how far above the brow line the face zone starts, pixels
+        face_margin_px: f64 = 5.0, within(-1000.0, 1000.0);
+        /// half the width of the row of tines: both ends must stay out of the face, metres
+        comb_half_width_m: f64 = 0.02, within(0.0, 0.2);
+        /// more boxes no flange pose may enter: [[safety.keep_out]] name, min_m, max_m (base frame)
+        keep_out: Vec<KeepOutBox> = Vec::new(), KEEP_OUT;
+    }
+    check_together = |s: &SafetyConfig| {
+        ordered_box("workspace_min_m", &s.workspace_min_m, "workspace_max_m", &s.workspace_max_m)
+            .map_err(|m| StageError::option("workspace_max_m", m))
+    };
 }
 
-impl Default for SafetyConfig {
-    fn default() -> Self {
-        SafetyConfig {
-            workspace_min_m: [-0.28145, -0.28145, -0.07],
-            workspace_max_m: [0.28145, 0.28145, 0.41267],
-            reach_center_m: [0.0, 0.0, 0.13156],
-            reach_radius_m: 0.28,
-            max_speed_m_s: 0.05,
-            max_step_m: 0.02,
-            max_approach_m: 0.1,
-            max_tilt_deg: 80.0,
-            face_keep_out: true,
-            face_margin_px: 5.0,
-            comb_half_width_m: 0.02,
-            keep_out: Vec::new(),
+/// Every keep-out box named and ordered.
+const KEEP_OUT: Accepts = Accepts::Rule {
+    check: |v| {
+        let boxes: Vec<KeepOutBox> = decode(v)?;
+        for (i, b) in boxes.iter().enumerate() {
+            if b.name.trim().is_empty() {
+                return Err(format!("box {i}: `name` must not be empty"));
+            }
+            ordered_box("min_m", &b.min_m, "max_m", &b.max_m)
+                .map_err(|m| format!("box {i} (`{}`): {m}", b.name))?;
         }
-    }
-}
-
-fn finite3(key: &str, v: &[f64; 3]) -> Result<(), StageError> {
-    if v.iter().all(|x| x.is_finite()) {
         Ok(())
-    } else {
-        Err(StageError::option(key, "all three values must be finite"))
-    }
-}
+    },
+    describe: "",
+};
 
-fn ordered_box(
-    min_key: &str,
-    min: &[f64; 3],
-    max_key: &str,
-    max: &[f64; 3],
-) -> Result<(), StageError> {
-    finite3(min_key, min)?;
-    finite3(max_key, max)?;
+fn ordered_box(min_key: &str, min: &[f64; 3], max_key: &str, max: &[f64; 3]) -> Result<(), String> {
     for i in 0..3 {
+        if !(min[i].is_finite() && max[i].is_finite()) {
+            return Err(format!("`{min_key}` and `{max_key}` must be finite"));
+        }
         if min[i] >= max[i] {
-            return Err(StageError::option(
-                max_key,
-                format!(
-                    "must exceed `{min_key}` on every axis; axis {} has {} ≤ {}",
-                    ["x", "y", "z"][i],
-                    max[i],
-                    min[i]
-                ),
+            return Err(format!(
+                "`{max_key}` must exceed `{min_key}` on every axis; axis {} has {} ≤ {}",
+                ["x", "y", "z"][i],
+                max[i],
+                min[i]
             ));
         }
     }
     Ok(())
 }
 
-impl SafetyConfig {
-    /// Checks every value; errors name the key inside `[safety]`.
-    pub fn validate(&self) -> Result<(), StageError> {
-        ordered_box(
-            "workspace_min_m",
-            &self.workspace_min_m,
-            "workspace_max_m",
-            &self.workspace_max_m,
-        )?;
-        finite3("reach_center_m", &self.reach_center_m)?;
-        positive("reach_radius_m", self.reach_radius_m)?;
-        positive("max_speed_m_s", self.max_speed_m_s)?;
-        positive("max_step_m", self.max_step_m)?;
-        positive("max_approach_m", self.max_approach_m)?;
-        in_range("max_tilt_deg", self.max_tilt_deg, 0.0, 90.0)?;
-        in_range("face_margin_px", self.face_margin_px, -1000.0, 1000.0)?;
-        in_range("comb_half_width_m", self.comb_half_width_m, 0.0, 0.2)?;
-        for (i, b) in self.keep_out.iter().enumerate() {
-            if b.name.trim().is_empty() {
-                return Err(StageError::option(
-                    format!("keep_out[{i}].name"),
-                    "must not be empty",
-                ));
-            }
-            ordered_box(
-                &format!("keep_out[{i}].min_m"),
-                &b.min_m,
-                &format!("keep_out[{i}].max_m"),
-                &b.max_m,
-            )?;
-        }
-        Ok(())
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    use hairloop_api::Options;
 
     #[test]
     fn defaults_validate() {
@@ -412,7 +293,7 @@ mod tests {
         match t.validate() {
             Err(StageError::Options { key, message }) => {
                 assert_eq!(key, "speed_m_s");
-                assert!(message.contains("> 0"), "{message}");
+                assert!(message.contains("must be within (0, 10]"), "{message}");
             }
             other => panic!("{other:?}"),
         }
@@ -420,7 +301,10 @@ mod tests {
             toml::from_str("[camera_to_base]\nmatrix = [[1,0,0,0],[0,2,0,0],[0,0,1,0],[0,0,0,1]]")
                 .unwrap();
         match t.validate() {
-            Err(StageError::Options { key, .. }) => assert_eq!(key, "camera_to_base.matrix"),
+            Err(StageError::Options { key, message }) => {
+                assert_eq!(key, "camera_to_base");
+                assert!(message.contains("`matrix`"), "{message}");
+            }
             other => panic!("{other:?}"),
         }
         let s: SafetyConfig = toml::from_str(
@@ -428,7 +312,13 @@ mod tests {
         )
         .unwrap();
         match s.validate() {
-            Err(StageError::Options { key, .. }) => assert_eq!(key, "keep_out[0].max_m"),
+            Err(StageError::Options { key, message }) => {
+                assert_eq!(key, "keep_out");
+                assert!(
+                    message.contains("box 0 (`base`): `max_m` must exceed"),
+                    "{message}"
+                );
+            }
             other => panic!("{other:?}"),
         }
         assert!(toml::from_str::<SafetyConfig>("max_sped = 1.0").is_err());

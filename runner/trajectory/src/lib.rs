@@ -23,14 +23,12 @@
 //! an iteration before it executes any, and never executes a refused one.
 
 pub mod config;
-pub mod docs;
 pub mod plan;
 pub mod plane;
 pub mod refusal;
 pub mod safety;
 
 pub use config::{KeepOutBox, SafetyConfig, TrajectoryConfig, Transform};
-pub use docs::{safety_options, trajectory_options};
 pub use plan::plan_trajectory;
 pub use plane::{Plane, PlaneFit};
 pub use refusal::{Frame, Refusal, Rule};

@@ -4,46 +4,6 @@ use crate::config::SafetyConfig;
 use crate::refusal::{Frame, Refusal, Rule};
 use hairloop_api::{Landmarks, Observation, Phase, Stroke, Trajectory, Vec2, Vec3};
 
-/// The line the face zone starts at, in image pixels: points below it (larger y) are face.
-#[derive(Clone, Copy, Debug)]
-struct FaceLine {
-    a: Vec2,
-    b: Vec2,
-}
-
-impl FaceLine {
-    /// The brow line, or the eye line lifted by a third of the eye distance when brows are
-    /// not known, raised by `margin` pixels.
-    fn from_landmarks(lm: &Landmarks, margin: f64) -> Option<FaceLine> {
-        let (a, b) = match (lm.get(Landmarks::LEFT_BROW), lm.get(Landmarks::RIGHT_BROW)) {
-            (Some(a), Some(b)) => (a, b),
-            _ => {
-                let a = lm.get(Landmarks::LEFT_EYE)?;
-                let b = lm.get(Landmarks::RIGHT_EYE)?;
-                let lift = (b - a).norm() / 3.0;
-                (a - Vec2::new(0.0, lift), b - Vec2::new(0.0, lift))
-            }
-        };
-        if (b.x - a.x).abs() < 1.0 {
-            return None;
-        }
-        let up = Vec2::new(0.0, margin);
-        Some(FaceLine {
-            a: a - up,
-            b: b - up,
-        })
-    }
-
-    /// The zone's edge height at column `x` (the line extended beyond the brows).
-    fn y_at(&self, x: f64) -> f64 {
-        self.a.y + (self.b.y - self.a.y) * (x - self.a.x) / (self.b.x - self.a.x)
-    }
-
-    fn contains(&self, px: &Vec2) -> bool {
-        px.y > self.y_at(px.x)
-    }
-}
-
 fn phase_name(p: Phase) -> &'static str {
     match p {
         Phase::Approach => "approach",
@@ -101,7 +61,7 @@ pub fn check(
         match obs
             .landmarks
             .as_ref()
-            .and_then(|lm| FaceLine::from_landmarks(lm, safety.face_margin_px))
+            .and_then(|lm| lm.face_line(safety.face_margin_px))
         {
             Some(line) => Some(line),
             None => {
@@ -255,9 +215,9 @@ pub fn trim_above_face(
     let line = safety
         .face_keep_out
         .then(|| {
-            obs.landmarks.as_ref().and_then(|lm| {
-                FaceLine::from_landmarks(lm, safety.face_margin_px + extra_margin_px)
-            })
+            obs.landmarks
+                .as_ref()
+                .and_then(|lm| lm.face_line(safety.face_margin_px + extra_margin_px))
         })
         .flatten();
     let Some(line) = line else {

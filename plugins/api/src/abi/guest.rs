@@ -4,10 +4,11 @@
 use super::*;
 use crate::grid::{Grid, Mask};
 use crate::observation::RootHint;
+use crate::options::StageError;
 use crate::orientation::{DifferenceMap, OrientationField};
 use crate::stage::{
     Arm, CurrentStrand, Factory, OrientationExtractor, Plugin, SelectionInput, StageContext,
-    StageError, StrandSelector,
+    StrandSelector,
 };
 use crate::strand::Strand;
 use crate::trace::TraceParams;

@@ -5,7 +5,7 @@
 #![allow(dead_code)]
 
 use hairloop_api::{
-    DifferenceMap, Mask, MismatchRule, Observation, OrientationField, RootHint, World,
+    DifferenceMap, Mask, MismatchRule, Observation, Options, OrientationField, RootHint, World,
 };
 use hairloop_plan::PlanInput;
 

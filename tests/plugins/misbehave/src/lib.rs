@@ -8,24 +8,20 @@
 //! - arm `echo`: reports how many waypoints it got and a number made from their poses.
 
 use hairloop_api::abi::{self, Buf, ErrorOut, FieldOut, ImageView, PluginLibrary};
+use hairloop_api::NoOptions;
 use hairloop_api::{
     Arm, Execution, Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin,
     PluginInfo, RgbImage, RootHint, Selection, SelectionInput, StageError, StageKind, Strand,
     StrandSelector, Trajectory, Vec2,
 };
-use serde::Deserialize;
 use std::sync::OnceLock;
 
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-struct PanicOptions {
-    /// `extract` (default) or `create`.
-    at: String,
+hairloop_api::options! {
+    struct PanicOptions {
+        /// where to panic: `extract` or `create`
+        at: String = "extract".into();
+    }
 }
-
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-struct NoOptions {}
 
 struct Panics;
 impl OrientationExtractor for Panics {
@@ -108,13 +104,7 @@ impl Arm for EchoArm {
 }
 
 fn info(name: &str, kind: StageKind) -> PluginInfo {
-    PluginInfo {
-        name: name.into(),
-        kind,
-        description: format!("test plugin `{name}`"),
-        version: "0.0.1".into(),
-        options: Vec::new(),
-    }
+    PluginInfo::new(name, kind, &format!("test plugin `{name}`"), "0.0.1")
 }
 
 pub fn plugins() -> Vec<Plugin> {

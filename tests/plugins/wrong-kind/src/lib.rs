@@ -1,11 +1,8 @@
 //! A library exporting a world: a stage kind the ABI cannot load.
 
-use hairloop_api::{Factory, Observation, Plugin, PluginInfo, StageError, StageKind, World};
-use serde::Deserialize;
-
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields)]
-struct NoOptions {}
+use hairloop_api::{
+    Factory, NoOptions, Observation, Plugin, PluginInfo, StageError, StageKind, World,
+};
 
 struct NoWorld;
 
@@ -23,13 +20,12 @@ impl World for NoWorld {
 
 pub fn plugins() -> Vec<Plugin> {
     vec![Plugin::new::<NoOptions, dyn World>(
-        PluginInfo {
-            name: "no-world".into(),
-            kind: StageKind::World,
-            description: "a world, which a library cannot provide".into(),
-            version: "0".into(),
-            options: Vec::new(),
-        },
+        PluginInfo::new(
+            "no-world",
+            StageKind::World,
+            "a world, which a library cannot provide",
+            "0",
+        ),
         Factory::World,
         |_o, _ctx| Ok(Box::new(NoWorld)),
     )]

@@ -225,7 +225,10 @@ fn options_and_info_cross_the_boundary() {
     match (p.validate)(&t) {
         Err(StageError::Options { key, message }) => {
             assert_eq!(key, "sigma");
-            assert!(message.contains("out of range"), "{message}");
+            assert!(
+                message.contains("must be within (0, 50], got -1"),
+                "{message}"
+            );
         }
         other => panic!("{other:?}"),
     }

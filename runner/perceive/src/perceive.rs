@@ -1,7 +1,8 @@
 //! Perception (paper §III-B): align the target to the current face, segment and erode both
 //! masks, extract both orientation maps, and compare them.
 
-use crate::config::PerceptionConfig;
+use crate::scoring::{check_scored, scored_region};
+use crate::PerceptionConfig;
 use hairloop_api::{
     Aligner, DifferenceMap, Mask, Observation, OrientationExtractor, OrientationField, RgbImage,
     RootHint, Segmenter, Similarity, StageError,
@@ -148,7 +149,14 @@ pub fn perceive(
         &aligned.mask,
         cfg.mismatch,
     );
-    check_scored(&difference, &current_hair, &current_mask, &aligned, cfg)?;
+    check_scored(
+        &difference,
+        &current_hair,
+        &current_mask,
+        &aligned.hair,
+        &aligned.mask,
+        cfg,
+    )?;
     Ok(Perceived {
         current_mask,
         scored_mask,
@@ -160,76 +168,6 @@ pub fn perceive(
         difference,
         alignment,
     })
-}
-
-/// A score must be a mean over enough pixels to mean something: fewer than
-/// `min_scored_fraction` of the image is an error naming the likely cause, never a score.
-fn check_scored(
-    difference: &DifferenceMap,
-    current_hair: &Mask,
-    current_mask: &Mask,
-    target: &Aligned,
-    cfg: &PerceptionConfig,
-) -> Result<(), StageError> {
-    let (w, h) = (current_mask.width(), current_mask.height());
-    let least = (cfg.min_scored_fraction * (w * h) as f64).ceil().max(1.0) as usize;
-    let scored = difference
-        .values
-        .data()
-        .iter()
-        .filter(|v| !v.is_nan())
-        .count();
-    let target_px = target.mask.count();
-    if scored >= least && target_px >= least {
-        return Ok(());
-    }
-    let e = cfg.erosion;
-    if target_px >= least && current_mask.count() >= least {
-        // both have hair; they barely meet (a failed alignment, or `mismatch = "ignore"`)
-        return Err(StageError::input(format!(
-            "nothing to score: {scored} px would be scored, fewer than \
-             perception.min_scored_fraction = {} of the {w}×{h} image ({least} px): the current \
-             hair ({} px after the {e}×{e} erosion) and the aligned target's ({target_px} px) \
-             hardly overlap — is the alignment right?",
-            cfg.min_scored_fraction,
-            current_mask.count()
-        )));
-    }
-    let hair = |what: &str, raw: usize, eroded: usize| {
-        let cause = if raw < least {
-            "no hair was found"
-        } else {
-            "the erosion removed nearly all of it — the image is too small for the erosion, or \
-             the mask is sparse (gaps between strands; a closing of the segmentation, e.g. \
-             `[segmenter] close = 9`, fills them)"
-        };
-        format!(
-            "{what} hair mask has {eroded} px after the {e}×{e} erosion ({raw} before): {cause}"
-        )
-    };
-    let why = if target_px < least {
-        hair("the aligned target's", target.hair.count(), target_px)
-    } else {
-        hair("the current", current_hair.count(), current_mask.count())
-    };
-    Err(StageError::input(format!(
-        "nothing to score: {scored} px would be scored, fewer than perception.min_scored_fraction \
-         = {} of the {w}×{h} image ({least} px); {why}",
-        cfg.min_scored_fraction
-    )))
-}
-
-/// The current-mask pixels a difference is scored at. Where the target has hair but the
-/// erosion took its orientation away (a band along the target's outline, about half the
-/// erosion element wide) the target is neither known nor absent: counting those pixels as
-/// "target has no hair" (the mismatch rule) put some 7 % of every score at π/2 and drew
-/// planning regions along the outline where both images have hair.
-fn scored_region(current: &Mask, target_hair: &Mask, target_eroded: &Mask) -> Mask {
-    let (mut scored, hair, eroded) = (current.clone(), target_hair.data(), target_eroded.data());
-    for (i, s) in scored.data_mut().iter_mut().enumerate() {
-        *s &= eroded[i] || !hair[i];
-    }
-    scored
 }
 
 /// The world's true orientation of the current hair and of the target style in the current
@@ -265,36 +203,6 @@ fn aligned_root_hint(hint: &RootHint, alignment: &Similarity, w: usize, h: usize
             m.at(hairloop_api::Vec2::new(x, y)).copied()
         })),
     }
-}
-
-/// The remaining difference by the simulator's ground truth, compared the way perception
-/// compares (undirected unless perception was directed), twice: over the world's own hair
-/// masks (no alignment, no perception: `gt_score`) and over the masks perception used
-/// (`seen`: the score perfect orientation perception would give, `gt_view_score`). The
-/// world's target truth is in the current camera frame, as the aligned target is. `None`s
-/// without ground truth.
-pub fn ground_truth_scores(
-    current: &Observation,
-    seen: &Perceived,
-    cfg: &PerceptionConfig,
-) -> (Option<f64>, Option<f64>) {
-    let Some(gt) = current.ground_truth.as_ref() else {
-        return (None, None);
-    };
-    let Some(target) = gt.target.as_ref() else {
-        return (None, None);
-    };
-    let (a, b) = if seen.difference.directed {
-        (gt.orientation.clone(), target.orientation.clone())
-    } else {
-        (gt.orientation.undirected(), target.orientation.undirected())
-    };
-    let score = |current_mask: &Mask, target_mask: &Mask| {
-        DifferenceMap::compute(&a, current_mask, &b, target_mask, cfg.mismatch).score
-    };
-    let in_view = (a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask))
-        .then(|| score(&seen.scored_mask, &seen.target_mask));
-    (Some(score(&gt.hair_mask, &target.hair_mask)), in_view)
 }
 
 #[cfg(test)]
@@ -335,7 +243,9 @@ mod tests {
 
     #[test]
     fn truth_orientation_needs_the_worlds_ground_truth() {
-        let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
+        let options =
+            <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
+                .unwrap();
         let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
         let mut obs = hairloop_api::World::capture(&mut world).unwrap();
         let (current, target) = truth_fields(&obs).unwrap();
@@ -377,7 +287,9 @@ mod tests {
 
     #[test]
     fn target_hair_whose_orientation_was_eroded_is_not_scored_as_missing() {
-        let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
+        let options =
+            <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
+                .unwrap();
         let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
         let obs = hairloop_api::World::capture(&mut world).unwrap();
         let (w, h) = (obs.rgb.width(), obs.rgb.height());

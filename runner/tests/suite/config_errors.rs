@@ -259,8 +259,8 @@ fn counts_are_bounded_with_the_range_in_the_error() {
         ("experiment.threads=1000000", "must be within [0, 256]"),
         ("experiment.trials=1000000", "must be within [1, 100000]"),
         ("experiment.iterations=100000", "must be within [1, 10000]"),
-        ("world.width=100000", "64..=4096"),
-        ("world.hair.strands=10000000", "1..=20000"),
+        ("world.width=100000", "must be within [64, 4096]"),
+        ("world.hair.strands=10000000", "must be within [1, 20000]"),
     ] {
         let err = config::load(&quickstart(), &sets(&[set]), &registry).unwrap_err();
         assert!(err.to_string().contains(says), "{set}: {err}");

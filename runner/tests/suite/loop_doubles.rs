@@ -1,8 +1,7 @@
 //! The closed loop with test doubles: determinism (serial = parallel, one trial alone =
 //! the same trial in a run), failures that keep the journal, and a loop that converges.
 
-mod common;
-
+use crate::doubles;
 use hairloop::config;
 use hairloop::record::journal;
 use hairloop::run::{run, RunError, RunOptions};
@@ -72,7 +71,7 @@ fn no_cancel() -> Arc<AtomicBool> {
 fn parallel_equals_serial_and_the_loop_converges() {
     let dir = tempfile::tempdir().unwrap();
     let file = write_experiment(dir.path(), "");
-    let registry = common::registry();
+    let registry = doubles::registry();
     let serial = run(
         &file,
         &opts(dir.path(), &["experiment.threads=1"]),
@@ -126,7 +125,7 @@ fn parallel_equals_serial_and_the_loop_converges() {
 fn one_trial_alone_replays_the_same_numbers() {
     let dir = tempfile::tempdir().unwrap();
     let file = write_experiment(dir.path(), "");
-    let registry = common::registry();
+    let registry = doubles::registry();
     let whole = run(&file, &opts(dir.path(), &[]), &registry, no_cancel()).unwrap();
     let exp = config::load(&file, &[], &registry).unwrap();
     let env = TrialEnv {
@@ -172,7 +171,7 @@ fn one_trial_alone_replays_the_same_numbers() {
 fn a_failing_stage_keeps_the_journal_and_names_the_place() {
     let dir = tempfile::tempdir().unwrap();
     let file = write_experiment(dir.path(), "");
-    let registry = common::registry();
+    let registry = doubles::registry();
     let o = opts(
         dir.path(),
         &["world.fail_at_capture=3", "experiment.threads=1"],
@@ -205,7 +204,7 @@ fn a_failing_stage_keeps_the_journal_and_names_the_place() {
 fn resume_refuses_a_different_configuration() {
     let dir = tempfile::tempdir().unwrap();
     let file = write_experiment(dir.path(), "");
-    let registry = common::registry();
+    let registry = doubles::registry();
     let first = run(&file, &opts(dir.path(), &[]), &registry, no_cancel()).unwrap();
     let mut o = opts(dir.path(), &["experiment.trials=4"]);
     o.resume = Some(first.run_dir.clone());
@@ -224,7 +223,7 @@ fn resume_refuses_a_different_configuration() {
 fn save_images_writes_the_pictures_of_every_iteration() {
     let dir = tempfile::tempdir().unwrap();
     let file = write_experiment(dir.path(), "");
-    let registry = common::registry();
+    let registry = doubles::registry();
     let o = opts(
         dir.path(),
         &["output.save_images=true", "experiment.trials=1"],

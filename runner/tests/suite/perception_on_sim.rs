@@ -4,7 +4,7 @@
 use hairloop_align::{LandmarkAligner, LandmarkOptions};
 use hairloop_api::nalgebra::Point2;
 use hairloop_api::orientation::angular_distance;
-use hairloop_api::{Aligner, Observation, World};
+use hairloop_api::{Aligner, Observation, Options, World};
 use hairloop_gabor::{gabor_field, GaborOptions};
 use hairloop_sim::{SimWorld, WorldOptions};
 

@@ -1,11 +1,9 @@
 //! Test doubles for the closed loop: a tiny world whose "hair" is a grid of angles, an arm
 //! that turns the angles it combs toward the target, and stages that read them back.
 //! They live here, in the tests, and are registered under `double-*` names.
-#![allow(dead_code)]
 
 use hairloop::registry::Registry;
 use hairloop_api::*;
-use serde::Deserialize;
 use std::f32::consts::PI;
 use std::sync::{Arc, Mutex};
 
@@ -27,15 +25,15 @@ fn in_hair(x: usize, y: usize) -> bool {
     HAIR.contains(&x) && HAIR.contains(&y)
 }
 
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-struct WorldOptions {
-    /// Initial angle everywhere (rad).
-    initial: f32,
-    /// Target angle everywhere (rad).
-    target: f32,
-    /// Fail the capture of this iteration (counting captures from 0).
-    fail_at_capture: Option<u32>,
+hairloop_api::options! {
+    struct WorldOptions {
+        /// initial angle everywhere (rad)
+        initial: f32 = 0.0;
+        /// target angle everywhere (rad)
+        target: f32 = 0.0;
+        /// fail the capture of this iteration (counting captures from 0)
+        fail_at_capture: Option<u32> = None;
+    }
 }
 
 /// The shared "hair": one undirected angle per pixel, and the angle combing aims for.
@@ -111,10 +109,6 @@ impl World for DoubleWorld {
     }
 }
 
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-struct NoOptions {}
-
 struct DoubleSegmenter;
 impl Segmenter for DoubleSegmenter {
     fn segment(&mut self, o: &Observation) -> Result<Mask, StageError> {
@@ -174,11 +168,11 @@ impl StrandSelector for StraightSelector {
     }
 }
 
-#[derive(Deserialize, Default)]
-#[serde(deny_unknown_fields, default)]
-struct ArmOptions {
-    /// Fraction of the way to the target angle per combed pixel.
-    rate: Option<f32>,
+hairloop_api::options! {
+    struct ArmOptions {
+        /// fraction of the way to the target angle per combed pixel
+        rate: Option<f32> = None;
+    }
 }
 
 /// Turns the combed pixels (near contact waypoints) toward the target angle, with seeded jitter.
@@ -220,13 +214,7 @@ impl Arm for DoubleArm {
 }
 
 fn info(name: &str, kind: StageKind) -> PluginInfo {
-    PluginInfo {
-        name: name.into(),
-        kind,
-        description: format!("test double {name}"),
-        version: "0".into(),
-        options: vec![],
-    }
+    PluginInfo::new(name, kind, &format!("test double {name}"), "0")
 }
 
 /// The doubles, as a registry (plus whatever `extra` adds).

@@ -1,0 +1,106 @@
+//! `--set KEY.PATH=VALUE`: parsing an override and applying it to the file's text.
+
+use super::{KeyPath, Seg};
+use hairloop_api::StageKind;
+use toml_edit::DocumentMut;
+
+/// One `--set key.path=value`.
+#[derive(Clone, Debug)]
+pub struct Override {
+    pub text: String,
+    pub key: KeyPath,
+    pub value: toml_edit::Value,
+}
+
+impl Override {
+    /// Parses `key.path=value`; the value is TOML (`3`, `true`, `"x"`, `[1, 2]`), and anything
+    /// that is not valid TOML is taken as a string (`--set world.target=part-7-3`).
+    pub fn parse(text: &str) -> Result<Override, String> {
+        let (key, value) = text
+            .split_once('=')
+            .ok_or_else(|| format!("`--set {text}`: expected KEY.PATH=VALUE"))?;
+        let key = KeyPath::parse(key.trim()).map_err(|e| format!("`--set {text}`: {e}"))?;
+        if key.is_empty() {
+            return Err(format!("`--set {text}`: empty key"));
+        }
+        let raw = value.trim();
+        let value = raw
+            .parse::<toml_edit::Value>()
+            .unwrap_or_else(|_| toml_edit::Value::from(raw));
+        Ok(Override {
+            text: text.to_string(),
+            key,
+            value,
+        })
+    }
+
+    /// The value as a `toml::Value` (for stage option tables built outside a file).
+    pub fn toml_value(&self) -> Result<toml::Value, String> {
+        toml::from_str::<toml::Table>(&format!("v = {}", self.value))
+            .map_err(|e| format!("`--set {}`: {e}", self.text))?
+            .remove("v")
+            .ok_or_else(|| format!("`--set {}`: no value", self.text))
+    }
+}
+
+pub(super) fn apply_override(doc: &mut DocumentMut, o: &Override) -> Result<(), String> {
+    set_in(doc.as_table_mut(), &o.key.0, &o.value, KeyPath::root())
+}
+
+fn set_in(
+    table: &mut dyn toml_edit::TableLike,
+    path: &[Seg],
+    value: &toml_edit::Value,
+    walked: KeyPath,
+) -> Result<(), String> {
+    let (Seg::Key(k), rest) = (&path[0], &path[1..]) else {
+        return Err(format!(
+            "`{walked}` is a table: index it by key, not by number"
+        ));
+    };
+    let here = walked.key(k);
+    match rest.first() {
+        None => {
+            table.insert(k, toml_edit::Item::Value(value.clone()));
+            Ok(())
+        }
+        Some(Seg::Index(i)) => {
+            let tables = table
+                .get_mut(k)
+                .and_then(|it| it.as_array_of_tables_mut())
+                .ok_or_else(|| format!("`{here}` is not an array of tables (`[[{here}]]`)"))?;
+            let n = tables.len();
+            let entry = tables
+                .get_mut(*i)
+                .ok_or_else(|| format!("`{here}` has {n} entries; index {i} is out of range"))?;
+            if rest.len() == 1 {
+                return Err("an override must end in a key, not an index".to_string());
+            }
+            set_in(entry, &rest[1..], value, here.index(*i))
+        }
+        Some(Seg::Key(_)) => {
+            if table.get(k).is_none() {
+                let mut t = toml_edit::Table::new();
+                t.set_implicit(true);
+                table.insert(k, toml_edit::Item::Table(t));
+            }
+            // a stage written as a bare name (`selector = "root-centric"`) takes options
+            // once it is a table with that `kind`
+            let bare_stage = StageKind::ALL.iter().any(|s| s.name() == k);
+            if let Some(name) = table
+                .get(k)
+                .and_then(|it| it.as_str())
+                .filter(|_| bare_stage)
+            {
+                let mut t = toml_edit::InlineTable::new();
+                t.insert("kind", name.into());
+                table.insert(k, toml_edit::value(t));
+            }
+            let inner = table
+                .get_mut(k)
+                .and_then(|it| it.as_table_like_mut())
+                .ok_or_else(|| format!("`{here}` is a value, not a table"))?;
+            set_in(inner, rest, value, here)
+        }
+    }
+}
