@@ -229,32 +229,43 @@ impl StrandSelector for Dyn {
             })
             .collect();
         let empty = Grid::new(0, 0, 0.0f32);
-        let (hint, toward, map) = match input.root_hint {
-            hairloop_api::RootHint::Up => (abi::root_hint::UP, Vec2::zeros(), &empty),
-            hairloop_api::RootHint::Toward(p) => (abi::root_hint::TOWARD, *p, &empty),
-            hairloop_api::RootHint::Map(m) => (abi::root_hint::MAP, Vec2::zeros(), m),
+        let hint_view = |hint: &hairloop_api::RootHint| {
+            let (kind, toward, map) = match hint {
+                hairloop_api::RootHint::Up => (abi::root_hint::UP, Vec2::zeros(), &empty),
+                hairloop_api::RootHint::Toward(p) => (abi::root_hint::TOWARD, *p, &empty),
+                hairloop_api::RootHint::Map(m) => (abi::root_hint::MAP, Vec2::zeros(), m),
+            };
+            abi::RootHintView {
+                kind,
+                toward: abi::Point {
+                    x: toward.x,
+                    y: toward.y,
+                },
+                map: grid_view(map),
+            }
         };
         let trace = toml::to_string(input.trace).map_err(StageError::input)?;
-        let d = input.difference;
+        let (current, target, d) = (
+            &input.hair.current,
+            &input.hair.target,
+            input.hair.difference,
+        );
         let view = abi::SelectionView {
-            current: field_view(input.current),
-            current_mask: mask_view(input.current_mask),
-            target: field_view(input.target),
-            target_mask: mask_view(input.target_mask),
+            current: field_view(current.field),
+            current_mask: mask_view(current.mask),
+            target: field_view(target.field),
+            target_mask: mask_view(target.mask),
             difference: grid_view(&d.values),
             difference_score: d.score,
             difference_directed: d.directed as u8,
             difference_mismatched: d.mismatched,
+            regions: mask_view(input.regions),
             points: points.as_ptr(),
             point_count: points.len(),
             candidates: candidates.as_ptr(),
             candidate_count: candidates.len(),
-            root_hint: hint,
-            root_toward: abi::Point {
-                x: toward.x,
-                y: toward.y,
-            },
-            root_map: grid_view(map),
+            current_root_hint: hint_view(current.root_hint),
+            target_root_hint: hint_view(target.root_hint),
             count: input.count,
             seed: input.seed,
             trace: Str::new(&trace),

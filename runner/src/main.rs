@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 use hairloop::config::{self, Override};
 use hairloop::photo;
+use hairloop::record::folder::{LockError, RunFolder};
 use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
 use std::io::Write;
@@ -274,6 +275,15 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 (None, _) => PathBuf::from("reports").join("compare").join(
                     hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
                 ),
+            };
+            // into a run folder only while no run writes there
+            let folder = RunFolder::at(&out);
+            let _lock = match folder.config().exists() {
+                true => Some(folder.lock().map_err(|e| match e {
+                    LockError::Held { .. } => Failure::usage(e.to_string()),
+                    LockError::Io(m) => Failure::runtime(m),
+                })?),
+                false => None,
             };
             let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref())
                 .map_err(Failure::runtime)?;

@@ -26,8 +26,8 @@ pub fn heatmap(image: &RgbImage, difference: &DifferenceMap) -> RgbImage {
     let max = max_distance(difference.directed);
     let grey = image.to_gray();
     RgbImage::from_fn(image.width(), image.height(), |x, y| {
-        let g = (grey.get(x, y) * 255.0 * 0.6) as u8;
-        let d = *difference.values.get(x, y);
+        let g = (grey[(x, y)] * 255.0 * 0.6) as u8;
+        let d = difference.values[(x, y)];
         if d.is_finite() {
             let c = heat_colour(d / max);
             let mix = |a: u8, b: u8| ((a as f32) * 0.3 + (b as f32) * 0.7) as u8;
@@ -83,7 +83,7 @@ pub fn draw_text(
     let (w, h) = (glyphs.len() * 6 * scale + scale, 9 * scale);
     for yy in y..(y + h).min(img.height()) {
         for xx in x..(x + w).min(img.width()) {
-            let p = img.get_mut(xx, yy);
+            let p = &mut img[(xx, yy)];
             *p = [p[0] / 4, p[1] / 4, p[2] / 4];
         }
     }
@@ -97,7 +97,7 @@ pub fn draw_text(
                 for dy in 0..scale {
                     for dx in 0..scale {
                         if px + dx < img.width() && py + dy < img.height() {
-                            *img.get_mut(px + dx, py + dy) = colour;
+                            img[(px + dx, py + dy)] = colour;
                         }
                     }
                 }
@@ -138,8 +138,8 @@ pub fn orientation_picture(field: &hairloop_api::OrientationField) -> RgbImage {
         std::f32::consts::PI
     };
     RgbImage::from_fn(field.width(), field.height(), |x, y| {
-        let h = (field.angle.get(x, y) / period).rem_euclid(1.0) * 6.0;
-        let v = field.confidence.get(x, y).clamp(0.0, 1.0);
+        let h = (field.angle[(x, y)] / period).rem_euclid(1.0) * 6.0;
+        let v = field.confidence[(x, y)].clamp(0.0, 1.0);
         let f = h - h.floor();
         let (r, g, b) = match h as u32 {
             0 => (1.0, f, 0.0),
@@ -177,19 +177,15 @@ mod tests {
         };
         let d = DifferenceMap::compute(&a, &mask, &b, &Grid::new(200, 60, true), MismatchRule::Max);
         let out = scored_heatmap(&img, &d);
-        let p_same = out.get(120, 50);
-        let p_diff = out.get(190, 50);
+        let p_same = &out[(120, 50)];
+        let p_diff = &out[(190, 50)];
         assert!(p_same[2] > p_same[0], "similar is blue: {p_same:?}");
         assert!(p_diff[0] > p_diff[2], "different is red: {p_diff:?}");
-        assert_eq!(
-            out.get(50, 50),
-            &[76, 76, 76],
-            "outside the mask stays grey"
-        );
+        assert_eq!(&out[(50, 50)], &[76, 76, 76], "outside the mask stays grey");
         // the label is drawn: some pure label-red pixels in the corner
         let red = (0..40)
             .flat_map(|y| (0..120).map(move |x| (x, y)))
-            .filter(|&(x, y)| *out.get(x, y) == [255, 40, 40])
+            .filter(|&(x, y)| out[(x, y)] == [255, 40, 40])
             .count();
         assert!(red > 20);
     }

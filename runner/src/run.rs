@@ -2,7 +2,7 @@
 //! asked — a journal line per finished iteration, and the tables at the end.
 
 use crate::config::{self, ConfigError, Experiment, Override};
-use crate::record::folder::{LockError, RunLock};
+use crate::record::folder::{LockError, RunFolder, RunLock};
 use crate::record::journal::{self, Entry, Journal, JournalError};
 use crate::record::provenance::{self, Provenance};
 use crate::record::{tables, IterationRecord};
@@ -57,9 +57,6 @@ pub struct RunOutcome {
     /// Things the user should know (a dropped journal line, trials run one at a time).
     pub notes: Vec<String>,
 }
-
-const CONFIG_FILE: &str = "config.toml";
-const RESOLVED_FILE: &str = "resolved.toml";
 
 /// A stable hash of the effective configuration, to tell runs apart (FNV-1a, hex).
 fn config_hash(text: &str) -> String {
@@ -137,12 +134,14 @@ pub fn run(
     };
     let mut notes = Vec::new();
 
-    let (run_dir, _lock, mut journal, existing) = match &opts.resume {
+    let (folder, _lock, mut journal, existing) = match &opts.resume {
         Some(dir) => {
-            let saved = std::fs::read_to_string(dir.join(CONFIG_FILE)).map_err(|e| {
+            let folder = RunFolder::at(dir);
+            let saved = std::fs::read_to_string(folder.config()).map_err(|e| {
                 RunError::Usage(format!(
-                    "{} is not a run folder (cannot read {CONFIG_FILE}: {e})",
-                    dir.display()
+                    "{} is not a run folder (cannot read {}: {e})",
+                    dir.display(),
+                    RunFolder::CONFIG
                 ))
             })?;
             if saved != exp.effective_toml {
@@ -151,14 +150,14 @@ pub fn run(
                      resume with the same file and overrides, or run {} itself",
                     dir.display(),
                     file.display(),
-                    dir.join(CONFIG_FILE).display()
+                    folder.config().display()
                 )));
             }
-            let lock = lock(dir)?;
-            let (journal, verified) =
-                Journal::reopen(dir, &expected).map_err(|e| journal_failure(e, dir))?;
+            let lock = lock(&folder)?;
+            let (journal, verified) = Journal::reopen(&folder.journal(), &expected)
+                .map_err(|e| journal_failure(e, dir))?;
             notes.extend(verified.warnings);
-            (dir.clone(), lock, journal, verified.records)
+            (folder, lock, journal, verified.records)
         }
         None => {
             let parent = opts
@@ -166,43 +165,43 @@ pub fn run(
                 .clone()
                 .unwrap_or_else(|| exp.file.output.dir.clone())
                 .join(&exp.file.experiment.name);
-            let dir = new_run_dir(&parent).map_err(|e| failed(e, None))?;
-            let lock = lock(&dir)?;
-            let write = |name: &str, text: &str| {
-                std::fs::write(dir.join(name), text)
-                    .map_err(|e| failed(format!("{}: {e}", dir.join(name).display()), Some(&dir)))
+            let folder = RunFolder::create_in(&parent).map_err(|e| failed(e, None))?;
+            let lock = lock(&folder)?;
+            let dir = folder.root();
+            let write = |path: PathBuf, text: &str| {
+                std::fs::write(&path, text)
+                    .map_err(|e| failed(format!("{}: {e}", path.display()), Some(dir)))
             };
-            write(CONFIG_FILE, &exp.effective_toml)?;
-            write(RESOLVED_FILE, &resolved_toml(&exp))?;
-            let journal = Journal::create(&dir, &exp.file.experiment.name, &hash).map_err(|e| {
-                failed(
-                    format!(
-                        "cannot create the journal {}: {e}",
-                        dir.join(journal::FILE_NAME).display()
-                    ),
-                    Some(&dir),
-                )
-            })?;
-            (dir, lock, journal, Vec::new())
+            write(folder.config(), &exp.effective_toml)?;
+            write(folder.resolved(), &resolved_toml(&exp))?;
+            let journal = Journal::create(&folder.journal(), &exp.file.experiment.name, &hash)
+                .map_err(|e| {
+                    failed(
+                        format!(
+                            "cannot create the journal {}: {e}",
+                            folder.journal().display()
+                        ),
+                        Some(dir),
+                    )
+                })?;
+            (folder, lock, journal, Vec::new())
         }
     };
+    let run_dir = folder.root().to_path_buf();
 
     let prov = Provenance::collect(registry, e.seed, opts.resume.is_some());
-    let prov_name = if opts.resume.is_some() {
-        format!(
-            "provenance.resume-{}.json",
-            provenance::folder_timestamp(SystemTime::now())
-        )
+    let prov_path = if opts.resume.is_some() {
+        folder.resume_provenance(&provenance::folder_timestamp(SystemTime::now()))
     } else {
-        provenance::FILE_NAME.to_string()
+        folder.provenance()
     };
     std::fs::write(
-        run_dir.join(&prov_name),
+        &prov_path,
         serde_json::to_string_pretty(&prov).expect("serializable"),
     )
     .map_err(|e| {
         failed(
-            format!("writing {}: {e}", run_dir.join(&prov_name).display()),
+            format!("writing {}: {e}", prov_path.display()),
             Some(&run_dir),
         )
     })?;
@@ -234,7 +233,7 @@ pub fn run(
     let env = TrialEnv {
         experiment: &exp,
         registry,
-        run_dir: Some(run_dir.clone()),
+        run_dir: Some(folder.clone()),
         cancel: cancel.clone(),
     };
     let (errors, journal_error) = execute(&env, &jobs, threads, &mut done, &mut journal, &bar);
@@ -272,8 +271,7 @@ pub fn run(
         bootstrap: exp.file.report.bootstrap,
         seed: e.seed,
     };
-    tables::write_all(&run_dir, &records, &methods, &with)
-        .map_err(|e| failed(e, Some(&run_dir)))?;
+    tables::write_all(&folder, &records, &methods, &with).map_err(|e| failed(e, Some(&run_dir)))?;
     crate::report::write(std::slice::from_ref(&run_dir), &run_dir, None)
         .map_err(|e| failed(format!("report: {e}"), Some(&run_dir)))?;
     Ok(RunOutcome {
@@ -285,12 +283,12 @@ pub fn run(
 }
 
 /// The run folder's lock; a folder another process writes into is refused.
-fn lock(dir: &Path) -> Result<RunLock, RunError> {
-    RunLock::acquire(dir).map_err(|e| match e {
+fn lock(folder: &RunFolder) -> Result<RunLock, RunError> {
+    folder.lock().map_err(|e| match e {
         LockError::Held { .. } => RunError::Usage(e.to_string()),
         LockError::Io(m) => RunError::Failed {
             message: m,
-            run_dir: Some(dir.to_path_buf()),
+            run_dir: Some(folder.root().to_path_buf()),
             resumable: true,
         },
     })
@@ -392,27 +390,6 @@ fn progress_bar(total: u64, quiet: bool) -> ProgressBar {
         .expect("valid template"),
     );
     bar
-}
-
-/// `parent/<timestamp>`, with a numeric suffix if that exists already.
-fn new_run_dir(parent: &Path) -> Result<PathBuf, String> {
-    std::fs::create_dir_all(parent)
-        .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-    let stamp = provenance::folder_timestamp(SystemTime::now());
-    for n in 0..1000 {
-        let name = if n == 0 {
-            stamp.clone()
-        } else {
-            format!("{stamp}-{n}")
-        };
-        let dir = parent.join(name);
-        match std::fs::create_dir(&dir) {
-            Ok(()) => return Ok(dir),
-            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-            Err(e) => return Err(format!("cannot create {}: {e}", dir.display())),
-        }
-    }
-    Err(format!("too many runs in {} this second", parent.display()))
 }
 
 /// The runner's own sections with every default filled in, for the record.

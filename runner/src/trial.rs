@@ -2,6 +2,8 @@
 
 use crate::config::{Experiment, KeyPath, MethodConfig};
 use crate::pipeline::act;
+use crate::record::folder::RunFolder;
+use crate::record::panels::{self, PanelRecord};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
@@ -70,7 +72,7 @@ pub struct TrialEnv<'a> {
     pub experiment: &'a Experiment,
     pub registry: &'a Registry,
     /// The run folder; `None` writes nothing but records (tests).
-    pub run_dir: Option<PathBuf>,
+    pub run_dir: Option<RunFolder>,
     pub cancel: Arc<AtomicBool>,
 }
 
@@ -101,11 +103,10 @@ pub fn run_trial(
             error,
         }
     };
-    let output_dir = env.run_dir.as_ref().map(|d| {
-        d.join("trials")
-            .join(&method.name)
-            .join(format!("{:03}", job.trial))
-    });
+    let output_dir = env
+        .run_dir
+        .as_ref()
+        .map(|run| run.trial(&method.name, job.trial));
     if let Some(dir) = &output_dir {
         std::fs::create_dir_all(dir).map_err(|e| {
             fail(None, "output")(StageError::runtime(format!("{}: {e}", dir.display())))
@@ -253,10 +254,11 @@ fn run_iterations(
     let mut target = Target::new(target_obs, stages.perception.segmenter.as_mut())
         .map_err(fail(None, "segmenter (target)"))?;
     let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
-    let mut panels = match &output_dir {
-        Some(dir) if exp.file.report.panels && job.trial == 0 => {
-            Some(Panels::new(dir, stages).map_err(|(stage, e)| fail(None, stage)(e))?)
-        }
+    let mut panels = match &env.run_dir {
+        Some(run) if exp.file.report.panels && job.trial == 0 => Some(
+            Panels::new(run.panels(&method.name, job.trial), stages)
+                .map_err(|(stage, e)| fail(None, stage)(e))?,
+        ),
         _ => None,
     };
 
@@ -335,6 +337,7 @@ fn run_iterations(
                     fallback: stroke.origin.fallback,
                     points: stroke.path.len(),
                     refused: None,
+                    refused_by: None,
                 };
                 match outcome {
                     Ok(trajectory) => {
@@ -345,7 +348,8 @@ fn run_iterations(
                         record.strokes_executed += 1;
                     }
                     Err(refusal) => {
-                        rec.refused = Some(refusal.clone());
+                        rec.refused = Some(refusal.to_string());
+                        rec.refused_by = Some(refusal.rule.name().to_string());
                         record.strokes_refused += 1;
                     }
                 }
@@ -380,28 +384,8 @@ struct Panels {
     written: Vec<PanelRecord>,
 }
 
-/// One panel of `panels/panels.json`.
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PanelRecord {
-    /// `initial` or `final`.
-    pub state: String,
-    pub iteration: u32,
-    pub target: String,
-    /// `None`: not scored (too few pixels to score against this target; the picture says so).
-    pub score: Option<f64>,
-    /// The picture, relative to the panels folder.
-    pub file: String,
-}
-
-pub const PANELS_DIR: &str = "panels";
-pub const PANELS_FILE: &str = "panels.json";
-
 impl Panels {
-    fn new(
-        trial_dir: &std::path::Path,
-        stages: &mut Stages,
-    ) -> Result<Panels, (&'static str, StageError)> {
-        let dir = trial_dir.join(PANELS_DIR);
+    fn new(dir: PathBuf, stages: &mut Stages) -> Result<Panels, (&'static str, StageError)> {
         std::fs::create_dir_all(&dir).map_err(|e| {
             (
                 "output",
@@ -465,8 +449,6 @@ impl Panels {
     }
 
     fn finish(&self) -> Result<(), String> {
-        let path = self.dir.join(PANELS_FILE);
-        let text = serde_json::to_string_pretty(&self.written).expect("serializable");
-        std::fs::write(&path, text).map_err(|e| format!("{}: {e}", path.display()))
+        panels::write(&self.dir, &self.written)
     }
 }

@@ -15,7 +15,7 @@
 //! (an unwinding panic across `extern "C"` would abort the process) and turn them into
 //! errors.
 //!
-//! Rules of version 1:
+//! Rules of version 2 (version 1 carried only the target's root hint to a selector):
 //! - [`ABI_VERSION`] changes whenever any type in this module changes; the runner refuses a
 //!   library with another version, or whose `table_size` is not `size_of::<PluginTable>()`.
 //! - Stage kinds that can be loaded: orientation, selector, arm. (World, segmenter and aligner
@@ -30,7 +30,7 @@ use crate::StageKind;
 use std::ffi::c_void;
 
 /// Version of this ABI. A library built against another version is refused.
-pub const ABI_VERSION: u32 = 1;
+pub const ABI_VERSION: u32 = 2;
 
 /// The symbol a plugin library exports: an [`EntryFn`]. Its name carries no version, so a
 /// library built for another ABI version is recognised and reported as such.
@@ -314,7 +314,7 @@ pub struct CandidateView {
     pub region_score: f64,
 }
 
-/// Root hint codes in [`SelectionView::root_hint`].
+/// Root hint codes in [`RootHintView::kind`].
 pub mod root_hint {
     /// The upper end is the root.
     pub const UP: u32 = 0;
@@ -322,6 +322,16 @@ pub mod root_hint {
     pub const TOWARD: u32 = 1;
     /// `root_map`: smaller is nearer the root.
     pub const MAP: u32 = 2;
+}
+
+/// A [`RootHint`](crate::RootHint): `toward` is read for [`root_hint::TOWARD`], `map` for
+/// [`root_hint::MAP`].
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct RootHintView {
+    pub kind: u32,
+    pub toward: Point,
+    pub map: GridF32,
 }
 
 /// The input of `select` (the plain data of `SelectionInput`).
@@ -337,14 +347,15 @@ pub struct SelectionView {
     pub difference_score: f64,
     pub difference_directed: u8,
     pub difference_mismatched: usize,
+    /// The significant-difference regions' pixels.
+    pub regions: GridU8,
     /// Points of every candidate strand.
     pub points: *const Point,
     pub point_count: usize,
     pub candidates: *const CandidateView,
     pub candidate_count: usize,
-    pub root_hint: u32,
-    pub root_toward: Point,
-    pub root_map: GridF32,
+    pub current_root_hint: RootHintView,
+    pub target_root_hint: RootHintView,
     pub count: usize,
     pub seed: u64,
     /// `TraceParams` as TOML.

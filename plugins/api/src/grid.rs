@@ -17,6 +17,34 @@ pub type DepthMap = Grid<f32>;
 /// A binary mask; `true` = inside (e.g. hair).
 pub type Mask = Grid<bool>;
 
+impl<T> std::ops::Index<(usize, usize)> for Grid<T> {
+    type Output = T;
+    /// The cell at (x, y); panics outside the grid.
+    #[inline]
+    fn index(&self, (x, y): (usize, usize)) -> &T {
+        assert!(
+            x < self.width && y < self.height,
+            "({x}, {y}) is outside the {}×{} grid",
+            self.width,
+            self.height
+        );
+        &self.data[y * self.width + x]
+    }
+}
+
+impl<T> std::ops::IndexMut<(usize, usize)> for Grid<T> {
+    #[inline]
+    fn index_mut(&mut self, (x, y): (usize, usize)) -> &mut T {
+        assert!(
+            x < self.width && y < self.height,
+            "({x}, {y}) is outside the {}×{} grid",
+            self.width,
+            self.height
+        );
+        &mut self.data[y * self.width + x]
+    }
+}
+
 impl<T: Clone> Grid<T> {
     /// A grid filled with `value`.
     pub fn new(width: usize, height: usize, value: T) -> Self {
@@ -77,28 +105,26 @@ impl<T> Grid<T> {
     pub fn into_vec(self) -> Vec<T> {
         self.data
     }
+    /// The cell at (x, y), `None` outside the grid (as `slice::get`); `grid[(x, y)]` is the
+    /// access that panics there.
     #[inline]
-    pub fn index(&self, x: usize, y: usize) -> usize {
-        y * self.width + x
+    pub fn get(&self, x: usize, y: usize) -> Option<&T> {
+        (x < self.width && y < self.height).then(|| &self.data[y * self.width + x])
     }
     #[inline]
-    pub fn get(&self, x: usize, y: usize) -> &T {
-        &self.data[y * self.width + x]
+    pub fn get_mut(&mut self, x: usize, y: usize) -> Option<&mut T> {
+        (x < self.width && y < self.height).then(|| &mut self.data[y * self.width + x])
     }
+    /// [`get`](Self::get) with signed coordinates, for neighbours that may lie off the grid.
     #[inline]
-    pub fn get_mut(&mut self, x: usize, y: usize) -> &mut T {
-        &mut self.data[y * self.width + x]
-    }
-    /// The cell at integer coordinates, `None` outside the grid.
-    #[inline]
-    pub fn get_checked(&self, x: i64, y: i64) -> Option<&T> {
-        (x >= 0 && y >= 0 && (x as usize) < self.width && (y as usize) < self.height)
-            .then(|| &self.data[y as usize * self.width + x as usize])
+    pub fn get_signed(&self, x: i64, y: i64) -> Option<&T> {
+        let (x, y) = (usize::try_from(x).ok()?, usize::try_from(y).ok()?);
+        self.get(x, y)
     }
     /// The cell nearest to a sub-pixel position, `None` outside the grid.
     #[inline]
     pub fn at(&self, p: crate::Vec2) -> Option<&T> {
-        self.get_checked(p.x.round() as i64, p.y.round() as i64)
+        self.get_signed(p.x.round() as i64, p.y.round() as i64)
     }
     pub fn map<U>(&self, f: impl FnMut(&T) -> U) -> Grid<U> {
         Grid {
@@ -118,10 +144,10 @@ impl Grid<f32> {
         let (x0, y0, fx, fy) = self.corner(x, y)?;
         let x1 = (x0 + 1).min(self.width - 1);
         let y1 = (y0 + 1).min(self.height - 1);
-        let a = *self.get(x0, y0) as f64;
-        let b = *self.get(x1, y0) as f64;
-        let c = *self.get(x0, y1) as f64;
-        let d = *self.get(x1, y1) as f64;
+        let a = self[(x0, y0)] as f64;
+        let b = self[(x1, y0)] as f64;
+        let c = self[(x0, y1)] as f64;
+        let d = self[(x1, y1)] as f64;
         Some(
             (a * (1.0 - fx) * (1.0 - fy) + b * fx * (1.0 - fy) + c * (1.0 - fx) * fy + d * fx * fy)
                 as f32,
@@ -155,10 +181,10 @@ impl RgbImage {
         let x1 = (x0 + 1).min(self.width - 1);
         let y1 = (y0 + 1).min(self.height - 1);
         let (a, b, c, d) = (
-            self.get(x0, y0),
-            self.get(x1, y0),
-            self.get(x0, y1),
-            self.get(x1, y1),
+            &self[(x0, y0)],
+            &self[(x1, y0)],
+            &self[(x0, y1)],
+            &self[(x1, y1)],
         );
         let mut out = [0u8; 3];
         for k in 0..3 {
@@ -229,16 +255,16 @@ impl Mask {
         let (w, h) = (self.width, self.height);
         let mut rows = Mask::new(w, h, false);
         for y in 0..h {
-            let line: Vec<bool> = (0..w).map(|x| *self.get(x, y)).collect();
+            let line: Vec<bool> = (0..w).map(|x| self[(x, y)]).collect();
             for (x, v) in erode_line(&line, r).into_iter().enumerate() {
-                *rows.get_mut(x, y) = v;
+                rows[(x, y)] = v;
             }
         }
         let mut out = Mask::new(w, h, false);
         for x in 0..w {
-            let line: Vec<bool> = (0..h).map(|y| *rows.get(x, y)).collect();
+            let line: Vec<bool> = (0..h).map(|y| rows[(x, y)]).collect();
             for (y, v) in erode_line(&line, r).into_iter().enumerate() {
-                *out.get_mut(x, y) = v;
+                out[(x, y)] = v;
             }
         }
         out
@@ -291,11 +317,11 @@ mod tests {
                     let mut all = true;
                     for dy in -r..=r {
                         for dx in -r..=r {
-                            all &= mask.get_checked(x + dx, y + dy).copied().unwrap_or(false);
+                            all &= mask.get_signed(x + dx, y + dy).copied().unwrap_or(false);
                         }
                     }
                     assert_eq!(
-                        *fast.get(x as usize, y as usize),
+                        fast[(x as usize, y as usize)],
                         all,
                         "size {size} at ({x},{y})"
                     );
@@ -317,7 +343,7 @@ mod tests {
         let g = Grid::from_fn(8, 8, |x, y| (x == 2 && y == 3) as u8 as f32);
         let t = Similarity::new(nalgebra::Vector2::new(3.0, 1.0), 0.0, 1.0);
         let w = g.warp(&t, 8, 8, 0.0, |g, x, y| g.bilinear(x, y));
-        assert_eq!(*w.get(5, 4), 1.0);
-        assert_eq!(*w.get(2, 3), 0.0);
+        assert_eq!(w[(5, 4)], 1.0);
+        assert_eq!(w[(2, 3)], 0.0);
     }
 }

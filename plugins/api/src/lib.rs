@@ -11,6 +11,7 @@
 
 pub mod abi;
 pub mod camera;
+pub mod compare;
 pub mod grid;
 pub mod observation;
 pub mod options;
@@ -22,6 +23,7 @@ pub mod trace;
 pub mod trajectory;
 
 pub use camera::{FaceLine, Intrinsics, Landmarks};
+pub use compare::{CurrentAndTarget, HairView};
 pub use grid::{DepthMap, Grid, Mask, RgbImage};
 pub use nalgebra;
 pub use observation::{GroundTruth, Observation, RootHint, TargetTruth};

@@ -172,6 +172,63 @@ pub fn group<T: Options>() -> Accepts {
     }
 }
 
+/// For `check_together`: option `key` (= `value`) must not exceed option `limit_key`
+/// (= `limit`); the message has the one format of every option check.
+pub fn not_above<T: PartialOrd + fmt::Display>(
+    key: &str,
+    value: T,
+    limit_key: &str,
+    limit: T,
+) -> Result<(), StageError> {
+    match value > limit {
+        true => Err(StageError::option(
+            key,
+            format!("must not exceed {limit_key} ({limit}), got {value}"),
+        )),
+        false => Ok(()),
+    }
+}
+
+/// For `check_together`: option `key` (= `value`) must be at least option `limit_key`
+/// (= `limit`).
+pub fn not_below<T: PartialOrd + fmt::Display>(
+    key: &str,
+    value: T,
+    limit_key: &str,
+    limit: T,
+) -> Result<(), StageError> {
+    match value < limit {
+        true => Err(StageError::option(
+            key,
+            format!("must be at least {limit_key} ({limit}), got {value}"),
+        )),
+        false => Ok(()),
+    }
+}
+
+/// A box given by two corners, `min` (option `min_key`) below `max` on every axis: why not.
+pub fn ordered_corners(
+    min_key: &str,
+    min: &[f64; 3],
+    max_key: &str,
+    max: &[f64; 3],
+) -> Result<(), String> {
+    for i in 0..3 {
+        if !(min[i].is_finite() && max[i].is_finite()) {
+            return Err(format!("`{min_key}` and `{max_key}` must be finite"));
+        }
+        if min[i] >= max[i] {
+            return Err(format!(
+                "`{max_key}` must exceed `{min_key}` on every axis; axis {} has {} ≤ {}",
+                ["x", "y", "z"][i],
+                max[i],
+                min[i]
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Longest name accepted where a name becomes one file or folder name: well inside the file
 /// system's 255-byte limit on one path component, with room for what is added to it.
 pub const MAX_NAME_LEN: usize = 100;

@@ -269,15 +269,15 @@ mod tests {
         assert!(!smooth.directed);
         for y in 5..25 {
             for x in 5..25 {
-                let a = *smooth.angle.get(x, y);
+                let a = smooth.angle[(x, y)];
                 assert!(angular_distance(a, 0.0, false) < 0.06, "({x}, {y}): {a}");
-                let c = *smooth.confidence.get(x, y);
+                let c = smooth.confidence[(x, y)];
                 // agreeing neighbours keep a high confidence, diluted by the weak third
                 assert!(c > 0.5 && c <= 1.0, "({x}, {y}): {c}");
             }
         }
         // off the mask: nothing, as for any extractor
-        assert_eq!(*smooth.confidence.get(35, 10), 0.0);
+        assert_eq!(smooth.confidence[(35, 10)], 0.0);
         // no smoothing: unchanged
         assert_eq!(field.smoothed(&mask, 0.0), field);
         // a directed field averages directions, not orientations: opposite halves cancel
@@ -289,13 +289,9 @@ mod tests {
         let all: Mask = Grid::new(w, h, true);
         let d = directed.smoothed(&all, 2.0);
         assert!(d.directed);
-        assert!(angular_distance(*d.angle.get(5, 15), 0.0, true) < 1e-4);
-        assert!(angular_distance(*d.angle.get(35, 15), PI, true) < 1e-4);
-        assert!(
-            *d.confidence.get(20, 15) < 0.3,
-            "{}",
-            d.confidence.get(20, 15)
-        );
+        assert!(angular_distance(d.angle[(5, 15)], 0.0, true) < 1e-4);
+        assert!(angular_distance(d.angle[(35, 15)], PI, true) < 1e-4);
+        assert!(d.confidence[(20, 15)] < 0.3, "{}", d.confidence[(20, 15)]);
     }
 
     #[test]

@@ -3,10 +3,11 @@
 //! Built-in plugins and dynamically loaded ones register the same [`Plugin`] value with the
 //! runner's registry and are driven through the same traits.
 
+use crate::compare::CurrentAndTarget;
 use crate::grid::{Mask, RgbImage};
-use crate::observation::{Observation, RootHint};
+use crate::observation::Observation;
 use crate::options::{OptionDoc, Options, StageError};
-use crate::orientation::{DifferenceMap, OrientationField};
+use crate::orientation::OrientationField;
 use crate::strand::Strand;
 use crate::trace::TraceParams;
 use crate::trajectory::Trajectory;
@@ -176,19 +177,15 @@ pub struct CurrentStrand {
 /// Everything a strand selector sees in one iteration.
 #[derive(Clone, Copy, Debug)]
 pub struct SelectionInput<'a> {
-    /// The current field strands are traced on (averaged when `[planning] trace_smoothing`
-    /// is set; the difference map is always the perceived one).
-    pub current: &'a OrientationField,
-    pub current_mask: &'a Mask,
-    /// The aligned target's field (as `current`, the one strands are traced on) and mask, in
-    /// the current frame.
-    pub target: &'a OrientationField,
-    pub target_mask: &'a Mask,
-    pub difference: &'a DifferenceMap,
+    /// The current hair and the aligned target. Their fields are those strands are traced on
+    /// (averaged when `[planning] trace_smoothing` is set; the difference map is always the
+    /// perceived one); target strands are traced with `hair.target.root_hint`.
+    pub hair: CurrentAndTarget<'a>,
+    /// The pixels of the significant-difference regions (those the candidates were traced
+    /// through), in the current frame.
+    pub regions: &'a Mask,
     /// Current strands near differences, most significant region first.
     pub candidates: &'a [CurrentStrand],
-    /// Where the aligned target's strands have their roots (target strands are traced with it).
-    pub root_hint: &'a RootHint,
     /// How many target paths are wanted, best first: `strokes_per_iteration`, or, when one of
     /// those could not be combed, that plus the spares the planner then tries in order. The
     /// answer to a larger count must begin with the answer to a smaller one (the planner asks

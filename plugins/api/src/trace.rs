@@ -10,7 +10,7 @@
 
 use crate::grid::Mask;
 use crate::observation::RootHint;
-use crate::options::{within, StageError};
+use crate::options::within;
 use crate::orientation::OrientationField;
 use crate::strand::Strand;
 use crate::Vec2;
@@ -32,13 +32,7 @@ crate::options! {
         spacing_px: f64 = 2.0, within(0.1, 100.0);
     }
     check_together = |p: &TraceParams| {
-        if p.min_length_px > p.max_length_px {
-            return Err(StageError::option(
-                "min_length_px",
-                format!("must not exceed max_length_px ({}), got {}", p.max_length_px, p.min_length_px),
-            ));
-        }
-        Ok(())
+        crate::options::not_above("min_length_px", p.min_length_px, "max_length_px", p.max_length_px)
     };
 }
 
@@ -237,8 +231,8 @@ impl OrientationField {
             if weight <= 0.0 {
                 continue;
             }
-            let c = *self.confidence.get(cx, cy) as f64;
-            let a = *self.angle.get(cx, cy) as f64 * factor;
+            let c = self.confidence[(cx, cy)] as f64;
+            let a = self.angle[(cx, cy)] as f64 * factor;
             if !(c.is_finite() && a.is_finite()) {
                 continue;
             }
@@ -352,6 +346,7 @@ fn finish(points: Vec<Vec2>, params: &TraceParams) -> Option<Strand> {
 mod tests {
     use super::*;
     use crate::grid::Grid;
+    use crate::StageError;
     use std::f32::consts::PI;
 
     fn field(

@@ -3,7 +3,7 @@
 //! CSV (`<file_stem>.csv`, one row per waypoint, appended) in the trial's output folder.
 //! For real images with no robot attached.
 
-use hairloop_api::options::{within, FILE_NAME};
+use hairloop_api::options::{ordered_corners, within, FILE_NAME};
 use hairloop_api::{
     Arm, Execution, Factory, Phase, Plugin, PluginInfo, StageContext, StageError, StageKind,
     Trajectory, Waypoint,
@@ -28,19 +28,8 @@ hairloop_api::options! {
         workspace_max_m: [f64; 3] = [0.28145, 0.28145, 0.41267], within(-10.0, 10.0);
     }
     check_together = |o: &DryRunOptions| {
-        for i in 0..3 {
-            let (lo, hi) = (o.workspace_min_m[i], o.workspace_max_m[i]);
-            if lo >= hi {
-                return Err(StageError::option(
-                    "workspace_max_m",
-                    format!(
-                        "must exceed workspace_min_m on every axis; axis {} has [{lo}, {hi}]",
-                        ["x", "y", "z"][i]
-                    ),
-                ));
-            }
-        }
-        Ok(())
+        ordered_corners("workspace_min_m", &o.workspace_min_m, "workspace_max_m", &o.workspace_max_m)
+            .map_err(|m| StageError::option("workspace_max_m", m))
     };
 }
 

@@ -38,10 +38,11 @@ impl StrandSelector for LargestFirst {
             let Some(root) = c.strand.root() else {
                 continue;
             };
+            let target = &input.hair.target;
             let Some(path) =
-                input
-                    .target
-                    .trace_tipward(root, input.target_mask, input.trace, input.root_hint)
+                target
+                    .field
+                    .trace_tipward(root, target.mask, input.trace, target.root_hint)
             else {
                 continue;
             };

@@ -214,7 +214,7 @@ impl GaborBank {
             let sy = reflect101(y0 as i64 - r as i64 + wy as i64, h);
             for wx in 0..bw + 2 * r {
                 let sx = reflect101(x0 as i64 - r as i64 + wx as i64, w);
-                data[wy * fw + wx].re = *gray.get(sx, sy);
+                data[wy * fw + wx].re = gray[(sx, sy)];
             }
         }
         let mut work = Work::default();
@@ -381,11 +381,11 @@ impl GaborBank {
         for y in 0..bh {
             for x in 0..bw {
                 let (gx, gy) = (x0 + x, y0 + y);
-                if *mask.get(gx, gy) {
+                if mask[(gx, gy)] {
                     let r = results[y * bw + x];
-                    *out.bin.get_mut(gx, gy) = r.bin;
-                    *out.coherence.get_mut(gx, gy) = r.coherence;
-                    *out.contrast.get_mut(gx, gy) = r.contrast;
+                    out.bin[(gx, gy)] = r.bin;
+                    out.coherence[(gx, gy)] = r.coherence;
+                    out.contrast[(gx, gy)] = r.contrast;
                 }
             }
         }

@@ -11,7 +11,7 @@ pub fn argmax_bins(gray: &Grid<f32>, mask: &Mask, params: &BankParams) -> Grid<u
     let (w, h) = (gray.width(), gray.height());
     let r = (params.kernel_size / 2) as i64;
     Grid::from_fn(w, h, |x, y| {
-        if !*mask.get(x, y) {
+        if !mask[(x, y)] {
             return 0;
         }
         let mut best = (f64::NEG_INFINITY, 0u16);
@@ -22,7 +22,7 @@ pub fn argmax_bins(gray: &Grid<f32>, mask: &Mask, params: &BankParams) -> Grid<u
                 for dx in -r..=r {
                     let sx = reflect101(x as i64 + dx, w);
                     let t = ((dy + r) as usize) * k.size + (dx + r) as usize;
-                    sum += k.values[t] * *gray.get(sx, sy) as f64;
+                    sum += k.values[t] * gray[(sx, sy)] as f64;
                 }
             }
             let sum = f64::abs(sum);

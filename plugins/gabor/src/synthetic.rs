@@ -60,8 +60,8 @@ pub fn synthetic_hair(width: usize, height: usize, seed: u64) -> SyntheticHair {
         }
     }
     let rgb = Grid::from_fn(width, height, |x, y| {
-        if *mask.get(x, y) {
-            let s = *shine.get(x, y);
+        if mask[(x, y)] {
+            let s = shine[(x, y)];
             [
                 (45.0 + 150.0 * s) as u8,
                 (30.0 + 110.0 * s) as u8,
@@ -84,7 +84,7 @@ fn splat(img: &mut Grid<f32>, x: f64, y: f64, brightness: f32) {
             }
             let d2 = (xx as f64 - x).powi(2) + (yy as f64 - y).powi(2);
             let v = brightness * (-d2 / (2.0 * 0.25)).exp() as f32;
-            let cell = img.get_mut(xx as usize, yy as usize);
+            let cell = &mut img[(xx as usize, yy as usize)];
             *cell = cell.max(v);
         }
     }

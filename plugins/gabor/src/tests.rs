@@ -71,13 +71,13 @@ fn stripes_give_their_orientation_on_and_between_lines() {
                     continue;
                 }
                 checked += 1;
-                let a = *field.angle.get(x, y);
+                let a = field.angle[(x, y)];
                 let err = angular_distance(a, phi as f32, false);
                 assert!(
                     err <= (5.0f32 + 1e-3).to_radians(),
                     "{deg}° at ({x},{y}): {a}"
                 );
-                assert!(*field.confidence.get(x, y) > 0.2, "{deg}° at ({x},{y})");
+                assert!(field.confidence[(x, y)] > 0.2, "{deg}° at ({x},{y})");
             }
         }
         assert!(checked > 44 * 44 / 3);
@@ -181,7 +181,7 @@ fn bad_input_and_options_are_errors() {
         Err(StageError::Input(_))
     ));
     let mut gray = Grid::new(10, 10, 0.0f32);
-    *gray.get_mut(3, 3) = f32::NAN;
+    gray[(3, 3)] = f32::NAN;
     let bank = GaborBank::new(GaborOptions::default()).unwrap();
     assert!(bank.field_of_gray(&gray, &Mask::new(10, 10, true)).is_err());
 

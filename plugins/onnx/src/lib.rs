@@ -239,7 +239,7 @@ impl OnnxExtractor {
         let (sx, sy) = (mw as f64 / w as f64, mh as f64 / h as f64);
         for y in 0..h {
             for x in 0..w {
-                if !*mask.get(x, y) {
+                if !mask[(x, y)] {
                     continue;
                 }
                 // pixel-centre mapping between the two grids
@@ -249,8 +249,8 @@ impl OnnxExtractor {
                     dx.bilinear(u, v).unwrap_or(0.0),
                     dy.bilinear(u, v).unwrap_or(0.0),
                 );
-                *field.angle.get_mut(x, y) = wrap(vy.atan2(vx), 2.0 * PI);
-                *field.confidence.get_mut(x, y) = (vx * vx + vy * vy).sqrt().min(1.0);
+                field.angle[(x, y)] = wrap(vy.atan2(vx), 2.0 * PI);
+                field.confidence[(x, y)] = (vx * vx + vy * vy).sqrt().min(1.0);
             }
         }
         Ok(field)
@@ -259,19 +259,23 @@ impl OnnxExtractor {
     /// 1×3×mh×mw tensor: RGB/255 × mask, normalised, resized with pixel-centre bilinear.
     fn input_tensor(&self, rgb: &RgbImage, mask: &Mask, mw: usize, mh: usize) -> Tensor {
         let (w, h) = (rgb.width(), rgb.height());
-        let masked = Grid::from_fn(w, h, |x, y| {
-            if *mask.get(x, y) {
-                *rgb.get(x, y)
-            } else {
-                [0, 0, 0]
-            }
-        });
+        let masked = Grid::from_fn(
+            w,
+            h,
+            |x, y| {
+                if mask[(x, y)] {
+                    rgb[(x, y)]
+                } else {
+                    [0, 0, 0]
+                }
+            },
+        );
         let (sx, sy) = (w as f64 / mw as f64, h as f64 / mh as f64);
         let mut data = vec![0.0f32; 3 * mw * mh];
         for y in 0..mh {
             for x in 0..mw {
                 let p = if (mw, mh) == (w, h) {
-                    *masked.get(x, y)
+                    masked[(x, y)]
                 } else {
                     let u = ((x as f64 + 0.5) * sx - 0.5).clamp(0.0, (w - 1) as f64);
                     let v = ((y as f64 + 0.5) * sy - 0.5).clamp(0.0, (h - 1) as f64);

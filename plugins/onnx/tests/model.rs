@@ -38,7 +38,7 @@ fn tiny_model_reads_strand_direction_pointing_down() {
         assert!(field.directed);
         for y in 12..36 {
             for x in 12..36 {
-                let a = *field.angle.get(x, y);
+                let a = field.angle[(x, y)];
                 // directed: the model points down the image, i.e. at phi itself (0 < phi < π)
                 let err = angular_distance(a, phi, true);
                 assert!(
@@ -46,7 +46,7 @@ fn tiny_model_reads_strand_direction_pointing_down() {
                     "{deg}° at ({x},{y}): {}",
                     a.to_degrees()
                 );
-                assert!(*field.confidence.get(x, y) > 0.5);
+                assert!(field.confidence[(x, y)] > 0.5);
             }
         }
     }
@@ -66,12 +66,12 @@ fn mask_zeroes_the_field_and_resizing_works() {
     let mask = Mask::from_fn(64, 64, |x, _| x < 40);
     let phi = 70f32.to_radians();
     let field = m.field(&stripes(64, phi), &mask).unwrap();
-    assert_eq!(*field.confidence.get(50, 30), 0.0);
-    let err = angular_distance(*field.angle.get(20, 30), phi, true);
+    assert_eq!(field.confidence[(50, 30)], 0.0);
+    let err = angular_distance(field.angle[(20, 30)], phi, true);
     assert!(
         err < 10f32.to_radians(),
         "{}",
-        field.angle.get(20, 30).to_degrees()
+        field.angle[(20, 30)].to_degrees()
     );
 }
 
@@ -88,7 +88,7 @@ fn decoding_convention_is_configurable() {
         &model_dir(),
     )
     .unwrap();
-    let a = *up.field(&img, &mask).unwrap().angle.get(20, 20);
+    let a = up.field(&img, &mask).unwrap().angle[(20, 20)];
     // y flipped: (cos φ, −sin φ)
     assert!(
         angular_distance(a, 2.0 * PI - phi, true) < 6f32.to_radians(),
@@ -103,7 +103,7 @@ fn decoding_convention_is_configurable() {
         &model_dir(),
     )
     .unwrap();
-    let a = *swapped.field(&img, &mask).unwrap().angle.get(20, 20);
+    let a = swapped.field(&img, &mask).unwrap().angle[(20, 20)];
     // channels swapped: (sin φ, cos φ) = direction π/2 − φ
     assert!(
         angular_distance(a, PI / 2.0 - phi, true) < 6f32.to_radians(),

@@ -50,7 +50,8 @@ impl RandomSelector {
 
 impl StrandSelector for RandomSelector {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
-        let mask = input.target_mask;
+        let target = &input.hair.target;
+        let mask = target.mask;
         let hair: Vec<usize> = (0..mask.len()).filter(|&i| mask.data()[i]).collect();
         if hair.is_empty() {
             return Err(StageError::input(
@@ -68,7 +69,9 @@ impl StrandSelector for RandomSelector {
                     (i % w) as f64 + rng.gen_range(-0.49..0.49),
                     (i / w) as f64 + rng.gen_range(-0.49..0.49),
                 );
-                let Some(strand) = input.target.trace(seed, mask, input.trace, input.root_hint)
+                let Some(strand) = target
+                    .field
+                    .trace(seed, mask, input.trace, target.root_hint)
                 else {
                     continue;
                 };
@@ -92,8 +95,8 @@ impl StrandSelector for RandomSelector {
 mod tests {
     use super::*;
     use hairloop_api::{
-        CurrentStrand, DifferenceMap, Grid, Mask, MismatchRule, OrientationField, RootHint, Strand,
-        TraceParams,
+        CurrentAndTarget, CurrentStrand, DifferenceMap, Grid, HairView, Mask, MismatchRule,
+        OrientationField, RootHint, Strand, TraceParams,
     };
 
     const W: usize = 120;
@@ -117,13 +120,13 @@ mod tests {
         }];
         let trace = TraceParams::default();
         let input = SelectionInput {
-            current: &current,
-            current_mask: &full,
-            target: &target,
-            target_mask: mask,
-            difference: &difference,
+            hair: CurrentAndTarget {
+                current: HairView::new(&current, &full, &RootHint::Up),
+                target: HairView::new(&target, mask, &RootHint::Up),
+                difference: &difference,
+            },
+            regions: &full,
             candidates: &candidates,
-            root_hint: &RootHint::Up,
             count,
             seed,
             trace: &trace,

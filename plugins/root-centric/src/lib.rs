@@ -141,15 +141,15 @@ impl RootCentric {
                 let r = radius * rng.gen::<f64>().sqrt();
                 let a = std::f64::consts::TAU * rng.gen::<f64>();
                 let seed = p_root + Vec2::new(a.cos(), a.sin()) * r;
-                if !matches!(input.target_mask.at(seed), Some(true)) {
+                let target = &input.hair.target;
+                if !matches!(target.mask.at(seed), Some(true)) {
                     continue;
                 }
-                if let Some(s) = input.target.trace_tipward(
-                    seed,
-                    input.target_mask,
-                    input.trace,
-                    input.root_hint,
-                ) {
+                if let Some(s) =
+                    target
+                        .field
+                        .trace_tipward(seed, target.mask, input.trace, target.root_hint)
+                {
                     strands.push(s);
                 }
             }
@@ -278,7 +278,7 @@ fn coverage(s: &Selection, input: &SelectionInput<'_>) -> f64 {
     s.path
         .points
         .iter()
-        .filter_map(|p| input.difference.values.at(p + shift))
+        .filter_map(|p| input.hair.difference.values.at(p + shift))
         .filter(|v| v.is_finite())
         .map(|&v| v as f64)
         .sum()
@@ -288,7 +288,8 @@ fn coverage(s: &Selection, input: &SelectionInput<'_>) -> f64 {
 mod tests {
     use super::*;
     use hairloop_api::{
-        DifferenceMap, Grid, Mask, MismatchRule, OrientationField, RootHint, TraceParams,
+        CurrentAndTarget, DifferenceMap, Grid, HairView, Mask, MismatchRule, OrientationField,
+        RootHint, TraceParams,
     };
     use std::f32::consts::PI;
 
@@ -328,13 +329,13 @@ mod tests {
             .collect();
         let trace = TraceParams::default();
         let input = SelectionInput {
-            current: &current,
-            current_mask: &mask,
-            target,
-            target_mask: &mask,
-            difference: &difference,
+            hair: CurrentAndTarget {
+                current: HairView::new(&current, &mask, &RootHint::Up),
+                target: HairView::new(target, &mask, &RootHint::Up),
+                difference: &difference,
+            },
+            regions: &mask,
             candidates: &candidates,
-            root_hint: &RootHint::Up,
             count,
             seed,
             trace: &trace,
@@ -456,13 +457,13 @@ mod tests {
         let candidates = vec![candidate(right, 0), candidate(left, 0)];
         let trace = TraceParams::default();
         let input = SelectionInput {
-            current: &current,
-            current_mask: &mask,
-            target: &target,
-            target_mask: &mask,
-            difference: &difference,
+            hair: CurrentAndTarget {
+                current: HairView::new(&current, &mask, &RootHint::Up),
+                target: HairView::new(&target, &mask, &RootHint::Up),
+                difference: &difference,
+            },
+            regions: &mask,
             candidates: &candidates,
-            root_hint: &RootHint::Up,
             count: 1,
             seed: 4,
             trace: &trace,
@@ -490,13 +491,13 @@ mod tests {
         let candidates = vec![candidate(Vec2::new(150.0, 100.0), 0)];
         let trace = TraceParams::default();
         let input = SelectionInput {
-            current: &current,
-            current_mask: &full,
-            target: &target,
-            target_mask: &mask_left,
-            difference: &difference,
+            hair: CurrentAndTarget {
+                current: HairView::new(&current, &full, &RootHint::Up),
+                target: HairView::new(&target, &mask_left, &RootHint::Up),
+                difference: &difference,
+            },
+            regions: &full,
             candidates: &candidates,
-            root_hint: &RootHint::Up,
             count: 1,
             seed: 0,
             trace: &trace,

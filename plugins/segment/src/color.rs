@@ -2,7 +2,7 @@
 //! refined with GrabCut.
 
 use crate::morphology::{close, keep_largest_component, open};
-use hairloop_api::options::within;
+use hairloop_api::options::{not_above, within};
 use hairloop_api::{Mask, Observation, RgbImage, Segmenter, StageError};
 
 hairloop_api::options! {
@@ -34,24 +34,8 @@ hairloop_api::options! {
 
 impl ColorOptions {
     fn check_together_rules(&self) -> Result<(), StageError> {
-        if self.sat_min > self.sat_max {
-            return Err(StageError::option(
-                "sat_min",
-                format!(
-                    "must not exceed sat_max ({}), got {}",
-                    self.sat_max, self.sat_min
-                ),
-            ));
-        }
-        if self.val_min > self.val_max {
-            return Err(StageError::option(
-                "val_min",
-                format!(
-                    "must not exceed val_max ({}), got {}",
-                    self.val_max, self.val_min
-                ),
-            ));
-        }
+        not_above("sat_min", self.sat_min, "sat_max", self.sat_max)?;
+        not_above("val_min", self.val_min, "val_max", self.val_max)?;
         if self.grabcut_iterations > 0 && !cfg!(feature = "grabcut") {
             return Err(StageError::option(
                 "grabcut_iterations",
@@ -152,7 +136,7 @@ mod tests {
         });
         let rgb = Grid::from_fn(64, 64, |x, y| {
             let (dx, dy) = (x as f64 - 32.0, y as f64 - 34.0);
-            if *truth.get(x, y) {
+            if truth[(x, y)] {
                 // strands: alternating darker and lighter brown
                 if x % 3 == 0 {
                     [40, 25, 15]
@@ -194,8 +178,8 @@ mod tests {
         // no background speck survives
         for y in 0..64 {
             for x in 0..64 {
-                if (x * 7 + y * 13) % 97 == 0 && !*truth.get(x, y) {
-                    assert!(!*mask.get(x, y), "speck at ({x},{y})");
+                if (x * 7 + y * 13) % 97 == 0 && !truth[(x, y)] {
+                    assert!(!mask[(x, y)], "speck at ({x},{y})");
                 }
             }
         }

@@ -134,7 +134,7 @@ mod tests {
             .segment(&observation(Some(mask.clone())))
             .unwrap();
         for x in 1..6 {
-            assert!(*got.get(x, 3), "gap at x = {x} not filled");
+            assert!(got[(x, 3)], "gap at x = {x} not filled");
         }
         let bad: toml::Table = toml::from_str("close = 4").unwrap();
         match (plugins()[0].validate)(&bad) {

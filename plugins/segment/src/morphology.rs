@@ -13,10 +13,10 @@ pub fn dilate(mask: &Mask, size: usize) -> Mask {
     let (w, h) = (mask.width(), mask.height());
     let padded = Mask::from_fn(w + 2 * r, h + 2 * r, |x, y| {
         let inside = x >= r && y >= r && x < w + r && y < h + r;
-        !(inside && *mask.get(x - r, y - r))
+        !(inside && mask[(x - r, y - r)])
     });
     let eroded = padded.erode(size);
-    Mask::from_fn(w, h, |x, y| !*eroded.get(x + r, y + r))
+    Mask::from_fn(w, h, |x, y| !eroded[(x + r, y + r)])
 }
 
 /// Opening (erosion then dilation): removes specks smaller than the square.
@@ -40,10 +40,10 @@ pub fn close(mask: &Mask, size: usize) -> Mask {
     let padded = Mask::from_fn(w + 2 * r, h + 2 * r, |x, y| {
         let sx = x.saturating_sub(r).min(w - 1);
         let sy = y.saturating_sub(r).min(h - 1);
-        *grown.get(sx, sy)
+        grown[(sx, sy)]
     });
     let eroded = padded.erode(size);
-    Mask::from_fn(w, h, |x, y| *eroded.get(x + r, y + r))
+    Mask::from_fn(w, h, |x, y| eroded[(x + r, y + r)])
 }
 
 /// Only the largest 8-connected region of `mask` (ties: the one met first in row order).
@@ -97,7 +97,7 @@ mod tests {
         Mask::from_fn(mask.width(), mask.height(), |x, y| {
             (-r..=r).any(|dy| {
                 (-r..=r).any(|dx| {
-                    mask.get_checked(x as i64 + dx, y as i64 + dy)
+                    mask.get_signed(x as i64 + dx, y as i64 + dy)
                         .copied()
                         .unwrap_or(false)
                 })
@@ -124,14 +124,14 @@ mod tests {
     #[test]
     fn opening_removes_specks_and_closing_fills_gaps() {
         let mut mask = Mask::from_fn(30, 30, |x, y| (5..25).contains(&x) && (5..25).contains(&y));
-        *mask.get_mut(1, 1) = true; // a speck
-        *mask.get_mut(15, 15) = false; // a hole
+        mask[(1, 1)] = true; // a speck
+        mask[(15, 15)] = false; // a hole
         let opened = open(&mask, 3);
-        assert!(!*opened.get(1, 1));
-        assert!(*opened.get(10, 10));
+        assert!(!opened[(1, 1)]);
+        assert!(opened[(10, 10)]);
         let closed = close(&mask, 3);
-        assert!(*closed.get(15, 15));
-        assert!(!*closed.get(27, 27));
+        assert!(closed[(15, 15)]);
+        assert!(!closed[(27, 27)]);
         // a block touching the frame edge survives closing
         let edge = Mask::from_fn(10, 10, |x, _| x < 4);
         assert_eq!(close(&edge, 5), edge);
@@ -141,8 +141,8 @@ mod tests {
     fn largest_component_is_kept() {
         let mask = Mask::from_fn(20, 10, |x, y| (x < 3 && y < 3) || (x > 8 && y > 2));
         let kept = keep_largest_component(&mask);
-        assert!(!*kept.get(0, 0));
-        assert!(*kept.get(15, 5));
+        assert!(!kept[(0, 0)]);
+        assert!(kept[(15, 5)]);
         assert_eq!(kept.count(), 11 * 7);
     }
 }

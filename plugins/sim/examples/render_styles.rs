@@ -24,7 +24,7 @@ fn half(img: &RgbImage) -> RgbImage {
     RgbImage::from_fn(img.width() / 2, img.height() / 2, |x, y| {
         let mut acc = [0u32; 3];
         for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-            let p = img.get(2 * x + dx, 2 * y + dy);
+            let p = &img[(2 * x + dx, 2 * y + dy)];
             for k in 0..3 {
                 acc[k] += p[k] as u32;
             }
@@ -68,7 +68,7 @@ fn main() {
     ];
     let (pw, ph) = (panels[0].width(), panels[0].height());
     let sheet = RgbImage::from_fn(pw * 3, ph * 2, |x, y| {
-        *panels[(y / ph) * 3 + x / pw].get(x % pw, y % ph)
+        panels[(y / ph) * 3 + x / pw][(x % pw, y % ph)]
     });
     let file = std::fs::File::create(dir.join("styles.png")).expect("create styles.png");
     let mut enc = png::Encoder::new(

@@ -1,8 +1,8 @@
 //! Options of world `sim` (declared once: defaults, ranges and docs) and of arm `sim`.
 
 use crate::style::Style;
-use hairloop_api::options::{group, within, Accepts};
-use hairloop_api::{NoOptions, StageError};
+use hairloop_api::options::{group, not_above, not_below, within, Accepts};
+use hairloop_api::NoOptions;
 
 hairloop_api::options! {
     /// All options of world `sim`. Nested tables (`hair`, `physics`, `comb`, `noise`, `view`,
@@ -56,13 +56,7 @@ hairloop_api::options! {
         color_variation: f64 = 0.25, within(0.0, 0.9);
     }
     check_together = |h: &HairOptions| {
-        if h.length_max < h.length_min {
-            return Err(StageError::option(
-                "length_max",
-                format!("must be at least length_min ({}), got {}", h.length_min, h.length_max),
-            ));
-        }
-        Ok(())
+        not_below("length_max", h.length_max, "length_min", h.length_min)
     };
 }
 
@@ -108,15 +102,7 @@ hairloop_api::options! {
         /// largest comb motion per physics substep, metres
         substep: f64 = 0.001, within(0.0002, 0.01);
     }
-    check_together = |c: &CombOptions| {
-        if c.spacing > c.width {
-            return Err(StageError::option(
-                "spacing",
-                format!("must not exceed width ({}), got {}", c.width, c.spacing),
-            ));
-        }
-        Ok(())
-    };
+    check_together = |c: &CombOptions| not_above("spacing", c.spacing, "width", c.width);
 }
 
 hairloop_api::options! {
@@ -214,7 +200,7 @@ pub type ArmOptions = NoOptions;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hairloop_api::Options;
+    use hairloop_api::{Options, StageError};
 
     fn table(s: &str) -> toml::Table {
         toml::from_str(s).unwrap()

@@ -180,7 +180,7 @@ fn capture_fills_every_field_consistently() {
     assert!(hair > 10_000, "hair pixels {hair}");
     assert!(gt.orientation.directed);
     // depth: hair at 0.33..0.46 m, background 0
-    assert_eq!(*obs.depth.get(0, 0), 0.0);
+    assert_eq!(obs.depth[(0, 0)], 0.0);
     for (i, &m) in gt.hair_mask.data().iter().enumerate() {
         if m {
             let z = obs.depth.data()[i];
@@ -212,7 +212,7 @@ fn capture_fills_every_field_consistently() {
     assert!((p(L::NOSE_TIP).x - k.cx).abs() < 5.0);
     // the eyes are dark-and-light features where the landmark says
     let eye = p(L::LEFT_EYE);
-    let c = obs.rgb.get(eye.x.round() as usize, eye.y.round() as usize);
+    let c = obs.rgb[(eye.x.round() as usize, eye.y.round() as usize)];
     assert!(c.iter().all(|&v| v < 90), "pupil colour {c:?}");
     // root hint: arc length grows from the root
     match &obs.root_hint {

@@ -4,8 +4,8 @@
 use crate::scoring::{check_scored, scored_region};
 use crate::PerceptionConfig;
 use hairloop_api::{
-    Aligner, DifferenceMap, Mask, Observation, OrientationExtractor, OrientationField, RgbImage,
-    RootHint, Segmenter, Similarity, StageError,
+    Aligner, CurrentAndTarget, DifferenceMap, HairView, Mask, Observation, OrientationExtractor,
+    OrientationField, RgbImage, RootHint, Segmenter, Similarity, StageError,
 };
 
 /// The three swappable perception stages of one method.
@@ -32,6 +32,22 @@ pub struct Perceived {
     pub target_root_hint: RootHint,
     pub difference: DifferenceMap,
     pub alignment: Similarity,
+}
+
+impl Perceived {
+    /// The current hair, with the root hint of the world it was captured from, and the
+    /// aligned target, as planning and strand selection see them.
+    pub fn hair<'a>(&'a self, current_root_hint: &'a RootHint) -> CurrentAndTarget<'a> {
+        CurrentAndTarget {
+            current: HairView::new(&self.current_field, &self.current_mask, current_root_hint),
+            target: HairView::new(
+                &self.target_field,
+                &self.target_mask,
+                &self.target_root_hint,
+            ),
+            difference: &self.difference,
+        }
+    }
 }
 
 /// The target and the work on it that does not change while the face stays put.
@@ -218,12 +234,9 @@ mod tests {
         let RootHint::Map(moved) = aligned_root_hint(&RootHint::Map(map), &shift, 8, 8) else {
             panic!("a map stays a map");
         };
-        assert_eq!(*moved.get(5, 4), 5.0);
-        assert_eq!(*moved.get(4, 3), 1.0);
-        assert!(
-            moved.get(0, 0).is_nan(),
-            "outside the target image: unknown"
-        );
+        assert_eq!(moved[(5, 4)], 5.0);
+        assert_eq!(moved[(4, 3)], 1.0);
+        assert!(moved[(0, 0)].is_nan(), "outside the target image: unknown");
         assert!(moved
             .data()
             .iter()
@@ -312,12 +325,12 @@ mod tests {
         };
         let seen = perceive(&obs, &mut target, &mut stages, &cfg).unwrap();
         // eroded by 4 px: current rows 104..196, target rows 104..190 with hair to row 194
-        let scored_rows: Vec<usize> = (0..h).filter(|&y| *seen.scored_mask.get(150, y)).collect();
+        let scored_rows: Vec<usize> = (0..h).filter(|&y| seen.scored_mask[(150, y)]).collect();
         let expected: Vec<usize> = (104..190).chain(194..196).collect();
         assert_eq!(scored_rows, expected);
         for y in 190..194 {
-            assert!(*seen.current_mask.get(150, y), "row {y} is current hair");
-            assert!(seen.difference.values.get(150, y).is_nan(), "row {y}");
+            assert!(seen.current_mask[(150, y)], "row {y} is current hair");
+            assert!(seen.difference.values[(150, y)].is_nan(), "row {y}");
         }
         // only the two rows past the target's hair count as missing target hair
         let columns = 92;

@@ -15,8 +15,8 @@ pub use overlay::draw_overlay;
 pub use regions::{significant_regions, Region};
 
 use hairloop_api::{
-    derive_seed, CurrentStrand, DifferenceMap, Landmarks, Mask, OrientationField, RootHint,
-    Selection, SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin, Vec2,
+    derive_seed, CurrentAndTarget, CurrentStrand, HairView, Landmarks, Mask, Selection,
+    SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -24,19 +24,10 @@ use rand_chacha::ChaCha8Rng;
 /// What one planning step works on, all in the current camera frame.
 #[derive(Clone, Copy, Debug)]
 pub struct PlanInput<'a> {
-    pub current: &'a OrientationField,
-    /// The current hair mask strands are traced within (and the comb's lead-in kept on):
-    /// the eroded mask M' of the paper, or the mask before erosion for longer strands whose
-    /// roots lie nearer the scalp.
-    pub current_mask: &'a Mask,
-    /// The aligned target's field and hair mask (eroded or not, as for `current_mask`).
-    pub target: &'a OrientationField,
-    pub target_mask: &'a Mask,
-    pub difference: &'a DifferenceMap,
-    /// Where the current strands have their roots.
-    pub root_hint: &'a RootHint,
-    /// Where the aligned target's strands have their roots (what the selector traces with).
-    pub target_root_hint: &'a RootHint,
+    /// The current hair and the aligned target. Strands are traced within the masks (and the
+    /// comb's lead-in kept on them): the eroded masks M' of the paper, or the masks before
+    /// erosion for longer strands whose roots lie nearer the scalp.
+    pub hair: CurrentAndTarget<'a>,
     /// This iteration's seed.
     pub seed: u64,
 }
@@ -87,8 +78,9 @@ pub fn plan_avoiding(
 ) -> Result<Plan, StageError> {
     hairloop_api::Options::validate(cfg)?;
     check_sizes(input, keep_out)?;
+    let hair = &input.hair;
     let regions = significant_regions(
-        input.difference,
+        hair.difference,
         cfg.threshold,
         cfg.min_region_area,
         cfg.max_regions,
@@ -99,32 +91,27 @@ pub fn plan_avoiding(
     // a noisy per-pixel field ends traces within a few steps (low confidence, sharp turns);
     // averaged fields let strands run to their roots
     let smoothed = (cfg.trace_smoothing > 0.0).then(|| {
-        (
-            input
-                .current
-                .smoothed(input.current_mask, cfg.trace_smoothing),
-            input
-                .target
-                .smoothed(input.target_mask, cfg.trace_smoothing),
-        )
+        let smooth = |side: &HairView<'_>| side.field.smoothed(side.mask, cfg.trace_smoothing);
+        (smooth(&hair.current), smooth(&hair.target))
     });
-    let (current, target) = match &smoothed {
-        Some((c, t)) => (c, t),
-        None => (input.current, input.target),
+    let traced = match &smoothed {
+        Some((current, target)) => hair.with_fields(current, target),
+        None => *hair,
     };
-    let candidates = trace_candidates(input, current, &regions, cfg);
+    let candidates = trace_candidates(&traced, input.seed, &regions, cfg);
+    let values = &hair.difference.values;
+    let mut region_mask = Mask::new(values.width(), values.height(), false);
+    for i in regions.iter().flat_map(|r| &r.pixels) {
+        region_mask.data_mut()[*i] = true;
+    }
     // the selector is asked for the strokes first, and for the spares only when a stroke is
     // dropped: most iterations need none and a root-centric selection costs milliseconds.
     // Selectors answer a larger count with the same first selections, so the second answer
     // continues the first.
     let mut selection_input = SelectionInput {
-        current,
-        current_mask: input.current_mask,
-        target,
-        target_mask: input.target_mask,
-        difference: input.difference,
+        hair: traced,
+        regions: &region_mask,
         candidates: &candidates,
-        root_hint: input.target_root_hint,
         count: cfg.strokes_per_iteration,
         seed: derive_seed(input.seed, "plan/select"),
         trace: &cfg.trace,
@@ -137,7 +124,7 @@ pub fn plan_avoiding(
     // the comb may start only on hair (either style's) and outside the keep-out zone
     let lead_in_allowed = |p: Vec2| {
         outside_keep_out(p)
-            && (in_mask(Some(input.current_mask), p) || in_mask(Some(input.target_mask), p))
+            && (in_mask(Some(hair.current.mask), p) || in_mask(Some(hair.target.mask), p))
     };
     let mut tried = 0;
     let mut asked_for_spares = false;
@@ -215,60 +202,34 @@ pub fn face_keep_out(
 }
 
 fn check_sizes(input: &PlanInput<'_>, keep_out: Option<&Mask>) -> Result<(), StageError> {
-    let (w, h) = (
-        input.difference.values.width(),
-        input.difference.values.height(),
-    );
-    let keep_out = keep_out.map(|m| (m.width(), m.height()));
-    let grids = [
-        (
-            "current field",
-            input.current.width(),
-            input.current.height(),
-        ),
-        (
-            "current field confidence",
-            input.current.confidence.width(),
-            input.current.confidence.height(),
-        ),
-        (
-            "current mask",
-            input.current_mask.width(),
-            input.current_mask.height(),
-        ),
-        ("target field", input.target.width(), input.target.height()),
-        (
-            "target field confidence",
-            input.target.confidence.width(),
-            input.target.confidence.height(),
-        ),
-        (
-            "target mask",
-            input.target_mask.width(),
-            input.target_mask.height(),
-        ),
-    ];
-    let keep_out = keep_out.map(|(kw, kh)| ("keep-out mask", kw, kh));
-    for (name, gw, gh) in grids.into_iter().chain(keep_out) {
-        if (gw, gh) != (w, h) {
-            return Err(StageError::input(format!(
-                "planning: the {name} is {gw}×{gh} but the difference map is {w}×{h}"
-            )));
-        }
+    if let Some(wrong) = input.hair.size_mismatch() {
+        return Err(StageError::input(format!("planning: {wrong}")));
     }
-    Ok(())
+    let values = &input.hair.difference.values;
+    match keep_out {
+        Some(m) if !m.same_size(values) => Err(StageError::input(format!(
+            "planning: the keep-out mask is {}×{} where the difference map is {}×{}",
+            m.width(),
+            m.height(),
+            values.width(),
+            values.height()
+        ))),
+        _ => Ok(()),
+    }
 }
 
-/// Current strands through each region, traced on `field`: seeded at its strongest pixel, then
-/// at random pixels of it; within a region, the strand crossing the most difference first.
+/// Current strands through each region, traced on the current field of `hair`: seeded at the
+/// region's strongest pixel, then at random pixels of it; within a region, the strand crossing
+/// the most difference first.
 fn trace_candidates(
-    input: &PlanInput<'_>,
-    field: &OrientationField,
+    hair: &CurrentAndTarget<'_>,
+    plan_seed: u64,
     regions: &[Region],
     cfg: &PlanningConfig,
 ) -> Vec<CurrentStrand> {
-    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "plan/current-seeds"));
-    let values = &input.difference.values;
+    let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(plan_seed, "plan/current-seeds"));
+    let current = &hair.current;
+    let values = &hair.difference.values;
     let w = values.width();
     let mut out = Vec::new();
     for region in regions {
@@ -289,7 +250,10 @@ fn trace_candidates(
                 region.pixels[rng.gen_range(0..region.pixels.len())]
             };
             let seed = Vec2::new((i % w) as f64, (i / w) as f64);
-            let Some(strand) = field.trace(seed, input.current_mask, &cfg.trace, input.root_hint)
+            let Some(strand) =
+                current
+                    .field
+                    .trace(seed, current.mask, &cfg.trace, current.root_hint)
             else {
                 continue;
             };
@@ -319,7 +283,9 @@ fn trace_candidates(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hairloop_api::{Grid, MismatchRule, Options, Strand};
+    use hairloop_api::{
+        DifferenceMap, Grid, MismatchRule, Options, OrientationField, RootHint, Strand,
+    };
     use std::f32::consts::PI;
 
     /// Combs each candidate straight down from its root (a known answer for the strokes).
@@ -381,14 +347,17 @@ mod tests {
     }
 
     fn input(f: &Frame) -> PlanInput<'_> {
-        PlanInput {
-            current: &f.current,
-            current_mask: &f.mask,
-            target: &f.target,
-            target_mask: &f.mask,
-            difference: &f.difference,
+        let view = |field| HairView {
+            field,
+            mask: &f.mask,
             root_hint: &f.hint,
-            target_root_hint: &f.hint,
+        };
+        PlanInput {
+            hair: CurrentAndTarget {
+                current: view(&f.current),
+                target: view(&f.target),
+                difference: &f.difference,
+            },
             seed: 3,
         }
     }
@@ -539,14 +508,14 @@ mod tests {
         lm.insert(Landmarks::LEFT_BROW, Vec2::new(20.0, 50.0));
         lm.insert(Landmarks::RIGHT_BROW, Vec2::new(80.0, 56.0));
         let face = face_keep_out(&lm, 100, 100, 5.0).unwrap();
-        assert!(!*face.get(20, 45) && *face.get(20, 46));
-        assert!(!*face.get(80, 51) && *face.get(80, 52));
+        assert!(!face[(20, 45)] && face[(20, 46)]);
+        assert!(!face[(80, 51)] && face[(80, 52)]);
         // without brows: the eye line lifted by a third of the eye distance
         let mut eyes = Landmarks::default();
         eyes.insert(Landmarks::LEFT_EYE, Vec2::new(20.0, 70.0));
         eyes.insert(Landmarks::RIGHT_EYE, Vec2::new(80.0, 70.0));
         let face = face_keep_out(&eyes, 100, 100, 0.0).unwrap();
-        assert!(!*face.get(50, 50) && *face.get(50, 51));
+        assert!(!face[(50, 50)] && face[(50, 51)]);
         assert!(face_keep_out(&Landmarks::default(), 100, 100, 5.0).is_none());
     }
 
@@ -558,7 +527,7 @@ mod tests {
     }
     impl StrandSelector for Seen {
         fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
-            self.target_angles = input.target.angle.data().to_vec();
+            self.target_angles = input.hair.target.field.angle.data().to_vec();
             self.candidates = input.candidates.to_vec();
             Ok(Vec::new())
         }
@@ -635,7 +604,7 @@ mod tests {
         let f = frame();
         let small: Mask = Grid::new(10, 10, true);
         let mut i = input(&f);
-        i.target_mask = &small;
+        i.hair.target.mask = &small;
         match plan(&i, &mut Down, &PlanningConfig::default()) {
             Err(StageError::Input(m)) => assert!(m.contains("target mask"), "{m}"),
             other => panic!("{other:?}"),

@@ -49,10 +49,10 @@ pub fn draw_overlay(rgb: &RgbImage, plan: &Plan, difference: &DifferenceMap) -> 
 fn heat_map(rgb: &RgbImage, difference: &DifferenceMap) -> RgbImage {
     let max = max_distance(difference.directed) as f64;
     Grid::from_fn(rgb.width(), rgb.height(), |x, y| {
-        let p = *rgb.get(x, y);
+        let p = rgb[(x, y)];
         let d = difference
             .values
-            .get_checked(x as i64, y as i64)
+            .get_signed(x as i64, y as i64)
             .copied()
             .filter(|v| v.is_finite());
         match d {
@@ -91,14 +91,14 @@ fn draw_region_edges(img: &mut RgbImage, plan: &Plan, difference: &DifferenceMap
     }
     for y in 0..h {
         for x in 0..w {
-            if !*member.get(x, y) {
+            if !member[(x, y)] {
                 continue;
             }
             let edge = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
                 .iter()
                 .any(|(dx, dy)| {
                     !member
-                        .get_checked(x as i64 + dx, y as i64 + dy)
+                        .get_signed(x as i64 + dx, y as i64 + dy)
                         .copied()
                         .unwrap_or(false)
                 });
@@ -111,7 +111,7 @@ fn draw_region_edges(img: &mut RgbImage, plan: &Plan, difference: &DifferenceMap
 
 fn put(img: &mut RgbImage, x: i64, y: i64, c: [u8; 3]) {
     if x >= 0 && y >= 0 && (x as usize) < img.width() && (y as usize) < img.height() {
-        *img.get_mut(x as usize, y as usize) = c;
+        img[(x as usize, y as usize)] = c;
     }
 }
 
@@ -184,11 +184,11 @@ mod tests {
         let img = draw_overlay(&rgb, &plan, &difference);
         assert_eq!((img.width(), img.height()), (40, 30));
         // zero difference blends blue in; no difference dims
-        assert_eq!(*img.get(5, 5), [40, 40, 193]);
-        assert_eq!(*img.get(35, 5), [60, 60, 60]);
-        assert_eq!(*img.get(30, 5), CONSIDERED);
-        assert_eq!(*img.get(25, 15), STROKE);
-        assert_eq!(*img.get(10, 15), ROOT);
+        assert_eq!(img[(5, 5)], [40, 40, 193]);
+        assert_eq!(img[(35, 5)], [60, 60, 60]);
+        assert_eq!(img[(30, 5)], CONSIDERED);
+        assert_eq!(img[(25, 15)], STROKE);
+        assert_eq!(img[(10, 15)], ROOT);
         // a difference map larger than the image is clipped, not a panic
         let big = DifferenceMap {
             values: Grid::new(80, 80, 1.0),

@@ -1,7 +1,10 @@
 //! Arbitrary fields, masks, difference maps and hints through both selectors: a plan or an
 //! error, never a panic, and strokes with finite points only.
 
-use hairloop_api::{DifferenceMap, Grid, Mask, OrientationField, RootHint, StrandSelector, Vec2};
+use hairloop_api::{
+    CurrentAndTarget, DifferenceMap, Grid, HairView, Mask, OrientationField, RootHint,
+    StrandSelector, Vec2,
+};
 use hairloop_plan::{plan_avoiding, PlanInput, PlanningConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -83,13 +86,11 @@ fn random_inputs_never_panic() {
             ..PlanningConfig::default()
         };
         let input = PlanInput {
-            current: &current,
-            current_mask: &current_mask,
-            target: &target,
-            target_mask: &target_mask,
-            difference: &difference,
-            root_hint: &hint,
-            target_root_hint: &hint,
+            hair: CurrentAndTarget {
+                current: HairView::new(&current, &current_mask, &hint),
+                target: HairView::new(&target, &target_mask, &hint),
+                difference: &difference,
+            },
             seed: case,
         };
         let mut selectors: Vec<Box<dyn StrandSelector>> = vec![

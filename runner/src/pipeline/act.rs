@@ -5,6 +5,7 @@ use crate::{image_io, render};
 use hairloop_api::{derive_seed, Observation, StageError, StrandSelector, Stroke, Trajectory};
 use hairloop_perceive::Perceived;
 use hairloop_plan::{Plan, PlanInput};
+use hairloop_trajectory::Refusal;
 use std::path::Path;
 
 /// The strokes for this iteration (paper §III-C). Strokes are cut where they would enter the
@@ -18,13 +19,7 @@ pub fn plan(
     seed: u64,
 ) -> Result<Plan, StageError> {
     let input = PlanInput {
-        current: &seen.current_field,
-        current_mask: &seen.current_mask,
-        target: &seen.target_field,
-        target_mask: &seen.target_mask,
-        difference: &seen.difference,
-        root_hint: &current.root_hint,
-        target_root_hint: &seen.target_root_hint,
+        hair: seen.hair(&current.root_hint),
         seed,
     };
     let keep_out = match (&current.landmarks, settings.safety.face_keep_out) {
@@ -46,7 +41,7 @@ pub fn trajectories(
     current: &Observation,
     settings: &Settings,
     seed: u64,
-) -> Vec<Result<Trajectory, String>> {
+) -> Vec<Result<Trajectory, Refusal>> {
     strokes
         .iter()
         .enumerate()
@@ -59,7 +54,6 @@ pub fn trajectories(
                 derive_seed(seed, &format!("trajectory/{i}")),
                 i,
             )
-            .map_err(|r| r.to_string())
         })
         .collect()
 }

@@ -1,18 +1,122 @@
-//! Names used as folder names, and the lock that keeps one process per run folder.
+//! The run folder: its layout, the names that become folders in it, and the lock that keeps
+//! one process writing into it.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
+use std::time::SystemTime;
 
 pub use hairloop_api::options::MAX_NAME_LEN;
+
+/// One run folder and every path inside it; nothing else spells the layout out:
+///
+/// ```text
+/// config.toml           the experiment as run (overrides applied); re-runs it from anywhere
+/// resolved.toml         every runner setting, defaults included
+/// provenance.json       build, plugins, seed (provenance.resume-<time>.json for each resume)
+/// journal.jsonl         every finished iteration, appended as it finishes
+/// run.lock              held by the process writing into the folder
+/// tables/<table>.parquet, .csv
+/// trials/<method>/<NNN>/panels/panels.json and its pictures
+/// ```
+///
+/// The report (`report.html`, `report.md`, `plots/`) is written here too, but may as well go
+/// to any other folder (`crate::report`). A run folder is a path and nothing more, so a sweep
+/// can hold run folders inside its own.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct RunFolder {
+    root: PathBuf,
+}
+
+impl RunFolder {
+    pub const CONFIG: &str = "config.toml";
+    pub const RESOLVED: &str = "resolved.toml";
+    pub const PROVENANCE: &str = "provenance.json";
+    pub const JOURNAL: &str = "journal.jsonl";
+    pub const LOCK: &str = "run.lock";
+    pub const TABLES: &str = "tables";
+    pub const TRIALS: &str = "trials";
+    pub const PANELS: &str = "panels";
+
+    /// The run folder at `root` (which need not exist yet).
+    pub fn at(root: impl Into<PathBuf>) -> RunFolder {
+        RunFolder { root: root.into() }
+    }
+
+    /// A new, empty run folder `parent/<UTC timestamp>`, with a numeric suffix when runs start
+    /// in the same second.
+    pub fn create_in(parent: &Path) -> Result<RunFolder, String> {
+        std::fs::create_dir_all(parent)
+            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+        let stamp = super::provenance::folder_timestamp(SystemTime::now());
+        for n in 0..1000 {
+            let name = match n {
+                0 => stamp.clone(),
+                n => format!("{stamp}-{n}"),
+            };
+            let root = parent.join(name);
+            match std::fs::create_dir(&root) {
+                Ok(()) => return Ok(RunFolder { root }),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(format!("cannot create {}: {e}", root.display())),
+            }
+        }
+        Err(format!("too many runs in {} this second", parent.display()))
+    }
+
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    pub fn config(&self) -> PathBuf {
+        self.root.join(Self::CONFIG)
+    }
+
+    pub fn resolved(&self) -> PathBuf {
+        self.root.join(Self::RESOLVED)
+    }
+
+    pub fn provenance(&self) -> PathBuf {
+        self.root.join(Self::PROVENANCE)
+    }
+
+    /// The provenance of a resume begun at `stamp` (the first run's stays as it was).
+    pub fn resume_provenance(&self, stamp: &str) -> PathBuf {
+        self.root.join(format!("provenance.resume-{stamp}.json"))
+    }
+
+    pub fn journal(&self) -> PathBuf {
+        self.root.join(Self::JOURNAL)
+    }
+
+    pub fn tables(&self) -> PathBuf {
+        self.root.join(Self::TABLES)
+    }
+
+    /// `trials/<method>/<NNN>`: what one trial writes besides the journal.
+    pub fn trial(&self, method: &str, trial: u32) -> PathBuf {
+        self.root
+            .join(Self::TRIALS)
+            .join(method)
+            .join(format!("{trial:03}"))
+    }
+
+    /// The Fig. 5 panels of one trial.
+    pub fn panels(&self, method: &str, trial: u32) -> PathBuf {
+        self.trial(method, trial).join(Self::PANELS)
+    }
+
+    /// Takes the folder's lock, or says which process holds it.
+    pub fn lock(&self) -> Result<RunLock, LockError> {
+        RunLock::acquire(&self.root)
+    }
+}
 
 /// A name that becomes one folder of a run (`reports/<experiment>/…`,
 /// `trials/<method>/…`): one safe path component (`hairloop_api::options::check_file_name`).
 pub fn check_name(name: &str) -> Result<(), String> {
     hairloop_api::options::check_file_name(name)
 }
-
-pub const LOCK_FILE: &str = "run.lock";
 
 /// An exclusive lock on a run folder, held while a process writes into it; released when
 /// dropped or when the process ends in any way (the operating system drops the lock of a
@@ -24,9 +128,8 @@ pub struct RunLock {
 }
 
 impl RunLock {
-    /// Takes the lock of `run_dir`, or says which process holds it.
-    pub fn acquire(run_dir: &Path) -> Result<RunLock, LockError> {
-        let path = run_dir.join(LOCK_FILE);
+    fn acquire(run_dir: &Path) -> Result<RunLock, LockError> {
+        let path = run_dir.join(RunFolder::LOCK);
         let io = |e: std::io::Error| LockError::Io(format!("{}: {e}", path.display()));
         let mut file = OpenOptions::new()
             .read(true)
@@ -67,9 +170,10 @@ impl RunLock {
 #[derive(Debug, thiserror::Error)]
 pub enum LockError {
     #[error(
-        "{} is in use by another hairloop process ({holder}, holding {LOCK_FILE}): wait for it \
+        "{} is in use by another hairloop process ({holder}, holding {}): wait for it \
          to finish, or stop it, before resuming this folder",
-        run_dir.display()
+        run_dir.display(),
+        RunFolder::LOCK
     )]
     Held { run_dir: PathBuf, holder: String },
     #[error("cannot lock the run folder: {0}")]
@@ -94,16 +198,30 @@ mod tests {
     }
 
     #[test]
+    fn runs_started_in_the_same_second_get_their_own_folders() {
+        let parent = tempfile::tempdir().unwrap();
+        let a = RunFolder::create_in(parent.path()).unwrap();
+        let b = RunFolder::create_in(parent.path()).unwrap();
+        assert_ne!(a, b);
+        assert!(a.root().is_dir() && b.root().is_dir());
+        assert_eq!(
+            a.panels("random", 7),
+            a.root().join("trials/random/007/panels")
+        );
+    }
+
+    #[test]
     fn a_second_lock_on_a_folder_is_refused_with_the_holder() {
         let dir = tempfile::tempdir().unwrap();
-        let first = RunLock::acquire(dir.path()).unwrap();
-        match RunLock::acquire(dir.path()) {
+        let folder = RunFolder::at(dir.path());
+        let first = folder.lock().unwrap();
+        match folder.lock() {
             Err(LockError::Held { holder, .. }) => {
                 assert_eq!(holder, format!("pid {}", std::process::id()))
             }
             other => panic!("{other:?}"),
         }
         drop(first);
-        RunLock::acquire(dir.path()).unwrap();
+        folder.lock().unwrap();
     }
 }

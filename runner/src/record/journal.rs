@@ -13,8 +13,6 @@ use std::fs::{File, OpenOptions};
 use std::io::{BufRead, BufReader, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-pub const FILE_NAME: &str = "journal.jsonl";
-
 /// A journal line.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "type", rename_all = "kebab-case")]
@@ -66,9 +64,9 @@ pub enum JournalError {
 }
 
 impl Journal {
-    /// Starts a new journal in `dir`.
-    pub fn create(dir: &Path, experiment: &str, config_hash: &str) -> std::io::Result<Journal> {
-        let path = dir.join(FILE_NAME);
+    /// Starts a new journal at `path` (`RunFolder::journal`).
+    pub fn create(path: &Path, experiment: &str, config_hash: &str) -> std::io::Result<Journal> {
+        let path = path.to_path_buf();
         let file = OpenOptions::new()
             .create_new(true)
             .write(true)
@@ -84,10 +82,10 @@ impl Journal {
     /// Opens an existing journal for appending after verifying it; a dropped last line is cut
     /// off so that appending continues after the last good one.
     pub fn reopen(
-        dir: &Path,
+        path: &Path,
         expected: &Expected<'_>,
     ) -> Result<(Journal, Verified), JournalError> {
-        let path = dir.join(FILE_NAME);
+        let path = path.to_path_buf();
         let verified = load(&path, expected)?;
         let io = |e: std::io::Error| JournalError::Io(format!("{}: {e}", path.display()));
         let mut file = OpenOptions::new()
@@ -337,22 +335,26 @@ mod tests {
     /// A journal with these records after its header, and extra raw text at the end.
     fn journal(records: &[IterationRecord], tail: &str) -> tempfile::TempDir {
         let dir = tempfile::tempdir().unwrap();
-        let mut j = Journal::create(dir.path(), "x", "h").unwrap();
+        let mut j = Journal::create(&journal_of(&dir), "x", "h").unwrap();
         for r in records {
             j.append(&Entry::Iteration(r.clone())).unwrap();
         }
         drop(j);
         let mut f = OpenOptions::new()
             .append(true)
-            .open(dir.path().join(FILE_NAME))
+            .open(journal_of(&dir))
             .unwrap();
         f.write_all(tail.as_bytes()).unwrap();
         dir
     }
 
+    fn journal_of(dir: &tempfile::TempDir) -> PathBuf {
+        crate::record::folder::RunFolder::at(dir.path()).journal()
+    }
+
     fn refused(dir: &tempfile::TempDir) -> String {
         let m = methods();
-        match Journal::reopen(dir.path(), &expected(&m)) {
+        match Journal::reopen(&journal_of(dir), &expected(&m)) {
             Err(JournalError::Refused(msg)) => msg,
             Err(e) => panic!("{e}"),
             Ok(_) => panic!("accepted"),
@@ -364,14 +366,14 @@ mod tests {
         for tail in ["{\"type\":\"iteration\",\"meth", "{\"type\":\"itera}\n"] {
             let dir = journal(&[rec(0, 0, 0.5)], tail);
             let m = methods();
-            let (mut j, v) = Journal::reopen(dir.path(), &expected(&m)).unwrap();
+            let (mut j, v) = Journal::reopen(&journal_of(&dir), &expected(&m)).unwrap();
             assert_eq!(v.records, vec![rec(0, 0, 0.5)]);
             assert!(
                 v.warnings[0].contains(":3: the last line is incomplete"),
                 "{v:?}"
             );
             j.append(&Entry::Iteration(rec(0, 1, 0.4))).unwrap();
-            let again = load(&dir.path().join(FILE_NAME), &expected(&m)).unwrap();
+            let again = load(&journal_of(&dir), &expected(&m)).unwrap();
             assert_eq!(again.records, vec![rec(0, 0, 0.5), rec(0, 1, 0.4)]);
             assert!(again.warnings.is_empty(), "{:?}", again.warnings);
         }
@@ -383,7 +385,7 @@ mod tests {
         timed.timing.plan_ms = 9.0; // timing aside, the same result
         let dir = journal(&[rec(0, 0, 0.5), rec(0, 1, 0.4), timed], "");
         let m = methods();
-        let v = load(&dir.path().join(FILE_NAME), &expected(&m)).unwrap();
+        let v = load(&journal_of(&dir), &expected(&m)).unwrap();
         assert_eq!(v.records, vec![rec(0, 0, 0.5), rec(0, 1, 0.4)]);
         assert!(
             v.warnings[0].contains("1 repeated line"),
@@ -431,7 +433,7 @@ mod tests {
         let m = methods();
         let mut other = expected(&m);
         other.config_hash = "different";
-        match Journal::reopen(dir.path(), &other) {
+        match Journal::reopen(&journal_of(&dir), &other) {
             Err(JournalError::Refused(msg)) => {
                 assert!(
                     msg.contains(":1: the journal belongs to another configuration"),

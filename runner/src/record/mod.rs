@@ -2,6 +2,7 @@
 
 pub mod folder;
 pub mod journal;
+pub mod panels;
 pub mod provenance;
 pub mod tables;
 
@@ -27,6 +28,9 @@ pub struct StrokeRecord {
     pub points: usize,
     /// Why the stroke was not executed (trajectory or safety refusal), if it was not.
     pub refused: Option<String>,
+    /// The rule that refused it (`hairloop_trajectory::Rule::name`), to count refusals by.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refused_by: Option<String>,
 }
 
 /// One finished iteration of one trial. Iteration `iterations` (the last) only measures the

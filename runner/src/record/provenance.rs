@@ -4,8 +4,6 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 use std::time::{SystemTime, UNIX_EPOCH};
 
-pub const FILE_NAME: &str = "provenance.json";
-
 #[derive(Clone, Debug, Serialize)]
 pub struct Provenance {
     pub hairloop_version: String,

@@ -1,5 +1,6 @@
 //! The run's tables (polars): `iterations`, `trials` and `summary`, each as Parquet and CSV.
 
+use super::folder::RunFolder;
 use super::IterationRecord;
 use crate::stats;
 use polars::prelude::*;
@@ -7,7 +8,6 @@ use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
-pub const DIR: &str = "tables";
 pub const NAMES: [&str; 4] = ["iterations", "trials", "summary", "comparison"];
 
 /// Records in table order: methods as the experiment lists them, then trial, then iteration.
@@ -279,14 +279,14 @@ pub fn comparison(
     ])
 }
 
-/// Writes all the tables into `run_dir/tables/` as Parquet and CSV.
+/// Writes all the tables into the run's `tables/` as Parquet and CSV.
 pub fn write_all(
-    run_dir: &Path,
+    run: &RunFolder,
     records: &[IterationRecord],
     methods: &[String],
     with: &CompareWith,
 ) -> Result<(), String> {
-    let dir = run_dir.join(DIR);
+    let dir = run.tables();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let sorted = sorted(records, methods);
     let rows = trial_rows(&sorted);
@@ -336,8 +336,8 @@ fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String>
 }
 
 /// Reads a stored table back.
-pub fn read(run_dir: &Path, name: &str) -> Result<DataFrame, String> {
-    let path = run_dir.join(DIR).join(format!("{name}.parquet"));
+pub fn read(run: &RunFolder, name: &str) -> Result<DataFrame, String> {
+    let path = run.tables().join(format!("{name}.parquet"));
     let file = File::open(&path).map_err(|e| format!("cannot open {}: {e}", path.display()))?;
     ParquetReader::new(file)
         .finish()

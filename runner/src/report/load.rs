@@ -1,8 +1,9 @@
 //! Reading a run folder back for the report: its stored tables, configuration, provenance and
 //! panels. Nothing is recomputed from the journal here.
 
+use crate::record::folder::RunFolder;
+use crate::record::panels::{self, PanelRecord};
 use crate::record::tables;
-use crate::trial::{PanelRecord, PANELS_DIR, PANELS_FILE};
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -110,15 +111,17 @@ fn strs(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
 
 /// Loads a finished run folder (one whose tables are written).
 pub fn load(dir: &Path) -> Result<Run, String> {
-    let config_text = std::fs::read_to_string(dir.join("config.toml")).map_err(|e| {
+    let folder = RunFolder::at(dir);
+    let config_text = std::fs::read_to_string(folder.config()).map_err(|e| {
         format!(
-            "{} is not a run folder (cannot read config.toml: {e})",
-            dir.display()
+            "{} is not a run folder (cannot read {}: {e})",
+            dir.display(),
+            RunFolder::CONFIG
         )
     })?;
     let config: toml::Table = config_text
         .parse()
-        .map_err(|e| format!("{}: config.toml: {e}", dir.display()))?;
+        .map_err(|e| format!("{}: {e}", folder.config().display()))?;
     let section = config.get("experiment").and_then(|v| v.as_table());
     let text = |k: &str| {
         section
@@ -128,13 +131,13 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .to_string()
     };
     let int = |k: &str| section.and_then(|s| s.get(k)).and_then(|v| v.as_integer());
-    let provenance: serde_json::Value = std::fs::read_to_string(dir.join("provenance.json"))
+    let provenance: serde_json::Value = std::fs::read_to_string(folder.provenance())
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok())
         .unwrap_or_default();
 
     let read = |name: &str| {
-        tables::read(dir, name)
+        tables::read(&folder, name)
             .map_err(|e| format!("{e} (is the run finished? `hairloop run --resume` completes it)"))
     };
     let summary = read("summary")?;
@@ -201,7 +204,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                         trials: v.len(),
                     })
                     .collect();
-                let panels_dir = dir.join("trials").join(name).join("000").join(PANELS_DIR);
+                let panels_dir = folder.panels(name, 0);
                 Method {
                     name: name.clone(),
                     trials: n[i],
@@ -226,7 +229,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
     .map_err(|e| column_err(dir, "summary/trials/iterations", e))?;
     let mut methods = methods;
     for m in &mut methods {
-        m.panels = read_panels(&m.panels_dir)?;
+        m.panels = panels::read(&m.panels_dir)?;
     }
 
     let comparisons = (|| -> PolarsResult<Vec<Comparison>> {
@@ -288,16 +291,6 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         methods,
         comparisons,
     })
-}
-
-/// `panels.json` of a trial folder; none when the run made no panels.
-fn read_panels(dir: &Path) -> Result<Vec<PanelRecord>, String> {
-    let path = dir.join(PANELS_FILE);
-    match std::fs::read_to_string(&path) {
-        Ok(text) => serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display())),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
-        Err(e) => Err(format!("{}: {e}", path.display())),
-    }
 }
 
 /// A method with the label it carries in tables and plots: its name, or `run/method` when

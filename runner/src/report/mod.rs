@@ -12,6 +12,7 @@ mod plots;
 
 pub use load::{load, Comparison, Method, Run};
 
+use crate::record::folder::RunFolder;
 use crate::record::tables;
 use polars::prelude::*;
 use std::path::{Path, PathBuf};
@@ -120,7 +121,7 @@ pub fn summary_text(run_dir: &Path) -> Result<String, String> {
 
 /// The summary table of a run folder, as text (floats to 4 decimals).
 fn summary_table(run_dir: &Path) -> Result<String, String> {
-    let df = tables::read(run_dir, "summary")?;
+    let df = tables::read(&RunFolder::at(run_dir), "summary")?;
     let rounded: Vec<Column> = df
         .get_columns()
         .iter()

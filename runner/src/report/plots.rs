@@ -373,7 +373,7 @@ fn panel_figure(m: &Labelled<'_>) -> Result<RgbImage, String> {
         let (x0, y0) = cell(&p.state, &p.target);
         for y in 0..img.height() {
             for x in 0..img.width() {
-                *canvas.get_mut(x0 + x, y0 + y) = *img.get(x, y);
+                canvas[(x0 + x, y0 + y)] = img[(x, y)];
             }
         }
     }
@@ -420,12 +420,12 @@ fn half_size(img: &RgbImage) -> RgbImage {
         for x in 0..w {
             let mut sum = [0u32; 3];
             for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                let p = img.get(2 * x + dx, 2 * y + dy);
+                let p = &img[(2 * x + dx, 2 * y + dy)];
                 for c in 0..3 {
                     sum[c] += p[c] as u32;
                 }
             }
-            *out.get_mut(x, y) = sum.map(|s| (s / 4) as u8);
+            out[(x, y)] = sum.map(|s| (s / 4) as u8);
         }
     }
     out

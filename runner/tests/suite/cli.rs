@@ -593,7 +593,9 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
     assert_eq!(std::fs::read_to_string(&journal).unwrap(), text);
 
     // a folder another process holds is refused, naming the holder
-    let held = hairloop::record::folder::RunLock::acquire(&dir).unwrap();
+    let held = hairloop::record::folder::RunFolder::at(&dir)
+        .lock()
+        .unwrap();
     let o = resume(&dir);
     assert_eq!(code(&o), 2, "{}", stderr(&o));
     assert!(

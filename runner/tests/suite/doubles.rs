@@ -154,7 +154,14 @@ impl StrandSelector for StraightSelector {
                     )
                 }
             };
-            let a = input.target.angle.at(root).copied().unwrap_or(0.0) as f64;
+            let a = input
+                .hair
+                .target
+                .field
+                .angle
+                .at(root)
+                .copied()
+                .unwrap_or(0.0) as f64;
             let dir = Vec2::new(a.cos(), a.sin().abs());
             let path = Strand::new((0..=10).map(|i| root + dir * (2.0 * i as f64)).collect());
             out.push(Selection {

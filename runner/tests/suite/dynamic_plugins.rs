@@ -297,15 +297,26 @@ fn a_selector_and_an_arm_get_and_return_their_data_intact() {
         step_px: 1.5,
         ..Default::default()
     };
-    let hint = RootHint::Toward(Vec2::new(2.0, -3.0));
+    // two different hints: each must arrive as its own
+    let target_hint = RootHint::Toward(Vec2::new(2.0, -3.0));
+    let current_hint = RootHint::Map(Grid::from_fn(5, 4, |x, y| (x * y) as f32));
+    let regions = Grid::from_fn(5, 4, |x, y| x == y);
     let input = SelectionInput {
-        current: &current,
-        current_mask: &current_mask,
-        target: &target,
-        target_mask: &target_mask,
-        difference: &difference,
+        hair: CurrentAndTarget {
+            current: HairView {
+                field: &current,
+                mask: &current_mask,
+                root_hint: &current_hint,
+            },
+            target: HairView {
+                field: &target,
+                mask: &target_mask,
+                root_hint: &target_hint,
+            },
+            difference: &difference,
+        },
+        regions: &regions,
         candidates: &candidates,
-        root_hint: &hint,
         count: 5,
         seed: 42,
         trace: &trace,
@@ -316,7 +327,8 @@ fn a_selector_and_an_arm_get_and_return_their_data_intact() {
         Vec2::new(current.angle.data().iter().map(|v| *v as f64).sum(), 10.0),
         Vec2::new(12.0, 15.0),
         Vec2::new(0.75, 3.0),
-        Vec2::new(-1.0, 1.5),
+        Vec2::new(-1.0, 60.0),
+        Vec2::new(1.5, 4.0),
     ]);
     for (s, c) in got.iter().zip(&candidates) {
         assert_eq!(s.root, c.strand.points[0]);
@@ -456,7 +468,8 @@ fn each_bad_library_is_refused_with_a_clear_error() {
     // another ABI version
     let e = load_error(&lib("hairloop-test-plugin-abi-mismatch"));
     assert!(
-        e.contains("plugin ABI version 999") && e.contains("loads version 1"),
+        e.contains("plugin ABI version 999")
+            && e.contains(&format!("loads version {}", abi::ABI_VERSION)),
         "{e}"
     );
     // a stage kind that cannot be loaded

@@ -3,6 +3,7 @@
 
 use crate::doubles;
 use hairloop::config;
+use hairloop::record::folder::RunFolder;
 use hairloop::record::journal;
 use hairloop::run::{run, RunError, RunOptions};
 use hairloop::trial::{run_trial, TrialEnv, TrialJob};
@@ -187,7 +188,7 @@ fn a_failing_stage_keeps_the_journal_and_names_the_place() {
                 "{message}"
             );
             assert!(message.contains("fails at capture 3"), "{message}");
-            let text = std::fs::read_to_string(run_dir.join(journal::FILE_NAME)).unwrap();
+            let text = std::fs::read_to_string(RunFolder::at(&run_dir).journal()).unwrap();
             let records: Vec<journal::Entry> = text
                 .lines()
                 .map(|l| serde_json::from_str(l).unwrap())

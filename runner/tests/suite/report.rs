@@ -104,6 +104,19 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
         assert!(a.1 == b.1, "{} differs when regenerated", a.0);
     }
 
+    // not into a folder a run is still writing: refused, the folder untouched
+    let held = hairloop::record::folder::RunFolder::at(&dir)
+        .lock()
+        .unwrap();
+    let o = run(&["report", dir.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("in use by another hairloop process"),
+        "{o:?}"
+    );
+    drop(held);
+    assert!(report_files(&dir) == again);
+
     // self-contained HTML: every picture is embedded
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let embedded = html.matches("src=\"data:image/png;base64,").count();

@@ -1,6 +1,6 @@
 //! The experiment's `[trajectory]` and `[safety]` tables.
 
-use hairloop_api::options::{above, decode, within, Accepts};
+use hairloop_api::options::{above, decode, ordered_corners, within, Accepts};
 use hairloop_api::{Pose, StageError};
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -205,7 +205,7 @@ hairloop_api::options! {
         keep_out: Vec<KeepOutBox> = Vec::new(), KEEP_OUT;
     }
     check_together = |s: &SafetyConfig| {
-        ordered_box("workspace_min_m", &s.workspace_min_m, "workspace_max_m", &s.workspace_max_m)
+        ordered_corners("workspace_min_m", &s.workspace_min_m, "workspace_max_m", &s.workspace_max_m)
             .map_err(|m| StageError::option("workspace_max_m", m))
     };
 }
@@ -218,30 +218,13 @@ const KEEP_OUT: Accepts = Accepts::Rule {
             if b.name.trim().is_empty() {
                 return Err(format!("box {i}: `name` must not be empty"));
             }
-            ordered_box("min_m", &b.min_m, "max_m", &b.max_m)
+            ordered_corners("min_m", &b.min_m, "max_m", &b.max_m)
                 .map_err(|m| format!("box {i} (`{}`): {m}", b.name))?;
         }
         Ok(())
     },
     describe: "",
 };
-
-fn ordered_box(min_key: &str, min: &[f64; 3], max_key: &str, max: &[f64; 3]) -> Result<(), String> {
-    for i in 0..3 {
-        if !(min[i].is_finite() && max[i].is_finite()) {
-            return Err(format!("`{min_key}` and `{max_key}` must be finite"));
-        }
-        if min[i] >= max[i] {
-            return Err(format!(
-                "`{max_key}` must exceed `{min_key}` on every axis; axis {} has {} ≤ {}",
-                ["x", "y", "z"][i],
-                max[i],
-                min[i]
-            ));
-        }
-    }
-    Ok(())
-}
 
 #[cfg(test)]
 mod tests {

@@ -26,7 +26,7 @@ pub fn depth_at(depth: &DepthMap, px: &Vec2, radius: usize) -> Option<f64> {
     let (x0, y0) = (px.x.floor() as i64, px.y.floor() as i64);
     if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
         let corners = [(x0, y0), (x0 + 1, y0), (x0, y0 + 1), (x0 + 1, y0 + 1)]
-            .map(|(x, y)| *depth.get(x as usize, y as usize));
+            .map(|(x, y)| depth[(x as usize, y as usize)]);
         if corners.iter().all(|v| valid(*v)) {
             if let Some(v) = depth.bilinear(px.x, px.y) {
                 return Some(v as f64);
@@ -34,7 +34,7 @@ pub fn depth_at(depth: &DepthMap, px: &Vec2, radius: usize) -> Option<f64> {
         }
     }
     let (xr, yr) = (px.x.round() as i64, px.y.round() as i64);
-    if let Some(v) = depth.get_checked(xr, yr) {
+    if let Some(v) = depth.get_signed(xr, yr) {
         if valid(*v) {
             return Some(*v as f64);
         }
@@ -46,7 +46,7 @@ pub fn depth_at(depth: &DepthMap, px: &Vec2, radius: usize) -> Option<f64> {
             if dx * dx + dy * dy > r * r {
                 continue;
             }
-            if let Some(v) = depth.get_checked(xr + dx, yr + dy) {
+            if let Some(v) = depth.get_signed(xr + dx, yr + dy) {
                 if valid(*v) {
                     sum += *v as f64;
                     n += 1;
@@ -112,7 +112,7 @@ fn band_points(depth: &DepthMap, k: &Intrinsics, path: &[Vec2], band: f64) -> Ve
                 continue;
             }
             let (gx, gy) = (x0 as usize + x, y0 as usize + y);
-            let z = *depth.get(gx, gy);
+            let z = depth[(gx, gy)];
             if valid(z) {
                 pts.push(k.unproject(&Vec2::new(gx as f64, gy as f64), z as f64));
             }

@@ -302,7 +302,7 @@ fn depth_holes_are_filled_from_neighbours_or_refused() {
     // a 5×5 hole on the stroke: filled
     for y in 178..183 {
         for x in 254..259 {
-            *depth.get_mut(x, y) = 0.0;
+            depth[(x, y)] = 0.0;
         }
     }
     let obs = observation(depth.clone());
@@ -311,7 +311,7 @@ fn depth_holes_are_filled_from_neighbours_or_refused() {
     // a 30×30 hole: no reading within the fill radius
     for y in 165..195 {
         for x in 241..271 {
-            *depth.get_mut(x, y) = f32::NAN;
+            depth[(x, y)] = f32::NAN;
         }
     }
     let r =

@@ -2,6 +2,7 @@
 //! puts in a library's tables. Each one catches panics and turns them into errors.
 
 use super::*;
+use crate::compare::{CurrentAndTarget, HairView};
 use crate::grid::{Grid, Mask};
 use crate::observation::RootHint;
 use crate::options::StageError;
@@ -339,6 +340,16 @@ unsafe extern "C" fn free_field(out: *mut FieldOut) {
     }
 }
 
+/// # Safety
+/// As [`grid_of`], for the map of a [`root_hint::MAP`] hint.
+unsafe fn root_hint_of(v: RootHintView) -> RootHint {
+    match v.kind {
+        root_hint::TOWARD => RootHint::Toward(Vec2::new(v.toward.x, v.toward.y)),
+        root_hint::MAP => RootHint::Map(grid_of(v.map)),
+        _ => RootHint::Up,
+    }
+}
+
 unsafe extern "C" fn select(
     handle: Handle,
     input: *const SelectionView,
@@ -352,14 +363,17 @@ unsafe extern "C" fn select(
         let v = &*input;
         let current = field_of(v.current);
         let current_mask = mask_of(v.current_mask);
+        let current_root_hint = root_hint_of(v.current_root_hint);
         let target = field_of(v.target);
         let target_mask = mask_of(v.target_mask);
+        let target_root_hint = root_hint_of(v.target_root_hint);
         let difference = DifferenceMap {
             values: grid_of(v.difference),
             score: v.difference_score,
             directed: v.difference_directed != 0,
             mismatched: v.difference_mismatched,
         };
+        let regions = mask_of(v.regions);
         let points = slice(v.points, v.point_count);
         let candidates: Vec<CurrentStrand> = slice(v.candidates, v.candidate_count)
             .iter()
@@ -378,21 +392,24 @@ unsafe extern "C" fn select(
                 }
             })
             .collect();
-        let root_hint = match v.root_hint {
-            root_hint::TOWARD => RootHint::Toward(Vec2::new(v.root_toward.x, v.root_toward.y)),
-            root_hint::MAP => RootHint::Map(grid_of(v.root_map)),
-            _ => RootHint::Up,
-        };
         let trace: TraceParams = toml::from_str(text(v.trace, "trace settings")?)
             .map_err(|e| StageError::input(format!("trace settings: {e}")))?;
         let selections = s.select(&SelectionInput {
-            current: &current,
-            current_mask: &current_mask,
-            target: &target,
-            target_mask: &target_mask,
-            difference: &difference,
+            hair: CurrentAndTarget {
+                current: HairView {
+                    field: &current,
+                    mask: &current_mask,
+                    root_hint: &current_root_hint,
+                },
+                target: HairView {
+                    field: &target,
+                    mask: &target_mask,
+                    root_hint: &target_root_hint,
+                },
+                difference: &difference,
+            },
+            regions: &regions,
             candidates: &candidates,
-            root_hint: &root_hint,
             count: v.count,
             seed: v.seed,
             trace: &trace,

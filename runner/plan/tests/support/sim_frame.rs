@@ -5,7 +5,8 @@
 #![allow(dead_code)]
 
 use hairloop_api::{
-    DifferenceMap, Mask, MismatchRule, Observation, Options, OrientationField, RootHint, World,
+    CurrentAndTarget, DifferenceMap, HairView, Mask, MismatchRule, Observation, Options,
+    OrientationField, RootHint, World,
 };
 use hairloop_plan::PlanInput;
 
@@ -72,13 +73,11 @@ impl SimFrame {
 
     pub fn input(&self, seed: u64) -> PlanInput<'_> {
         PlanInput {
-            current: &self.current,
-            current_mask: &self.current_hair,
-            target: &self.target,
-            target_mask: &self.target_hair,
-            difference: &self.difference,
-            root_hint: &self.root_hint,
-            target_root_hint: &self.target_root_hint,
+            hair: CurrentAndTarget {
+                current: HairView::new(&self.current, &self.current_hair, &self.root_hint),
+                target: HairView::new(&self.target, &self.target_hair, &self.target_root_hint),
+                difference: &self.difference,
+            },
             seed,
         }
     }

@@ -45,28 +45,32 @@ impl OrientationExtractor for ShortField {
 struct Echo;
 impl StrandSelector for Echo {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
-        let hint = match input.root_hint {
+        let hint = |h: &RootHint| match h {
             RootHint::Up => 0.0,
             RootHint::Toward(p) => p.x + p.y,
             RootHint::Map(m) => m.data().iter().map(|v| *v as f64).sum(),
         };
+        let (current, target, difference) = (
+            &input.hair.current,
+            &input.hair.target,
+            input.hair.difference,
+        );
+        let hair_px = |m: &Mask| m.data().iter().filter(|m| **m).count() as f64;
         let sums = Strand::new(vec![
             Vec2::new(
-                input.current.angle.data().iter().map(|v| *v as f64).sum(),
-                input
-                    .target
+                current.field.angle.data().iter().map(|v| *v as f64).sum(),
+                target
+                    .field
                     .confidence
                     .data()
                     .iter()
                     .map(|v| *v as f64)
                     .sum(),
             ),
-            Vec2::new(
-                input.current_mask.data().iter().filter(|m| **m).count() as f64,
-                input.target_mask.data().iter().filter(|m| **m).count() as f64,
-            ),
-            Vec2::new(input.difference.score, input.difference.mismatched as f64),
-            Vec2::new(hint, input.trace.step_px),
+            Vec2::new(hair_px(current.mask), hair_px(target.mask)),
+            Vec2::new(difference.score, difference.mismatched as f64),
+            Vec2::new(hint(target.root_hint), hint(current.root_hint)),
+            Vec2::new(input.trace.step_px, hair_px(input.regions)),
         ]);
         Ok(input
             .candidates
