@@ -267,7 +267,7 @@ pub fn run(
         .map_err(|e| journal_failure(e, &run_dir))?
         .records;
     let with = tables::CompareWith {
-        baseline: exp.file.report.baseline_of(&methods),
+        pairs: exp.file.report.pairs(&methods),
         bootstrap: exp.file.report.bootstrap,
         seed: e.seed,
     };

@@ -1,89 +1,160 @@
-//! Strand selector `random`: the paper's baseline (docs/design.md §3, "The random baseline").
+//! The random baselines (docs/design.md §3, "The random baseline"): strand selectors that pick
+//! target strands at random, each leaving out a different part of what `root-centric` does, so
+//! a comparison can tell which part makes the difference.
 //!
-//! Each stroke's target strand is seeded uniformly at random in the aligned target mask,
-//! traced both ways on the aligned target field, and combed from its own root: the same
-//! stroke generation as `root-centric`, without any correspondence to the current roots.
+//! | selector | where the target strand is seeded | where the comb engages |
+//! |---|---|---|
+//! | `random` (the paper's baseline as read here) | uniformly in the aligned target mask | the target strand's own root |
+//! | `random-in-region` ("where" without "how") | uniformly in the significant-difference regions (on target hair) | the target strand's own root |
+//! | `random-at-root` (the literal reading) | uniformly in the aligned target mask | the root of a current strand through a region, as `root-centric` engages |
+//!
+//! Every strand is traced both ways on the aligned target field, as `root-centric`'s are; the
+//! planner turns a selection into a stroke the same way for all of them.
 
 use hairloop_api::options::within;
 use hairloop_api::{
-    derive_seed, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
-    StrandSelector, Vec2,
+    derive_seed, Factory, Mask, Plugin, PluginInfo, Selection, SelectionInput, StageError,
+    StageKind, Strand, StrandSelector, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 hairloop_api::options! {
-    /// Options of selector `random`.
+    /// Options of the random selectors (`random`, `random-in-region`, `random-at-root`).
     pub struct RandomOptions {
         /// seeds tried per stroke before giving up on it (a seed fails when its trace is too short or lands on low confidence)
         attempts: usize = 100, within(1.0, 100_000.0);
     }
 }
 
-/// The registration of `random`.
+/// Which baseline: where target strands are seeded and where the comb engages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Variant {
+    /// Seeded in the aligned target mask, combed from its own root.
+    Anywhere,
+    /// Seeded in the significant-difference regions' target hair, combed from its own root.
+    InRegion,
+    /// Seeded in the aligned target mask, combed from a current strand's root.
+    AtRoot,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 3] = [Variant::Anywhere, Variant::InRegion, Variant::AtRoot];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::Anywhere => "random",
+            Variant::InRegion => "random-in-region",
+            Variant::AtRoot => "random-at-root",
+        }
+    }
+
+    fn description(self) -> &'static str {
+        match self {
+            Variant::Anywhere => {
+                "a target strand seeded uniformly in the aligned target mask, combed from its own \
+                 root (the paper's baseline)"
+            }
+            Variant::InRegion => {
+                "a target strand seeded uniformly in the significant-difference regions, combed \
+                 from its own root (ablation: where, without root-centric's how)"
+            }
+            Variant::AtRoot => {
+                "a target strand seeded uniformly in the aligned target mask, its shape combed from \
+                 a current strand's root (the literal reading of the paper's baseline)"
+            }
+        }
+    }
+}
+
+/// The registrations of the three baselines.
 pub fn plugins() -> Vec<Plugin> {
-    let info = PluginInfo::new(
-        "random",
-        StageKind::Selector,
-        "a target strand seeded uniformly in the aligned target mask, combed from its own root \
-         (the paper's baseline)",
-        env!("CARGO_PKG_VERSION"),
-    );
-    vec![Plugin::new::<RandomOptions, dyn StrandSelector>(
-        info,
-        Factory::Selector,
-        |options, _ctx| Ok(Box::new(RandomSelector::new(options))),
-    )]
+    Variant::ALL
+        .into_iter()
+        .map(|variant| {
+            let info = PluginInfo::new(
+                variant.name(),
+                StageKind::Selector,
+                variant.description(),
+                env!("CARGO_PKG_VERSION"),
+            );
+            Plugin::new::<RandomOptions, dyn StrandSelector>(
+                info,
+                Factory::Selector,
+                move |options, _ctx| Ok(Box::new(RandomSelector::new(variant, options))),
+            )
+        })
+        .collect()
 }
 
 /// The selector.
 #[derive(Clone, Debug)]
 pub struct RandomSelector {
+    variant: Variant,
     options: RandomOptions,
 }
 
 impl RandomSelector {
-    pub fn new(options: RandomOptions) -> Self {
-        RandomSelector { options }
+    pub fn new(variant: Variant, options: RandomOptions) -> Self {
+        RandomSelector { variant, options }
     }
 }
 
 impl StrandSelector for RandomSelector {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let name = self.variant.name();
         let target = &input.hair.target;
-        let mask = target.mask;
-        let hair: Vec<usize> = (0..mask.len()).filter(|&i| mask.data()[i]).collect();
-        if hair.is_empty() {
-            return Err(StageError::input(
-                "random selector: the aligned target mask has no hair pixel",
-            ));
+        let seeds_in: Mask = match self.variant {
+            Variant::InRegion => {
+                let mut m = input.regions.clone();
+                for (r, t) in m.data_mut().iter_mut().zip(target.mask.data()) {
+                    *r &= *t;
+                }
+                m
+            }
+            Variant::Anywhere | Variant::AtRoot => target.mask.clone(),
+        };
+        let pixels: Vec<usize> = (0..seeds_in.len())
+            .filter(|&i| seeds_in.data()[i])
+            .collect();
+        if pixels.is_empty() {
+            return Err(StageError::input(match self.variant {
+                Variant::InRegion => {
+                    format!("{name} selector: no target hair in the significant-difference regions")
+                }
+                _ => format!("{name} selector: the aligned target mask has no hair pixel"),
+            }));
         }
-        let w = mask.width();
-        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "random"));
+        let roots = current_roots(input);
+        if self.variant == Variant::AtRoot && roots.is_empty() {
+            return Ok(Vec::new()); // no current strand to engage: nothing to comb
+        }
+        let w = seeds_in.width();
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, name));
         let mut out = Vec::with_capacity(input.count);
-        for _ in 0..input.count {
+        for k in 0..input.count {
             for _ in 0..self.options.attempts {
-                // a uniform point of the mask's area: a hair pixel, then a place inside it
-                let i = hair[rng.gen_range(0..hair.len())];
+                // a uniform point of the seed area: a pixel, then a place inside it
+                let i = pixels[rng.gen_range(0..pixels.len())];
                 let seed = Vec2::new(
                     (i % w) as f64 + rng.gen_range(-0.49..0.49),
                     (i / w) as f64 + rng.gen_range(-0.49..0.49),
                 );
-                let Some(strand) = target
-                    .field
-                    .trace(seed, mask, input.trace, target.root_hint)
+                let Some(strand) =
+                    target
+                        .field
+                        .trace(seed, target.mask, input.trace, target.root_hint)
                 else {
                     continue;
                 };
-                out.push(Selection {
-                    root: strand.points[0],
-                    path: strand.clone(),
-                    region: None,
-                    cluster_size: 1,
-                    fallback: false,
-                    considered: vec![strand.clone()],
-                    cluster: vec![strand],
-                });
+                let (root, region) = match self.variant {
+                    Variant::AtRoot => {
+                        let (root, region) = roots[k % roots.len()];
+                        (root, Some(region))
+                    }
+                    Variant::Anywhere | Variant::InRegion => (strand.points[0], None),
+                };
+                out.push(selection(root, region, strand));
                 break;
             }
         }
@@ -91,18 +162,70 @@ impl StrandSelector for RandomSelector {
     }
 }
 
+fn selection(root: Vec2, region: Option<usize>, strand: Strand) -> Selection {
+    Selection {
+        root,
+        path: strand.clone(),
+        region,
+        cluster_size: 1,
+        fallback: false,
+        considered: vec![strand.clone()],
+        cluster: vec![strand],
+    }
+}
+
+/// Roots of the current strands the planner traced, one per region in rank order, then round
+/// again: the order `root-centric` engages them in (without its choice among a region's
+/// candidates, which looks at the target strands).
+fn current_roots(input: &SelectionInput<'_>) -> Vec<(Vec2, usize)> {
+    let mut by_region: Vec<(usize, Vec<Vec2>)> = Vec::new();
+    for c in input.candidates {
+        let Some(root) = c.strand.root() else {
+            continue;
+        };
+        match by_region.iter_mut().find(|(r, _)| *r == c.region) {
+            Some((_, roots)) => roots.push(root),
+            None => by_region.push((c.region, vec![root])),
+        }
+    }
+    let rounds = by_region.iter().map(|(_, r)| r.len()).max().unwrap_or(0);
+    (0..rounds)
+        .flat_map(|k| {
+            by_region
+                .iter()
+                .filter_map(move |(region, roots)| roots.get(k).map(|r| (*r, *region)))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use hairloop_api::{
         CurrentAndTarget, CurrentStrand, DifferenceMap, Grid, HairView, Mask, MismatchRule,
-        OrientationField, RootHint, Strand, TraceParams,
+        OrientationField, RootHint, TraceParams,
     };
 
     const W: usize = 120;
     const H: usize = 100;
 
-    fn run(mask: &Mask, count: usize, seed: u64) -> Result<Vec<Selection>, StageError> {
+    fn candidate(root: (f64, f64), region: usize) -> CurrentStrand {
+        let r = Vec2::new(root.0, root.1);
+        CurrentStrand {
+            strand: Strand::new(vec![r, r + Vec2::new(0.0, 45.0)]),
+            region,
+            region_score: 1.0,
+        }
+    }
+
+    fn select(
+        variant: Variant,
+        mask: &Mask,
+        regions: &Mask,
+        candidates: &[CurrentStrand],
+        count: usize,
+        seed: u64,
+    ) -> Result<Vec<Selection>, StageError> {
         // target hair hangs straight down inside a band; the current field is irrelevant
         let target = OrientationField {
             angle: Grid::new(W, H, std::f32::consts::FRAC_PI_2),
@@ -112,12 +235,6 @@ mod tests {
         let current = OrientationField::empty(W, H, false);
         let full: Mask = Grid::new(W, H, true);
         let difference = DifferenceMap::compute(&current, &full, &target, mask, MismatchRule::Max);
-        // a candidate that the baseline must ignore
-        let candidates = vec![CurrentStrand {
-            strand: Strand::new(vec![Vec2::new(5.0, 5.0), Vec2::new(5.0, 50.0)]),
-            region: 0,
-            region_score: 1.0,
-        }];
         let trace = TraceParams::default();
         let input = SelectionInput {
             hair: CurrentAndTarget {
@@ -125,17 +242,28 @@ mod tests {
                 target: HairView::new(&target, mask, &RootHint::Up),
                 difference: &difference,
             },
-            regions: &full,
-            candidates: &candidates,
+            regions,
+            candidates,
             count,
             seed,
             trace: &trace,
         };
-        RandomSelector::new(RandomOptions::default()).select(&input)
+        RandomSelector::new(variant, RandomOptions::default()).select(&input)
+    }
+
+    /// `random`, with a candidate it must ignore.
+    fn run(mask: &Mask, count: usize, seed: u64) -> Result<Vec<Selection>, StageError> {
+        let full: Mask = Grid::new(W, H, true);
+        let ignored = [candidate((5.0, 5.0), 0)];
+        select(Variant::Anywhere, mask, &full, &ignored, count, seed)
     }
 
     fn band() -> Mask {
         Grid::from_fn(W, H, |x, y| (40..90).contains(&x) && (20..80).contains(&y))
+    }
+
+    fn bounds(v: impl Iterator<Item = f64>) -> (f64, f64) {
+        v.fold((f64::MAX, f64::MIN), |(a, b), x| (a.min(x), b.max(x)))
     }
 
     #[test]
@@ -165,11 +293,81 @@ mod tests {
             assert!(s.path.points.iter().all(|p| *mask.at(*p).unwrap()));
         }
         // spread over the band, not stuck near the ignored candidate
-        let xs: Vec<f64> = selections.iter().map(|s| s.root.x).collect();
-        let (lo, hi) = xs
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = bounds(selections.iter().map(|s| s.root.x));
         assert!(lo < 55.0 && hi > 75.0, "{lo}..{hi}");
+    }
+
+    #[test]
+    fn in_region_seeds_only_where_the_regions_are_and_combs_from_the_strands_own_root() {
+        let mask = band();
+        let regions: Mask =
+            Grid::from_fn(W, H, |x, y| (60..70).contains(&x) && (40..60).contains(&y));
+        let ignored = [candidate((5.0, 5.0), 0)];
+        let selections = select(Variant::InRegion, &mask, &regions, &ignored, 20, 5).unwrap();
+        assert_eq!(selections.len(), 20);
+        for s in &selections {
+            assert_eq!(s.root, s.path.points[0]);
+            assert!((s.root.y - 20.0).abs() <= 2.5, "root {}", s.root);
+            // the hair hangs straight down: a strand seeded in the region runs at its x
+            let (lo, hi) = bounds(s.path.points.iter().map(|p| p.x));
+            assert!(lo >= 59.0 && hi <= 70.0, "{lo}..{hi}");
+        }
+        let (lo, hi) = bounds(selections.iter().map(|s| s.root.x));
+        assert!(lo < 62.0 && hi > 67.0, "spread over the region: {lo}..{hi}");
+        // the same seed in the whole mask gives other strands: the regions are what changed
+        let anywhere = select(Variant::Anywhere, &mask, &regions, &ignored, 20, 5).unwrap();
+        assert_ne!(anywhere, selections);
+
+        // regions with no target hair in them: nothing to seed, and the error says so
+        let off_hair: Mask = Grid::from_fn(W, H, |x, _| x < 30);
+        match select(Variant::InRegion, &mask, &off_hair, &ignored, 1, 0) {
+            Err(StageError::Input(m)) => {
+                assert!(
+                    m.contains("random-in-region") && m.contains("regions"),
+                    "{m}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn at_root_combs_a_random_target_shape_from_the_current_roots_region_by_region() {
+        let mask = band();
+        let full: Mask = Grid::new(W, H, true);
+        let candidates = [
+            candidate((50.0, 30.0), 0),
+            candidate((80.0, 25.0), 1),
+            candidate((55.0, 32.0), 0),
+        ];
+        let selections = select(Variant::AtRoot, &mask, &full, &candidates, 5, 9).unwrap();
+        assert_eq!(selections.len(), 5);
+        // one root per region in rank order, then round again
+        let roots: Vec<(f64, f64, Option<usize>)> = selections
+            .iter()
+            .map(|s| (s.root.x, s.root.y, s.region))
+            .collect();
+        assert_eq!(
+            roots,
+            [
+                (50.0, 30.0, Some(0)),
+                (80.0, 25.0, Some(1)),
+                (55.0, 32.0, Some(0)),
+                (50.0, 30.0, Some(0)),
+                (80.0, 25.0, Some(1)),
+            ]
+        );
+        for s in &selections {
+            // the path is a whole target strand somewhere in the band, not one at the root
+            assert!(s.path.points.iter().all(|p| *mask.at(*p).unwrap()));
+            assert!((s.path.points[0].y - 20.0).abs() <= 2.5);
+        }
+        let (lo, hi) = bounds(selections.iter().map(|s| s.path.points[0].x));
+        assert!(hi - lo > 5.0, "target strands drawn at random: {lo}..{hi}");
+        // no current strand: nothing to engage, nothing selected
+        assert!(select(Variant::AtRoot, &mask, &full, &[], 3, 9)
+            .unwrap()
+            .is_empty());
     }
 
     #[test]
@@ -182,16 +380,18 @@ mod tests {
     }
 
     #[test]
-    fn options_are_strict_and_range_checked() {
-        let p = &plugins()[0];
-        assert_eq!(p.info.name, "random");
-        let zero: toml::Table = toml::from_str("attempts = 0").unwrap();
-        assert!(
-            matches!((p.validate)(&zero), Err(StageError::Options { key, .. }) if key == "attempts")
-        );
-        let unknown: toml::Table = toml::from_str("tries = 3").unwrap();
-        assert!((p.validate)(&unknown).is_err());
-        assert!((p.validate)(&toml::Table::new()).is_ok());
+    fn three_baselines_with_the_same_strict_options() {
+        let names: Vec<String> = plugins().iter().map(|p| p.info.name.clone()).collect();
+        assert_eq!(names, ["random", "random-in-region", "random-at-root"]);
+        for p in &plugins() {
+            let zero: toml::Table = toml::from_str("attempts = 0").unwrap();
+            assert!(
+                matches!((p.validate)(&zero), Err(StageError::Options { key, .. }) if key == "attempts")
+            );
+            let unknown: toml::Table = toml::from_str("tries = 3").unwrap();
+            assert!((p.validate)(&unknown).is_err());
+            assert!((p.validate)(&toml::Table::new()).is_ok());
+        }
         let t: toml::Table = toml::from_str("attempts = 100").unwrap();
         let parsed: RandomOptions = hairloop_api::parse_options(&t).unwrap();
         assert_eq!(parsed, RandomOptions::default());

@@ -80,7 +80,10 @@ fn bench_frame(erosion: usize) {
         };
         let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
         measure("root-centric", &frame, &mut rc, &cfg);
-        let mut random = hairloop_random::RandomSelector::new(Default::default());
+        let mut random = hairloop_random::RandomSelector::new(
+            hairloop_random::Variant::Anywhere,
+            Default::default(),
+        );
         measure("random", &frame, &mut random, &cfg);
     }
     // the experiments' setting: both fields averaged before tracing
@@ -91,7 +94,10 @@ fn bench_frame(erosion: usize) {
     println!("trace_smoothing {} px:", cfg.trace_smoothing);
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
     measure("root-centric", &frame, &mut rc, &cfg);
-    let mut random = hairloop_random::RandomSelector::new(Default::default());
+    let mut random = hairloop_random::RandomSelector::new(
+        hairloop_random::Variant::Anywhere,
+        Default::default(),
+    );
     measure("random", &frame, &mut random, &cfg);
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());

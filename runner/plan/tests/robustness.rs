@@ -93,10 +93,15 @@ fn random_inputs_never_panic() {
             },
             seed: case,
         };
-        let mut selectors: Vec<Box<dyn StrandSelector>> = vec![
-            Box::new(hairloop_root_centric::RootCentric::new(Default::default())),
-            Box::new(hairloop_random::RandomSelector::new(Default::default())),
-        ];
+        let mut selectors: Vec<Box<dyn StrandSelector>> = vec![Box::new(
+            hairloop_root_centric::RootCentric::new(Default::default()),
+        )];
+        for variant in hairloop_random::Variant::ALL {
+            selectors.push(Box::new(hairloop_random::RandomSelector::new(
+                variant,
+                Default::default(),
+            )));
+        }
         for selector in selectors.iter_mut() {
             let keep = rng.gen_bool(0.5).then_some(&keep_out);
             if let Ok(plan) = plan_avoiding(&input, keep, selector.as_mut(), &cfg) {

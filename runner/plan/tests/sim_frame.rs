@@ -36,7 +36,10 @@ fn both_selectors_plan_strokes_that_follow_the_target() {
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
     let p = plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut rc, &cfg).unwrap();
-    let mut random = hairloop_random::RandomSelector::new(Default::default());
+    let mut random = hairloop_random::RandomSelector::new(
+        hairloop_random::Variant::Anywhere,
+        Default::default(),
+    );
     let a = plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut random, &cfg).unwrap();
     if let Ok(dir) = std::env::var("HAIRLOOP_PLAN_OVERLAY_DIR") {
         let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
@@ -82,6 +85,52 @@ fn both_selectors_plan_strokes_that_follow_the_target() {
     let img = draw_overlay(&frame.observation.rgb, &p, &frame.difference);
     let magenta = img.data().iter().filter(|&&c| c == [255, 0, 200]).count();
     assert!(magenta > 50, "stroke drawn: {magenta} px");
+}
+
+#[test]
+fn the_other_baselines_seed_in_the_regions_or_engage_the_current_roots() {
+    use hairloop_random::{RandomSelector, Variant};
+    let frame = SimFrame::new(1);
+    let cfg = PlanningConfig {
+        strokes_per_iteration: 3,
+        ..PlanningConfig::default()
+    };
+    let plan = |variant| {
+        let mut selector = RandomSelector::new(variant, Default::default());
+        plan_avoiding(&frame.input(7), Some(&frame.keep_out), &mut selector, &cfg).unwrap()
+    };
+
+    // random-in-region: every target strand passes through a significant region (its seed),
+    // and is combed from its own root
+    let p = plan(Variant::InRegion);
+    assert!(!p.selections.is_empty());
+    let w = frame.difference.values.width();
+    let in_region: std::collections::HashSet<usize> = p
+        .regions
+        .iter()
+        .flat_map(|r| r.pixels.iter().copied())
+        .collect();
+    let near_region = |q: &hairloop_api::Vec2| {
+        (-2..=2i64).any(|dy| {
+            (-2..=2i64).any(|dx| {
+                let (x, y) = (q.x.round() as i64 + dx, q.y.round() as i64 + dy);
+                x >= 0 && y >= 0 && in_region.contains(&(y as usize * w + x as usize))
+            })
+        })
+    };
+    for s in &p.selections {
+        assert!(s.path.points.iter().any(near_region), "{:?}", s.path.points);
+        assert_eq!(s.root, s.path.points[0]);
+    }
+
+    // random-at-root: every stroke engages the root of a current strand the planner traced
+    let p = plan(Variant::AtRoot);
+    assert!(!p.strokes.is_empty());
+    for s in &p.strokes {
+        let root = s.origin.root.unwrap();
+        assert!(p.candidates.iter().any(|c| c.strand.points[0] == root));
+        assert!(s.origin.region.is_some());
+    }
 }
 
 /// For looking at the overlay while developing (PPM: no image crate needed).

@@ -161,16 +161,29 @@ impl Checker<'_> {
                 "no `[[method]]`: name at least one method to run".into(),
             );
         }
-        if let Some(b) = &f.report.baseline {
-            if !f.methods.iter().any(|m| &m.name == b) {
+        let named = [
+            ("baseline", &f.report.baseline),
+            ("method", &f.report.method),
+        ];
+        for (key, name) in named {
+            let Some(name) = name else { continue };
+            if !f.methods.iter().any(|m| &m.name == name) {
                 let names: Vec<String> =
                     f.methods.iter().map(|m| format!("`{}`", m.name)).collect();
                 self.report(
-                    KeyPath::root().key("report").key("baseline"),
+                    KeyPath::root().key("report").key(key),
                     format!(
-                        "`{b}` is not a method of this experiment (methods: {})",
+                        "`{name}` is not a method of this experiment (methods: {})",
                         names.join(", ")
                     ),
+                );
+            }
+        }
+        if let (Some(m), Some(b)) = (&f.report.method, &f.report.baseline) {
+            if m == b {
+                self.report(
+                    KeyPath::root().key("report").key("method"),
+                    format!("`{m}` is also the baseline: a method compared with itself"),
                 );
             }
         }

@@ -102,6 +102,8 @@ hairloop_api::options! {
     pub struct ReportConfig {
         /// the method every other is compared with (reduction in %, bootstrap 95 % CI of the difference of mean final scores, two-sided Mann–Whitney U p-value); default: the last method
         baseline: Option<String> = None;
+        /// the method compared with every other, each as its baseline (e.g. a planner against every baseline); with `baseline` set too, only that pair; default: every method against `baseline`
+        method: Option<String> = None;
         /// Fig. 5 panels: trial 0 of every method, initial and final state, compared with every target the world can show (`sim`: its `target`, then `compare`), in `trials/<method>/000/panels/`
         panels: bool = true;
         /// bootstrap resamples, seeded from the experiment seed and the two method names
@@ -110,11 +112,18 @@ hairloop_api::options! {
 }
 
 impl ReportConfig {
-    /// The baseline's name (the last method unless one is named).
-    pub fn baseline_of<'a>(&'a self, methods: &'a [String]) -> Option<&'a str> {
-        self.baseline
-            .as_deref()
-            .or(methods.last().map(String::as_str))
+    /// The (method, baseline) pairs the comparison table holds, in the order of `methods`.
+    pub fn pairs(&self, methods: &[String]) -> Vec<(String, String)> {
+        let others =
+            |m: &String| -> Vec<String> { methods.iter().filter(|o| *o != m).cloned().collect() };
+        match (&self.method, &self.baseline) {
+            (Some(m), Some(b)) => vec![(m.clone(), b.clone())],
+            (Some(m), None) => others(m).into_iter().map(|b| (m.clone(), b)).collect(),
+            (None, b) => match b.as_ref().or(methods.last()) {
+                Some(b) => others(b).into_iter().map(|m| (m, b.clone())).collect(),
+                None => Vec::new(),
+            },
+        }
     }
 }
 
@@ -271,5 +280,47 @@ impl ExperimentFile {
         } else {
             KeyPath::root().key(kind.name())
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_comparison_pairs_follow_method_and_baseline() {
+        let methods: Vec<String> = ["root-centric", "random", "random-at-root"]
+            .map(String::from)
+            .to_vec();
+        let pairs = |method: Option<&str>, baseline: Option<&str>| {
+            let report = ReportConfig {
+                method: method.map(String::from),
+                baseline: baseline.map(String::from),
+                ..ReportConfig::default()
+            };
+            report
+                .pairs(&methods)
+                .into_iter()
+                .map(|(m, b)| format!("{m}/{b}"))
+                .collect::<Vec<_>>()
+        };
+        // default: every method against the last
+        assert_eq!(
+            pairs(None, None),
+            ["root-centric/random-at-root", "random/random-at-root"]
+        );
+        assert_eq!(
+            pairs(None, Some("random")),
+            ["root-centric/random", "random-at-root/random"]
+        );
+        // one method against every other
+        assert_eq!(
+            pairs(Some("root-centric"), None),
+            ["root-centric/random", "root-centric/random-at-root"]
+        );
+        assert_eq!(
+            pairs(Some("random"), Some("root-centric")),
+            ["random/root-centric"]
+        );
     }
 }

@@ -182,19 +182,16 @@ pub fn summary(rows: &[TrialRow], methods: &[String]) -> PolarsResult<DataFrame>
 
 /// How the comparison table is computed.
 #[derive(Clone, Debug)]
-pub struct CompareWith<'a> {
-    pub baseline: Option<&'a str>,
+pub struct CompareWith {
+    /// (method, baseline) pairs, one row each.
+    pub pairs: Vec<(String, String)>,
     pub bootstrap: u32,
     /// Seeds the bootstrap (with the pair of method names).
     pub seed: u64,
 }
 
-/// One row per method other than the baseline: its final difference against the baseline's.
-pub fn comparison(
-    rows: &[TrialRow],
-    methods: &[String],
-    with: &CompareWith,
-) -> PolarsResult<DataFrame> {
+/// One row per (method, baseline) pair: the method's final difference against the baseline's.
+pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFrame> {
     struct C {
         method: String,
         baseline: String,
@@ -221,31 +218,24 @@ pub fn comparison(
         let (a, b) = (of(m)?, of(base)?);
         stats::mann_whitney(&a, &b).map(|t| (stats::mean(&a), stats::mean(&b), t))
     };
-    let c: Vec<C> = match with.baseline {
-        None => Vec::new(),
-        Some(base) => {
-            let b = finals(base);
-            methods
-                .iter()
-                .filter(|m| m.as_str() != base)
-                .map(|m| {
-                    let a = finals(m);
-                    let seed =
-                        hairloop_api::derive_seed(with.seed, &format!("bootstrap/{m}/{base}"));
-                    C {
-                        method: m.clone(),
-                        baseline: base.to_string(),
-                        mean: stats::mean(&a),
-                        baseline_mean: stats::mean(&b),
-                        ci: stats::bootstrap_mean_difference(&a, &b, with.bootstrap, 0.95, seed),
-                        test: stats::mann_whitney(&a, &b),
-                        gt: optional(m, base, |r| r.final_gt_score),
-                        gt_view: optional(m, base, |r| r.final_gt_view_score),
-                    }
-                })
-                .collect()
-        }
-    };
+    let c: Vec<C> = with
+        .pairs
+        .iter()
+        .map(|(m, base)| {
+            let (a, b) = (finals(m), finals(base));
+            let seed = hairloop_api::derive_seed(with.seed, &format!("bootstrap/{m}/{base}"));
+            C {
+                method: m.clone(),
+                baseline: base.clone(),
+                mean: stats::mean(&a),
+                baseline_mean: stats::mean(&b),
+                ci: stats::bootstrap_mean_difference(&a, &b, with.bootstrap, 0.95, seed),
+                test: stats::mann_whitney(&a, &b),
+                gt: optional(m, base, |r| r.final_gt_score),
+                gt_view: optional(m, base, |r| r.final_gt_view_score),
+            }
+        })
+        .collect();
     DataFrame::new(vec![
         col("method", &c, |x| x.method.clone()),
         col("baseline", &c, |x| x.baseline.clone()),
@@ -294,7 +284,7 @@ pub fn write_all(
         ("iterations", iterations(&sorted)),
         ("trials", trials(&rows)),
         ("summary", summary(&rows, methods)),
-        ("comparison", comparison(&rows, methods, with)),
+        ("comparison", comparison(&rows, with)),
     ];
     for (name, frame) in frames {
         let mut df = frame.map_err(|e| format!("building table {name}: {e}"))?;
