@@ -197,9 +197,61 @@ pub fn bootstrap_mean_difference(
     Some((quantile(&diffs, tail), quantile(&diffs, 1.0 - tail)))
 }
 
+/// Ranks 1..=n of `xs`, ties sharing their average rank.
+fn average_ranks(xs: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..xs.len()).collect();
+    order.sort_by(|&a, &b| xs[a].total_cmp(&xs[b]));
+    let mut ranks = vec![0.0; xs.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i + 1;
+        while j < order.len() && xs[order[j]] == xs[order[i]] {
+            j += 1;
+        }
+        for &k in &order[i..j] {
+            ranks[k] = (i + j + 1) as f64 / 2.0;
+        }
+        i = j;
+    }
+    ranks
+}
+
+/// Spearman's rank correlation of paired samples (Pearson's on average ranks); `None` with
+/// fewer than 3 pairs, unequal lengths, or a sample without spread.
+pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    if a.len() != b.len() || a.len() < 3 {
+        return None;
+    }
+    let (ra, rb) = (average_ranks(a), average_ranks(b));
+    let (ma, mb) = (mean(&ra), mean(&rb));
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        ab += (x - ma) * (y - mb);
+        aa += (x - ma) * (x - ma);
+        bb += (y - mb) * (y - mb);
+    }
+    (aa > 0.0 && bb > 0.0).then(|| ab / (aa * bb).sqrt())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spearman_by_hand() {
+        // monotone but not linear: 1; reversed: −1
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0];
+        assert!((spearman(&a, &[1.0, 4.0, 9.0, 16.0, 100.0]).unwrap() - 1.0).abs() < 1e-12);
+        assert!((spearman(&a, &[5.0, 4.0, 3.0, 2.0, 1.0]).unwrap() + 1.0).abs() < 1e-12);
+        // d = (0, 0, 1, −1, 0): 1 − 6·2 / (5·24) = 0.9
+        let r = spearman(&a, &[1.0, 2.0, 4.0, 3.0, 5.0]).unwrap();
+        assert!((r - 0.9).abs() < 1e-12, "{r}");
+        // ties share their rank: Pearson on (1, 2.5, 2.5, 4) and (1, 2, 3, 4)
+        let r = spearman(&[1.0, 2.0, 2.0, 3.0], &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        assert!((r - 0.948_683_298_050_513_8).abs() < 1e-12, "{r}");
+        assert_eq!(spearman(&a[..2], &a[..2]), None);
+        assert_eq!(spearman(&[1.0, 1.0, 1.0], &[1.0, 2.0, 3.0]), None);
+    }
 
     #[test]
     fn known_values() {

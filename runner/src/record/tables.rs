@@ -8,7 +8,7 @@ use std::fs::File;
 use std::io::Write;
 use std::path::Path;
 
-pub const NAMES: [&str; 4] = ["iterations", "trials", "summary", "comparison"];
+pub const NAMES: [&str; 5] = ["iterations", "trials", "summary", "comparison", "validity"];
 
 /// Records in table order: methods as the experiment lists them, then trial, then iteration.
 pub fn sorted(records: &[IterationRecord], methods: &[String]) -> Vec<IterationRecord> {
@@ -70,6 +70,9 @@ pub struct TrialRow {
     pub initial_score: f64,
     pub final_score: f64,
     pub best_score: f64,
+    /// The mean difference over iterations 0..=N: the area under the trial's convergence
+    /// curve over its length, which rewards getting close early as well as ending close.
+    pub mean_over_iterations: f64,
     pub initial_gt_score: Option<f64>,
     pub final_gt_score: Option<f64>,
     pub final_gt_view_score: Option<f64>,
@@ -92,6 +95,7 @@ pub fn trial_rows(sorted: &[IterationRecord]) -> Vec<TrialRow> {
                 initial_score: first.score,
                 final_score: last.score,
                 best_score: rs.iter().map(|r| r.score).fold(f64::INFINITY, f64::min),
+                mean_over_iterations: stats::mean(&rs.iter().map(|r| r.score).collect::<Vec<_>>()),
                 initial_gt_score: first.gt_score,
                 final_gt_score: last.gt_score,
                 final_gt_view_score: last.gt_view_score,
@@ -112,6 +116,7 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("initial_score", rows, |x| x.initial_score),
         col("final_score", rows, |x| x.final_score),
         col("best_score", rows, |x| x.best_score),
+        col("mean_over_iterations", rows, |x| x.mean_over_iterations),
         col("initial_gt_score", rows, |x| x.initial_gt_score),
         col("final_gt_score", rows, |x| x.final_gt_score),
         col("final_gt_view_score", rows, |x| x.final_gt_view_score),
@@ -203,6 +208,8 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         gt: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the ground truth over the perceived masks (`gt_view_score`).
         gt_view: Option<(f64, f64, stats::MannWhitney)>,
+        /// And by the mean over iterations (the convergence curve's area).
+        curve: Option<(f64, f64, stats::MannWhitney)>,
     }
     let finals = |m: &str| -> Vec<f64> {
         rows.iter()
@@ -233,6 +240,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
                 test: stats::mann_whitney(&a, &b),
                 gt: optional(m, base, |r| r.final_gt_score),
                 gt_view: optional(m, base, |r| r.final_gt_view_score),
+                curve: optional(m, base, |r| Some(r.mean_over_iterations)),
             }
         })
         .collect();
@@ -266,6 +274,84 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
             x.gt_view.map(|g| 100.0 * (g.1 - g.0) / g.1)
         }),
         col("gt_view_p_value", &c, |x| x.gt_view.map(|g| g.2.p)),
+        col("curve_final_mean", &c, |x| x.curve.map(|g| g.0)),
+        col("curve_baseline_mean", &c, |x| x.curve.map(|g| g.1)),
+        col("curve_reduction_pct", &c, |x| {
+            x.curve.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("curve_p_value", &c, |x| x.curve.map(|g| g.2.p)),
+    ])
+}
+
+/// How far the paper's metric can be trusted in this run, iteration by iteration, over every
+/// trial of every method (worlds with ground truth only; no rows without one):
+/// `perception_fidelity`, Spearman's ρ of the perceived difference with `gt_view` (the true
+/// angles over the same masks, so only orientation perception separates them);
+/// `metric_reach`, ρ of `gt_view` with the full ground truth (what the eroded masks hide);
+/// `perceived_vs_truth`, ρ of the perceived difference with the full ground truth; and
+/// `sign_agreement`, the share of steps into this iteration whose perceived change has the
+/// sign of the `gt_view` change (steps the truth sees as no change left out).
+pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
+    struct V {
+        iteration: u32,
+        pairs: u32,
+        fidelity: Option<f64>,
+        reach: Option<f64>,
+        versus_truth: Option<f64>,
+        sign_agreement: Option<f64>,
+        steps: u32,
+    }
+    let last = sorted.iter().map(|r| r.iteration).max();
+    let trials: Vec<&[IterationRecord]> = sorted
+        .chunk_by(|a, b| a.method == b.method && a.trial == b.trial)
+        .collect();
+    let mut rows = Vec::new();
+    for k in 0..=last.unwrap_or(0) {
+        let at: Vec<(f64, f64, Option<f64>)> = sorted
+            .iter()
+            .filter(|r| r.iteration == k)
+            .filter_map(|r| Some((r.score, r.gt_view_score?, r.gt_score)))
+            .collect();
+        if at.is_empty() {
+            continue;
+        }
+        let perceived: Vec<f64> = at.iter().map(|x| x.0).collect();
+        let view: Vec<f64> = at.iter().map(|x| x.1).collect();
+        let truth: Option<Vec<f64>> = at.iter().map(|x| x.2).collect();
+        let (mut agree, mut steps) = (0u32, 0u32);
+        for t in &trials {
+            let step = t.windows(2).find(|w| w[1].iteration == k);
+            let Some([before, after]) = step else {
+                continue;
+            };
+            let (Some(v0), Some(v1)) = (before.gt_view_score, after.gt_view_score) else {
+                continue;
+            };
+            let truth_change = v1 - v0;
+            if truth_change == 0.0 {
+                continue;
+            }
+            steps += 1;
+            agree += ((after.score - before.score) * truth_change > 0.0) as u32;
+        }
+        rows.push(V {
+            iteration: k,
+            pairs: at.len() as u32,
+            fidelity: stats::spearman(&perceived, &view),
+            reach: truth.as_ref().and_then(|t| stats::spearman(&view, t)),
+            versus_truth: truth.as_ref().and_then(|t| stats::spearman(&perceived, t)),
+            sign_agreement: (steps > 0).then(|| agree as f64 / steps as f64),
+            steps,
+        });
+    }
+    DataFrame::new(vec![
+        col("iteration", &rows, |x| x.iteration),
+        col("pairs", &rows, |x| x.pairs),
+        col("perception_fidelity", &rows, |x| x.fidelity),
+        col("metric_reach", &rows, |x| x.reach),
+        col("perceived_vs_truth", &rows, |x| x.versus_truth),
+        col("sign_agreement", &rows, |x| x.sign_agreement),
+        col("sign_steps", &rows, |x| x.steps),
     ])
 }
 
@@ -285,6 +371,7 @@ pub fn write_all(
         ("trials", trials(&rows)),
         ("summary", summary(&rows, methods)),
         ("comparison", comparison(&rows, with)),
+        ("validity", validity(&sorted)),
     ];
     for (name, frame) in frames {
         let mut df = frame.map_err(|e| format!("building table {name}: {e}"))?;
@@ -332,4 +419,80 @@ pub fn read(run: &RunFolder, name: &str) -> Result<DataFrame, String> {
     ParquetReader::new(file)
         .finish()
         .map_err(|e| format!("cannot read {}: {e}", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(trial: u32, iteration: u32, score: f64, view: f64, truth: f64) -> IterationRecord {
+        IterationRecord {
+            method: "m".into(),
+            trial,
+            iteration,
+            score,
+            gt_view_score: Some(view),
+            gt_score: Some(truth),
+            ..Default::default()
+        }
+    }
+
+    fn column(df: &DataFrame, name: &str) -> Vec<Option<f64>> {
+        df.column(name)
+            .unwrap()
+            .f64()
+            .unwrap()
+            .into_iter()
+            .collect()
+    }
+
+    #[test]
+    fn validity_ranks_the_perceived_scores_against_the_truth_per_iteration() {
+        // perceived = a monotone function of gt_view; the full truth ranks the other way
+        let mut records = Vec::new();
+        for t in 0..4 {
+            for i in 0..3 {
+                let view = 1.0 - 0.1 * i as f64 - 0.05 * t as f64;
+                records.push(record(t, i, 2.0 * view + 0.1, view, -view));
+            }
+        }
+        let df = validity(&records).unwrap();
+        assert_eq!(df.height(), 3);
+        assert_eq!(column(&df, "perception_fidelity"), vec![Some(1.0); 3]);
+        assert_eq!(column(&df, "metric_reach"), vec![Some(-1.0); 3]);
+        let sign = column(&df, "sign_agreement");
+        assert_eq!(
+            sign,
+            [None, Some(1.0), Some(1.0)],
+            "no step into iteration 0"
+        );
+
+        // one trial whose perceived score rises into iteration 2 while the truth falls
+        let i = records
+            .iter()
+            .position(|r| r.trial == 3 && r.iteration == 2)
+            .unwrap();
+        records[i].score = 5.0;
+        let df = validity(&records).unwrap();
+        assert_eq!(column(&df, "sign_agreement")[2], Some(0.75));
+        assert!(column(&df, "perception_fidelity")[2].unwrap() < 1.0);
+
+        // no ground truth: no rows
+        for r in &mut records {
+            r.gt_view_score = None;
+        }
+        assert_eq!(validity(&records).unwrap().height(), 0);
+    }
+
+    #[test]
+    fn mean_over_iterations_is_the_convergence_curves_area_over_its_length() {
+        let records: Vec<IterationRecord> = [0.9, 0.6, 0.3]
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| record(0, i as u32, s, s, s))
+            .collect();
+        let rows = trial_rows(&records);
+        assert!((rows[0].mean_over_iterations - 0.6).abs() < 1e-12);
+        assert_eq!(rows[0].final_score, 0.3);
+    }
 }

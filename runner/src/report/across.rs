@@ -72,6 +72,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 p_method: test.map(|t| t.method.name().to_string()),
                 gt: by(&a.gt_finals, &b.gt_finals),
                 gt_view: by(&a.gt_view_finals, &b.gt_view_finals),
+                curve: by(&a.curve_means, &b.curve_means),
             }
         })
         .collect()

@@ -25,6 +25,8 @@ pub struct Run {
     pub open_loop: bool,
     pub methods: Vec<Method>,
     pub comparisons: Vec<Comparison>,
+    /// Empty for a world without ground truth, and for runs written before the table existed.
+    pub validity: Vec<Validity>,
 }
 
 /// One method of a run: its summary row, per-trial finals and its convergence.
@@ -46,6 +48,9 @@ pub struct Method {
     /// every trial has one.
     pub gt_finals: Option<Vec<f64>>,
     pub gt_view_finals: Option<Vec<f64>>,
+    /// Every trial's mean difference over its iterations (the convergence curve's area);
+    /// `None` for runs written before that column existed.
+    pub curve_means: Option<Vec<f64>>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -78,6 +83,18 @@ pub struct Comparison {
     /// The same over the masks perception used (`gt_view_score`); `None` also for runs
     /// written before that column existed.
     pub gt_view: Option<(f64, f64)>,
+    /// The same for the mean over iterations (how fast, not only how close).
+    pub curve: Option<(f64, f64)>,
+}
+
+/// One iteration of the `validity` table (`record::tables::validity`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Validity {
+    pub iteration: u32,
+    pub perception_fidelity: Option<f64>,
+    pub metric_reach: Option<f64>,
+    pub perceived_vs_truth: Option<f64>,
+    pub sign_agreement: Option<f64>,
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
@@ -162,8 +179,10 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         let trial_method = strs(&trials, "method")?;
         let trial_final = f64s(&trials, "final_score")?;
         let trial_gt = f64s(&trials, "final_gt_score")?;
-        let trial_gt_view =
-            f64s(&trials, "final_gt_view_score").unwrap_or_else(|_| vec![None; trial_method.len()]);
+        let trial_optional =
+            |name: &str| f64s(&trials, name).unwrap_or_else(|_| vec![None; trial_method.len()]);
+        let trial_gt_view = trial_optional("final_gt_view_score");
+        let trial_curve = trial_optional("mean_over_iterations");
         // every trial's value of a column, or none when a trial lacks it
         let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
             let v: Option<Vec<f64>> = trial_method
@@ -219,6 +238,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     finals,
                     gt_finals: of_method(name, &trial_gt),
                     gt_view_finals: of_method(name, &trial_gt_view),
+                    curve_means: of_method(name, &trial_curve),
                     curve,
                     panels: Vec::new(),
                     panels_dir,
@@ -255,6 +275,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             optional("gt_view_reduction_pct"),
             optional("gt_view_p_value"),
         );
+        let (curve_red, curve_p) = (optional("curve_reduction_pct"), optional("curve_p_value"));
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -267,10 +288,38 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 p_method: pm[i].clone(),
                 gt: gt_red[i].zip(gt_p[i]),
                 gt_view: gt_view_red[i].zip(gt_view_p[i]),
+                curve: curve_red[i].zip(curve_p[i]),
             })
             .collect())
     })()
     .map_err(|e| column_err(dir, "comparison", e))?;
+
+    // runs written before the table existed have none: nothing to show
+    let validity = match folder.tables().join("validity.parquet").exists() {
+        false => Vec::new(),
+        true => {
+            let df = read("validity")?;
+            (|| -> PolarsResult<Vec<Validity>> {
+                let iteration = u32s(&df, "iteration")?;
+                let (fidelity, reach, truth, sign) = (
+                    f64s(&df, "perception_fidelity")?,
+                    f64s(&df, "metric_reach")?,
+                    f64s(&df, "perceived_vs_truth")?,
+                    f64s(&df, "sign_agreement")?,
+                );
+                Ok((0..iteration.len())
+                    .map(|i| Validity {
+                        iteration: iteration[i],
+                        perception_fidelity: fidelity[i],
+                        metric_reach: reach[i],
+                        perceived_vs_truth: truth[i],
+                        sign_agreement: sign[i],
+                    })
+                    .collect())
+            })()
+            .map_err(|e| column_err(dir, "validity", e))?
+        }
+    };
 
     Ok(Run {
         dir: dir.to_path_buf(),
@@ -290,6 +339,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .unwrap_or(false),
         methods,
         comparisons,
+        validity,
     })
 }
 

@@ -103,7 +103,8 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
 }
 
 /// What the terminal shows of a finished run: a warning first when nothing was combed, the
-/// summary table, and last the comparison sentences the report has.
+/// summary table, the metric's validity (worlds with ground truth), and last the comparison
+/// sentences the report has.
 pub fn summary_text(run_dir: &Path) -> Result<String, String> {
     let run = load(run_dir)?;
     let mut text = String::new();
@@ -112,6 +113,15 @@ pub fn summary_text(run_dir: &Path) -> Result<String, String> {
         text.push('\n');
     }
     text.push_str(&summary_table(run_dir)?);
+    // the metric's validity before the verdicts, so the comparison line stays the last
+    if let Some((summary, warning, _)) = page::validity(&run) {
+        text.push('\n');
+        text.push_str(&summary);
+        if let Some(w) = warning {
+            text.push_str("\nWARNING: ");
+            text.push_str(&w);
+        }
+    }
     for c in &run.comparisons {
         text.push('\n');
         text.push_str(&page::verdict(c));

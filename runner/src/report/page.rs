@@ -7,7 +7,7 @@ use super::PLOTS_DIR;
 use std::fmt::Write;
 
 /// A table as header and rows of already formatted cells.
-struct Table {
+pub(super) struct Table {
     header: Vec<&'static str>,
     rows: Vec<Vec<String>>,
 }
@@ -79,6 +79,7 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
             "p (two-sided)",
             "ground truth: reduction, p",
             "ground truth over the perceived masks: reduction, p",
+            "mean over iterations: reduction, p",
         ],
         rows: comparisons
             .iter()
@@ -96,6 +97,7 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
                     },
                     reduction_and_p(c.gt),
                     reduction_and_p(c.gt_view),
+                    reduction_and_p(c.curve),
                 ]
             })
             .collect(),
@@ -106,6 +108,66 @@ fn reduction_and_p(v: Option<(f64, f64)>) -> String {
     v.map_or("–".into(), |(r, p)| {
         format!("{r:.1} %, p = {}", p_value(p))
     })
+}
+
+/// Below this rank correlation of the perceived final difference with `gt_view`, a report
+/// warns that perception decides the verdict more than the hair does.
+pub const FIDELITY_WARNING: f64 = 0.9;
+
+const VALIDITY_EXPLAIN: &str = "How far the paper's metric tracks the simulator's truth, over \
+every trial of every method. Perception fidelity: Spearman's ρ of the perceived difference with \
+the true angles over the same masks (only orientation perception separates them). Metric reach: \
+ρ of that with the full ground truth (what the eroded masks hide). Sign agreement: the share of \
+steps into the iteration whose perceived change has the true change's sign. Pooled over methods \
+that end far apart, ρ is higher than within any one of them.";
+
+/// The metric's validity in one run: a summary sentence, a warning when perception fidelity
+/// at the last iteration is low, and the per-iteration table. `None` without ground truth.
+pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
+    let last = run.validity.last()?;
+    let rho = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.2}"));
+    let share = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.0} %", 100.0 * v));
+    let summary = format!(
+        "At the last iteration ({}): perception fidelity ρ = {}, metric reach ρ = {}, \
+         perceived vs full ground truth ρ = {}, sign agreement {}.",
+        last.iteration,
+        rho(last.perception_fidelity),
+        rho(last.metric_reach),
+        rho(last.perceived_vs_truth),
+        share(last.sign_agreement)
+    );
+    let warning = match last.perception_fidelity {
+        Some(f) if f >= FIDELITY_WARNING => None,
+        f => Some(format!(
+            "Perception fidelity at the last iteration is {} (below {FIDELITY_WARNING}): the \
+             perceived ranking of final states follows orientation perception more than the \
+             hair, so read a perceived verdict together with its ground-truth columns.",
+            rho(f)
+        )),
+    };
+    let table = Table {
+        header: vec![
+            "iteration",
+            "perception fidelity ρ",
+            "metric reach ρ",
+            "perceived vs truth ρ",
+            "sign agreement",
+        ],
+        rows: run
+            .validity
+            .iter()
+            .map(|v| {
+                vec![
+                    v.iteration.to_string(),
+                    rho(v.perception_fidelity),
+                    rho(v.metric_reach),
+                    rho(v.perceived_vs_truth),
+                    share(v.sign_agreement),
+                ]
+            })
+            .collect(),
+    };
+    Some((summary, warning, table))
 }
 
 /// One sentence per comparison, saying what it means at the 5 % level.
@@ -241,6 +303,19 @@ impl Page<'_> {
             }
             s.push('\n');
         }
+        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+            let Some((summary, warning, table)) = validity(run) else {
+                continue;
+            };
+            let _ = writeln!(
+                s,
+                "## Metric validity (`{id}`)\n\n{VALIDITY_EXPLAIN}\n\n{summary}\n"
+            );
+            if let Some(w) = warning {
+                let _ = writeln!(s, "**{w}**\n");
+            }
+            md_table(&mut s, &table);
+        }
         if let Some(f) = &figures.boxplot {
             let _ = writeln!(
             s,
@@ -321,6 +396,26 @@ impl Page<'_> {
                 let _ = write!(s, "<li>{}</li>", escape(&verdict(c)));
             }
             s.push_str("</ul>\n");
+        }
+        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+            let Some((summary, warning, table)) = validity(run) else {
+                continue;
+            };
+            let _ = write!(
+                s,
+                "<h2>Metric validity (<code>{}</code>)</h2><p>{}</p><p>{}</p>",
+                escape(&id),
+                escape(VALIDITY_EXPLAIN),
+                escape(&summary)
+            );
+            if let Some(w) = warning {
+                let _ = write!(
+                    s,
+                    "<p class=\"warning\"><strong>{}</strong></p>",
+                    escape(&w)
+                );
+            }
+            html_table(&mut s, &table);
         }
         let mut figure_row = Vec::new();
         if let Some(f) = &figures.boxplot {

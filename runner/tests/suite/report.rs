@@ -117,6 +117,16 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
     drop(held);
     assert!(report_files(&dir) == again);
 
+    // the metric's validity, from the world's ground truth: one row per iteration
+    let validity = csv(&dir, "validity");
+    assert_eq!(column(&validity, "iteration"), ["0", "1", "2", "3"]);
+    for rho in column(&validity, "perception_fidelity") {
+        let rho: f64 = rho.parse().unwrap();
+        assert!((-1.0..=1.0).contains(&rho), "{rho}");
+    }
+    let markdown = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(markdown.contains("## Metric validity"), "{markdown}");
+
     // self-contained HTML: every picture is embedded
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let embedded = html.matches("src=\"data:image/png;base64,").count();
