@@ -278,12 +278,13 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             };
             // into a run folder only while no run writes there
             let folder = RunFolder::at(&out);
-            let _lock = match folder.config().exists() {
-                true => Some(folder.lock().map_err(|e| match e {
+            let _lock = if folder.config().exists() {
+                Some(folder.lock().map_err(|e| match e {
                     LockError::Held { .. } => Failure::usage(e.to_string()),
                     LockError::Io(m) => Failure::runtime(m),
-                })?),
-                false => None,
+                })?)
+            } else {
+                None
             };
             let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref())
                 .map_err(Failure::runtime)?;

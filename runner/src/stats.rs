@@ -73,26 +73,19 @@ pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
     if n1 == 0 || n2 == 0 {
         return None;
     }
-    // Average ranks over the pooled sample.
-    let mut pooled: Vec<(f64, bool)> = a
-        .iter()
-        .map(|&x| (x, true))
-        .chain(b.iter().map(|&x| (x, false)))
-        .collect();
-    pooled.sort_by(|x, y| x.0.total_cmp(&y.0));
-    let n = pooled.len();
-    let (mut rank_sum_a, mut tie_term, mut i) = (0.0, 0.0, 0);
-    while i < n {
-        let mut j = i + 1;
-        while j < n && pooled[j].0 == pooled[i].0 {
-            j += 1;
-        }
-        let rank = (i + j + 1) as f64 / 2.0; // ranks i+1..=j, averaged
-        let t = (j - i) as f64;
-        tie_term += t * t * t - t;
-        rank_sum_a += rank * pooled[i..j].iter().filter(|p| p.1).count() as f64;
-        i = j;
-    }
+    // Average ranks over the pooled sample, and the tie correction Σ (t³ − t) over tie groups.
+    let pooled: Vec<f64> = a.iter().chain(b).copied().collect();
+    let ranks = average_ranks(&pooled);
+    let rank_sum_a: f64 = ranks[..n1].iter().sum();
+    let mut sorted = pooled;
+    sorted.sort_by(f64::total_cmp);
+    let tie_term: f64 = sorted
+        .chunk_by(|x, y| x == y)
+        .map(|g| {
+            let t = g.len() as f64;
+            t * t * t - t
+        })
+        .sum();
     let (f1, f2) = (n1 as f64, n2 as f64);
     let u = rank_sum_a - f1 * (f1 + 1.0) / 2.0;
     let u_small = u.min(f1 * f2 - u);

@@ -13,8 +13,8 @@
 
 use hairloop_api::options::within;
 use hairloop_api::{
-    derive_seed, Factory, Mask, Plugin, PluginInfo, Selection, SelectionInput, StageError,
-    StageKind, Strand, StrandSelector, Vec2,
+    derive_seed, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
+    Strand, StrandSelector, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -104,18 +104,11 @@ impl StrandSelector for RandomSelector {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
         let name = self.variant.name();
         let target = &input.hair.target;
-        let seeds_in: Mask = match self.variant {
-            Variant::InRegion => {
-                let mut m = input.regions.clone();
-                for (r, t) in m.data_mut().iter_mut().zip(target.mask.data()) {
-                    *r &= *t;
-                }
-                m
-            }
-            Variant::Anywhere | Variant::AtRoot => target.mask.clone(),
-        };
-        let pixels: Vec<usize> = (0..seeds_in.len())
-            .filter(|&i| seeds_in.data()[i])
+        // seed pixels: target hair, inside the regions for `random-in-region`
+        let in_region = |i: usize| self.variant != Variant::InRegion || input.regions.data()[i];
+        let hair = target.mask.data();
+        let pixels: Vec<usize> = (0..hair.len())
+            .filter(|&i| hair[i] && in_region(i))
             .collect();
         if pixels.is_empty() {
             return Err(StageError::input(match self.variant {
@@ -125,11 +118,14 @@ impl StrandSelector for RandomSelector {
                 _ => format!("{name} selector: the aligned target mask has no hair pixel"),
             }));
         }
-        let roots = current_roots(input);
+        let roots = match self.variant {
+            Variant::AtRoot => current_roots(input),
+            Variant::Anywhere | Variant::InRegion => Vec::new(),
+        };
         if self.variant == Variant::AtRoot && roots.is_empty() {
             return Ok(Vec::new()); // no current strand to engage: nothing to comb
         }
-        let w = seeds_in.width();
+        let w = target.mask.width();
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, name));
         let mut out = Vec::with_capacity(input.count);
         for k in 0..input.count {
