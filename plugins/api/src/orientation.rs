@@ -43,6 +43,22 @@ impl OrientationField {
         }
     }
 
+    /// Mean [`angular_distance`] (radians) to `truth` over the cells of `over`; directed only
+    /// when asked and both fields are directed. `None` when `over` has no cell (or the sizes
+    /// differ): an accuracy over nothing is no accuracy.
+    pub fn mean_error(&self, truth: &OrientationField, over: &Mask, directed: bool) -> Option<f64> {
+        if !self.angle.same_size(over) || !truth.angle.same_size(over) {
+            return None;
+        }
+        let directed = directed && self.directed && truth.directed;
+        let (mut sum, mut n) = (0.0f64, 0usize);
+        for (i, _) in over.data().iter().enumerate().filter(|(_, &m)| m) {
+            sum += angular_distance(self.angle.data()[i], truth.angle.data()[i], directed) as f64;
+            n += 1;
+        }
+        (n > 0).then(|| sum / n as f64)
+    }
+
     /// The field averaged over a Gaussian neighbourhood (`sigma` pixels) within `mask`:
     /// confidence-weighted direction vectors (doubled angles when undirected, so θ and θ + π
     /// agree) summed by normalised convolution. A pixel whose own response was weak takes its

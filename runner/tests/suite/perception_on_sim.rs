@@ -1,11 +1,14 @@
-//! Perception on simulator renders: the Gabor field against the simulator's ground truth, and
-//! landmark alignment of a target rendered with a known head shift, roll and scale.
+//! Perception on simulator renders: the Gabor field and the committed strand-map network against
+//! the simulator's ground truth, and landmark alignment of a target rendered with a known head
+//! shift, roll and scale.
 
 use hairloop_align::{LandmarkAligner, LandmarkOptions};
 use hairloop_api::nalgebra::Point2;
 use hairloop_api::orientation::angular_distance;
 use hairloop_api::{Aligner, Observation, Options, World};
+use hairloop_api::{Mask, OrientationExtractor};
 use hairloop_gabor::{gabor_field, GaborOptions};
+use hairloop_onnx::{OnnxExtractor, OnnxOptions};
 use hairloop_sim::{SimWorld, WorldOptions};
 
 fn world(extra: &str) -> SimWorld {
@@ -91,6 +94,83 @@ fn smoothing_lowers_the_error_over_all_hair_pixels() {
         assert!(
             smooth < 0.5 * raw,
             "{style}: {smooth:.2}° smoothed vs {raw:.2}° raw"
+        );
+    }
+}
+
+/// What perception gives the extractor on paper-table1: the `sim` segmenter's mask closed by
+/// 9 px, then the paper's 15 × 15 erosion.
+fn pipeline_mask(truth: &Mask) -> Mask {
+    hairloop_segment::close(truth, 9).erode(15)
+}
+
+/// The committed strand-map network, as `experiments/paper-table1.toml` configures it.
+fn strand_net() -> OnnxExtractor {
+    let options = OnnxOptions {
+        model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
+        ..OnnxOptions::default()
+    };
+    OnnxExtractor::new(
+        options,
+        std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")),
+    )
+    .unwrap()
+}
+
+/// Issue 16's bound: ≤ 6° mean error over *all* eroded hair pixels (not only confident ones),
+/// for every style, the target's look and pose, and a combed state; the network never saw
+/// this mannequin (layout seed 1), `part-7-3` or `swept-right` in training.
+#[test]
+fn strand_net_matches_the_simulators_ground_truth_within_6_degrees() {
+    let mut net = strand_net();
+    let mut frames = Vec::new();
+    for style in [
+        "natural",
+        "part-5-5",
+        "part-7-3",
+        "swept-left",
+        "swept-right",
+    ] {
+        let mut w = world(&format!("initial = \"{style}\""));
+        frames.push((style.to_string(), w.capture().unwrap()));
+    }
+    let mut w = world("target = \"part-7-3\"");
+    frames.push((
+        "part-7-3 as the target is shown".into(),
+        w.target(None).unwrap(),
+    ));
+    for (what, obs) in frames {
+        let truth = obs.ground_truth.as_ref().expect("sim gives ground truth");
+        let mask = pipeline_mask(&truth.hair_mask);
+        let scored = Mask::from_fn(mask.width(), mask.height(), |x, y| {
+            mask[(x, y)] && truth.hair_mask[(x, y)]
+        });
+        let field = net.extract(&obs.rgb, &mask).unwrap();
+        let undirected = field
+            .mean_error(&truth.orientation, &scored, false)
+            .unwrap()
+            .to_degrees();
+        let directed = field
+            .mean_error(&truth.orientation, &scored, true)
+            .unwrap()
+            .to_degrees();
+        let gabor = gabor_field(&obs.rgb, &mask, &sim_gabor()).unwrap();
+        let gabor = gabor
+            .mean_error(&truth.orientation, &scored, false)
+            .unwrap()
+            .to_degrees();
+        eprintln!(
+            "{what}: strand_net {undirected:.2}° (directed {directed:.2}°), Gabor {gabor:.2}°, \
+             over {} pixels",
+            scored.count()
+        );
+        assert!(
+            undirected <= 6.0,
+            "{what}: mean error {undirected:.2}° over all eroded hair"
+        );
+        assert!(
+            directed <= 8.0,
+            "{what}: mean directed error {directed:.2}°"
         );
     }
 }

@@ -1,0 +1,176 @@
+//! Training and held-out data for the strand-map network (`plugins/onnx/model/strand_net/`):
+//! simulator captures with their ground-truth hair mask and directed orientation.
+//!
+//! `cargo run --release -p hairloop-sim --example orientation_data -- SPLIT COUNT DIR`
+//!
+//! SPLIT is `train` or `held-out`. Every frame draws its own mannequin and look: root layout
+//! (`hair.layout_seed`), strand count, lengths and width, initial style and its noise, a number
+//! of scripted strokes towards a second style (combed states), hair and skin colour, light, head
+//! pose and camera noise. The training split never uses the held-out styles (`part-7-3`, i.e. a
+//! parting at 62–78 % of the hairline, and `swept-right`) nor layout seeds below 1000 (the
+//! experiments' mannequin is layout seed 1); the held-out split uses only those.
+//!
+//! Writes `DIR/rgb.u8` (N×H×W×3), `DIR/mask.u8` (N×H×W, 1 = hair), `DIR/angle.f32` (N×H×W,
+//! little-endian, the root → tip direction in image axes, 0 off the hair) and `DIR/meta.json`
+//! (the size and each frame's parameters).
+
+use hairloop_api::{Arm, World};
+use hairloop_sim::{script, SimArm, SimWorld, Style, WorldOptions};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// A training style: natural, swept-left, or a parting away from the held-out 62–78 %.
+fn train_style(rng: &mut ChaCha8Rng) -> String {
+    match rng.gen_range(0..4) {
+        0 => "natural".into(),
+        1 => "swept-left".into(),
+        _ => loop {
+            let f: f64 = rng.gen_range(0.15..0.85);
+            if !(0.62..=0.78).contains(&f) {
+                break format!("part:{f:.3}");
+            }
+        },
+    }
+}
+
+fn held_out_style(rng: &mut ChaCha8Rng) -> String {
+    ["part-7-3", "swept-right", "natural", "part-5-5"][rng.gen_range(0..4)].into()
+}
+
+fn color(rng: &mut ChaCha8Rng, lo: [u8; 3], hi: [u8; 3]) -> [u8; 3] {
+    // one brightness along the lo → hi line, plus a small tint per channel
+    let t: f64 = rng.gen();
+    let mut c = [0u8; 3];
+    for k in 0..3 {
+        let v = lo[k] as f64 + t * (hi[k] as f64 - lo[k] as f64) + rng.gen_range(-8.0..8.0);
+        c[k] = v.clamp(0.0, 255.0) as u8;
+    }
+    c
+}
+
+fn light(rng: &mut ChaCha8Rng) -> [f64; 3] {
+    [
+        rng.gen_range(-0.8..0.8),
+        rng.gen_range(-0.9..-0.1),
+        rng.gen_range(-1.2..-0.6),
+    ]
+}
+
+fn options(rng: &mut ChaCha8Rng, held_out: bool) -> (WorldOptions, usize) {
+    let mut o = WorldOptions::default();
+    let style = |rng: &mut ChaCha8Rng| {
+        if held_out {
+            held_out_style(rng)
+        } else {
+            train_style(rng)
+        }
+    };
+    o.initial = style(rng);
+    o.target = style(rng);
+    o.hair.layout_seed = if held_out {
+        rng.gen_range(1..1000)
+    } else {
+        rng.gen_range(1000..1_000_000)
+    };
+    o.hair.strands = rng.gen_range(350..1000);
+    o.hair.length_min = rng.gen_range(0.035..0.07);
+    o.hair.length_max = o.hair.length_min + rng.gen_range(0.02..0.06);
+    o.hair.width_px = rng.gen_range(1.5..3.0);
+    o.hair.initial_noise_deg = rng.gen_range(0.0..12.0);
+    o.hair.color_variation = rng.gen_range(0.1..0.4);
+    o.noise.rgb = rng.gen_range(1.0..6.0);
+    o.view.hair_color = color(rng, [20, 14, 10], [170, 130, 80]);
+    o.view.skin_color = color(rng, [150, 105, 80], [240, 205, 180]);
+    o.view.light = light(rng);
+    o.view.shift = [
+        rng.gen_range(-0.015..0.015),
+        rng.gen_range(-0.015..0.015),
+        rng.gen_range(-0.02..0.04),
+    ];
+    o.view.rotation_deg = [
+        rng.gen_range(-8.0..8.0),
+        rng.gen_range(-8.0..8.0),
+        rng.gen_range(-5.0..5.0),
+    ];
+    o.view.scale = rng.gen_range(0.9..1.1);
+    let strokes = if rng.gen_bool(0.3) {
+        0
+    } else {
+        rng.gen_range(1..40)
+    };
+    (o, strokes)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: orientation_data train|held-out COUNT DIR";
+    let (split, count, dir) = match args.as_slice() {
+        [s, n, d] if s == "train" || s == "held-out" => (
+            s.clone(),
+            n.parse::<usize>().expect(usage),
+            PathBuf::from(d),
+        ),
+        _ => panic!("{usage}"),
+    };
+    let held_out = split == "held-out";
+    std::fs::create_dir_all(&dir).expect("create DIR");
+    let open = |name: &str| std::io::BufWriter::new(std::fs::File::create(dir.join(name)).unwrap());
+    let (mut rgb_out, mut mask_out, mut angle_out) =
+        (open("rgb.u8"), open("mask.u8"), open("angle.f32"));
+    // different streams for the two splits, so no frame repeats across them
+    let mut rng = ChaCha8Rng::seed_from_u64(if held_out { 2 } else { 1 });
+    let mut frames = Vec::new();
+    let (mut width, mut height) = (0, 0);
+    for i in 0..count {
+        let (o, strokes) = options(&mut rng, held_out);
+        let note = format!(
+            "initial {} combed {strokes} strokes towards {}",
+            o.initial, o.target
+        );
+        let seed = rng.gen_range(0..u64::MAX / 2);
+        let mut world = SimWorld::new(o.clone(), seed).expect("world");
+        if strokes > 0 {
+            let scene = world.scene();
+            let (hair, pose) = {
+                let s = scene.lock().unwrap();
+                (
+                    s.style_hair(Style::parse(&o.target).unwrap()),
+                    s.pose.clone(),
+                )
+            };
+            let mut arm = SimArm::new(world.shared_state(), seed).expect("arm");
+            for t in script::target_strokes(&hair, &pose, strokes, 0.01, 0.004) {
+                arm.execute(&t).expect("stroke");
+            }
+        }
+        let obs = world.capture().expect("capture");
+        let truth = obs.ground_truth.expect("the simulator gives ground truth");
+        (width, height) = (obs.rgb.width(), obs.rgb.height());
+        for p in obs.rgb.data() {
+            rgb_out.write_all(p).unwrap();
+        }
+        let mask: Vec<u8> = truth.hair_mask.data().iter().map(|&m| m as u8).collect();
+        mask_out.write_all(&mask).unwrap();
+        for (a, &m) in truth.orientation.angle.data().iter().zip(&mask) {
+            let a = if m == 1 { *a } else { 0.0 };
+            angle_out.write_all(&a.to_le_bytes()).unwrap();
+        }
+        frames.push(serde_json::json!({
+            "seed": seed,
+            "layout_seed": o.hair.layout_seed,
+            "strands": o.hair.strands,
+            "what": note,
+        }));
+        eprintln!("{split} {}/{count}: {note}", i + 1);
+    }
+    let meta = serde_json::json!({
+        "split": split, "count": count, "width": width, "height": height, "frames": frames,
+    });
+    std::fs::write(
+        dir.join("meta.json"),
+        serde_json::to_string_pretty(&meta).unwrap(),
+    )
+    .unwrap();
+}

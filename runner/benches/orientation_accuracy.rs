@@ -1,0 +1,138 @@
+//! Orientation accuracy and speed on simulator renders: the Gabor bank (paper-table1's
+//! parameters) and the committed strand-map network (`plugins/onnx/model/strand_net/`), each
+//! against the simulator's ground truth over all eroded hair pixels (the mask perception gives
+//! the extractor on paper-table1: the `sim` segmenter's mask closed by 9 px, eroded 15 × 15).
+//!
+//! `cargo bench -p hairloop --bench orientation_accuracy`
+//!
+//! Frames: every style in the mannequin's look and in the target's look and pose, for world
+//! seeds 1–3 (camera noise and initial brushing). The network never saw this mannequin's root
+//! layout, nor `part-7-3` or `swept-right`, in training.
+
+use hairloop_api::{Mask, Observation, OrientationExtractor, World};
+use hairloop_gabor::{GaborExtractor, GaborOptions};
+use hairloop_onnx::{OnnxExtractor, OnnxOptions};
+use hairloop_sim::{SimWorld, WorldOptions};
+use std::time::Instant;
+
+const STYLES: [&str; 5] = [
+    "natural",
+    "part-5-5",
+    "part-7-3",
+    "swept-left",
+    "swept-right",
+];
+
+struct Tally {
+    name: &'static str,
+    extractor: Box<dyn OrientationExtractor>,
+    undirected: Vec<f64>,
+    directed: Vec<f64>,
+    seconds: Vec<f64>,
+}
+
+fn frames() -> Vec<(String, Observation)> {
+    let mut out = Vec::new();
+    for seed in 1..=3 {
+        for style in STYLES {
+            let o = WorldOptions {
+                initial: style.into(),
+                target: style.into(),
+                ..WorldOptions::default()
+            };
+            let mut w = SimWorld::new(o, seed).expect("world");
+            out.push((
+                format!("{style} seed {seed}"),
+                w.capture().expect("capture"),
+            ));
+            let target = w.target(None).expect("target");
+            out.push((format!("{style} seed {seed} (target look)"), target));
+        }
+    }
+    out
+}
+
+fn main() {
+    let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    let net = OnnxExtractor::new(
+        OnnxOptions {
+            model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
+            ..OnnxOptions::default()
+        },
+        root,
+    )
+    .expect("strand_net.onnx");
+    let gabor = GaborExtractor::new(GaborOptions {
+        kernel_size: 17,
+        sigma: 2.0,
+        lambda: 4.0,
+        gamma: 0.4,
+        ..GaborOptions::default()
+    })
+    .expect("gabor");
+    let mut tallies = [
+        Tally {
+            name: "gabor (paper-table1)",
+            extractor: Box::new(gabor),
+            undirected: vec![],
+            directed: vec![],
+            seconds: vec![],
+        },
+        Tally {
+            name: "onnx strand_net",
+            extractor: Box::new(net),
+            undirected: vec![],
+            directed: vec![],
+            seconds: vec![],
+        },
+    ];
+    let names: Vec<&str> = tallies.iter().map(|t| t.name).collect();
+    println!("| frame | {} |", names.join(" | "));
+    println!("|---|{}", "---|".repeat(tallies.len()));
+    for (what, obs) in frames() {
+        let truth = obs.ground_truth.as_ref().expect("sim gives ground truth");
+        let mask = hairloop_segment::close(&truth.hair_mask, 9).erode(15);
+        let scored = Mask::from_fn(mask.width(), mask.height(), |x, y| {
+            mask[(x, y)] && truth.hair_mask[(x, y)]
+        });
+        let mut cells = Vec::new();
+        for t in tallies.iter_mut() {
+            let start = Instant::now();
+            let field = t.extractor.extract(&obs.rgb, &mask).expect("extract");
+            t.seconds.push(start.elapsed().as_secs_f64());
+            let u = field
+                .mean_error(&truth.orientation, &scored, false)
+                .expect("hair pixels")
+                .to_degrees();
+            t.undirected.push(u);
+            if field.directed {
+                let d = field
+                    .mean_error(&truth.orientation, &scored, true)
+                    .expect("hair pixels")
+                    .to_degrees();
+                t.directed.push(d);
+                cells.push(format!("{u:.1}° ({d:.1}° directed)"));
+            } else {
+                cells.push(format!("{u:.1}°"));
+            }
+        }
+        println!("| {what} | {} |", cells.join(" | "));
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let max = |v: &[f64]| v.iter().copied().fold(f64::NAN, f64::max);
+    println!();
+    for t in &tallies {
+        println!(
+            "{}: mean {:.2}°, worst frame {:.2}° (undirected){}; {:.0} ms per 512² frame",
+            t.name,
+            mean(&t.undirected),
+            max(&t.undirected),
+            if t.directed.is_empty() {
+                String::new()
+            } else {
+                format!("; directed mean {:.2}°", mean(&t.directed))
+            },
+            1000.0 * mean(&t.seconds[1..]),
+        );
+    }
+}
