@@ -72,7 +72,7 @@ fn main() {
     .expect("gabor");
     let mut tallies = [
         Tally {
-            name: "gabor (paper-table1)",
+            name: "gabor (paper-table1-gabor)",
             extractor: Box::new(gabor),
             undirected: vec![],
             directed: vec![],

@@ -59,6 +59,25 @@ impl OrientationField {
         (n > 0).then(|| sum / n as f64)
     }
 
+    /// The field with its orientation-less cells inside `mask` (confidence 0: e.g. the gaps
+    /// between strands that a segmentation's closing filled) given their neighbours' orientation,
+    /// [`smoothed`](Self::smoothed) over `sigma`; every cell that had a confidence keeps its own
+    /// value. A perfect extractor reports the surrounding strands' direction in such a gap;
+    /// angle 0 there is no orientation at all. Gaps wider than about 3 sigma stay empty.
+    pub fn filled(&self, mask: &Mask, sigma: f64) -> OrientationField {
+        let smooth = self.smoothed(mask, sigma);
+        let mut out = self.clone();
+        for i in 0..mask.len() {
+            // NaN confidence counts as none
+            let known = self.confidence.data()[i] > 0.0;
+            if mask.data()[i] && !known {
+                out.angle.data_mut()[i] = smooth.angle.data()[i];
+                out.confidence.data_mut()[i] = smooth.confidence.data()[i];
+            }
+        }
+        out
+    }
+
     /// The field averaged over a Gaussian neighbourhood (`sigma` pixels) within `mask`:
     /// confidence-weighted direction vectors (doubled angles when undirected, so θ and θ + π
     /// agree) summed by normalised convolution. A pixel whose own response was weak takes its
@@ -308,6 +327,38 @@ mod tests {
         assert!(angular_distance(d.angle[(5, 15)], 0.0, true) < 1e-4);
         assert!(angular_distance(d.angle[(35, 15)], PI, true) < 1e-4);
         assert!(d.confidence[(20, 15)] < 0.3, "{}", d.confidence[(20, 15)]);
+    }
+
+    #[test]
+    fn filling_gives_gaps_their_neighbours_orientation_and_keeps_the_rest() {
+        let (w, h) = (30, 20);
+        // strands pointing down (π/2) with every fourth column a gap without orientation
+        let field = OrientationField {
+            angle: Grid::from_fn(w, h, |x, y| {
+                if x % 4 == 0 {
+                    0.0
+                } else {
+                    1.5 + 0.001 * y as f32
+                }
+            }),
+            confidence: Grid::from_fn(w, h, |x, _| if x % 4 == 0 { 0.0 } else { 1.0 }),
+            directed: true,
+        };
+        let mask: Mask = Grid::from_fn(w, h, |x, _| x < 25);
+        let filled = field.filled(&mask, 2.0);
+        for y in 0..h {
+            for x in 0..w {
+                if x % 4 != 0 || !mask[(x, y)] {
+                    // own values kept, off-mask cells untouched
+                    assert_eq!(filled.angle[(x, y)], field.angle[(x, y)]);
+                    assert_eq!(filled.confidence[(x, y)], field.confidence[(x, y)]);
+                } else {
+                    let a = filled.angle[(x, y)];
+                    assert!(angular_distance(a, 1.5, true) < 0.03, "({x}, {y}): {a}");
+                    assert!(filled.confidence[(x, y)] > 0.5);
+                }
+            }
+        }
     }
 
     #[test]

@@ -72,7 +72,8 @@ impl Hair {
         let mut layout_rng = ChaCha8Rng::seed_from_u64(o.layout_seed);
         let mut noise_rng = ChaCha8Rng::seed_from_u64(noise_seed);
         let shift = (layout_rng.gen::<f64>(), layout_rng.gen::<f64>());
-        let v_lo = head::hairline(ROOT_AZIMUTH_MAX).sin();
+        let hairline = |phi: f64| head::hairline(phi) + o.hairline;
+        let v_lo = hairline(ROOT_AZIMUTH_MAX).sin();
         let v_hi = ROOT_ELEVATION_MAX.sin();
         let n = o.particles;
         let mut hair = Hair {
@@ -90,7 +91,7 @@ impl Hair {
             k += 1;
             let phi = (2.0 * a - 1.0) * ROOT_AZIMUTH_MAX;
             let lambda = (v_lo + b * (v_hi - v_lo)).asin();
-            let line = head::hairline(phi);
+            let line = hairline(phi);
             if lambda < line {
                 continue;
             }

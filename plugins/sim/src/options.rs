@@ -54,6 +54,8 @@ hairloop_api::options! {
         initial_noise_deg: f64 = 4.0, within(0.0, 45.0);
         /// relative brightness variation between strands
         color_variation: f64 = 0.25, within(0.0, 0.9);
+        /// hairline raised (positive) or lowered from the mannequin's, radians of elevation
+        hairline: f64 = 0.0, within(-0.15, 0.15);
     }
     check_together = |h: &HairOptions| {
         not_below("length_max", h.length_max, "length_min", h.length_min)
@@ -140,6 +142,18 @@ hairloop_api::options! {
         same_appearance: bool = false;
         /// render targets with `view`'s head pose
         same_pose: bool = false;
+        /// the target is the mannequin's own hair in the target style (not another head)
+        same_head: bool = false;
+        /// another head: its root layout seed
+        layout_seed: u64 = 2;
+        /// another head: its number of front hair strands
+        strands: usize = 520, within(1.0, 20_000.0);
+        /// another head: strand length at its hairline, metres
+        length_min: f64 = 0.06, within(0.01, 0.3);
+        /// another head: strand length at its crown, metres (≥ length_min)
+        length_max: f64 = 0.11, within(0.01, 0.3);
+        /// another head: its hairline raised (positive) or lowered from the mannequin's, radians
+        hairline: f64 = 0.04, within(-0.15, 0.15);
         /// target hair colour, RGB
         hair_color: [u8; 3] = [52, 36, 26];
         /// target skin colour, RGB
@@ -152,6 +166,29 @@ hairloop_api::options! {
         rotation_deg: [f64; 3] = [6.0, 4.0, 0.0], within(-30.0, 30.0);
         /// target head scale
         scale: f64 = 0.95, within(0.7, 1.3);
+    }
+    check_together = |t: &TargetViewOptions| {
+        not_below("length_max", t.length_max, "length_min", t.length_min)
+    };
+}
+
+impl WorldOptions {
+    /// The hair of the head the targets show: the mannequin's own with `target_view.same_head`,
+    /// else another head (its own layout, count, lengths and hairline; strand build, width and
+    /// colour variation as the mannequin's).
+    pub fn target_hair(&self) -> HairOptions {
+        let t = &self.target_view;
+        if t.same_head {
+            return self.hair.clone();
+        }
+        HairOptions {
+            layout_seed: t.layout_seed,
+            strands: t.strands,
+            length_min: t.length_min,
+            length_max: t.length_max,
+            hairline: t.hairline,
+            ..self.hair.clone()
+        }
     }
 }
 

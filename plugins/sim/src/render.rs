@@ -17,6 +17,9 @@ pub struct Appearance {
     pub skin: [f32; 3],
     /// Unit direction towards the light, camera frame.
     pub light: Vec3,
+    /// The painted scalp's edge, raised from [`head::hairline`] by this (the head's own
+    /// `hair.hairline`), radians of elevation.
+    pub hairline: f64,
 }
 
 /// The head without hair, as seen from the camera: shaded RGB and depth (∞ where empty).
@@ -77,13 +80,10 @@ fn albedo(phi: f64, lambda: f64, look: &Appearance) -> [f64; 3] {
     let hair = look.hair.map(|c| c as f64 / 255.0);
     let u = phi * RADII[0];
     let v = lambda * RADII[1];
-    if lambda > head::hairline(phi) - 0.015 || phi.abs() > 1.5 && lambda > -0.2 {
+    let line = head::hairline(phi) + look.hairline;
+    if lambda > line - 0.015 || phi.abs() > 1.5 && lambda > -0.2 {
         // painted scalp of a mannequin: dark, hair-tinted
-        let t = smoothstep(
-            head::hairline(phi) - 0.015,
-            head::hairline(phi) + 0.03,
-            lambda,
-        );
+        let t = smoothstep(line - 0.015, line + 0.03, lambda);
         return mix(skin, hair.map(|c| c * 0.55), 0.45 + 0.45 * t);
     }
     let mut c = skin;

@@ -3,7 +3,7 @@
 use crate::comb::{self, StrokeReport};
 use crate::hair::{Hair, Physics};
 use crate::head::HeadPose;
-use crate::options::{TargetViewOptions, ViewOptions, WorldOptions};
+use crate::options::{HairOptions, TargetViewOptions, ViewOptions, WorldOptions};
 use crate::render::{self, Appearance, FaceLayer};
 use crate::style::Style;
 use hairloop_api::{
@@ -35,11 +35,12 @@ fn view_pose(v: &ViewOptions) -> HeadPose {
     HeadPose::new(v.shift, v.rotation_deg, v.scale)
 }
 
-fn appearance(hair: [u8; 3], skin: [u8; 3], light: [f64; 3]) -> Appearance {
+fn appearance(hair: [u8; 3], skin: [u8; 3], light: [f64; 3], hairline: f64) -> Appearance {
     Appearance {
         hair: hair.map(|c| c as f32),
         skin: skin.map(|c| c as f32),
         light: Vec3::from(light).normalize(),
+        hairline,
     }
 }
 
@@ -50,18 +51,27 @@ fn target_look(o: &WorldOptions) -> (HeadPose, Appearance) {
     } else {
         HeadPose::new(t.shift, t.rotation_deg, t.scale)
     };
+    // the painted scalp follows the target head's hairline
+    let hairline = o.target_hair().hairline;
     let look = if t.same_appearance {
-        appearance(o.view.hair_color, o.view.skin_color, o.view.light)
+        appearance(o.view.hair_color, o.view.skin_color, o.view.light, hairline)
     } else {
-        appearance(t.hair_color, t.skin_color, t.light)
+        appearance(t.hair_color, t.skin_color, t.light, hairline)
     };
     (pose, look)
 }
 
 /// Hair laid out in `style` and settled under gravity.
-fn settled(o: &WorldOptions, style: Style, noise_deg: f64, noise_seed: u64, ph: &Physics) -> Hair {
-    let mut hair = Hair::layout(&o.hair, style, noise_deg, noise_seed);
-    hair.relax_all(o.physics.settle_iterations * 4, ph);
+fn settled(
+    h: &HairOptions,
+    style: Style,
+    noise_deg: f64,
+    noise_seed: u64,
+    ph: &Physics,
+    settle_iterations: usize,
+) -> Hair {
+    let mut hair = Hair::layout(h, style, noise_deg, noise_seed);
+    hair.relax_all(settle_iterations * 4, ph);
     hair
 }
 
@@ -77,11 +87,12 @@ impl Scene {
         let pose = view_pose(&options.view);
         let physics = Physics::new(&options.physics, pose.dir_to_local(&Vec3::y()));
         let hair = settled(
-            &options,
+            &options.hair,
             style,
             options.hair.initial_noise_deg,
             derive_seed(seed, "sim/initial-brushing"),
             &physics,
+            options.physics.settle_iterations,
         );
         Ok(Scene {
             options,
@@ -115,9 +126,24 @@ impl Scene {
         self.hair.relax_all(iterations, &self.physics);
     }
 
-    /// The hair of `style` as the target is laid out (no per-trial noise) and settled.
+    /// The mannequin's own hair laid out in `style` (no per-trial noise) and settled.
     pub fn style_hair(&self, style: Style) -> Hair {
-        settled(&self.options, style, 0.0, 0, &self.physics)
+        let n = self.options.physics.settle_iterations;
+        settled(&self.options.hair, style, 0.0, 0, &self.physics, n)
+    }
+
+    /// The hair the targets show in `style`: another head unless `target_view.same_head`
+    /// ([`WorldOptions::target_hair`]), laid out without per-trial noise and settled.
+    pub fn target_hair(&self, style: Style) -> Hair {
+        let hair = self.options.target_hair();
+        settled(
+            &hair,
+            style,
+            0.0,
+            0,
+            &self.physics,
+            self.options.physics.settle_iterations,
+        )
     }
 }
 
@@ -184,7 +210,12 @@ impl SimWorld {
         let scene = Scene::new(options, seed)?;
         let o = scene.options.clone();
         let camera = intrinsics(&o);
-        let look = appearance(o.view.hair_color, o.view.skin_color, o.view.light);
+        let look = appearance(
+            o.view.hair_color,
+            o.view.skin_color,
+            o.view.light,
+            o.hair.hairline,
+        );
         let face = render::render_face(&camera, &scene.pose, &look);
         let (target_pose, target_look) = target_look(&o);
         let target_face = if target_pose == scene.pose && target_look == look {
@@ -192,7 +223,7 @@ impl SimWorld {
         } else {
             render::render_face(&camera, &target_pose, &target_look)
         };
-        let target_hair = scene.style_hair(parse_style(&o.target, "target")?);
+        let target_hair = scene.target_hair(parse_style(&o.target, "target")?);
         let frame = render::render_hair(
             &camera,
             &scene.pose,
@@ -302,7 +333,7 @@ impl World for SimWorld {
             return Ok(obs.clone());
         }
         let style = parse_style(&name, "target")?;
-        let hair = scene.style_hair(style);
+        let hair = scene.target_hair(style);
         let mut rng =
             ChaCha8Rng::seed_from_u64(derive_seed(self.seed, &format!("sim/target/{name}")));
         let view = View {

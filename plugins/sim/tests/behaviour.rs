@@ -256,6 +256,58 @@ fn targets_have_their_own_pose_unless_told_otherwise() {
     assert_eq!(gt.hair_mask, tt.hair_mask);
 }
 
+/// By default the target shows another head: its own root layout, strand count, lengths and
+/// hairline, so no target strand starts at a root of the mannequin's hair; `same_head` brings
+/// back the mannequin's own hair in the target style.
+#[test]
+fn the_target_is_another_head_unless_same_head() {
+    let roots = |hair: &hairloop_sim::hair::Hair| -> Vec<hairloop_api::Vec3> {
+        (0..hair.strands).map(|i| hair.strand(i)[0]).collect()
+    };
+    let length =
+        |hair: &hairloop_sim::hair::Hair, i: usize| hair.seg_len[i] * (hair.particles - 1) as f64;
+    let w = world(1);
+    let scene = w.scene();
+    let s = scene.lock().unwrap();
+    let style = Style::parse("part-5-5").unwrap();
+    let (own, other) = (s.style_hair(style), s.target_hair(style));
+    assert_eq!(own.strands, 600);
+    assert_eq!(other.strands, 520);
+    let own_roots = roots(&own);
+    let mut nearest: Vec<f64> = roots(&other)
+        .iter()
+        .map(|r| {
+            own_roots
+                .iter()
+                .map(|q| (r - q).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    nearest.sort_by(f64::total_cmp);
+    let median_mm = nearest[nearest.len() / 2] * 1000.0;
+    assert!(
+        median_mm > 1.0,
+        "target roots {median_mm:.2} mm from the mannequin's"
+    );
+    let mean = |h: &hairloop_sim::hair::Hair| {
+        (0..h.strands).map(|i| length(h, i)).sum::<f64>() / h.strands as f64
+    };
+    assert!(
+        mean(&other) > mean(&own) + 0.004,
+        "target strands are longer"
+    );
+    // the raised hairline: the target's lowest root sits higher on the head (y is down)
+    let lowest = |rs: &[hairloop_api::Vec3]| rs.iter().map(|r| r.y).fold(f64::MIN, f64::max);
+    assert!(lowest(&roots(&other)) < lowest(&own_roots) - 0.002);
+    drop(s);
+
+    let mut o = WorldOptions::default();
+    o.target_view.same_head = true;
+    let same = SimWorld::new(o, 1).unwrap();
+    let scene = same.scene();
+    let s = scene.lock().unwrap();
+    assert_eq!(s.target_hair(style).pos, s.style_hair(style).pos);
+}
 #[test]
 fn arm_needs_world_sim_and_rejects_bad_poses() {
     match SimArm::new(None, 1) {

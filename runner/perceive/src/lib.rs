@@ -8,7 +8,7 @@ mod perceive;
 mod scoring;
 
 pub use perceive::{perceive, Perceived, PerceptionStages, Target};
-pub use scoring::ground_truth_scores;
+pub use scoring::{ground_truth_scores, GAP_FILL_SIGMA};
 
 use hairloop_api::options::{odd, within};
 use hairloop_api::MismatchRule;
@@ -20,7 +20,7 @@ hairloop_api::options! {
         erosion: u32 = 15, odd(1, 255);
         /// current-hair pixels where the aligned target has no hair: `"max"` scores them the maximum distance (π/2 undirected, π directed), `"ignore"` leaves them out of the mean. Pixels where the target has hair but the erosion removed it are never scored: the target is neither known nor absent there
         mismatch: MismatchRule = MismatchRule::default();
-        /// `true`: both orientation maps come from the world's ground truth (undirected; world `sim` only) instead of the orientation extractor — perfect orientation perception, to tell the planner's share of a result from the extractor's; masks and alignment stay as perceived, so the score then equals `gt_view_score`
+        /// `true`: both orientation maps come from the world's ground truth (undirected; world `sim` only) instead of the orientation extractor — perfect orientation perception, to tell the planner's share of a result from the extractor's; masks and alignment stay as perceived, gaps between strands inside them take the neighbouring strands' orientation, so the score then equals `gt_view_score`
         truth_orientation: bool = false;
         /// fewest pixels, as a fraction of the image, a score may be the mean over: an iteration whose scored region is smaller (an image too small for the erosion, no hair found in it or in the target) stops the run with an error naming the cause; nothing is ever scored 0 for want of pixels
         min_scored_fraction: f64 = 0.01, within(0.0, 1.0);

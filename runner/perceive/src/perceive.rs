@@ -1,7 +1,7 @@
 //! Perception (paper §III-B): align the target to the current face, segment and erode both
 //! masks, extract both orientation maps, and compare them.
 
-use crate::scoring::{check_scored, scored_region};
+use crate::scoring::{check_scored, scored_region, GAP_FILL_SIGMA};
 use crate::PerceptionConfig;
 use hairloop_api::{
     Aligner, CurrentAndTarget, DifferenceMap, HairView, Mask, Observation, OrientationExtractor,
@@ -153,10 +153,15 @@ pub fn perceive(
         });
     }
     let mut aligned = target.cached.clone().expect("filled above");
-    if let Some(field) = truth_target_field {
-        // the world's target truth is already in the current frame
-        aligned.field = field;
-    }
+    let current_field = match truth_target_field {
+        Some(field) => {
+            // the world's target truth is already in the current frame; the gaps between
+            // strands get their neighbours' orientation, as gt_view_score's truth does
+            aligned.field = field.filled(&aligned.mask, GAP_FILL_SIGMA);
+            current_field.filled(&current_mask, GAP_FILL_SIGMA)
+        }
+        None => current_field,
+    };
     let scored_mask = scored_region(&current_mask, &aligned.hair, &aligned.mask);
     let difference = DifferenceMap::compute(
         &current_field,

@@ -76,12 +76,20 @@ pub(crate) fn check_scored(
     )))
 }
 
+/// Reach of the filling that gives the gaps between strands inside a perceived mask (no true
+/// orientation: the renderer's truth has angle 0 there) their neighbours' orientation, pixels.
+/// The `sim` segmenter's closing by 9 px leaves gaps up to 8 px wide, within 3 sigma.
+pub const GAP_FILL_SIGMA: f64 = 3.0;
+
 /// The remaining difference by the simulator's ground truth, compared the way perception
 /// compares (undirected unless perception was directed), twice: over the world's own hair
 /// masks (no alignment, no perception: `gt_score`) and over the masks perception used
 /// (`seen`: the score perfect orientation perception would give, `gt_view_score`). The
-/// world's target truth is in the current camera frame, as the aligned target is. `None`s
-/// without ground truth.
+/// perceived masks include gaps between strands (10–22 % of the scored pixels on the renders)
+/// where the truth has no orientation; a perfect extractor reports the surrounding strands'
+/// direction there, so the truth is [`filled`](hairloop_api::OrientationField::filled) over
+/// each mask first. The world's target truth is in the current camera frame, as the aligned
+/// target is. `None`s without ground truth.
 pub fn ground_truth_scores(
     current: &Observation,
     seen: &Perceived,
@@ -98,10 +106,12 @@ pub fn ground_truth_scores(
     } else {
         (gt.orientation.undirected(), target.orientation.undirected())
     };
-    let score = |current_mask: &Mask, target_mask: &Mask| {
-        DifferenceMap::compute(&a, current_mask, &b, target_mask, cfg.mismatch).score
-    };
+    let raw = DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch);
     let in_view = (a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask))
-        .then(|| score(&seen.scored_mask, &seen.target_mask));
-    (Some(score(&gt.hair_mask, &target.hair_mask)), in_view)
+        .then(|| {
+            let a = a.filled(&seen.current_mask, GAP_FILL_SIGMA);
+            let b = b.filled(&seen.target_mask, GAP_FILL_SIGMA);
+            DifferenceMap::compute(&a, &seen.scored_mask, &b, &seen.target_mask, cfg.mismatch).score
+        });
+    (Some(raw.score), in_view)
 }
