@@ -8,7 +8,8 @@
 //! of scripted strokes towards a second style (combed states), hair and skin colour, light, head
 //! pose and camera noise. The training split never uses the held-out styles (`part-7-3`, i.e. a
 //! parting at 62–78 % of the hairline, and `swept-right`) nor layout seeds below 1000 (the
-//! experiments' mannequin is layout seed 1); the held-out split uses only those.
+//! experiments' mannequin is layout seed 1); the held-out split draws layout seeds below 1000
+//! and the styles `part-7-3`, `swept-right`, `natural` and `part-5-5`.
 //!
 //! Writes `DIR/rgb.u8` (N×H×W×3), `DIR/mask.u8` (N×H×W, 1 = hair), `DIR/angle.f32` (N×H×W,
 //! little-endian, the root → tip direction in image axes, 0 off the hair) and `DIR/meta.json`
