@@ -31,6 +31,18 @@ struct Tally {
     seconds: Vec<f64>,
 }
 
+impl Tally {
+    fn new(name: &'static str, extractor: Box<dyn OrientationExtractor>) -> Tally {
+        Tally {
+            name,
+            extractor,
+            undirected: Vec::new(),
+            directed: Vec::new(),
+            seconds: Vec::new(),
+        }
+    }
+}
+
 fn frames() -> Vec<(String, Observation)> {
     let mut out = Vec::new();
     for seed in 1..=3 {
@@ -71,20 +83,8 @@ fn main() {
     })
     .expect("gabor");
     let mut tallies = [
-        Tally {
-            name: "gabor (paper-table1-gabor)",
-            extractor: Box::new(gabor),
-            undirected: vec![],
-            directed: vec![],
-            seconds: vec![],
-        },
-        Tally {
-            name: "onnx strand_net",
-            extractor: Box::new(net),
-            undirected: vec![],
-            directed: vec![],
-            seconds: vec![],
-        },
+        Tally::new("gabor (paper-table1-gabor)", Box::new(gabor)),
+        Tally::new("onnx strand_net", Box::new(net)),
     ];
     let names: Vec<&str> = tallies.iter().map(|t| t.name).collect();
     println!("| frame | {} |", names.join(" | "));
