@@ -270,6 +270,7 @@ pub fn run(
         pairs: exp.file.report.pairs(&methods),
         bootstrap: exp.file.report.bootstrap,
         seed: e.seed,
+        reach: exp.file.report.reach,
     };
     tables::write_all(&folder, &records, &methods, &with).map_err(|e| failed(e, Some(&run_dir)))?;
     crate::report::write(std::slice::from_ref(&run_dir), &run_dir, None)

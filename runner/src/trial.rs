@@ -281,15 +281,17 @@ fn run_iterations(
         )
         .map_err(fail("perception"))?;
         timing.perceive_ms = ms(t);
-        let (gt_score, gt_view_score) = ground_truth_scores(&current, &seen, &exp.file.perception);
+        let truth = ground_truth_scores(&current, &seen, &exp.file.perception);
         let mut record = IterationRecord {
             method: method.name.clone(),
             trial: job.trial,
             iteration: i,
             seed,
             score: seen.difference.score,
-            gt_score,
-            gt_view_score,
+            gt_score: truth.gt_score,
+            gt_view_score: truth.gt_view_score,
+            gt_hair_mismatch: truth.hair_mismatch,
+            orientation_error_deg: truth.orientation_error_deg,
             directed: seen.difference.directed,
             mask_px: seen.current_mask.count() as u64,
             mismatched_px: seen.difference.mismatched as u64,

@@ -81,37 +81,107 @@ pub(crate) fn check_scored(
 /// The `sim` segmenter's closing by 9 px leaves gaps up to 8 px wide, within 3 sigma.
 pub const GAP_FILL_SIGMA: f64 = 3.0;
 
+/// What the simulator's ground truth says about one iteration, beside the perceived score.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct TruthScores {
+    /// The remaining difference over the world's own hair masks (no alignment, no perception).
+    pub gt_score: Option<f64>,
+    /// The difference over the masks perception used: the score perfect orientation
+    /// perception would give.
+    pub gt_view_score: Option<f64>,
+    /// The share of the two heads' hair (the union of the world's current and target hair
+    /// masks, in the current frame) where only one of them has hair: 1 − IoU. Hair left where
+    /// the target has none, or missing where it has some — what the eroded, orientation-only
+    /// metric cannot see.
+    pub hair_mismatch: Option<f64>,
+    /// Mean angular error of the perceived current orientation field against the truth over
+    /// the scored pixels, degrees, on the scale perception compared on: why the perceived
+    /// score leaves `gt_view_score`.
+    pub orientation_error_deg: Option<f64>,
+}
+
 /// The remaining difference by the simulator's ground truth, compared the way perception
 /// compares (undirected unless perception was directed), twice: over the world's own hair
-/// masks (no alignment, no perception: `gt_score`) and over the masks perception used
-/// (`seen`: the score perfect orientation perception would give, `gt_view_score`). The
-/// perceived masks include gaps between strands (10–22 % of the scored pixels on the renders)
-/// where the truth has no orientation; a perfect extractor reports the surrounding strands'
-/// direction there, so the truth is [`filled`](hairloop_api::OrientationField::filled) over
-/// each mask first. The world's target truth is in the current camera frame, as the aligned
-/// target is. `None`s without ground truth.
+/// masks (`gt_score`) and over the masks perception used (`seen`: `gt_view_score`); and the
+/// hair masks' mismatch and the perceived field's error. The perceived masks include gaps
+/// between strands (10–22 % of the scored pixels on the renders) where the truth has no
+/// orientation; a perfect extractor reports the surrounding strands' direction there, so the
+/// truth is [`filled`](hairloop_api::OrientationField::filled) over each mask first. The world's
+/// target truth is in the current camera frame, as the aligned target is. All `None` without
+/// ground truth.
 pub fn ground_truth_scores(
     current: &Observation,
     seen: &Perceived,
     cfg: &PerceptionConfig,
-) -> (Option<f64>, Option<f64>) {
+) -> TruthScores {
     let Some(gt) = current.ground_truth.as_ref() else {
-        return (None, None);
+        return TruthScores::default();
     };
     let Some(target) = gt.target.as_ref() else {
-        return (None, None);
+        return TruthScores::default();
     };
-    let (a, b) = if seen.difference.directed {
+    let directed = seen.difference.directed;
+    let (a, b) = if directed {
         (gt.orientation.clone(), target.orientation.clone())
     } else {
         (gt.orientation.undirected(), target.orientation.undirected())
     };
     let raw = DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch);
-    let in_view = (a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask))
-        .then(|| {
-            let a = a.filled(&seen.current_mask, GAP_FILL_SIGMA);
-            let b = b.filled(&seen.target_mask, GAP_FILL_SIGMA);
-            DifferenceMap::compute(&a, &seen.scored_mask, &b, &seen.target_mask, cfg.mismatch).score
-        });
-    (Some(raw.score), in_view)
+    let mut scores = TruthScores {
+        gt_score: Some(raw.score),
+        hair_mismatch: hair_mismatch(&gt.hair_mask, &target.hair_mask),
+        ..TruthScores::default()
+    };
+    if a.angle.same_size(&seen.current_mask) && b.angle.same_size(&seen.target_mask) {
+        let a = a.filled(&seen.current_mask, GAP_FILL_SIGMA);
+        let b = b.filled(&seen.target_mask, GAP_FILL_SIGMA);
+        let view =
+            DifferenceMap::compute(&a, &seen.scored_mask, &b, &seen.target_mask, cfg.mismatch);
+        scores.gt_view_score = Some(view.score);
+        scores.orientation_error_deg = seen
+            .current_field
+            .mean_error(&a, &seen.scored_mask, directed)
+            .map(f64::to_degrees);
+    }
+    scores
+}
+
+/// 1 − IoU of two masks of one size; `None` when they differ in size or neither has a pixel.
+fn hair_mismatch(current: &Mask, target: &Mask) -> Option<f64> {
+    if !current.same_size(target) {
+        return None;
+    }
+    let (mut both, mut either) = (0usize, 0usize);
+    for (&c, &t) in current.data().iter().zip(target.data()) {
+        both += (c && t) as usize;
+        either += (c || t) as usize;
+    }
+    (either > 0).then(|| 1.0 - both as f64 / either as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hair_mismatch_is_one_minus_the_masks_iou() {
+        let mask = |cells: &[usize]| {
+            let mut m = Mask::new(4, 1, false);
+            for &i in cells {
+                m.data_mut()[i] = true;
+            }
+            m
+        };
+        let (a, b) = (mask(&[0, 1, 2]), mask(&[1, 2, 3]));
+        // both at 1, 2; either at 0–3
+        assert_eq!(hair_mismatch(&a, &b), Some(0.5));
+        assert_eq!(hair_mismatch(&a, &a), Some(0.0));
+        assert_eq!(hair_mismatch(&mask(&[0]), &mask(&[3])), Some(1.0));
+        assert_eq!(
+            hair_mismatch(&mask(&[]), &mask(&[])),
+            None,
+            "no hair: no share"
+        );
+        assert_eq!(hair_mismatch(&a, &Mask::new(2, 2, false)), None);
+    }
 }

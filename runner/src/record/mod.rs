@@ -51,6 +51,14 @@ pub struct IterationRecord {
     /// orientation perception adds; `gt_view_score − gt_score` what the masks' view changes.
     #[serde(default)]
     pub gt_view_score: Option<f64>,
+    /// The world's current and target hair masks: the share of their union where only one
+    /// has hair (1 − IoU), what the orientation metric cannot see.
+    #[serde(default)]
+    pub gt_hair_mismatch: Option<f64>,
+    /// Mean error of the perceived current orientation against the truth over the scored
+    /// pixels, degrees.
+    #[serde(default)]
+    pub orientation_error_deg: Option<f64>,
     /// Whether the directed (2π) distance was used.
     pub directed: bool,
     pub mask_px: u64,

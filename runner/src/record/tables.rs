@@ -43,6 +43,8 @@ pub fn iterations(records: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("score", r, |x| x.score),
         col("gt_score", r, |x| x.gt_score),
         col("gt_view_score", r, |x| x.gt_view_score),
+        col("gt_hair_mismatch", r, |x| x.gt_hair_mismatch),
+        col("orientation_error_deg", r, |x| x.orientation_error_deg),
         col("directed", r, |x| x.directed),
         col("mask_px", r, |x| x.mask_px),
         col("mismatched_px", r, |x| x.mismatched_px),
@@ -76,13 +78,31 @@ pub struct TrialRow {
     pub initial_gt_score: Option<f64>,
     pub final_gt_score: Option<f64>,
     pub final_gt_view_score: Option<f64>,
+    /// The world's hair masks at the end: 1 − IoU of the current hair with the target's.
+    pub final_gt_hair_mismatch: Option<f64>,
+    /// How fast: the first iteration whose difference is at most `reach` × the trial's
+    /// initial difference (`[report] reach`); one past the last iteration when none is.
+    pub iterations_to_reach: u32,
+    /// The same by the world's ground truth.
+    pub gt_iterations_to_reach: Option<u32>,
     pub strokes_executed: u32,
     pub strokes_refused: u32,
     pub fallbacks: u32,
 }
 
-/// Trials from sorted records (each trial's records consecutive, iteration 0 first).
-pub fn trial_rows(sorted: &[IterationRecord]) -> Vec<TrialRow> {
+/// The first iteration of `scores` (iteration 0 first) at most `reach` × the first; one past
+/// the last when none is, so a trial that never gets there ranks behind every one that does.
+fn iterations_to_reach(scores: &[f64], reach: f64) -> u32 {
+    let goal = reach * scores.first().copied().unwrap_or(f64::NAN);
+    scores
+        .iter()
+        .position(|&s| s <= goal)
+        .unwrap_or(scores.len()) as u32
+}
+
+/// Trials from sorted records (each trial's records consecutive, iteration 0 first); `reach`
+/// is the fraction of the initial difference [`TrialRow::iterations_to_reach`] counts to.
+pub fn trial_rows(sorted: &[IterationRecord], reach: f64) -> Vec<TrialRow> {
     sorted
         .chunk_by(|a, b| a.method == b.method && a.trial == b.trial)
         .map(|rs| {
@@ -99,6 +119,16 @@ pub fn trial_rows(sorted: &[IterationRecord]) -> Vec<TrialRow> {
                 initial_gt_score: first.gt_score,
                 final_gt_score: last.gt_score,
                 final_gt_view_score: last.gt_view_score,
+                final_gt_hair_mismatch: last.gt_hair_mismatch,
+                iterations_to_reach: iterations_to_reach(
+                    &rs.iter().map(|r| r.score).collect::<Vec<_>>(),
+                    reach,
+                ),
+                gt_iterations_to_reach: rs
+                    .iter()
+                    .map(|r| r.gt_score)
+                    .collect::<Option<Vec<f64>>>()
+                    .map(|s| iterations_to_reach(&s, reach)),
                 strokes_executed: rs.iter().map(|r| r.strokes_executed).sum(),
                 strokes_refused: rs.iter().map(|r| r.strokes_refused).sum(),
                 fallbacks: rs.iter().map(|r| r.fallbacks).sum(),
@@ -120,6 +150,9 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("initial_gt_score", rows, |x| x.initial_gt_score),
         col("final_gt_score", rows, |x| x.final_gt_score),
         col("final_gt_view_score", rows, |x| x.final_gt_view_score),
+        col("final_gt_hair_mismatch", rows, |x| x.final_gt_hair_mismatch),
+        col("iterations_to_reach", rows, |x| x.iterations_to_reach),
+        col("gt_iterations_to_reach", rows, |x| x.gt_iterations_to_reach),
         col("strokes_executed", rows, |x| x.strokes_executed),
         col("strokes_refused", rows, |x| x.strokes_refused),
         col("fallbacks", rows, |x| x.fallbacks),
@@ -193,6 +226,8 @@ pub struct CompareWith {
     pub bootstrap: u32,
     /// Seeds the bootstrap (with the pair of method names).
     pub seed: u64,
+    /// The fraction of the initial difference iterations-to-reach counts to (`[report] reach`).
+    pub reach: f64,
 }
 
 /// One row per (method, baseline) pair: the method's final difference against the baseline's.
@@ -210,6 +245,12 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         gt_view: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the mean over iterations (the convergence curve's area).
         curve: Option<(f64, f64, stats::MannWhitney)>,
+        /// And by the hair masks' mismatch at the end (1 − IoU, ground truth).
+        hair_mismatch: Option<(f64, f64, stats::MannWhitney)>,
+        /// And by the iterations to reach `reach` × the initial difference, perceived and by
+        /// the ground truth.
+        reach: Option<(f64, f64, stats::MannWhitney)>,
+        gt_reach: Option<(f64, f64, stats::MannWhitney)>,
     }
     let finals = |m: &str| -> Vec<f64> {
         rows.iter()
@@ -241,6 +282,9 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
                 gt: optional(m, base, |r| r.final_gt_score),
                 gt_view: optional(m, base, |r| r.final_gt_view_score),
                 curve: optional(m, base, |r| Some(r.mean_over_iterations)),
+                hair_mismatch: optional(m, base, |r| r.final_gt_hair_mismatch),
+                reach: optional(m, base, |r| Some(r.iterations_to_reach as f64)),
+                gt_reach: optional(m, base, |r| r.gt_iterations_to_reach.map(f64::from)),
             }
         })
         .collect();
@@ -280,6 +324,30 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
             x.curve.map(|g| 100.0 * (g.1 - g.0) / g.1)
         }),
         col("curve_p_value", &c, |x| x.curve.map(|g| g.2.p)),
+        col("hair_mismatch_final_mean", &c, |x| {
+            x.hair_mismatch.map(|g| g.0)
+        }),
+        col("hair_mismatch_baseline_final_mean", &c, |x| {
+            x.hair_mismatch.map(|g| g.1)
+        }),
+        col("hair_mismatch_reduction_pct", &c, |x| {
+            x.hair_mismatch.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("hair_mismatch_p_value", &c, |x| {
+            x.hair_mismatch.map(|g| g.2.p)
+        }),
+        col("reach_mean", &c, |x| x.reach.map(|g| g.0)),
+        col("reach_baseline_mean", &c, |x| x.reach.map(|g| g.1)),
+        col("reach_reduction_pct", &c, |x| {
+            x.reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("reach_p_value", &c, |x| x.reach.map(|g| g.2.p)),
+        col("gt_reach_mean", &c, |x| x.gt_reach.map(|g| g.0)),
+        col("gt_reach_baseline_mean", &c, |x| x.gt_reach.map(|g| g.1)),
+        col("gt_reach_reduction_pct", &c, |x| {
+            x.gt_reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("gt_reach_p_value", &c, |x| x.gt_reach.map(|g| g.2.p)),
     ])
 }
 
@@ -290,7 +358,9 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
 /// `metric_reach`, ρ of `gt_view` with the full ground truth (what the eroded masks hide);
 /// `perceived_vs_truth`, ρ of the perceived difference with the full ground truth; and
 /// `sign_agreement`, the share of steps into this iteration whose perceived change has the
-/// sign of the `gt_view` change (steps the truth sees as no change left out).
+/// sign of the `gt_view` change (steps the truth sees as no change left out); and
+/// `orientation_error_deg`, the perceived current field's mean error against the truth over the
+/// scored pixels, averaged over the trials (what moves the perceived score off `gt_view`).
 pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
     struct V {
         iteration: u32,
@@ -300,6 +370,7 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         versus_truth: Option<f64>,
         sign_agreement: Option<f64>,
         steps: u32,
+        orientation_error_deg: Option<f64>,
     }
     let last = sorted.iter().map(|r| r.iteration).max();
     let trials: Vec<&[IterationRecord]> = sorted
@@ -318,6 +389,11 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         let perceived: Vec<f64> = at.iter().map(|x| x.0).collect();
         let view: Vec<f64> = at.iter().map(|x| x.1).collect();
         let truth: Option<Vec<f64>> = at.iter().map(|x| x.2).collect();
+        let errors: Vec<f64> = sorted
+            .iter()
+            .filter(|r| r.iteration == k)
+            .filter_map(|r| r.orientation_error_deg)
+            .collect();
         let (mut agree, mut steps) = (0u32, 0u32);
         for t in &trials {
             let step = t.windows(2).find(|w| w[1].iteration == k);
@@ -342,6 +418,7 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
             versus_truth: truth.as_ref().and_then(|t| stats::spearman(&perceived, t)),
             sign_agreement: (steps > 0).then(|| agree as f64 / steps as f64),
             steps,
+            orientation_error_deg: (!errors.is_empty()).then(|| stats::mean(&errors)),
         });
     }
     DataFrame::new(vec![
@@ -352,6 +429,7 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("perceived_vs_truth", &rows, |x| x.versus_truth),
         col("sign_agreement", &rows, |x| x.sign_agreement),
         col("sign_steps", &rows, |x| x.steps),
+        col("orientation_error_deg", &rows, |x| x.orientation_error_deg),
     ])
 }
 
@@ -365,7 +443,7 @@ pub fn write_all(
     let dir = run.tables();
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let sorted = sorted(records, methods);
-    let rows = trial_rows(&sorted);
+    let rows = trial_rows(&sorted, with.reach);
     let frames = [
         ("iterations", iterations(&sorted)),
         ("trials", trials(&rows)),
@@ -485,13 +563,45 @@ mod tests {
     }
 
     #[test]
+    fn iterations_to_reach_counts_to_the_first_iteration_at_the_fraction() {
+        let scores = [0.8, 0.6, 0.45, 0.39, 0.5];
+        assert_eq!(
+            iterations_to_reach(&scores, 0.5),
+            3,
+            "0.39 ≤ 0.4, 0.45 is not"
+        );
+        assert_eq!(
+            iterations_to_reach(&scores, 0.75),
+            1,
+            "≤ counts: 0.6 = 0.75 × 0.8"
+        );
+        assert_eq!(iterations_to_reach(&scores, 1.0), 0);
+        assert_eq!(
+            iterations_to_reach(&scores, 0.1),
+            5,
+            "never reached: one past the last iteration"
+        );
+        // per trial, perceived and by the ground truth
+        let records: Vec<IterationRecord> = [(0.8, 1.0), (0.3, 0.9), (0.2, 0.4)]
+            .iter()
+            .enumerate()
+            .map(|(i, &(s, t))| record(0, i as u32, s, s, t))
+            .collect();
+        let row = &trial_rows(&records, 0.5)[0];
+        assert_eq!(
+            (row.iterations_to_reach, row.gt_iterations_to_reach),
+            (1, Some(2))
+        );
+    }
+
+    #[test]
     fn mean_over_iterations_is_the_convergence_curves_area_over_its_length() {
         let records: Vec<IterationRecord> = [0.9, 0.6, 0.3]
             .iter()
             .enumerate()
             .map(|(i, &s)| record(0, i as u32, s, s, s))
             .collect();
-        let rows = trial_rows(&records);
+        let rows = trial_rows(&records, 0.5);
         assert!((rows[0].mean_over_iterations - 0.6).abs() < 1e-12);
         assert_eq!(rows[0].final_score, 0.3);
     }

@@ -73,6 +73,9 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 gt: by(&a.gt_finals, &b.gt_finals),
                 gt_view: by(&a.gt_view_finals, &b.gt_view_finals),
                 curve: by(&a.curve_means, &b.curve_means),
+                hair_mismatch: by(&a.hair_mismatch_finals, &b.hair_mismatch_finals),
+                reach: by(&a.reach, &b.reach),
+                gt_reach: by(&a.gt_reach, &b.gt_reach),
             }
         })
         .collect()

@@ -51,6 +51,12 @@ pub struct Method {
     /// Every trial's mean difference over its iterations (the convergence curve's area);
     /// `None` for runs written before that column existed.
     pub curve_means: Option<Vec<f64>>,
+    /// Every trial's final hair-mask mismatch (1 − IoU, ground truth), iterations to reach
+    /// (`[report] reach`), perceived and by the ground truth; `None` for runs written before
+    /// those columns existed (and the ground truth's without one).
+    pub hair_mismatch_finals: Option<Vec<f64>>,
+    pub reach: Option<Vec<f64>>,
+    pub gt_reach: Option<Vec<f64>>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -85,6 +91,11 @@ pub struct Comparison {
     pub gt_view: Option<(f64, f64)>,
     /// The same for the mean over iterations (how fast, not only how close).
     pub curve: Option<(f64, f64)>,
+    /// The same for the final hair-mask mismatch, and the iterations to reach (perceived, by
+    /// the ground truth); `None` also for runs written before those columns existed.
+    pub hair_mismatch: Option<(f64, f64)>,
+    pub reach: Option<(f64, f64)>,
+    pub gt_reach: Option<(f64, f64)>,
 }
 
 /// One iteration of the `validity` table (`record::tables::validity`).
@@ -95,6 +106,8 @@ pub struct Validity {
     pub metric_reach: Option<f64>,
     pub perceived_vs_truth: Option<f64>,
     pub sign_agreement: Option<f64>,
+    /// The perceived current field's mean error against the truth, degrees.
+    pub orientation_error_deg: Option<f64>,
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
@@ -183,6 +196,19 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             |name: &str| f64s(&trials, name).unwrap_or_else(|_| vec![None; trial_method.len()]);
         let trial_gt_view = trial_optional("final_gt_view_score");
         let trial_curve = trial_optional("mean_over_iterations");
+        let trial_mismatch = trial_optional("final_gt_hair_mismatch");
+        // counts, stored as u32: as f64 for the statistics
+        let trial_count = |name: &str| -> Vec<Option<f64>> {
+            let column = trials.column(name).ok().and_then(|c| c.u32().ok().cloned());
+            match column {
+                Some(c) => c.into_iter().map(|v| v.map(f64::from)).collect(),
+                None => vec![None; trial_method.len()],
+            }
+        };
+        let (trial_reach, trial_gt_reach) = (
+            trial_count("iterations_to_reach"),
+            trial_count("gt_iterations_to_reach"),
+        );
         // every trial's value of a column, or none when a trial lacks it
         let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
             let v: Option<Vec<f64>> = trial_method
@@ -239,6 +265,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     gt_finals: of_method(name, &trial_gt),
                     gt_view_finals: of_method(name, &trial_gt_view),
                     curve_means: of_method(name, &trial_curve),
+                    hair_mismatch_finals: of_method(name, &trial_mismatch),
+                    reach: of_method(name, &trial_reach),
+                    gt_reach: of_method(name, &trial_gt_reach),
                     curve,
                     panels: Vec::new(),
                     panels_dir,
@@ -276,6 +305,14 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             optional("gt_view_p_value"),
         );
         let (curve_red, curve_p) = (optional("curve_reduction_pct"), optional("curve_p_value"));
+        let pair = |name: &str| -> Vec<Option<(f64, f64)>> {
+            let (red, p) = (
+                optional(&format!("{name}_reduction_pct")),
+                optional(&format!("{name}_p_value")),
+            );
+            red.into_iter().zip(p).map(|(r, p)| r.zip(p)).collect()
+        };
+        let (mismatch, reach, gt_reach) = (pair("hair_mismatch"), pair("reach"), pair("gt_reach"));
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -289,6 +326,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 gt: gt_red[i].zip(gt_p[i]),
                 gt_view: gt_view_red[i].zip(gt_view_p[i]),
                 curve: curve_red[i].zip(curve_p[i]),
+                hair_mismatch: mismatch[i],
+                reach: reach[i],
+                gt_reach: gt_reach[i],
             })
             .collect())
     })()
@@ -307,6 +347,8 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     f64s(&df, "perceived_vs_truth")?,
                     f64s(&df, "sign_agreement")?,
                 );
+                let error = f64s(&df, "orientation_error_deg")
+                    .unwrap_or_else(|_| vec![None; iteration.len()]);
                 Ok((0..iteration.len())
                     .map(|i| Validity {
                         iteration: iteration[i],
@@ -314,6 +356,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                         metric_reach: reach[i],
                         perceived_vs_truth: truth[i],
                         sign_agreement: sign[i],
+                        orientation_error_deg: error[i],
                     })
                     .collect())
             })()

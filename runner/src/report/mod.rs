@@ -49,7 +49,7 @@ pub fn write(
     let plots_dir = out_dir.join(PLOTS_DIR);
     std::fs::create_dir_all(&plots_dir)
         .map_err(|e| format!("cannot create {}: {e}", plots_dir.display()))?;
-    let figures = plots::draw_all(&labelled, &plots_dir)?;
+    let figures = plots::draw_all(&runs, &labelled, &plots_dir)?;
     let html = out_dir.join(HTML_FILE);
     let markdown = out_dir.join(MARKDOWN_FILE);
     let page = page::Page {

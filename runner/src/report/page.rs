@@ -79,7 +79,6 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
             "p (two-sided)",
             "ground truth: reduction, p",
             "ground truth over the perceived masks: reduction, p",
-            "mean over iterations: reduction, p",
         ],
         rows: comparisons
             .iter()
@@ -97,7 +96,43 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
                     },
                     reduction_and_p(c.gt),
                     reduction_and_p(c.gt_view),
+                ]
+            })
+            .collect(),
+    }
+}
+
+const BESIDE_EXPLAIN: &str = "Metrics beside the final difference, each as the method's \
+reduction against the baseline and a two-sided Mann–Whitney p. Mean over iterations: the area \
+under the convergence curve over its length (close early as well as at the end). Iterations to \
+reach: the first iteration whose difference is at most `[report] reach` (default 0.5) of the \
+trial's initial difference, a trial that never gets there counting one past its last iteration; \
+perceived, and by the world's ground truth. Hair-mask mismatch: the share of the union of the \
+current and the target hair (the world's masks) where only one has hair, 1 − IoU, at the end — \
+hair left where the target has none or missing where it has some, which the eroded orientation \
+metric cannot see.";
+
+/// How fast each method gets there, and what the paper's metric cannot see.
+fn beside_table(comparisons: &[Comparison]) -> Table {
+    Table {
+        header: vec![
+            "method",
+            "baseline",
+            "mean over iterations",
+            "iterations to reach",
+            "iterations to reach, ground truth",
+            "hair-mask mismatch (1 − IoU), ground truth",
+        ],
+        rows: comparisons
+            .iter()
+            .map(|c| {
+                vec![
+                    c.method.clone(),
+                    c.baseline.clone(),
                     reduction_and_p(c.curve),
+                    reduction_and_p(c.reach),
+                    reduction_and_p(c.gt_reach),
+                    reduction_and_p(c.hair_mismatch),
                 ]
             })
             .collect(),
@@ -118,8 +153,10 @@ const VALIDITY_EXPLAIN: &str = "How far the paper's metric tracks the simulator'
 every trial of every method. Perception fidelity: Spearman's ρ of the perceived difference with \
 the true angles over the same masks (only orientation perception separates them). Metric reach: \
 ρ of that with the full ground truth (what the eroded masks hide). Sign agreement: the share of \
-steps into the iteration whose perceived change has the true change's sign. Pooled over methods \
-that end far apart, ρ is higher than within any one of them.";
+steps into the iteration whose perceived change has the true change's sign. Orientation error: \
+the perceived current field's mean angular error against the truth over the scored pixels, \
+averaged over trials. Pooled over methods that end far apart, ρ is higher than within any one \
+of them.";
 
 /// The metric's validity in one run: a summary sentence, a warning when perception fidelity
 /// at the last iteration is low, and the per-iteration table. `None` without ground truth.
@@ -152,6 +189,7 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
             "metric reach ρ",
             "perceived vs truth ρ",
             "sign agreement",
+            "orientation error (°)",
         ],
         rows: run
             .validity
@@ -163,6 +201,8 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
                     rho(v.metric_reach),
                     rho(v.perceived_vs_truth),
                     share(v.sign_agreement),
+                    v.orientation_error_deg
+                        .map_or("–".into(), |e| format!("{e:.1}")),
                 ]
             })
             .collect(),
@@ -302,8 +342,14 @@ impl Page<'_> {
                 let _ = writeln!(s, "- {}", verdict(c));
             }
             s.push('\n');
+            let _ = writeln!(
+                s,
+                "### How fast, and what the metric cannot see\n\n{BESIDE_EXPLAIN}\n"
+            );
+            md_table(&mut s, &beside_table(self.comparisons));
         }
-        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+        let ids = super::load::run_ids(runs);
+        for (i, (run, id)) in runs.iter().zip(ids).enumerate() {
             let Some((summary, warning, table)) = validity(run) else {
                 continue;
             };
@@ -315,6 +361,12 @@ impl Page<'_> {
                 let _ = writeln!(s, "**{w}**\n");
             }
             md_table(&mut s, &table);
+            if let Some(f) = figures.validity_of(i) {
+                let _ = writeln!(
+                    s,
+                    "![validity]({PLOTS_DIR}/{f}.png)\n\n[SVG]({PLOTS_DIR}/{f}.svg)\n"
+                );
+            }
         }
         if let Some(f) = &figures.boxplot {
             let _ = writeln!(
@@ -396,8 +448,15 @@ impl Page<'_> {
                 let _ = write!(s, "<li>{}</li>", escape(&verdict(c)));
             }
             s.push_str("</ul>\n");
+            let _ = write!(
+                s,
+                "<h3>How fast, and what the metric cannot see</h3><p>{}</p>",
+                escape(BESIDE_EXPLAIN)
+            );
+            html_table(&mut s, &beside_table(self.comparisons));
         }
-        for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
+        let ids = super::load::run_ids(runs);
+        for (i, (run, id)) in runs.iter().zip(ids).enumerate() {
             let Some((summary, warning, table)) = validity(run) else {
                 continue;
             };
@@ -416,6 +475,13 @@ impl Page<'_> {
                 );
             }
             html_table(&mut s, &table);
+            if let Some(f) = figures.validity_of(i) {
+                let _ = write!(
+                    s,
+                    "<figure>{}<figcaption>Perception fidelity, metric reach and sign agreement per iteration; dashed: the fidelity below which this report warns.</figcaption></figure>",
+                    image(&format!("{f}.png"), "validity per iteration")?
+                );
+            }
         }
         let mut figure_row = Vec::new();
         if let Some(f) = &figures.boxplot {

@@ -1,8 +1,8 @@
 //! The report's figures (plotters): box plot of final differences (paper Fig. 4), convergence
-//! curves with a ±1 standard deviation band (Fig. 3), each as PNG and SVG; and Fig. 5-style
-//! panel figures composed from the pictures the trials saved.
+//! curves with a ±1 standard deviation band (Fig. 3), the metric's validity per iteration, each
+//! as PNG and SVG; and Fig. 5-style panel figures composed from the pictures the trials saved.
 
-use super::load::{CurvePoint, Labelled};
+use super::load::{CurvePoint, Labelled, Run, Validity};
 use crate::{image_io, stats};
 use hairloop_api::RgbImage;
 use plotters::coord::Shift;
@@ -19,6 +19,8 @@ pub struct Figures {
     pub convergence: Option<String>,
     /// (label, file) of each method's panel figure.
     pub panels: Vec<(String, String)>,
+    /// The validity figure of each run with ground truth, by the run's position.
+    pub validity: Vec<(usize, String)>,
 }
 
 const SIZE: (u32, u32) = (960, 540);
@@ -32,6 +34,16 @@ const COLOURS: [RGBColor; 6] = [
     RGBColor(255, 127, 14),
     RGBColor(140, 86, 75),
 ];
+
+impl Figures {
+    /// The validity figure of the run at `position`, if it has one.
+    pub fn validity_of(&self, position: usize) -> Option<&str> {
+        self.validity
+            .iter()
+            .find(|(i, _)| *i == position)
+            .map(|(_, f)| f.as_str())
+    }
+}
 
 fn colour(i: usize) -> RGBColor {
     COLOURS[i % COLOURS.len()]
@@ -76,7 +88,7 @@ fn err(e: impl std::fmt::Display) -> String {
 }
 
 /// Draws every figure into `dir`.
-pub fn draw_all(methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String> {
+pub fn draw_all(runs: &[Run], methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String> {
     ensure_font()?;
     let mut figures = Figures {
         dir: dir.to_path_buf(),
@@ -109,6 +121,15 @@ pub fn draw_all(methods: &[Labelled<'_>], dir: &Path) -> Result<Figures, String>
             |a| convergence(a, &curves),
         )?;
         figures.convergence = Some("convergence".into());
+    }
+    for (i, run) in runs.iter().enumerate() {
+        if run.validity.is_empty() {
+            continue;
+        }
+        let name = format!("validity-{i:02}");
+        let rows = &run.validity;
+        both_formats(dir, &name, |a| validity(a, rows), |a| validity(a, rows))?;
+        figures.validity.push((i, name));
     }
     for (i, m) in methods.iter().enumerate() {
         if m.method.panels.is_empty() {
@@ -253,6 +274,82 @@ fn boxplot<DB: DrawingBackend>(
             .map_err(err)?;
     }
     Ok(())
+}
+
+/// The metric's validity over iterations: perception fidelity, metric reach and sign agreement,
+/// with the fidelity below which the report warns.
+fn validity<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    rows: &[Validity],
+) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    let last = rows.iter().map(|v| v.iteration).max().unwrap_or(1).max(1);
+    type Pick = fn(&Validity) -> Option<f64>;
+    let series: [(&str, Pick); 3] = [
+        ("perception fidelity ρ", |v| v.perception_fidelity),
+        ("metric reach ρ", |v| v.metric_reach),
+        ("sign agreement", |v| v.sign_agreement),
+    ];
+    let lowest = rows
+        .iter()
+        .flat_map(|v| series.iter().filter_map(|(_, f)| f(v)))
+        .fold(0.0f64, f64::min);
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            "How far the metric tracks the truth, per iteration",
+            (FONT, 26),
+        )
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0f64..last as f64, lowest - 0.02..1.02)
+        .map_err(err)?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .x_labels((last as usize + 1).min(16))
+        .x_label_formatter(&|x| {
+            if (x - x.round()).abs() < 1e-9 {
+                format!("{x:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("ρ, share")
+        .label_style((FONT, 20))
+        .axis_desc_style((FONT, 20))
+        .draw()
+        .map_err(err)?;
+    let warn = super::page::FIDELITY_WARNING;
+    chart
+        .draw_series(DashedLineSeries::new(
+            [(0.0, warn), (last as f64, warn)],
+            8,
+            6,
+            BLACK.mix(0.5).stroke_width(1),
+        ))
+        .map_err(err)?;
+    for (i, (label, pick)) in series.iter().enumerate() {
+        let c = colour(i);
+        // a line through the iterations that have the value (no sign agreement at 0)
+        let points: Vec<(f64, f64)> = rows
+            .iter()
+            .filter_map(|v| pick(v).map(|y| (v.iteration as f64, y)))
+            .collect();
+        chart
+            .draw_series(LineSeries::new(points, c.stroke_width(3)))
+            .map_err(err)?
+            .label(*label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerLeft)
+        .label_font((FONT, 20))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
 }
 
 /// Paper Fig. 3: mean difference per iteration, with a band of ± one standard deviation.

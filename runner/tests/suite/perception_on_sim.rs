@@ -287,7 +287,18 @@ selector = "random"
     assert_eq!(truth.len(), 2, "iteration 0 and the final state");
     for r in &truth {
         assert_eq!(r.score, r.gt_view_score.unwrap());
+        assert_eq!(r.orientation_error_deg, Some(0.0), "the truth has no error");
     }
     let gabor = records(&[]);
     assert!((gabor[0].score - truth[0].score).abs() > 0.05);
+    // the Gabor field's error is what separates its score from the truth's (about 16°)
+    let error = gabor[0].orientation_error_deg.unwrap();
+    assert!((5.0..30.0).contains(&error), "{error}");
+    // the hair masks' mismatch is the world's, the same whatever perception does
+    assert_eq!(gabor[0].gt_hair_mismatch, truth[0].gt_hair_mismatch);
+    let mismatch = gabor[0].gt_hair_mismatch.unwrap();
+    assert!(
+        mismatch > 0.05 && mismatch < 0.9,
+        "another head's hair: {mismatch}"
+    );
 }

@@ -124,16 +124,28 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
         let rho: f64 = rho.parse().unwrap();
         assert!((-1.0..=1.0).contains(&rho), "{rho}");
     }
+    for error in column(&validity, "orientation_error_deg") {
+        let error: f64 = error.parse().unwrap();
+        assert!((0.0..=180.0).contains(&error), "{error}");
+    }
     let markdown = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(markdown.contains("## Metric validity"), "{markdown}");
+    assert!(
+        markdown.contains("![validity](plots/validity-00.png)"),
+        "{markdown}"
+    );
+    assert!(
+        markdown.contains("### How fast, and what the metric cannot see"),
+        "{markdown}"
+    );
 
     // self-contained HTML: every picture is embedded
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     let embedded = html.matches("src=\"data:image/png;base64,").count();
     assert_eq!(embedded, html.matches("src=\"").count());
     assert_eq!(
-        embedded, 4,
-        "box plot, convergence and one panel figure per method"
+        embedded, 5,
+        "box plot, convergence, validity and one panel figure per method"
     );
     for needle in [
         "Table I",
@@ -261,6 +273,59 @@ fn comparison_table_agrees_with_the_stored_trials() {
         .unwrap();
     let (ma, mb) = (hairloop::stats::mean(&va), hairloop::stats::mean(&vb));
     assert!((view_reduction - 100.0 * (mb - ma) / mb).abs() < 1e-9);
+
+    // iterations to reach half the initial difference (`[report] reach`), from the iterations
+    let iterations = csv(&dir, "iterations");
+    let trials = csv(&dir, "trials");
+    let scores_of = |method: &str, trial: &str, what: &str| -> Vec<f64> {
+        let (m, t, v) = (
+            column(&iterations, "method"),
+            column(&iterations, "trial"),
+            column(&iterations, what),
+        );
+        (0..m.len())
+            .filter(|&i| m[i] == method && t[i] == trial)
+            .map(|i| v[i].parse().unwrap())
+            .collect()
+    };
+    let (t_method, t_trial) = (column(&trials, "method"), column(&trials, "trial"));
+    let (reach, gt_reach) = (
+        column(&trials, "iterations_to_reach"),
+        column(&trials, "gt_iterations_to_reach"),
+    );
+    for i in 0..t_method.len() {
+        for (what, stored) in [("score", &reach[i]), ("gt_score", &gt_reach[i])] {
+            let scores = scores_of(&t_method[i], &t_trial[i], what);
+            let expected = scores
+                .iter()
+                .position(|&s| s <= 0.5 * scores[0])
+                .unwrap_or(scores.len());
+            assert_eq!(stored.parse::<usize>().unwrap(), expected, "{what} {i}");
+        }
+    }
+    let reach_test = hairloop::stats::mann_whitney(
+        &of("root-centric", "iterations_to_reach"),
+        &of("random", "iterations_to_reach"),
+    )
+    .unwrap();
+    let reach_p: f64 = column(&comparison, "reach_p_value")[0].parse().unwrap();
+    assert_eq!(reach_p, reach_test.p);
+
+    // the hair masks' mismatch: a share, compared like the others
+    let (ha, hb) = (
+        of("root-centric", "final_gt_hair_mismatch"),
+        of("random", "final_gt_hair_mismatch"),
+    );
+    for h in ha.iter().chain(&hb) {
+        assert!(*h > 0.0 && *h < 1.0, "the target is another head: {h}");
+    }
+    let mismatch_p: f64 = column(&comparison, "hair_mismatch_p_value")[0]
+        .parse()
+        .unwrap();
+    assert_eq!(
+        mismatch_p,
+        hairloop::stats::mann_whitney(&ha, &hb).unwrap().p
+    );
 }
 
 #[test]
