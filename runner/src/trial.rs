@@ -292,6 +292,7 @@ fn run_iterations(
             gt_view_score: truth.gt_view_score,
             gt_hair_mismatch: truth.hair_mismatch,
             orientation_error_deg: truth.orientation_error_deg,
+            orientation_axis_error_deg: truth.axis_error_deg,
             directed: seen.difference.directed,
             mask_px: seen.current_mask.count() as u64,
             mismatched_px: seen.difference.mismatched as u64,

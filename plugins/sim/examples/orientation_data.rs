@@ -11,12 +11,20 @@
 //! experiments' mannequin is layout seed 1); the held-out split draws layout seeds below 1000
 //! and the styles `part-7-3`, `swept-right`, `natural` and `part-5-5`.
 //!
+//! SPLIT `combed` draws as `held-out` does (layout seeds 3–999 for both heads), then combs as a
+//! closed loop's late iterations leave hair: a raised or lowered hairline, and log-uniform 1–150
+//! strokes (a quarter of the frames none), each along a strand picked at random of the second
+//! style laid out on this head (40 %) or on another head (60 %: its own layout, strand count,
+//! lengths and hairline), from 4–16 mm before its root, pressed 2–6 mm in. Crossing strands
+//! are common there; `plugins/onnx/model/strand_net/crossings.py` measures on it.
+//!
 //! Writes `DIR/rgb.u8` (N×H×W×3), `DIR/mask.u8` (N×H×W, 1 = hair), `DIR/angle.f32` (N×H×W,
 //! little-endian, the root → tip direction in image axes, 0 off the hair) and `DIR/meta.json`
 //! (the size and each frame's parameters).
 
 use hairloop_api::{Arm, World};
 use hairloop_sim::{script, SimArm, SimWorld, Style, WorldOptions};
+use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::Write;
@@ -59,7 +67,9 @@ fn light(rng: &mut ChaCha8Rng) -> [f64; 3] {
     ]
 }
 
-fn options(rng: &mut ChaCha8Rng, held_out: bool) -> (WorldOptions, usize) {
+/// A frame's world and its number of strokes. `combed` (implies `held_out`) draws the loop-like
+/// combing after everything else, so `train` and `held-out` frames stay what they were.
+fn options(rng: &mut ChaCha8Rng, held_out: bool, combed: bool) -> (WorldOptions, usize) {
     let mut o = WorldOptions::default();
     let style = |rng: &mut ChaCha8Rng| {
         if held_out {
@@ -101,49 +111,89 @@ fn options(rng: &mut ChaCha8Rng, held_out: bool) -> (WorldOptions, usize) {
     } else {
         rng.gen_range(1..40)
     };
+    if !combed {
+        return (o, strokes);
+    }
+    o.hair.layout_seed = rng.gen_range(3..1000);
+    o.hair.hairline = rng.gen_range(-0.02..0.06);
+    let t = &mut o.target_view;
+    t.same_head = rng.gen_bool(0.4);
+    t.layout_seed = rng.gen_range(3..1000);
+    t.strands = rng.gen_range(350..1000);
+    t.length_min = rng.gen_range(0.035..0.08);
+    t.length_max = t.length_min + rng.gen_range(0.02..0.06);
+    t.hairline = rng.gen_range(-0.02..0.06);
+    let strokes = if rng.gen_bool(0.25) {
+        0
+    } else {
+        150f64.powf(rng.gen::<f64>()).round() as usize
+    };
     (o, strokes)
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: orientation_data train|held-out COUNT DIR";
+    let usage = "usage: orientation_data train|held-out|combed COUNT DIR";
     let (split, count, dir) = match args.as_slice() {
-        [s, n, d] if s == "train" || s == "held-out" => (
+        [s, n, d] if ["train", "held-out", "combed"].contains(&s.as_str()) => (
             s.clone(),
             n.parse::<usize>().expect(usage),
             PathBuf::from(d),
         ),
         _ => panic!("{usage}"),
     };
-    let held_out = split == "held-out";
+    let combed = split == "combed";
+    let held_out = combed || split == "held-out";
     std::fs::create_dir_all(&dir).expect("create DIR");
     let open = |name: &str| std::io::BufWriter::new(std::fs::File::create(dir.join(name)).unwrap());
     let (mut rgb_out, mut mask_out, mut angle_out) =
         (open("rgb.u8"), open("mask.u8"), open("angle.f32"));
-    // different streams for the two splits, so no frame repeats across them
-    let mut rng = ChaCha8Rng::seed_from_u64(if held_out { 2 } else { 1 });
+    // a stream per split, so no frame repeats across them
+    let mut rng = ChaCha8Rng::seed_from_u64(match split.as_str() {
+        "train" => 1,
+        "held-out" => 2,
+        _ => 3,
+    });
     let mut frames = Vec::new();
     let (mut width, mut height) = (0, 0);
     for i in 0..count {
-        let (o, strokes) = options(&mut rng, held_out);
-        let note = format!(
+        let (o, strokes) = options(&mut rng, held_out, combed);
+        let mut note = format!(
             "initial {} combed {strokes} strokes towards {}",
             o.initial, o.target
         );
+        if combed && strokes > 0 && !o.target_view.same_head {
+            note += " on another head";
+        }
         let seed = rng.gen_range(0..u64::MAX / 2);
         let mut world = SimWorld::new(o.clone(), seed).expect("world");
         if strokes > 0 {
             let scene = world.scene();
+            let style = Style::parse(&o.target).unwrap();
             let (hair, pose) = {
                 let s = scene.lock().unwrap();
-                (
-                    s.style_hair(Style::parse(&o.target).unwrap()),
-                    s.pose.clone(),
-                )
+                let hair = match combed {
+                    true => s.target_hair(style),
+                    false => s.style_hair(style),
+                };
+                (hair, s.pose.clone())
             };
             let mut arm = SimArm::new(world.shared_state(), seed).expect("arm");
-            for t in script::target_strokes(&hair, &pose, strokes, 0.01, 0.004) {
-                arm.execute(&t).expect("stroke");
+            if combed {
+                // strands in random order, as a selector picks them; past the count they repeat
+                let mut order: Vec<usize> = (0..hair.strands).collect();
+                order.shuffle(&mut rng);
+                for k in 0..strokes {
+                    let (lead, press) = (rng.gen_range(0.004..0.016), rng.gen_range(0.002..0.006));
+                    let (path, inward) =
+                        script::strand_path(&hair, order[k % order.len()], &pose, lead);
+                    arm.execute(&script::trajectory_along(&path, &inward, press, 0.025, k))
+                        .expect("stroke");
+                }
+            } else {
+                for t in script::target_strokes(&hair, &pose, strokes, 0.01, 0.004) {
+                    arm.execute(&t).expect("stroke");
+                }
             }
         }
         let obs = world.capture().expect("capture");

@@ -98,6 +98,9 @@ pub struct TruthScores {
     /// the scored pixels, degrees, on the scale perception compared on: why the perceived
     /// score leaves `gt_view_score`.
     pub orientation_error_deg: Option<f64>,
+    /// The same error of the axis alone (undirected): for a directed field, what is left when
+    /// root → tip flips are not counted.
+    pub axis_error_deg: Option<f64>,
 }
 
 /// The remaining difference by the simulator's ground truth, compared the way perception
@@ -138,10 +141,13 @@ pub fn ground_truth_scores(
         let view =
             DifferenceMap::compute(&a, &seen.scored_mask, &b, &seen.target_mask, cfg.mismatch);
         scores.gt_view_score = Some(view.score);
-        scores.orientation_error_deg = seen
-            .current_field
-            .mean_error(&a, &seen.scored_mask, directed)
-            .map(f64::to_degrees);
+        let error = |directed| {
+            seen.current_field
+                .mean_error(&a, &seen.scored_mask, directed)
+                .map(f64::to_degrees)
+        };
+        scores.orientation_error_deg = error(directed);
+        scores.axis_error_deg = error(false);
     }
     scores
 }

@@ -59,6 +59,9 @@ pub struct IterationRecord {
     /// pixels, degrees.
     #[serde(default)]
     pub orientation_error_deg: Option<f64>,
+    /// The same of the axis alone (root → tip flips not counted).
+    #[serde(default)]
+    pub orientation_axis_error_deg: Option<f64>,
     /// Whether the directed (2π) distance was used.
     pub directed: bool,
     pub mask_px: u64,

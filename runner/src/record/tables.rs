@@ -45,6 +45,9 @@ pub fn iterations(records: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("gt_view_score", r, |x| x.gt_view_score),
         col("gt_hair_mismatch", r, |x| x.gt_hair_mismatch),
         col("orientation_error_deg", r, |x| x.orientation_error_deg),
+        col("orientation_axis_error_deg", r, |x| {
+            x.orientation_axis_error_deg
+        }),
         col("directed", r, |x| x.directed),
         col("mask_px", r, |x| x.mask_px),
         col("mismatched_px", r, |x| x.mismatched_px),
@@ -83,8 +86,11 @@ pub struct TrialRow {
     /// How fast: the first iteration whose difference is at most `reach` × the trial's
     /// initial difference (`[report] reach`); one past the last iteration when none is.
     pub iterations_to_reach: u32,
-    /// The same by the world's ground truth.
-    pub gt_iterations_to_reach: Option<u32>,
+    /// The same by the true angles over the perceived masks (`gt_view_score`): the truth on
+    /// the metric's own masks. Not the full ground truth: with another head as the target its
+    /// floor (hair where the target has none) is most of the initial difference, so it never
+    /// halves.
+    pub gt_view_iterations_to_reach: Option<u32>,
     pub strokes_executed: u32,
     pub strokes_refused: u32,
     pub fallbacks: u32,
@@ -124,9 +130,9 @@ pub fn trial_rows(sorted: &[IterationRecord], reach: f64) -> Vec<TrialRow> {
                     &rs.iter().map(|r| r.score).collect::<Vec<_>>(),
                     reach,
                 ),
-                gt_iterations_to_reach: rs
+                gt_view_iterations_to_reach: rs
                     .iter()
-                    .map(|r| r.gt_score)
+                    .map(|r| r.gt_view_score)
                     .collect::<Option<Vec<f64>>>()
                     .map(|s| iterations_to_reach(&s, reach)),
                 strokes_executed: rs.iter().map(|r| r.strokes_executed).sum(),
@@ -152,7 +158,9 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("final_gt_view_score", rows, |x| x.final_gt_view_score),
         col("final_gt_hair_mismatch", rows, |x| x.final_gt_hair_mismatch),
         col("iterations_to_reach", rows, |x| x.iterations_to_reach),
-        col("gt_iterations_to_reach", rows, |x| x.gt_iterations_to_reach),
+        col("gt_view_iterations_to_reach", rows, |x| {
+            x.gt_view_iterations_to_reach
+        }),
         col("strokes_executed", rows, |x| x.strokes_executed),
         col("strokes_refused", rows, |x| x.strokes_refused),
         col("fallbacks", rows, |x| x.fallbacks),
@@ -248,9 +256,9 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         /// And by the hair masks' mismatch at the end (1 − IoU, ground truth).
         hair_mismatch: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the iterations to reach `reach` × the initial difference, perceived and by
-        /// the ground truth.
+        /// the true angles over the perceived masks.
         reach: Option<(f64, f64, stats::MannWhitney)>,
-        gt_reach: Option<(f64, f64, stats::MannWhitney)>,
+        gt_view_reach: Option<(f64, f64, stats::MannWhitney)>,
     }
     let finals = |m: &str| -> Vec<f64> {
         rows.iter()
@@ -284,7 +292,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
                 curve: optional(m, base, |r| Some(r.mean_over_iterations)),
                 hair_mismatch: optional(m, base, |r| r.final_gt_hair_mismatch),
                 reach: optional(m, base, |r| Some(r.iterations_to_reach as f64)),
-                gt_reach: optional(m, base, |r| r.gt_iterations_to_reach.map(f64::from)),
+                gt_view_reach: optional(m, base, |r| r.gt_view_iterations_to_reach.map(f64::from)),
             }
         })
         .collect();
@@ -342,12 +350,16 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
             x.reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
         }),
         col("reach_p_value", &c, |x| x.reach.map(|g| g.2.p)),
-        col("gt_reach_mean", &c, |x| x.gt_reach.map(|g| g.0)),
-        col("gt_reach_baseline_mean", &c, |x| x.gt_reach.map(|g| g.1)),
-        col("gt_reach_reduction_pct", &c, |x| {
-            x.gt_reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        col("gt_view_reach_mean", &c, |x| x.gt_view_reach.map(|g| g.0)),
+        col("gt_view_reach_baseline_mean", &c, |x| {
+            x.gt_view_reach.map(|g| g.1)
         }),
-        col("gt_reach_p_value", &c, |x| x.gt_reach.map(|g| g.2.p)),
+        col("gt_view_reach_reduction_pct", &c, |x| {
+            x.gt_view_reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
+        }),
+        col("gt_view_reach_p_value", &c, |x| {
+            x.gt_view_reach.map(|g| g.2.p)
+        }),
     ])
 }
 
@@ -360,7 +372,8 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
 /// `sign_agreement`, the share of steps into this iteration whose perceived change has the
 /// sign of the `gt_view` change (steps the truth sees as no change left out); and
 /// `orientation_error_deg`, the perceived current field's mean error against the truth over the
-/// scored pixels, averaged over the trials (what moves the perceived score off `gt_view`).
+/// scored pixels, averaged over the trials (what moves the perceived score off `gt_view`), and
+/// `orientation_axis_error_deg`, the same of the axis alone.
 pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
     struct V {
         iteration: u32,
@@ -371,6 +384,7 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         sign_agreement: Option<f64>,
         steps: u32,
         orientation_error_deg: Option<f64>,
+        axis_error_deg: Option<f64>,
     }
     let last = sorted.iter().map(|r| r.iteration).max();
     let trials: Vec<&[IterationRecord]> = sorted
@@ -389,11 +403,14 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         let perceived: Vec<f64> = at.iter().map(|x| x.0).collect();
         let view: Vec<f64> = at.iter().map(|x| x.1).collect();
         let truth: Option<Vec<f64>> = at.iter().map(|x| x.2).collect();
-        let errors: Vec<f64> = sorted
-            .iter()
-            .filter(|r| r.iteration == k)
-            .filter_map(|r| r.orientation_error_deg)
-            .collect();
+        let mean_of = |f: fn(&IterationRecord) -> Option<f64>| {
+            let v: Vec<f64> = sorted
+                .iter()
+                .filter(|r| r.iteration == k)
+                .filter_map(f)
+                .collect();
+            (!v.is_empty()).then(|| stats::mean(&v))
+        };
         let (mut agree, mut steps) = (0u32, 0u32);
         for t in &trials {
             let step = t.windows(2).find(|w| w[1].iteration == k);
@@ -418,7 +435,8 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
             versus_truth: truth.as_ref().and_then(|t| stats::spearman(&perceived, t)),
             sign_agreement: (steps > 0).then(|| agree as f64 / steps as f64),
             steps,
-            orientation_error_deg: (!errors.is_empty()).then(|| stats::mean(&errors)),
+            orientation_error_deg: mean_of(|r| r.orientation_error_deg),
+            axis_error_deg: mean_of(|r| r.orientation_axis_error_deg),
         });
     }
     DataFrame::new(vec![
@@ -430,6 +448,7 @@ pub fn validity(sorted: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("sign_agreement", &rows, |x| x.sign_agreement),
         col("sign_steps", &rows, |x| x.steps),
         col("orientation_error_deg", &rows, |x| x.orientation_error_deg),
+        col("orientation_axis_error_deg", &rows, |x| x.axis_error_deg),
     ])
 }
 
@@ -581,15 +600,15 @@ mod tests {
             5,
             "never reached: one past the last iteration"
         );
-        // per trial, perceived and by the ground truth
+        // per trial, perceived and by the true angles over the perceived masks
         let records: Vec<IterationRecord> = [(0.8, 1.0), (0.3, 0.9), (0.2, 0.4)]
             .iter()
             .enumerate()
-            .map(|(i, &(s, t))| record(0, i as u32, s, s, t))
+            .map(|(i, &(s, v))| record(0, i as u32, s, v, 0.0))
             .collect();
         let row = &trial_rows(&records, 0.5)[0];
         assert_eq!(
-            (row.iterations_to_reach, row.gt_iterations_to_reach),
+            (row.iterations_to_reach, row.gt_view_iterations_to_reach),
             (1, Some(2))
         );
     }

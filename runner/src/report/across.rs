@@ -75,7 +75,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 curve: by(&a.curve_means, &b.curve_means),
                 hair_mismatch: by(&a.hair_mismatch_finals, &b.hair_mismatch_finals),
                 reach: by(&a.reach, &b.reach),
-                gt_reach: by(&a.gt_reach, &b.gt_reach),
+                gt_view_reach: by(&a.gt_view_reach, &b.gt_view_reach),
             }
         })
         .collect()

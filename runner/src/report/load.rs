@@ -52,11 +52,11 @@ pub struct Method {
     /// `None` for runs written before that column existed.
     pub curve_means: Option<Vec<f64>>,
     /// Every trial's final hair-mask mismatch (1 − IoU, ground truth), iterations to reach
-    /// (`[report] reach`), perceived and by the ground truth; `None` for runs written before
+    /// (`[report] reach`), perceived and on `gt_view`; `None` for runs written before
     /// those columns existed (and the ground truth's without one).
     pub hair_mismatch_finals: Option<Vec<f64>>,
     pub reach: Option<Vec<f64>>,
-    pub gt_reach: Option<Vec<f64>>,
+    pub gt_view_reach: Option<Vec<f64>>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -91,11 +91,11 @@ pub struct Comparison {
     pub gt_view: Option<(f64, f64)>,
     /// The same for the mean over iterations (how fast, not only how close).
     pub curve: Option<(f64, f64)>,
-    /// The same for the final hair-mask mismatch, and the iterations to reach (perceived, by
-    /// the ground truth); `None` also for runs written before those columns existed.
+    /// The same for the final hair-mask mismatch, and the iterations to reach (perceived, on
+    /// `gt_view`); `None` also for runs written before those columns existed.
     pub hair_mismatch: Option<(f64, f64)>,
     pub reach: Option<(f64, f64)>,
-    pub gt_reach: Option<(f64, f64)>,
+    pub gt_view_reach: Option<(f64, f64)>,
 }
 
 /// One iteration of the `validity` table (`record::tables::validity`).
@@ -106,8 +106,9 @@ pub struct Validity {
     pub metric_reach: Option<f64>,
     pub perceived_vs_truth: Option<f64>,
     pub sign_agreement: Option<f64>,
-    /// The perceived current field's mean error against the truth, degrees.
+    /// The perceived current field's mean error against the truth, degrees, and of its axis.
     pub orientation_error_deg: Option<f64>,
+    pub axis_error_deg: Option<f64>,
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
@@ -205,9 +206,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 None => vec![None; trial_method.len()],
             }
         };
-        let (trial_reach, trial_gt_reach) = (
+        let (trial_reach, trial_gt_view_reach) = (
             trial_count("iterations_to_reach"),
-            trial_count("gt_iterations_to_reach"),
+            trial_count("gt_view_iterations_to_reach"),
         );
         // every trial's value of a column, or none when a trial lacks it
         let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
@@ -267,7 +268,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     curve_means: of_method(name, &trial_curve),
                     hair_mismatch_finals: of_method(name, &trial_mismatch),
                     reach: of_method(name, &trial_reach),
-                    gt_reach: of_method(name, &trial_gt_reach),
+                    gt_view_reach: of_method(name, &trial_gt_view_reach),
                     curve,
                     panels: Vec::new(),
                     panels_dir,
@@ -312,7 +313,8 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             );
             red.into_iter().zip(p).map(|(r, p)| r.zip(p)).collect()
         };
-        let (mismatch, reach, gt_reach) = (pair("hair_mismatch"), pair("reach"), pair("gt_reach"));
+        let (mismatch, reach, gt_view_reach) =
+            (pair("hair_mismatch"), pair("reach"), pair("gt_view_reach"));
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -328,7 +330,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 curve: curve_red[i].zip(curve_p[i]),
                 hair_mismatch: mismatch[i],
                 reach: reach[i],
-                gt_reach: gt_reach[i],
+                gt_view_reach: gt_view_reach[i],
             })
             .collect())
     })()
@@ -347,8 +349,10 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     f64s(&df, "perceived_vs_truth")?,
                     f64s(&df, "sign_agreement")?,
                 );
-                let error = f64s(&df, "orientation_error_deg")
-                    .unwrap_or_else(|_| vec![None; iteration.len()]);
+                let optional =
+                    |name: &str| f64s(&df, name).unwrap_or_else(|_| vec![None; iteration.len()]);
+                let error = optional("orientation_error_deg");
+                let axis_error = optional("orientation_axis_error_deg");
                 Ok((0..iteration.len())
                     .map(|i| Validity {
                         iteration: iteration[i],
@@ -357,6 +361,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                         perceived_vs_truth: truth[i],
                         sign_agreement: sign[i],
                         orientation_error_deg: error[i],
+                        axis_error_deg: axis_error[i],
                     })
                     .collect())
             })()

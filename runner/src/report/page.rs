@@ -107,7 +107,8 @@ reduction against the baseline and a two-sided Mann–Whitney p. Mean over itera
 under the convergence curve over its length (close early as well as at the end). Iterations to \
 reach: the first iteration whose difference is at most `[report] reach` (default 0.5) of the \
 trial's initial difference, a trial that never gets there counting one past its last iteration; \
-perceived, and by the world's ground truth. Hair-mask mismatch: the share of the union of the \
+perceived, and by the true angles over the perceived masks (the full ground truth's floor — hair \
+where another head has none — keeps it from ever halving). Hair-mask mismatch: the share of the union of the \
 current and the target hair (the world's masks) where only one has hair, 1 − IoU, at the end — \
 hair left where the target has none or missing where it has some, which the eroded orientation \
 metric cannot see.";
@@ -120,7 +121,7 @@ fn beside_table(comparisons: &[Comparison]) -> Table {
             "baseline",
             "mean over iterations",
             "iterations to reach",
-            "iterations to reach, ground truth",
+            "iterations to reach, true angles over the perceived masks",
             "hair-mask mismatch (1 − IoU), ground truth",
         ],
         rows: comparisons
@@ -131,7 +132,7 @@ fn beside_table(comparisons: &[Comparison]) -> Table {
                     c.baseline.clone(),
                     reduction_and_p(c.curve),
                     reduction_and_p(c.reach),
-                    reduction_and_p(c.gt_reach),
+                    reduction_and_p(c.gt_view_reach),
                     reduction_and_p(c.hair_mismatch),
                 ]
             })
@@ -155,7 +156,8 @@ the true angles over the same masks (only orientation perception separates them)
 ρ of that with the full ground truth (what the eroded masks hide). Sign agreement: the share of \
 steps into the iteration whose perceived change has the true change's sign. Orientation error: \
 the perceived current field's mean angular error against the truth over the scored pixels, \
-averaged over trials. Pooled over methods that end far apart, ρ is higher than within any one \
+averaged over trials, and the same of its axis alone (root → tip flips not counted; equal for an \
+undirected field). Pooled over methods that end far apart, ρ is higher than within any one \
 of them.";
 
 /// The metric's validity in one run: a summary sentence, a warning when perception fidelity
@@ -164,6 +166,7 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
     let last = run.validity.last()?;
     let rho = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.2}"));
     let share = |v: Option<f64>| v.map_or("–".into(), |v| format!("{:.0} %", 100.0 * v));
+    let degrees = |v: Option<f64>| v.map_or("–".into(), |v| format!("{v:.1}"));
     let summary = format!(
         "At the last iteration ({}): perception fidelity ρ = {}, metric reach ρ = {}, \
          perceived vs full ground truth ρ = {}, sign agreement {}.",
@@ -190,6 +193,7 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
             "perceived vs truth ρ",
             "sign agreement",
             "orientation error (°)",
+            "axis error (°)",
         ],
         rows: run
             .validity
@@ -201,8 +205,8 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
                     rho(v.metric_reach),
                     rho(v.perceived_vs_truth),
                     share(v.sign_agreement),
-                    v.orientation_error_deg
-                        .map_or("–".into(), |e| format!("{e:.1}")),
+                    degrees(v.orientation_error_deg),
+                    degrees(v.axis_error_deg),
                 ]
             })
             .collect(),

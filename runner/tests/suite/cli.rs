@@ -294,7 +294,9 @@ fn killed_run_resumes_to_the_same_tables() {
             "convergence.png",
             "convergence.svg",
             "panels-00-root-centric.png",
-            "panels-01-random.png"
+            "panels-01-random.png",
+            "validity-00.png",
+            "validity-00.svg"
         ]
     );
     assert!(resumed_plots == plots(&whole_dir), "plots differ");

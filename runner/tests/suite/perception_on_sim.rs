@@ -291,9 +291,15 @@ selector = "random"
     }
     let gabor = records(&[]);
     assert!((gabor[0].score - truth[0].score).abs() > 0.05);
-    // the Gabor field's error is what separates its score from the truth's (about 16°)
+    // the Gabor field's error is what separates its score from the truth's (the default bank,
+    // made for photo hair, on the raw mask with its gaps: about 30°)
     let error = gabor[0].orientation_error_deg.unwrap();
-    assert!((5.0..30.0).contains(&error), "{error}");
+    assert!((5.0..45.0).contains(&error), "{error}");
+    assert_eq!(
+        gabor[0].orientation_axis_error_deg,
+        Some(error),
+        "an undirected field has only an axis"
+    );
     // the hair masks' mismatch is the world's, the same whatever perception does
     assert_eq!(gabor[0].gt_hair_mismatch, truth[0].gt_hair_mismatch);
     let mismatch = gabor[0].gt_hair_mismatch.unwrap();

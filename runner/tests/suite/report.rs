@@ -289,12 +289,12 @@ fn comparison_table_agrees_with_the_stored_trials() {
             .collect()
     };
     let (t_method, t_trial) = (column(&trials, "method"), column(&trials, "trial"));
-    let (reach, gt_reach) = (
+    let (reach, gt_view_reach) = (
         column(&trials, "iterations_to_reach"),
-        column(&trials, "gt_iterations_to_reach"),
+        column(&trials, "gt_view_iterations_to_reach"),
     );
     for i in 0..t_method.len() {
-        for (what, stored) in [("score", &reach[i]), ("gt_score", &gt_reach[i])] {
+        for (what, stored) in [("score", &reach[i]), ("gt_view_score", &gt_view_reach[i])] {
             let scores = scores_of(&t_method[i], &t_trial[i], what);
             let expected = scores
                 .iter()
