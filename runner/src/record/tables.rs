@@ -296,7 +296,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
             }
         })
         .collect();
-    DataFrame::new(vec![
+    let mut columns = vec![
         col("method", &c, |x| x.method.clone()),
         col("baseline", &c, |x| x.baseline.clone()),
         col("final_mean", &c, |x| x.mean),
@@ -312,55 +312,78 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         col("p_method", &c, |x| {
             x.test.map(|t| t.method.name().to_string())
         }),
-        col("gt_final_mean", &c, |x| x.gt.map(|g| g.0)),
-        col("gt_baseline_final_mean", &c, |x| x.gt.map(|g| g.1)),
-        col("gt_reduction_pct", &c, |x| {
-            x.gt.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("gt_p_value", &c, |x| x.gt.map(|g| g.2.p)),
-        col("gt_view_final_mean", &c, |x| x.gt_view.map(|g| g.0)),
-        col("gt_view_baseline_final_mean", &c, |x| {
-            x.gt_view.map(|g| g.1)
-        }),
-        col("gt_view_reduction_pct", &c, |x| {
-            x.gt_view.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("gt_view_p_value", &c, |x| x.gt_view.map(|g| g.2.p)),
-        col("curve_final_mean", &c, |x| x.curve.map(|g| g.0)),
-        col("curve_baseline_mean", &c, |x| x.curve.map(|g| g.1)),
-        col("curve_reduction_pct", &c, |x| {
-            x.curve.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("curve_p_value", &c, |x| x.curve.map(|g| g.2.p)),
-        col("hair_mismatch_final_mean", &c, |x| {
-            x.hair_mismatch.map(|g| g.0)
-        }),
-        col("hair_mismatch_baseline_final_mean", &c, |x| {
-            x.hair_mismatch.map(|g| g.1)
-        }),
-        col("hair_mismatch_reduction_pct", &c, |x| {
-            x.hair_mismatch.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("hair_mismatch_p_value", &c, |x| {
-            x.hair_mismatch.map(|g| g.2.p)
-        }),
-        col("reach_mean", &c, |x| x.reach.map(|g| g.0)),
-        col("reach_baseline_mean", &c, |x| x.reach.map(|g| g.1)),
-        col("reach_reduction_pct", &c, |x| {
-            x.reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("reach_p_value", &c, |x| x.reach.map(|g| g.2.p)),
-        col("gt_view_reach_mean", &c, |x| x.gt_view_reach.map(|g| g.0)),
-        col("gt_view_reach_baseline_mean", &c, |x| {
-            x.gt_view_reach.map(|g| g.1)
-        }),
-        col("gt_view_reach_reduction_pct", &c, |x| {
-            x.gt_view_reach.map(|g| 100.0 * (g.1 - g.0) / g.1)
-        }),
-        col("gt_view_reach_p_value", &c, |x| {
-            x.gt_view_reach.map(|g| g.2.p)
-        }),
-    ])
+    ];
+    // a metric's four column names, and its (mean, baseline mean, test) of a pair
+    type Metric = (
+        [&'static str; 4],
+        fn(&C) -> Option<(f64, f64, stats::MannWhitney)>,
+    );
+    let metrics: [Metric; 6] = [
+        (
+            [
+                "gt_final_mean",
+                "gt_baseline_final_mean",
+                "gt_reduction_pct",
+                "gt_p_value",
+            ],
+            |x| x.gt,
+        ),
+        (
+            [
+                "gt_view_final_mean",
+                "gt_view_baseline_final_mean",
+                "gt_view_reduction_pct",
+                "gt_view_p_value",
+            ],
+            |x| x.gt_view,
+        ),
+        (
+            [
+                "curve_final_mean",
+                "curve_baseline_mean",
+                "curve_reduction_pct",
+                "curve_p_value",
+            ],
+            |x| x.curve,
+        ),
+        (
+            [
+                "hair_mismatch_final_mean",
+                "hair_mismatch_baseline_final_mean",
+                "hair_mismatch_reduction_pct",
+                "hair_mismatch_p_value",
+            ],
+            |x| x.hair_mismatch,
+        ),
+        (
+            [
+                "reach_mean",
+                "reach_baseline_mean",
+                "reach_reduction_pct",
+                "reach_p_value",
+            ],
+            |x| x.reach,
+        ),
+        (
+            [
+                "gt_view_reach_mean",
+                "gt_view_reach_baseline_mean",
+                "gt_view_reach_reduction_pct",
+                "gt_view_reach_p_value",
+            ],
+            |x| x.gt_view_reach,
+        ),
+    ];
+    // each: the method's mean, the baseline's, the reduction in % and the Mann–Whitney p
+    for ([mean, base, reduction, p], f) in metrics {
+        columns.extend([
+            col(mean, &c, |x| f(x).map(|g| g.0)),
+            col(base, &c, |x| f(x).map(|g| g.1)),
+            col(reduction, &c, |x| f(x).map(|g| 100.0 * (g.1 - g.0) / g.1)),
+            col(p, &c, |x| f(x).map(|g| g.2.p)),
+        ]);
+    }
+    DataFrame::new(columns)
 }
 
 /// How far the paper's metric can be trusted in this run, iteration by iteration, over every

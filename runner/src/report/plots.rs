@@ -5,6 +5,7 @@
 use super::load::{CurvePoint, Labelled, Run, Validity};
 use crate::{image_io, stats};
 use hairloop_api::RgbImage;
+use plotters::coord::types::RangedCoordf64;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -276,6 +277,31 @@ fn boxplot<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The mesh of a chart over iterations 0..=`last`: at most one label per iteration, and only
+/// at whole iterations (never "0 0 1 1 2").
+fn iteration_mesh<DB: DrawingBackend>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>,
+    last: u32,
+    y_desc: &str,
+) -> Result<(), String> {
+    chart
+        .configure_mesh()
+        .x_desc("iteration")
+        .x_labels((last as usize + 1).min(16))
+        .x_label_formatter(&|x| {
+            if (x - x.round()).abs() < 1e-9 {
+                format!("{x:.0}")
+            } else {
+                String::new()
+            }
+        })
+        .y_desc(y_desc)
+        .label_style((FONT, 20))
+        .axis_desc_style((FONT, 20))
+        .draw()
+        .map_err(err)
+}
+
 /// The metric's validity over iterations: perception fidelity, metric reach and sign agreement,
 /// with the fidelity below which the report warns.
 fn validity<DB: DrawingBackend>(
@@ -304,22 +330,7 @@ fn validity<DB: DrawingBackend>(
         .y_label_area_size(80)
         .build_cartesian_2d(0f64..last as f64, lowest - 0.02..1.02)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("iteration")
-        .x_labels((last as usize + 1).min(16))
-        .x_label_formatter(&|x| {
-            if (x - x.round()).abs() < 1e-9 {
-                format!("{x:.0}")
-            } else {
-                String::new()
-            }
-        })
-        .y_desc("ρ, share")
-        .label_style((FONT, 20))
-        .axis_desc_style((FONT, 20))
-        .draw()
-        .map_err(err)?;
+    iteration_mesh(&mut chart, last, "ρ, share")?;
     let warn = super::page::FIDELITY_WARNING;
     chart
         .draw_series(DashedLineSeries::new(
@@ -379,23 +390,7 @@ fn convergence<DB: DrawingBackend>(
         .y_label_area_size(80)
         .build_cartesian_2d(0f64..last as f64, lo..hi)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc("iteration")
-        // at most one label per iteration, and only at whole iterations: never "0 0 1 1 2"
-        .x_labels((last as usize + 1).min(16))
-        .x_label_formatter(&|x| {
-            if (x - x.round()).abs() < 1e-9 {
-                format!("{x:.0}")
-            } else {
-                String::new()
-            }
-        })
-        .y_desc("difference (rad)")
-        .label_style((FONT, 20))
-        .axis_desc_style((FONT, 20))
-        .draw()
-        .map_err(err)?;
+    iteration_mesh(&mut chart, last, "difference (rad)")?;
     for (i, (label, points)) in curves.iter().enumerate() {
         let c = colour(i);
         let band: Vec<(f64, f64)> = points
