@@ -3,7 +3,7 @@
 //!
 //! `cargo run --release -p hairloop-sim --example orientation_data -- SPLIT COUNT DIR`
 //!
-//! SPLIT is `train` or `held-out`. Every frame draws its own mannequin and look: root layout
+//! SPLIT is `train`, `held-out` or `combed` (below). Every frame draws its own mannequin and look: root layout
 //! (`hair.layout_seed`), strand count, lengths and width, initial style and its noise, a number
 //! of scripted strokes towards a second style (combed states), hair and skin colour, light, head
 //! pose and camera noise. The training split never uses the held-out styles (`part-7-3`, i.e. a

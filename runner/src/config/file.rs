@@ -109,7 +109,7 @@ hairloop_api::options! {
         /// bootstrap resamples, seeded from the experiment seed and the two method names
         bootstrap: u32 = 10_000, within(0.0, 1_000_000.0);
         /// iterations to reach: each trial's first iteration whose difference is at most this fraction of its initial difference (a trial that never gets there counts one past its last iteration), compared between methods beside the final difference — how fast, not only how close
-        reach: f64 = 0.5, within(0.01, 1.0);
+        reach: f64 = 0.5, within(0.01, 0.99);
     }
 }
 

@@ -86,6 +86,8 @@ pub struct TrialRow {
     /// How fast: the first iteration whose difference is at most `reach` × the trial's
     /// initial difference (`[report] reach`); one past the last iteration when none is.
     pub iterations_to_reach: u32,
+    /// The `reach` those two count to.
+    pub reach_goal: f64,
     /// The same by the true angles over the perceived masks (`gt_view_score`): the truth on
     /// the metric's own masks. Not the full ground truth: with another head as the target its
     /// floor (hair where the target has none) is most of the initial difference, so it never
@@ -130,6 +132,7 @@ pub fn trial_rows(sorted: &[IterationRecord], reach: f64) -> Vec<TrialRow> {
                     &rs.iter().map(|r| r.score).collect::<Vec<_>>(),
                     reach,
                 ),
+                reach_goal: reach,
                 gt_view_iterations_to_reach: rs
                     .iter()
                     .map(|r| r.gt_view_score)
@@ -158,6 +161,7 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("final_gt_view_score", rows, |x| x.final_gt_view_score),
         col("final_gt_hair_mismatch", rows, |x| x.final_gt_hair_mismatch),
         col("iterations_to_reach", rows, |x| x.iterations_to_reach),
+        col("reach_goal", rows, |x| x.reach_goal),
         col("gt_view_iterations_to_reach", rows, |x| {
             x.gt_view_iterations_to_reach
         }),

@@ -54,6 +54,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
             let seed =
                 hairloop_api::derive_seed(0, &format!("bootstrap/{}/{}", l.label, baseline.label));
             let test = stats::mann_whitney(&a.finals, &b.finals);
+            let same_reach = a.reach_rule.is_some() && a.reach_rule == b.reach_rule;
             let by = |x: &Option<Vec<f64>>, y: &Option<Vec<f64>>| match (x, y) {
                 (Some(x), Some(y)) => stats::mann_whitney(x, y).map(|t| {
                     let (mx, my) = (stats::mean(x), stats::mean(y));
@@ -74,8 +75,11 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 gt_view: by(&a.gt_view_finals, &b.gt_view_finals),
                 curve: by(&a.curve_means, &b.curve_means),
                 hair_mismatch: by(&a.hair_mismatch_finals, &b.hair_mismatch_finals),
-                reach: by(&a.reach, &b.reach),
-                gt_view_reach: by(&a.gt_view_reach, &b.gt_view_reach),
+                // counts to different goals, or capped at different lengths, do not compare
+                reach: same_reach.then(|| by(&a.reach, &b.reach)).flatten(),
+                gt_view_reach: same_reach
+                    .then(|| by(&a.gt_view_reach, &b.gt_view_reach))
+                    .flatten(),
             }
         })
         .collect()

@@ -57,6 +57,10 @@ pub struct Method {
     pub hair_mismatch_finals: Option<Vec<f64>>,
     pub reach: Option<Vec<f64>>,
     pub gt_view_reach: Option<Vec<f64>>,
+    /// What those iteration counts depend on: the run's `[report] reach` (the trials table's
+    /// `reach_goal`) and its number of iterations (a trial that never gets there counts one
+    /// more); `None` for runs written before the column existed.
+    pub reach_rule: Option<(f64, u32)>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -210,6 +214,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             trial_count("iterations_to_reach"),
             trial_count("gt_view_iterations_to_reach"),
         );
+        let (trial_goal, trial_length) = (trial_optional("reach_goal"), trial_count("iterations"));
         // every trial's value of a column, or none when a trial lacks it
         let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
             let v: Option<Vec<f64>> = trial_method
@@ -269,6 +274,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     hair_mismatch_finals: of_method(name, &trial_mismatch),
                     reach: of_method(name, &trial_reach),
                     gt_view_reach: of_method(name, &trial_gt_view_reach),
+                    reach_rule: of_method(name, &trial_goal)
+                        .zip(of_method(name, &trial_length))
+                        .and_then(|(g, n)| Some((*g.first()?, *n.first()? as u32))),
                     curve,
                     panels: Vec::new(),
                     panels_dir,

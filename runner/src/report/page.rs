@@ -102,16 +102,35 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
     }
 }
 
-const BESIDE_EXPLAIN: &str = "Metrics beside the final difference, each as the method's \
-reduction against the baseline and a two-sided Mann–Whitney p. Mean over iterations: the area \
-under the convergence curve over its length (close early as well as at the end). Iterations to \
-reach: the first iteration whose difference is at most `[report] reach` (default 0.5) of the \
-trial's initial difference, a trial that never gets there counting one past its last iteration; \
-perceived, and by the true angles over the perceived masks (the full ground truth's floor — hair \
-where another head has none — keeps it from ever halving). Hair-mask mismatch: the share of the union of the \
-current and the target hair (the world's masks) where only one has hair, 1 − IoU, at the end — \
-hair left where the target has none or missing where it has some, which the eroded orientation \
-metric cannot see.";
+/// What the "how fast" table means, with the `[report] reach` the runs used.
+fn beside_explain(runs: &[Run]) -> String {
+    let mut goals: Vec<String> = runs
+        .iter()
+        .flat_map(|r| r.methods.iter().filter_map(|m| m.reach_rule))
+        .map(|(r, _)| format!("{r}"))
+        .collect();
+    goals.sort();
+    goals.dedup();
+    let goal = match goals.as_slice() {
+        [one] => format!("`[report] reach` = {one}"),
+        [] => "`[report] reach`".to_string(),
+        many => format!("`[report] reach` ({} in these runs)", many.join(", ")),
+    };
+    format!(
+        "Metrics beside the final difference, each as the method's reduction against the \
+         baseline and a two-sided Mann–Whitney p. Mean over iterations: the area under the \
+         convergence curve over its length (close early as well as at the end). Iterations to \
+         reach: the first iteration whose difference is at most {goal} of the trial's initial \
+         difference, a trial that never gets there counting one past its last iteration (runs \
+         with different goals or lengths are not compared by it); perceived, and by the true \
+         angles over the perceived masks (with another head as the target the full ground \
+         truth's floor — hair where that head has none — is most of its initial value). \
+         Hair-mask mismatch: the share of the union of the current and the target hair (the \
+         world's masks) where only one has hair, 1 − IoU, at the end — hair left where the \
+         target has none or missing where it has some, which the eroded orientation metric \
+         cannot see."
+    )
+}
 
 /// How fast each method gets there, and what the paper's metric cannot see.
 fn beside_table(comparisons: &[Comparison]) -> Table {
@@ -140,10 +159,15 @@ fn beside_table(comparisons: &[Comparison]) -> Table {
     }
 }
 
+/// A reduction in % and its p; "–" when there is none or it is not a number (a baseline
+/// mean of 0: e.g. every trial of both reaching the goal at iteration 0).
 fn reduction_and_p(v: Option<(f64, f64)>) -> String {
-    v.map_or("–".into(), |(r, p)| {
-        format!("{r:.1} %, p = {}", p_value(p))
-    })
+    match v {
+        Some((r, p)) if r.is_finite() && p.is_finite() => {
+            format!("{r:.1} %, p = {}", p_value(p))
+        }
+        _ => "–".into(),
+    }
 }
 
 /// Below this rank correlation of the perceived final difference with `gt_view`, a report
@@ -348,7 +372,8 @@ impl Page<'_> {
             s.push('\n');
             let _ = writeln!(
                 s,
-                "### How fast, and what the metric cannot see\n\n{BESIDE_EXPLAIN}\n"
+                "### How fast, and what the metric cannot see\n\n{}\n",
+                beside_explain(runs)
             );
             md_table(&mut s, &beside_table(self.comparisons));
         }
@@ -455,7 +480,7 @@ impl Page<'_> {
             let _ = write!(
                 s,
                 "<h3>How fast, and what the metric cannot see</h3><p>{}</p>",
-                escape(BESIDE_EXPLAIN)
+                escape(&beside_explain(runs))
             );
             html_table(&mut s, &beside_table(self.comparisons));
         }

@@ -23,8 +23,13 @@ fn ok(o: &Output) {
 
 /// Runs a small quickstart into `out` and returns its folder.
 fn small_run(out: &Path, seed: u64) -> PathBuf {
+    small_run_with(out, seed, &[])
+}
+
+/// The same with more `--set` overrides.
+fn small_run_with(out: &Path, seed: u64, overrides: &[&str]) -> PathBuf {
     let seed = format!("experiment.seed={seed}");
-    ok(&run(&[
+    let mut args = vec![
         "run",
         "experiments/quickstart.toml",
         "--out",
@@ -36,7 +41,11 @@ fn small_run(out: &Path, seed: u64) -> PathBuf {
         "experiment.iterations=3",
         "--set",
         &seed,
-    ]));
+    ];
+    for o in overrides {
+        args.extend(["--set", o]);
+    }
+    ok(&run(&args));
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join("quickstart"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -213,7 +222,8 @@ fn report_is_written_by_the_run_and_regenerated_identically() {
 #[test]
 fn comparison_table_agrees_with_the_stored_trials() {
     let tmp = tempfile::tempdir().unwrap();
-    let dir = small_run(tmp.path(), 3);
+    // a goal other than the default, to see the option reach the tables
+    let dir = small_run_with(tmp.path(), 3, &["report.reach=0.7"]);
     let trials = csv(&dir, "trials");
     let methods = column(&trials, "method");
     // a column's values for one method's trials
@@ -274,7 +284,7 @@ fn comparison_table_agrees_with_the_stored_trials() {
     let (ma, mb) = (hairloop::stats::mean(&va), hairloop::stats::mean(&vb));
     assert!((view_reduction - 100.0 * (mb - ma) / mb).abs() < 1e-9);
 
-    // iterations to reach half the initial difference (`[report] reach`), from the iterations
+    // iterations to reach 0.7 of the initial difference (`[report] reach`), from the iterations
     let iterations = csv(&dir, "iterations");
     let trials = csv(&dir, "trials");
     let scores_of = |method: &str, trial: &str, what: &str| -> Vec<f64> {
@@ -298,7 +308,7 @@ fn comparison_table_agrees_with_the_stored_trials() {
             let scores = scores_of(&t_method[i], &t_trial[i], what);
             let expected = scores
                 .iter()
-                .position(|&s| s <= 0.5 * scores[0])
+                .position(|&s| s <= 0.7 * scores[0])
                 .unwrap_or(scores.len());
             assert_eq!(stored.parse::<usize>().unwrap(), expected, "{what} {i}");
         }
@@ -310,6 +320,8 @@ fn comparison_table_agrees_with_the_stored_trials() {
     .unwrap();
     let reach_p: f64 = column(&comparison, "reach_p_value")[0].parse().unwrap();
     assert_eq!(reach_p, reach_test.p);
+    let markdown = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(markdown.contains("`[report] reach` = 0.7 of"), "{markdown}");
 
     // the hair masks' mismatch: a share, compared like the others
     let (ha, hb) = (

@@ -7,10 +7,12 @@
 For every frame, over the pipeline's eroded hair pixels (closed 9, eroded 15, where the truth
 has hair), the mean undirected error of the network's field (the model next to this file unless
 given) against: the renderer's truth; the truth smoothed at sigma 2 px (doubled-angle vectors:
-the dominant flow); and of the smoothed truth against the truth itself (the structure finer than
+the dominant flow); and of the smoothed truth against the truth itself; and the directed
+error (root -> tip flips counted) (the structure finer than
 a smooth field). Pixels whose truth axis has a coherence below 0.9 over 7 x 7 are "crossing"
 (strands of different direction within a few pixels). Grouped by the frame's stroke count.
-Needs numpy, scipy, onnxruntime (the training script's environment).
+Needs the training script's environment and scipy:
+    pip install "jax[cpu]" onnx onnxruntime numpy scipy
 """
 import os
 import sys
@@ -47,6 +49,7 @@ def main():
         smooth = 0.5 * np.arctan2(gaussian_filter(s, 2), gaussian_filter(c, 2))
         sel = m_in & hair
         err = undirected_deg(field, angle[i])[sel]
+        flipped = np.abs(np.angle(np.exp(1j * (field - angle[i]))))[sel]
         crossing = coherence[sel] < 0.9
         rows.append([
             strokes,
@@ -56,13 +59,14 @@ def main():
             100.0 * crossing.mean(),
             err[crossing].mean() if crossing.any() else np.nan,
             err[~crossing].mean(),
+            np.degrees(flipped.mean()),
         ])
     r = np.array(rows)
-    print("strokes   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere")
+    print("strokes   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere  directed")
     for name, sel in [("0", r[:, 0] == 0), ("1-10", (r[:, 0] > 0) & (r[:, 0] <= 10)), ("11-150", r[:, 0] > 10)]:
         if sel.any():
             v = np.nanmean(r[sel], axis=0)
-            print(f"{name:9s} {sel.sum():6d}  {v[1]:5.1f}  {v[2]:17.1f}  {v[3]:23.1f}  {v[4]:10.0f}%  {v[5]:11.1f}  {v[6]:9.1f}")
+            print(f"{name:9s} {sel.sum():6d}  {v[1]:5.1f}  {v[2]:17.1f}  {v[3]:23.1f}  {v[4]:10.0f}%  {v[5]:11.1f}  {v[6]:9.1f}  {v[7]:8.1f}")
 
 
 if __name__ == "__main__":
