@@ -15,4 +15,5 @@ pub mod report;
 pub mod run;
 pub mod signals;
 pub mod stats;
+pub mod sweep;
 pub mod trial;

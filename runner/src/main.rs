@@ -7,6 +7,7 @@ use hairloop::photo;
 use hairloop::record::folder::{LockError, RunFolder};
 use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
+use hairloop::sweep;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -39,6 +40,74 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+    },
+    /// Run an experiment over many settings and seeds (its [sweep] table and --over axes):
+    /// every point is validated first, then each runs into its own run folder inside one
+    /// sweep folder, which gets a pooled report.
+    Sweep {
+        /// The experiment file (not with --resume).
+        #[arg(required_unless_present = "resume")]
+        file: Option<PathBuf>,
+        /// Override a setting on every point: KEY.PATH=VALUE. Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Sweep a setting: KEY.PATH=V1,V2,… (values as --set takes them; `A..B` is every whole
+        /// number from A to B). Repeatable: the points are the product, with the file's [sweep].
+        #[arg(long = "over", value_name = "KEY=V1,V2")]
+        over: Vec<String>,
+        /// Parent folder for the sweep folder (default: the experiment's [output] dir).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Continue the sweep in this folder: every point not finished runs (or resumes from
+        /// its journal); finished points are left as they are.
+        #[arg(long, value_name = "SWEEP_DIR", conflicts_with_all = ["file", "set", "over", "out"])]
+        resume: Option<PathBuf>,
+        /// With --resume: only the points that failed.
+        #[arg(long, requires = "resume")]
+        only_failed: bool,
+        /// With --resume: only the points never started or cut short.
+        #[arg(long, requires = "resume", conflicts_with = "only_failed")]
+        only_unfinished: bool,
+        /// With --resume: only this point (its index or name), what a Slurm array task runs.
+        #[arg(long, requires = "resume", conflicts_with_all = ["only_failed", "only_unfinished"])]
+        point: Option<String>,
+        /// Points at once; the cores are shared out among them.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Trials at once within a point (default: the cores / --jobs).
+        #[arg(long)]
+        threads: Option<usize>,
+        /// Do not write the sweep report at the end (Slurm tasks: the report job writes it).
+        #[arg(long)]
+        no_report: bool,
+        /// No progress output.
+        #[arg(long, short)]
+        quiet: bool,
+        /// Write a Slurm job array (one task per point) and a report job that waits for it,
+        /// instead of running here.
+        #[arg(long)]
+        slurm: bool,
+        /// With --slurm: submit both (sbatch).
+        #[arg(long, requires = "slurm")]
+        submit: bool,
+        /// With --slurm: the partition.
+        #[arg(long, requires = "slurm")]
+        partition: Option<String>,
+        /// With --slurm: each task's time limit (Slurm's format, e.g. 2:00:00).
+        #[arg(long, requires = "slurm")]
+        time: Option<String>,
+        /// With --slurm: CPUs per task (its trials run on as many threads).
+        #[arg(long, requires = "slurm", default_value_t = 1)]
+        cpus_per_task: u32,
+        /// With --slurm: at most this many tasks at once (`--array=…%K`; 0 = no cap).
+        #[arg(long, requires = "slurm", default_value_t = 0)]
+        max_running: u32,
+        /// With --slurm: an extra #SBATCH line, e.g. `--sbatch=--mem=4G`. Repeatable.
+        #[arg(long = "sbatch", requires = "slurm", value_name = "OPTION")]
+        sbatch: Vec<String>,
+        /// With --slurm: the hairloop binary as the nodes see it (default: this one).
+        #[arg(long, requires = "slurm")]
+        hairloop: Option<PathBuf>,
     },
     /// Validate experiment files without running anything.
     Check {
@@ -196,6 +265,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 out,
                 resume,
                 quiet,
+                ..Default::default()
             };
             let cancel = hairloop::signals::install();
             match run::run(&file, &opts, &registry, cancel) {
@@ -222,6 +292,17 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             let overrides = parse_overrides(&set)?;
             let mut messages = Vec::new();
             for f in &files {
+                if declares_sweep(f) {
+                    match hairloop::sweep::plan(f, &set, &[], &registry) {
+                        Ok(planned) => println!(
+                            "{}: ok (a sweep of {} points, every one checked)",
+                            f.display(),
+                            planned.definition.points.len()
+                        ),
+                        Err(e) => messages.push(e.to_string()),
+                    }
+                    continue;
+                }
                 match run::prepare(f, &overrides, &registry) {
                     Ok(exp) => println!(
                         "{}: ok ({} methods × {} trials × {} iterations)",
@@ -276,6 +357,14 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
                 ),
             };
+            if let [one] = run_dirs.as_slice() {
+                if hairloop::record::sweep::SweepFolder::is_sweep(one) {
+                    let written = hairloop::report::sweep::write(one).map_err(Failure::runtime)?;
+                    println!("report: {}", written.html.display());
+                    println!("        {}", written.markdown.display());
+                    return Ok(());
+                }
+            }
             // into a run folder only while no run writes there
             let folder = RunFolder::at(&out);
             let _lock = if folder.config().exists() {
@@ -294,6 +383,140 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             }
             println!("report: {}", written.html.display());
             println!("        {}", written.markdown.display());
+            Ok(())
+        }
+        Command::Sweep {
+            file,
+            set,
+            over,
+            out,
+            resume,
+            only_failed,
+            only_unfinished,
+            point,
+            jobs,
+            threads,
+            no_report,
+            quiet,
+            slurm,
+            submit,
+            partition,
+            time,
+            cpus_per_task,
+            max_running,
+            sbatch,
+            hairloop,
+        } => {
+            let slurm = slurm.then(|| -> Result<sweep::slurm::SlurmOptions, Failure> {
+                Ok(sweep::slurm::SlurmOptions {
+                    hairloop: match hairloop {
+                        Some(h) => h,
+                        None => std::env::current_exe().map_err(|e| {
+                            Failure::runtime(format!("cannot tell where this binary is: {e}"))
+                        })?,
+                    },
+                    partition,
+                    time,
+                    cpus_per_task,
+                    max_running,
+                    extra: sbatch,
+                })
+            });
+            let slurm = slurm.transpose()?;
+            let selection = match (point, only_failed, only_unfinished) {
+                (Some(p), _, _) => sweep::Selection::Point(p),
+                (None, true, _) => sweep::Selection::OnlyFailed,
+                (None, _, true) => sweep::Selection::OnlyUnfinished,
+                _ => sweep::Selection::NotFinished,
+            };
+            let folder = match (&resume, &file) {
+                (Some(dir), _) => {
+                    let folder = hairloop::record::sweep::SweepFolder::at(dir);
+                    folder.read_definition().map_err(Failure::usage)?;
+                    if !matches!(selection, sweep::Selection::Point(_)) {
+                        sweep::note_resume(&folder, &registry).map_err(sweep_failure)?;
+                    }
+                    folder
+                }
+                (None, Some(file)) => {
+                    let planned =
+                        sweep::plan(file, &set, &over, &registry).map_err(sweep_failure)?;
+                    let folder = sweep::create(&planned, out.as_deref(), &registry)
+                        .map_err(sweep_failure)?;
+                    eprintln!(
+                        "sweep folder: {} ({} points, all checked)",
+                        folder.root().display(),
+                        planned.definition.points.len()
+                    );
+                    folder
+                }
+                (None, None) => return Err(Failure::usage("give an experiment file or --resume")),
+            };
+            let def = folder.read_definition().map_err(Failure::runtime)?;
+            let indices = sweep::select(&folder, &def, &selection).map_err(sweep_failure)?;
+            if let Some(opts) = slurm {
+                let scripts =
+                    sweep::slurm::write_scripts(&folder, &def.experiment, &indices, &opts)
+                        .map_err(Failure::runtime)?;
+                println!(
+                    "job array: {} (--array={})",
+                    scripts.array.display(),
+                    scripts.array_spec
+                );
+                println!("report job: {}", scripts.report.display());
+                if submit {
+                    let (array, report) =
+                        sweep::slurm::submit(&scripts).map_err(Failure::runtime)?;
+                    println!("submitted: array job {array}, report job {report} (after the array)");
+                } else {
+                    println!(
+                        "submit with: jid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jid {}",
+                        scripts.array.display(),
+                        scripts.report.display()
+                    );
+                }
+                println!("sweep folder: {}", folder.root().display());
+                return Ok(());
+            }
+            let cancel = hairloop::signals::install();
+            let opts = sweep::SweepRunOptions {
+                jobs,
+                threads,
+                quiet,
+            };
+            let outcome =
+                sweep::run(&folder, &indices, &opts, &registry, cancel).map_err(sweep_failure)?;
+            if !no_report {
+                let written =
+                    hairloop::report::sweep::write(folder.root()).map_err(Failure::runtime)?;
+                println!("report: {}", written.html.display());
+            }
+            println!("sweep folder: {}", folder.root().display());
+            for b in &outcome.busy {
+                eprintln!("note: point `{b}` is being run by another process; left to it");
+            }
+            let again =
+                |flag: &str| format!("hairloop sweep --resume {}{flag}", folder.root().display());
+            if outcome.interrupted {
+                return Err(Failure::runtime(format!(
+                    "interrupted; finished points and iterations are kept; continue with: {}",
+                    again("")
+                )));
+            }
+            if !outcome.failed.is_empty() {
+                let list: Vec<String> = outcome
+                    .failed
+                    .iter()
+                    .map(|(n, m)| format!("  {n}: {}", m.lines().next().unwrap_or("")))
+                    .collect();
+                return Err(Failure::runtime(format!(
+                    "{} of {} points failed (the others ran; the report marks them):\n{}\nrun them again with: {}",
+                    outcome.failed.len(),
+                    indices.len(),
+                    list.join("\n"),
+                    again(" --only-failed")
+                )));
+            }
             Ok(())
         }
         Command::Sim(SimCommand::Render {
@@ -403,6 +626,22 @@ impl PhotoArgs {
         stages.check().map_err(Failure::usage)?;
         Ok(stages)
     }
+}
+
+fn sweep_failure(e: sweep::SweepError) -> Failure {
+    match e {
+        sweep::SweepError::Usage(m) => Failure::usage(m),
+        sweep::SweepError::Failed(m) => Failure::runtime(m),
+    }
+}
+
+/// Whether an experiment file has a `[sweep]` table (a file that cannot be read or parsed
+/// is checked, and reported, as a plain experiment).
+fn declares_sweep(file: &std::path::Path) -> bool {
+    std::fs::read_to_string(file)
+        .ok()
+        .and_then(|t| t.parse::<toml::Table>().ok())
+        .is_some_and(|t| t.contains_key("sweep"))
 }
 
 /// The registry with the plugins of these libraries added.

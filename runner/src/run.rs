@@ -25,6 +25,12 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
     /// Continue this run folder instead of starting a new one.
     pub resume: Option<PathBuf>,
+    /// Start the run in exactly this folder (created; it must hold no journal yet) instead of
+    /// a new timestamped one under `out` (a sweep names its points' folders).
+    pub into: Option<PathBuf>,
+    /// At most this many trials at once, whatever `[experiment] threads` says (a sweep running
+    /// several points at once shares the cores out).
+    pub max_threads: Option<usize>,
     pub quiet: bool,
 }
 
@@ -110,6 +116,14 @@ pub fn run(
     cancel: Arc<AtomicBool>,
 ) -> Result<RunOutcome, RunError> {
     let exp = prepare(file, &opts.overrides, registry)?;
+    if exp.sweep.is_some() {
+        return Err(RunError::Usage(format!(
+            "{} declares a [sweep]: run it with `hairloop sweep {}` (or remove the table to run \
+             its base setting once)",
+            file.display(),
+            file.display()
+        )));
+    }
     let registry = &exp.registry.clone(); // with the experiment's `[plugins]`
     let hash = config_hash(&exp.effective_toml);
     let failed = |message: String, run_dir: Option<&Path>| RunError::Failed {
@@ -160,12 +174,17 @@ pub fn run(
             (folder, lock, journal, verified.records)
         }
         None => {
-            let parent = opts
-                .out
-                .clone()
-                .unwrap_or_else(|| exp.file.output.dir.clone())
-                .join(&exp.file.experiment.name);
-            let folder = RunFolder::create_in(&parent).map_err(|e| failed(e, None))?;
+            let folder = match &opts.into {
+                Some(dir) => RunFolder::create_at(dir),
+                None => RunFolder::create_in(
+                    &opts
+                        .out
+                        .clone()
+                        .unwrap_or_else(|| exp.file.output.dir.clone())
+                        .join(&exp.file.experiment.name),
+                ),
+            }
+            .map_err(|e| failed(e, None))?;
             let lock = lock(&folder)?;
             let dir = folder.root();
             let write = |path: PathBuf, text: &str| {
@@ -227,7 +246,8 @@ pub fn run(
     let already: u64 = done.values().map(|d| d.len() as u64).sum();
     let bar = progress_bar(total, opts.quiet);
     bar.set_position(already);
-    let (threads, note) = worker_threads(&exp, jobs.len());
+    let (threads, note) =
+        worker_threads(&exp, jobs.len().min(opts.max_threads.unwrap_or(usize::MAX)));
     notes.extend(note);
 
     let env = TrialEnv {

@@ -190,6 +190,78 @@ pub fn bootstrap_mean_difference(
     Some((quantile(&diffs, tail), quantile(&diffs, 1.0 - tail)))
 }
 
+/// Van Elteren's stratified rank-sum test: two-sided p of "within every stratum, `a` and `b`
+/// come from one distribution". Each stratum is ranked on its own (so a stratum where every
+/// value is higher — one seed's mannequins — cannot fake a difference) and weighted
+/// 1/(N + 1), N its size; normal approximation, ties corrected. Strata with an empty sample
+/// are left out; `None` when none is left.
+pub fn van_elteren(strata: &[(&[f64], &[f64])]) -> Option<f64> {
+    let (mut t, mut v, mut used) = (0.0, 0.0, 0);
+    for (a, b) in strata {
+        let (n1, n2) = (a.len() as f64, b.len() as f64);
+        if a.is_empty() || b.is_empty() {
+            continue;
+        }
+        used += 1;
+        let pooled: Vec<f64> = a.iter().chain(b.iter()).copied().collect();
+        let ranks = average_ranks(&pooled);
+        let w_a: f64 = ranks[..a.len()].iter().sum();
+        let n = n1 + n2;
+        let mut sorted = pooled;
+        sorted.sort_by(f64::total_cmp);
+        let ties: f64 = sorted
+            .chunk_by(|x, y| x == y)
+            .map(|g| (g.len() as f64).powi(3) - g.len() as f64)
+            .sum();
+        let var = n1 * n2 / 12.0 * ((n + 1.0) - if n > 1.0 { ties / (n * (n - 1.0)) } else { 0.0 });
+        let w = 1.0 / (n + 1.0);
+        t += w * (w_a - n1 * (n + 1.0) / 2.0);
+        v += w * w * var;
+    }
+    if used == 0 {
+        return None;
+    }
+    if v <= 0.0 {
+        return Some(1.0);
+    }
+    Some((2.0 * normal_upper_tail(t.abs() / v.sqrt())).min(1.0))
+}
+
+/// Percentile bootstrap CI of mean(all a) − mean(all b) over strata: every resample draws each
+/// stratum's samples within that stratum, so the strata keep their sizes.
+pub fn bootstrap_stratified_difference(
+    strata: &[(&[f64], &[f64])],
+    resamples: u32,
+    level: f64,
+    seed: u64,
+) -> Option<(f64, f64)> {
+    use rand::{Rng, SeedableRng};
+    let (na, nb): (usize, usize) = strata
+        .iter()
+        .fold((0, 0), |(x, y), (a, b)| (x + a.len(), y + b.len()));
+    if na == 0 || nb == 0 || resamples == 0 {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let draw_sum = |xs: &[f64], rng: &mut rand_chacha::ChaCha8Rng| -> f64 {
+        (0..xs.len())
+            .map(|_| xs[rng.gen_range(0..xs.len())])
+            .sum::<f64>()
+    };
+    let diffs: Vec<f64> = (0..resamples)
+        .map(|_| {
+            let (mut sa, mut sb) = (0.0, 0.0);
+            for (a, b) in strata {
+                sa += draw_sum(a, &mut rng);
+                sb += draw_sum(b, &mut rng);
+            }
+            sa / na as f64 - sb / nb as f64
+        })
+        .collect();
+    let tail = (1.0 - level) / 2.0;
+    Some((quantile(&diffs, tail), quantile(&diffs, 1.0 - tail)))
+}
+
 /// Ranks 1..=n of `xs`, ties sharing their average rank.
 fn average_ranks(xs: &[f64]) -> Vec<f64> {
     let mut order: Vec<usize> = (0..xs.len()).collect();
@@ -229,6 +301,51 @@ pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn van_elteren_ranks_within_strata() {
+        // one stratum: the rank-sum z without continuity correction, (6 − 10.5) / √5.25
+        let p = van_elteren(&[(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0])]).unwrap();
+        assert!((p - 0.049_535).abs() < 1e-4, "{p}");
+        // shifting a whole stratum changes nothing
+        let a2: Vec<f64> = [1.5, 2.5, 7.0].iter().map(|v| v + 100.0).collect();
+        let b2: Vec<f64> = [3.0, 4.0, 8.0].iter().map(|v| v + 100.0).collect();
+        let shifted = van_elteren(&[(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0]), (&a2, &b2)]).unwrap();
+        let plain = van_elteren(&[
+            (&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0]),
+            (&[1.5, 2.5, 7.0], &[3.0, 4.0, 8.0]),
+        ])
+        .unwrap();
+        assert!((shifted - plain).abs() < 1e-12);
+        // no difference inside either stratum, but `a` has most trials of the high one:
+        // pooled ranks call it a difference, stratified ranks do not
+        let (lo_a, lo_b) = (
+            vec![1.0, 2.0, 3.0],
+            vec![1.1, 2.1, 3.1, 1.2, 2.2, 3.2, 1.3, 2.3, 3.3],
+        );
+        let (hi_a, hi_b) = (
+            vec![11.0, 12.0, 13.0, 11.1, 12.1, 13.1, 11.2, 12.2, 13.2],
+            vec![11.05, 12.05, 13.05],
+        );
+        let strat = van_elteren(&[(&lo_a, &lo_b), (&hi_a, &hi_b)]).unwrap();
+        let pooled_a: Vec<f64> = lo_a.iter().chain(&hi_a).copied().collect();
+        let pooled_b: Vec<f64> = lo_b.iter().chain(&hi_b).copied().collect();
+        let pooled = mann_whitney(&pooled_a, &pooled_b).unwrap().p;
+        assert!(
+            strat > 0.3 && pooled < 0.05,
+            "stratified {strat}, pooled {pooled}"
+        );
+        assert_eq!(van_elteren(&[(&[], &[1.0])]), None);
+    }
+
+    #[test]
+    fn stratified_bootstrap_brackets_the_difference() {
+        let a = [1.0, 1.2, 0.9, 1.1, 1.05];
+        let b = [2.0, 2.1, 1.9, 2.2, 2.05];
+        let (lo, hi) =
+            bootstrap_stratified_difference(&[(&a, &b), (&a, &b)], 2000, 0.95, 7).unwrap();
+        assert!(lo < -1.0 && hi > -1.1 && lo < hi, "[{lo}, {hi}]");
+    }
 
     #[test]
     fn spearman_by_hand() {

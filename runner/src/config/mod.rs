@@ -14,6 +14,7 @@ mod overrides;
 mod path;
 mod reference;
 mod settings;
+mod sweep;
 
 pub use check::{ConfigError, Location, Problem};
 pub use file::{
@@ -25,6 +26,7 @@ pub use overrides::Override;
 pub use path::{KeyPath, Seg};
 pub use reference::reference_markdown;
 pub use settings::Settings;
+pub use sweep::{Axis, SweepSpec, Variant, SEED_KEY};
 
 use crate::registry::Registry;
 use check::Checker;
@@ -47,6 +49,9 @@ pub struct Experiment {
     /// The registry the stages were checked against and are built from: the one given to
     /// [`load`] plus the plugins of `[plugins] paths`.
     pub registry: Registry,
+    /// The file's `[sweep]`, if it declares one (`crate::sweep` runs it; the table itself is
+    /// not part of `effective_toml`: each point's configuration is an ordinary experiment).
+    pub sweep: Option<SweepSpec>,
     /// Where the file came from, to place problems found after loading (see [`Experiment::problems`]).
     source: Source,
 }
@@ -153,6 +158,17 @@ pub fn load_str(
             checker.report(o.key.clone(), message);
         }
     }
+    let sweep = doc
+        .remove("sweep")
+        .and_then(|item| match sweep::parse(&item) {
+            Ok(spec) => Some(spec),
+            Err(problems) => {
+                for (key, message) in problems {
+                    checker.report(key, message);
+                }
+                None
+            }
+        });
     checker.finish()?;
     // `quickstart.toml` has the parent "": the working directory
     let file_dir = match path.parent() {
@@ -198,6 +214,7 @@ pub fn load_str(
         base_dir,
         effective_toml,
         registry,
+        sweep,
         source: Source {
             path: path.to_path_buf(),
             text: text.to_string(),

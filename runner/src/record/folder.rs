@@ -64,6 +64,23 @@ impl RunFolder {
         Err(format!("too many runs in {} this second", parent.display()))
     }
 
+    /// A new run folder at exactly `root` (a sweep's point): created with its parents; an
+    /// existing folder is taken only while it holds no journal (a start cut short before
+    /// its first iteration).
+    pub fn create_at(root: &Path) -> Result<RunFolder, String> {
+        std::fs::create_dir_all(root)
+            .map_err(|e| format!("cannot create {}: {e}", root.display()))?;
+        let folder = RunFolder::at(root);
+        if folder.journal().exists() {
+            return Err(format!(
+                "{} already holds a run (its {}): resume it instead",
+                root.display(),
+                Self::JOURNAL
+            ));
+        }
+        Ok(folder)
+    }
+
     pub fn root(&self) -> &Path {
         &self.root
     }

@@ -4,6 +4,7 @@ pub mod folder;
 pub mod journal;
 pub mod panels;
 pub mod provenance;
+pub mod sweep;
 pub mod tables;
 
 use serde::{Deserialize, Serialize};

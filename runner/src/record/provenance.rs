@@ -58,9 +58,7 @@ impl Provenance {
                     )
                 })
                 .collect(),
-            host: std::fs::read_to_string("/proc/sys/kernel/hostname")
-                .map(|h| h.trim().to_string())
-                .unwrap_or_else(|_| "unknown".into()),
+            host: host_name(),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
             started_utc: utc_timestamp(SystemTime::now()),
@@ -72,6 +70,13 @@ impl Provenance {
             resumed,
         }
     }
+}
+
+/// This machine's name (a Slurm task's node).
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().to_string())
+        .unwrap_or_else(|_| "unknown".into())
 }
 
 /// `YYYY-MM-DDTHH:MM:SSZ`.

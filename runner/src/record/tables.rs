@@ -508,7 +508,7 @@ pub fn write_all(
 /// crash never leaves a half-written table under the final name. The table is encoded in
 /// memory first: a failing write is then an I/O error that says what failed ("No space left on
 /// device"), not an encoder's ("Invalid thrift: transport error").
-fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
+pub fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
     let write = |ext: &str, df: &mut DataFrame| -> Result<(), String> {
         let path = dir.join(format!("{name}.{ext}"));
         let tmp = dir.join(format!(".{name}.{ext}.tmp"));

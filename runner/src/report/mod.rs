@@ -9,6 +9,7 @@ mod across;
 mod load;
 mod page;
 mod plots;
+pub mod sweep;
 
 pub use load::{load, Comparison, Method, Run};
 

@@ -12,7 +12,7 @@ pub(super) struct Table {
     rows: Vec<Vec<String>>,
 }
 
-fn num(v: f64) -> String {
+pub(super) fn num(v: f64) -> String {
     if v.is_finite() {
         format!("{v:.4}")
     } else {
@@ -20,7 +20,7 @@ fn num(v: f64) -> String {
     }
 }
 
-fn p_value(p: f64) -> String {
+pub(super) fn p_value(p: f64) -> String {
     if p < 1e-4 {
         format!("{p:.2e}")
     } else {
@@ -570,6 +570,119 @@ fn html_table(s: &mut String, t: &Table) {
         s.push_str("</tr>");
     }
     s.push_str("</tbody></table>\n");
+}
+
+/// A piece of a report page that has no run behind it (the sweep's), written the same way
+/// to markdown and HTML.
+pub(super) enum Block {
+    Heading(String),
+    Paragraph(String),
+    Warning(String),
+    List(Vec<String>),
+    /// Header and rows of formatted cells.
+    Table(Vec<String>, Vec<Vec<String>>),
+    /// A figure in the plots folder (name without extension) and its caption.
+    Figure(String, String),
+}
+
+pub(super) fn markdown_of(title: &str, blocks: &[Block]) -> String {
+    let mut s = format!("# {title}\n\n");
+    for b in blocks {
+        match b {
+            Block::Heading(h) => {
+                let _ = writeln!(s, "## {h}\n");
+            }
+            Block::Paragraph(p) => {
+                let _ = writeln!(s, "{p}\n");
+            }
+            Block::Warning(w) => {
+                let _ = writeln!(s, "**{w}**\n");
+            }
+            Block::List(items) => {
+                for i in items {
+                    let _ = writeln!(s, "- {i}");
+                }
+                s.push('\n');
+            }
+            Block::Table(header, rows) => {
+                let _ = writeln!(s, "| {} |", header.join(" | "));
+                let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
+                for r in rows {
+                    let _ = writeln!(s, "| {} |", r.join(" | "));
+                }
+                s.push('\n');
+            }
+            Block::Figure(f, caption) => {
+                let _ = writeln!(
+                    s,
+                    "![{caption}]({PLOTS_DIR}/{f}.png)\n\n{caption} [SVG]({PLOTS_DIR}/{f}.svg)\n"
+                );
+            }
+        }
+    }
+    s
+}
+
+pub(super) fn html_of(
+    title: &str,
+    blocks: &[Block],
+    plots: &std::path::Path,
+) -> Result<String, String> {
+    let mut s = String::new();
+    let _ = write!(
+        s,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">\
+         <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\
+         <title>{0}</title><style>{STYLE}</style></head><body>\n<h1>{0}</h1>\n",
+        escape(title)
+    );
+    for b in blocks {
+        match b {
+            Block::Heading(h) => {
+                let _ = writeln!(s, "<h2>{}</h2>", escape(h));
+            }
+            Block::Paragraph(p) => {
+                let _ = writeln!(s, "<p>{}</p>", escape(p));
+            }
+            Block::Warning(w) => {
+                let _ = writeln!(s, "<p class=\"warning\"><strong>{}</strong></p>", escape(w));
+            }
+            Block::List(items) => {
+                s.push_str("<ul>");
+                for i in items {
+                    let _ = write!(s, "<li>{}</li>", escape(i));
+                }
+                s.push_str("</ul>\n");
+            }
+            Block::Table(header, rows) => {
+                s.push_str("<table><thead><tr>");
+                for h in header {
+                    let _ = write!(s, "<th>{}</th>", escape(h));
+                }
+                s.push_str("</tr></thead><tbody>");
+                for r in rows {
+                    s.push_str("<tr>");
+                    for c in r {
+                        let _ = write!(s, "<td>{}</td>", escape(c));
+                    }
+                    s.push_str("</tr>");
+                }
+                s.push_str("</tbody></table>\n");
+            }
+            Block::Figure(f, caption) => {
+                let path = plots.join(format!("{f}.png"));
+                let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+                let _ = writeln!(
+                    s,
+                    "<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption>{0}</figcaption></figure>",
+                    escape(caption),
+                    base64(&bytes)
+                );
+            }
+        }
+    }
+    s.push_str("</body></html>\n");
+    Ok(s)
 }
 
 const STYLE: &str = "body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;max-width:1180px;\

@@ -163,17 +163,27 @@ fn both_formats(
     bitmap: impl Fn(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
     svg: impl Fn(DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
 ) -> Result<(), String> {
-    let (w, h) = SIZE;
+    both_formats_sized(dir, name, SIZE, bitmap, svg)
+}
+
+fn both_formats_sized(
+    dir: &Path,
+    name: &str,
+    size: (u32, u32),
+    bitmap: impl Fn(DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+    svg: impl Fn(DrawingArea<SVGBackend<'_>, Shift>) -> Result<(), String>,
+) -> Result<(), String> {
+    let (w, h) = size;
     let mut buffer = vec![0u8; (w * h * 3) as usize];
     {
-        let area = BitMapBackend::with_buffer(&mut buffer, SIZE).into_drawing_area();
+        let area = BitMapBackend::with_buffer(&mut buffer, size).into_drawing_area();
         bitmap(area.clone())?;
         area.present().map_err(err)?;
     }
     image_io::write_rgb(&dir.join(format!("{name}.png")), &to_image(buffer, w, h))?;
     let mut text = String::new();
     {
-        let area = SVGBackend::with_string(&mut text, SIZE).into_drawing_area();
+        let area = SVGBackend::with_string(&mut text, size).into_drawing_area();
         svg(area.clone())?;
         area.present().map_err(err)?;
     }
@@ -521,4 +531,208 @@ fn half_size(img: &RgbImage) -> RgbImage {
         }
     }
     out
+}
+
+/// One line of the sweep's reduction plot: (x = the setting's value index, reduction %, its
+/// 95 % CI, the ground truth's reduction %).
+pub struct ReductionSeries {
+    pub label: String,
+    pub points: Vec<(usize, f64, Option<(f64, f64)>, Option<f64>)>,
+}
+
+/// The reduction against one swept setting: each series a method against its baseline (and
+/// the other settings), filled dots with CI bars perceived, hollow ones by ground truth.
+pub fn reduction_by_setting(
+    dir: &Path,
+    name: &str,
+    axis: &str,
+    values: &[String],
+    series: &[ReductionSeries],
+) -> Result<(), String> {
+    ensure_font()?;
+    both_formats(
+        dir,
+        name,
+        |a| draw_reduction(a, axis, values, series),
+        |a| draw_reduction(a, axis, values, series),
+    )
+}
+
+fn draw_reduction<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    axis: &str,
+    values: &[String],
+    series: &[ReductionSeries],
+) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    let (lo, hi) = padded(series.iter().flat_map(|s| {
+        s.points.iter().flat_map(|&(_, y, ci, gt)| {
+            [Some(y), ci.map(|c| c.0), ci.map(|c| c.1), gt, Some(0.0)]
+                .into_iter()
+                .flatten()
+        })
+    }));
+    let n = values.len().max(1);
+    let mut chart = ChartBuilder::on(&area)
+        .caption(
+            format!("Reduction against the baseline, by {axis}"),
+            (FONT, 24),
+        )
+        .margin(18)
+        .x_label_area_size(50)
+        .y_label_area_size(80)
+        .build_cartesian_2d(-0.5f64..(n as f64 - 0.5), lo..hi)
+        .map_err(err)?;
+    let labels = values.to_vec();
+    chart
+        .configure_mesh()
+        .x_desc(axis)
+        .x_labels(n * 2 + 1)
+        .x_label_formatter(&|x| {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 {
+                labels.get(i as usize).cloned().unwrap_or_default()
+            } else {
+                String::new()
+            }
+        })
+        .y_desc("reduction (%)")
+        .label_style((FONT, 18))
+        .axis_desc_style((FONT, 20))
+        .draw()
+        .map_err(err)?;
+    chart
+        .draw_series(LineSeries::new(
+            [(-0.5, 0.0), (n as f64 - 0.5, 0.0)],
+            BLACK.mix(0.4).stroke_width(1),
+        ))
+        .map_err(err)?;
+    let k = series.len().max(1) as f64;
+    for (i, s) in series.iter().enumerate() {
+        let c = colour(i);
+        // side by side within a value, so CI bars do not hide each other
+        let dx = if k > 1.0 {
+            (i as f64 / (k - 1.0) - 0.5) * 0.3
+        } else {
+            0.0
+        };
+        for &(x, _, ci, _) in &s.points {
+            if let Some((a, b)) = ci {
+                let x = x as f64 + dx;
+                chart
+                    .draw_series(LineSeries::new([(x, a), (x, b)], c.stroke_width(2)))
+                    .map_err(err)?;
+            }
+        }
+        chart
+            .draw_series(
+                s.points
+                    .iter()
+                    .map(|&(x, y, _, _)| Circle::new((x as f64 + dx, y), 6, c.filled())),
+            )
+            .map_err(err)?
+            .label(s.label.as_str())
+            .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+        chart
+            .draw_series(s.points.iter().filter_map(|&(x, _, _, gt)| {
+                gt.map(|g| Circle::new((x as f64 + dx, g), 6, c.stroke_width(2)))
+            }))
+            .map_err(err)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font((FONT, 16))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(err)
+}
+
+/// Every point's convergence curves (mean per iteration, one line per method) as a grid of
+/// small panels sharing one scale.
+pub fn small_multiples(
+    dir: &Path,
+    name: &str,
+    panels: &[(String, Vec<(String, Vec<(u32, f64)>)>)],
+) -> Result<(), String> {
+    ensure_font()?;
+    let cols = (panels.len() as f64).sqrt().ceil().max(1.0) as usize;
+    let rows = panels.len().div_ceil(cols);
+    let size = ((cols * 360) as u32, (rows * 250) as u32 + 40);
+    both_formats_sized(
+        dir,
+        name,
+        size,
+        |a| draw_multiples(a, panels, rows, cols),
+        |a| draw_multiples(a, panels, rows, cols),
+    )
+}
+
+fn draw_multiples<DB: DrawingBackend>(
+    area: DrawingArea<DB, Shift>,
+    panels: &[(String, Vec<(String, Vec<(u32, f64)>)>)],
+    rows: usize,
+    cols: usize,
+) -> Result<(), String> {
+    area.fill(&WHITE).map_err(err)?;
+    // the methods' colours, the same in every panel
+    let mut methods: Vec<&str> = Vec::new();
+    for (_, curves) in panels {
+        for (m, _) in curves {
+            if !methods.contains(&m.as_str()) {
+                methods.push(m);
+            }
+        }
+    }
+    let (legend, grid) = area.split_vertically(40);
+    let mut x = 10;
+    for (i, m) in methods.iter().enumerate() {
+        legend
+            .draw(&Rectangle::new([(x, 14), (x + 24, 26)], colour(i).filled()))
+            .map_err(err)?;
+        legend
+            .draw(&Text::new(m.to_string(), (x + 30, 10), (FONT, 18)))
+            .map_err(err)?;
+        x += 40 + 10 * m.len() as i32;
+    }
+    let last = panels
+        .iter()
+        .flat_map(|p| p.1.iter().flat_map(|c| c.1.iter().map(|q| q.0)))
+        .max()
+        .unwrap_or(1)
+        .max(1);
+    let (lo, hi) = padded(
+        panels
+            .iter()
+            .flat_map(|p| p.1.iter().flat_map(|c| c.1.iter().map(|q| q.1))),
+    );
+    for (cell, (title, curves)) in grid.split_evenly((rows, cols)).into_iter().zip(panels) {
+        let mut chart = ChartBuilder::on(&cell)
+            .caption(title.as_str(), (FONT, 15))
+            .margin(8)
+            .x_label_area_size(24)
+            .y_label_area_size(44)
+            .build_cartesian_2d(0f64..last as f64, lo..hi)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .x_labels(4)
+            .y_labels(4)
+            .x_label_formatter(&|x| format!("{x:.0}"))
+            .y_label_formatter(&|y| format!("{y:.2}"))
+            .label_style((FONT, 12))
+            .draw()
+            .map_err(err)?;
+        for (m, points) in curves {
+            let i = methods.iter().position(|x| x == m).unwrap_or(0);
+            chart
+                .draw_series(LineSeries::new(
+                    points.iter().map(|&(it, y)| (it as f64, y)),
+                    colour(i).stroke_width(2),
+                ))
+                .map_err(err)?;
+        }
+    }
+    Ok(())
 }

@@ -59,8 +59,8 @@ fn opts(out: &Path, sets: &[&str]) -> RunOptions {
             .map(|s| config::Override::parse(s).unwrap())
             .collect(),
         out: Some(out.to_path_buf()),
-        resume: None,
         quiet: true,
+        ..Default::default()
     }
 }
 

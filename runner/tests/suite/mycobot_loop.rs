@@ -45,8 +45,8 @@ fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
     let opts = RunOptions {
         overrides: Vec::new(),
         out: Some(out.path().to_path_buf()),
-        resume: None,
         quiet: true,
+        ..Default::default()
     };
     let outcome = run(
         &file,

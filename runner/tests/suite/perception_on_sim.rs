@@ -262,8 +262,8 @@ selector = "random"
                 .map(|o| hairloop::config::Override::parse(o).unwrap())
                 .collect(),
             out: Some(dir.path().to_path_buf()),
-            resume: None,
             quiet: true,
+            ..Default::default()
         };
         let cancel = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
         run(&file, &opts, &Registry::builtin(), cancel)

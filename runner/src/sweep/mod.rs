@@ -1,0 +1,417 @@
+//! `hairloop sweep`: one experiment over many settings and seeds. Every point is validated
+//! before the first trial runs; each becomes an ordinary run folder inside the sweep folder
+//! (`record::sweep::SweepFolder`), runs as `hairloop run` would run it, and records its state
+//! in its own status file, so a failed point never stops the others and `--resume` picks up
+//! exactly the points that are not finished.
+
+pub mod points;
+pub mod slurm;
+
+use crate::config::{self, Override};
+use crate::record::provenance::{self, Provenance};
+use crate::record::sweep::{
+    PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder,
+};
+use crate::registry::Registry;
+use crate::run::{self, RunError, RunOptions};
+use points::Point;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Instant, SystemTime};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// Bad input: the file, an override, a point's settings, the command (exit 2).
+    #[error("{0}")]
+    Usage(String),
+    /// The sweep could not go on (its folder cannot be written) (exit 1).
+    #[error("{0}")]
+    Failed(String),
+}
+
+/// A sweep whose every point loaded and built its stages.
+pub struct Planned {
+    pub experiment: String,
+    pub source_text: String,
+    pub definition: SweepDefinition,
+    /// Each point's configuration, as its run folder's `config.toml` will hold it.
+    pub configs: Vec<String>,
+    /// The experiment's `[output] dir`.
+    pub output_dir: PathBuf,
+}
+
+/// Expands the sweep of `file` (its `[sweep]` and the `--over` axes) and prepares every point
+/// as `hairloop check` would; every problem of every point is reported, each under its point.
+pub fn plan(
+    file: &Path,
+    sets: &[String],
+    overs: &[String],
+    registry: &Registry,
+) -> Result<Planned, SweepError> {
+    let parse = |texts: &[String]| -> Result<Vec<Override>, SweepError> {
+        texts
+            .iter()
+            .map(|s| Override::parse(s).map_err(SweepError::Usage))
+            .collect()
+    };
+    let base_sets = parse(sets)?;
+    let axes = overs
+        .iter()
+        .map(|o| points::parse_over(o).map_err(SweepError::Usage))
+        .collect::<Result<Vec<_>, _>>()?;
+    // the file as a whole first: a problem every point shares is reported once
+    let base =
+        config::load(file, &base_sets, registry).map_err(|e| SweepError::Usage(e.to_string()))?;
+    if base.sweep.is_none() && axes.is_empty() {
+        return Err(SweepError::Usage(format!(
+            "{} declares no [sweep] and no --over was given: nothing to sweep",
+            file.display()
+        )));
+    }
+    let spec = points::combine(base.sweep.as_ref(), &axes);
+    let points = points::expand(&spec).map_err(SweepError::Usage)?;
+    let mut problems = Vec::new();
+    let mut configs = Vec::new();
+    for p in &points {
+        let mut texts: Vec<String> = sets.to_vec();
+        texts.extend(p.overrides.iter().cloned());
+        match run::prepare(file, &parse(&texts)?, registry) {
+            Ok(exp) => configs.push(exp.effective_toml),
+            Err(e) => problems.push(format!(
+                "point `{}` ({}):\n  {}",
+                p.name,
+                p.overrides.join(", "),
+                e.to_string().replace('\n', "\n  ")
+            )),
+        }
+    }
+    if !problems.is_empty() {
+        return Err(SweepError::Usage(format!(
+            "{} of {} points cannot run; nothing was started:\n{}",
+            problems.len(),
+            points.len(),
+            problems.join("\n")
+        )));
+    }
+    let source_text = std::fs::read_to_string(file)
+        .map_err(|e| SweepError::Usage(format!("{}: {e}", file.display())))?;
+    let mut axis_names: Vec<String> = Vec::new();
+    if !spec.variants.is_empty() {
+        axis_names.push(points::VARIANT_AXIS.into());
+    }
+    axis_names.extend(spec.axes.iter().map(|a| a.key.clone()));
+    Ok(Planned {
+        experiment: base.file.experiment.name.clone(),
+        source_text,
+        definition: SweepDefinition {
+            experiment: base.file.experiment.name.clone(),
+            source: file.display().to_string(),
+            sets: sets.to_vec(),
+            overs: overs.to_vec(),
+            axes: axis_names,
+            points: points
+                .into_iter()
+                .map(
+                    |Point {
+                         name,
+                         settings,
+                         overrides,
+                     }| PointDefinition {
+                        name,
+                        settings,
+                        overrides,
+                    },
+                )
+                .collect(),
+        },
+        configs,
+        output_dir: base.file.output.dir.clone(),
+    })
+}
+
+/// Writes a new sweep folder, `<out>/<experiment>/sweep-<UTC time>`: the definition, the
+/// file as read, provenance and every point's configuration. Nothing has run yet.
+pub fn create(
+    planned: &Planned,
+    out: Option<&Path>,
+    registry: &Registry,
+) -> Result<SweepFolder, SweepError> {
+    let parent = out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| planned.output_dir.clone())
+        .join(&planned.experiment);
+    let failed = |e: String| SweepError::Failed(e);
+    std::fs::create_dir_all(&parent)
+        .map_err(|e| failed(format!("cannot create {}: {e}", parent.display())))?;
+    let stamp = provenance::folder_timestamp(SystemTime::now());
+    let root = (0..1000)
+        .map(|n| match n {
+            0 => parent.join(format!("sweep-{stamp}")),
+            n => parent.join(format!("sweep-{stamp}-{n}")),
+        })
+        .find(|p| std::fs::create_dir(p).is_ok())
+        .ok_or_else(|| {
+            failed(format!(
+                "cannot create a sweep folder in {}",
+                parent.display()
+            ))
+        })?;
+    let sweep = SweepFolder::at(&root);
+    let write = |path: PathBuf, text: &str| {
+        std::fs::create_dir_all(path.parent().expect("inside the sweep"))
+            .and_then(|_| std::fs::write(&path, text))
+            .map_err(|e| failed(format!("writing {}: {e}", path.display())))
+    };
+    write(sweep.experiment(), &planned.source_text)?;
+    for (p, text) in planned.definition.points.iter().zip(&planned.configs) {
+        write(sweep.point_config(&p.name), text)?;
+    }
+    write_provenance(&sweep, registry, false)?;
+    // the definition last: a folder without one is no sweep, so a crash above leaves none
+    write(
+        sweep.definition(),
+        &serde_json::to_string_pretty(&planned.definition).expect("serializable"),
+    )?;
+    Ok(sweep)
+}
+
+fn write_provenance(
+    sweep: &SweepFolder,
+    registry: &Registry,
+    resumed: bool,
+) -> Result<(), SweepError> {
+    let prov = Provenance::collect(registry, 0, resumed);
+    let path = if resumed {
+        sweep.resume_provenance(&provenance::folder_timestamp(SystemTime::now()))
+    } else {
+        sweep.provenance()
+    };
+    std::fs::write(
+        &path,
+        serde_json::to_string_pretty(&prov).expect("serializable"),
+    )
+    .map_err(|e| SweepError::Failed(format!("writing {}: {e}", path.display())))
+}
+
+/// Which points a run of the sweep takes on.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Selection {
+    /// Every point not finished.
+    NotFinished,
+    /// Points that failed.
+    OnlyFailed,
+    /// Points never started or cut short (not the failed ones).
+    OnlyUnfinished,
+    /// One point, by index or name, whatever its state (a Slurm array task); a finished one
+    /// is left as it is.
+    Point(String),
+}
+
+/// How to run a sweep's points.
+#[derive(Clone, Debug)]
+pub struct SweepRunOptions {
+    /// Points at once; the cores are shared out among them.
+    pub jobs: usize,
+    /// At most this many trials at once per point (default: the cores / `jobs`).
+    pub threads: Option<usize>,
+    pub quiet: bool,
+}
+
+/// What became of the points a run took on.
+#[derive(Debug, Default)]
+pub struct SweepOutcome {
+    pub ran: Vec<String>,
+    pub failed: Vec<(String, String)>,
+    /// Points skipped because another process holds their run folder.
+    pub busy: Vec<String>,
+    pub interrupted: bool,
+}
+
+/// The indices of the points `selection` takes on, with their current states.
+pub fn select(
+    sweep: &SweepFolder,
+    def: &SweepDefinition,
+    selection: &Selection,
+) -> Result<Vec<usize>, SweepError> {
+    let state = |name: &str| {
+        sweep
+            .read_status(name)
+            .map(|s| s.state)
+            .map_err(SweepError::Failed)
+    };
+    if let Selection::Point(which) = selection {
+        let (i, _) = def.point(which).ok_or_else(|| {
+            SweepError::Usage(format!(
+                "{} has no point `{which}` (points 0–{}, or their names)",
+                sweep.root().display(),
+                def.points.len().saturating_sub(1)
+            ))
+        })?;
+        return Ok(vec![i]);
+    }
+    let mut out = Vec::new();
+    for (i, p) in def.points.iter().enumerate() {
+        let s = state(&p.name)?;
+        let take = match selection {
+            Selection::NotFinished => s != PointState::Finished,
+            Selection::OnlyFailed => s == PointState::Failed,
+            Selection::OnlyUnfinished => {
+                matches!(
+                    s,
+                    PointState::Pending | PointState::Running | PointState::Interrupted
+                )
+            }
+            Selection::Point(_) => unreachable!(),
+        };
+        if take {
+            out.push(i);
+        }
+    }
+    Ok(out)
+}
+
+/// Runs the selected points of a sweep folder; a point that fails is recorded and the others
+/// go on. Stops starting points once `cancel` is set.
+pub fn run(
+    sweep: &SweepFolder,
+    indices: &[usize],
+    opts: &SweepRunOptions,
+    registry: &Registry,
+    cancel: Arc<AtomicBool>,
+) -> Result<SweepOutcome, SweepError> {
+    let def = sweep.read_definition().map_err(SweepError::Usage)?;
+    let jobs = opts.jobs.clamp(1, indices.len().max(1));
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = opts.threads.unwrap_or((cores / jobs).max(1));
+    let next = AtomicUsize::new(0);
+    let outcome = Mutex::new(SweepOutcome::default());
+    let fatal = Mutex::new(None);
+    let total = def.points.len();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                if cancel.load(Ordering::Relaxed) {
+                    return;
+                }
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(&i) = indices.get(k) else { return };
+                let p = &def.points[i];
+                let say = |what: &str| {
+                    if !opts.quiet {
+                        eprintln!("sweep [{}/{total}] {}: {what}", i + 1, p.name);
+                    }
+                };
+                let quiet = opts.quiet || jobs > 1; // several progress bars would garble
+                match run_point(sweep, p, registry, quiet, threads, cancel.clone(), &say) {
+                    Ok(PointResult::Finished) => outcome.lock().unwrap().ran.push(p.name.clone()),
+                    Ok(PointResult::Failed(m)) => {
+                        outcome.lock().unwrap().failed.push((p.name.clone(), m))
+                    }
+                    Ok(PointResult::Busy) => outcome.lock().unwrap().busy.push(p.name.clone()),
+                    Ok(PointResult::Interrupted) => outcome.lock().unwrap().interrupted = true,
+                    Err(e) => {
+                        *fatal.lock().unwrap() = Some(e);
+                        cancel.store(true, Ordering::Relaxed);
+                    }
+                }
+            });
+        }
+    });
+    if let Some(e) = fatal.into_inner().unwrap() {
+        return Err(e);
+    }
+    let mut outcome = outcome.into_inner().unwrap();
+    outcome.interrupted |= cancel.load(Ordering::Relaxed);
+    Ok(outcome)
+}
+
+enum PointResult {
+    Finished,
+    Failed(String),
+    Interrupted,
+    Busy,
+}
+
+fn run_point(
+    sweep: &SweepFolder,
+    p: &PointDefinition,
+    registry: &Registry,
+    quiet: bool,
+    threads: usize,
+    cancel: Arc<AtomicBool>,
+    say: &dyn Fn(&str),
+) -> Result<PointResult, SweepError> {
+    let folder = sweep.run(&p.name);
+    let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
+    if before.state == PointState::Finished && folder.tables().is_dir() {
+        say("finished already; left as it is");
+        return Ok(PointResult::Finished);
+    }
+    // a point another process runs (another array task, a sweep not yet killed) is its own
+    if folder.root().is_dir() {
+        match folder.lock() {
+            Ok(lock) => drop(lock),
+            Err(crate::record::folder::LockError::Held { holder, .. }) => {
+                say(&format!("running elsewhere ({holder}); skipped"));
+                return Ok(PointResult::Busy);
+            }
+            Err(e) => return Err(SweepError::Failed(e.to_string())),
+        }
+    }
+    let now = || provenance::utc_timestamp(SystemTime::now());
+    let mut status = PointStatus {
+        state: PointState::Running,
+        message: None,
+        started_utc: Some(now()),
+        ended_utc: None,
+        host: Some(provenance::host_name()),
+        pid: Some(std::process::id()),
+        slurm_task: slurm::task_id(),
+    };
+    sweep
+        .write_status(&p.name, &status)
+        .map_err(SweepError::Failed)?;
+    let resuming = folder.journal().is_file();
+    say(if resuming { "resuming" } else { "started" });
+    let started = Instant::now();
+    let opts = RunOptions {
+        overrides: Vec::new(),
+        out: None,
+        resume: resuming.then(|| folder.root().to_path_buf()),
+        into: (!resuming).then(|| folder.root().to_path_buf()),
+        max_threads: Some(threads),
+        quiet,
+    };
+    let result = run::run(&sweep.point_config(&p.name), &opts, registry, cancel);
+    let (state, message, outcome) = match result {
+        Ok(_) => (PointState::Finished, None, PointResult::Finished),
+        Err(RunError::Interrupted { .. }) => (
+            PointState::Interrupted,
+            Some("interrupted".to_string()),
+            PointResult::Interrupted,
+        ),
+        Err(e) => {
+            let m = e.to_string();
+            (PointState::Failed, Some(m.clone()), PointResult::Failed(m))
+        }
+    };
+    status.state = state;
+    status.message = message;
+    status.ended_utc = Some(now());
+    sweep
+        .write_status(&p.name, &status)
+        .map_err(SweepError::Failed)?;
+    let secs = started.elapsed().as_secs();
+    match &outcome {
+        PointResult::Finished => say(&format!("finished in {}m{:02}s", secs / 60, secs % 60)),
+        PointResult::Failed(m) => say(&format!("FAILED: {m}")),
+        _ => say("interrupted"),
+    }
+    Ok(outcome)
+}
+
+/// Records a resume in the sweep's provenance.
+pub fn note_resume(sweep: &SweepFolder, registry: &Registry) -> Result<(), SweepError> {
+    write_provenance(sweep, registry, true)
+}

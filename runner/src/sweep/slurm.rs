@@ -1,0 +1,189 @@
+//! A sweep as a Slurm job array: one array task per point, each running
+//! `hairloop sweep --resume SWEEP --point $SLURM_ARRAY_TASK_ID` into the shared sweep folder,
+//! and a report job that waits for the whole array (`afterany`, so failed points are reported).
+
+use crate::record::sweep::SweepFolder;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// How the jobs are written.
+#[derive(Clone, Debug)]
+pub struct SlurmOptions {
+    /// The hairloop binary as the nodes see it.
+    pub hairloop: PathBuf,
+    pub partition: Option<String>,
+    /// `--time` of each array task (Slurm's formats, e.g. `2:00:00`).
+    pub time: Option<String>,
+    pub cpus_per_task: u32,
+    /// At most this many array tasks at once (`%K`); 0 = no cap.
+    pub max_running: u32,
+    /// Extra `#SBATCH` lines, without the prefix (`--mem=4G`, `--account=lab`).
+    pub extra: Vec<String>,
+}
+
+/// The scripts written into `slurm/`.
+#[derive(Debug)]
+pub struct Scripts {
+    pub array: PathBuf,
+    pub report: PathBuf,
+    /// The `--array` value (point indices and cap).
+    pub array_spec: String,
+}
+
+/// `SLURM_ARRAY_JOB_ID_SLURM_ARRAY_TASK_ID` inside an array task.
+pub fn task_id() -> Option<String> {
+    let job = std::env::var("SLURM_ARRAY_JOB_ID").ok()?;
+    let task = std::env::var("SLURM_ARRAY_TASK_ID").ok()?;
+    Some(format!("{job}_{task}"))
+}
+
+/// `0-3`, `0,2,5-7`: the indices as Slurm's array ranges, with `%K` when capped.
+pub fn array_spec(indices: &[usize], max_running: u32) -> String {
+    let mut parts = Vec::new();
+    let mut i = 0;
+    while i < indices.len() {
+        let mut j = i;
+        while j + 1 < indices.len() && indices[j + 1] == indices[j] + 1 {
+            j += 1;
+        }
+        parts.push(if i == j {
+            indices[i].to_string()
+        } else {
+            format!("{}-{}", indices[i], indices[j])
+        });
+        i = j + 1;
+    }
+    let mut spec = parts.join(",");
+    if max_running > 0 {
+        spec.push_str(&format!("%{max_running}"));
+    }
+    spec
+}
+
+/// A word quoted for bash.
+fn quote(s: &str) -> String {
+    format!("'{}'", s.replace('\'', "'\\''"))
+}
+
+/// Writes the array job for `indices` and the report job into `slurm/`; they are ordinary
+/// batch scripts, to submit by hand or by [`submit`].
+pub fn write_scripts(
+    sweep: &SweepFolder,
+    experiment: &str,
+    indices: &[usize],
+    opts: &SlurmOptions,
+) -> Result<Scripts, String> {
+    if indices.is_empty() {
+        return Err("no point to submit".into());
+    }
+    let dir = sweep.slurm();
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    let root = std::path::absolute(sweep.root()).map_err(|e| e.to_string())?;
+    let root_text = root.display().to_string();
+    let hairloop = opts.hairloop.display().to_string();
+    let mut common = Vec::new();
+    if let Some(p) = &opts.partition {
+        common.push(format!("#SBATCH --partition={p}"));
+    }
+    common.extend(opts.extra.iter().map(|l| format!("#SBATCH {l}")));
+    let array_spec = array_spec(indices, opts.max_running);
+    let mut array = vec![
+        "#!/bin/bash".to_string(),
+        format!("#SBATCH --job-name=hairloop-{experiment}"),
+        format!("#SBATCH --array={array_spec}"),
+        format!("#SBATCH --cpus-per-task={}", opts.cpus_per_task.max(1)),
+        format!("#SBATCH --output={root_text}/slurm/point-%a.out"),
+    ];
+    if let Some(t) = &opts.time {
+        array.push(format!("#SBATCH --time={t}"));
+    }
+    array.extend(common.iter().cloned());
+    array.push(String::new());
+    array.push(
+        "# one point per array task; its trials use the task's CPUs (Slurm kills a task \
+         that runs out of time: resubmit it, the point resumes from its journal)"
+            .into(),
+    );
+    array.push(format!(
+        "exec {} sweep --resume {} --point \"$SLURM_ARRAY_TASK_ID\" --threads \"${{SLURM_CPUS_PER_TASK:-1}}\" --no-report --quiet",
+        quote(&hairloop),
+        quote(&root_text)
+    ));
+    let mut report = vec![
+        "#!/bin/bash".to_string(),
+        format!("#SBATCH --job-name=hairloop-{experiment}-report"),
+        "#SBATCH --cpus-per-task=1".to_string(),
+        format!("#SBATCH --output={root_text}/slurm/report.out"),
+    ];
+    report.extend(common);
+    report.push(String::new());
+    report.push(format!(
+        "exec {} report {}",
+        quote(&hairloop),
+        quote(&root_text)
+    ));
+    let write = |name: &str, lines: Vec<String>| -> Result<PathBuf, String> {
+        let path = dir.join(name);
+        std::fs::write(&path, lines.join("\n") + "\n")
+            .map_err(|e| format!("writing {}: {e}", path.display()))?;
+        Ok(path)
+    };
+    Ok(Scripts {
+        array: write("sweep.sbatch", array)?,
+        report: write("report.sbatch", report)?,
+        array_spec,
+    })
+}
+
+/// Submits the array, then the report job depending on it; returns both job ids.
+pub fn submit(scripts: &Scripts) -> Result<(String, String), String> {
+    let array = sbatch(&[], &scripts.array)?;
+    let report = sbatch(&[format!("--dependency=afterany:{array}")], &scripts.report)?;
+    Ok((array, report))
+}
+
+fn sbatch(args: &[String], script: &Path) -> Result<String, String> {
+    let out = Command::new("sbatch")
+        .arg("--parsable")
+        .args(args)
+        .arg(script)
+        .output()
+        .map_err(|e| format!("cannot run sbatch (is Slurm installed here?): {e}"))?;
+    if !out.status.success() {
+        return Err(format!(
+            "sbatch {} failed ({}): {}",
+            script.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr).trim()
+        ));
+    }
+    // `--parsable` prints `jobid` or `jobid;cluster`
+    let text = String::from_utf8_lossy(&out.stdout);
+    let id = text.trim().split(';').next().unwrap_or("").to_string();
+    if id.is_empty() || !id.chars().all(|c| c.is_ascii_digit()) {
+        return Err(format!(
+            "sbatch {} printed no job id: `{}`",
+            script.display(),
+            text.trim()
+        ));
+    }
+    Ok(id)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn array_ranges_are_compact() {
+        assert_eq!(array_spec(&[0, 1, 2, 3], 2), "0-3%2");
+        assert_eq!(array_spec(&[0, 2, 5, 6, 7], 0), "0,2,5-7");
+        assert_eq!(array_spec(&[4], 1), "4%1");
+    }
+
+    #[test]
+    fn quoting_survives_spaces_and_quotes() {
+        assert_eq!(quote("a b"), "'a b'");
+        assert_eq!(quote("it's"), "'it'\\''s'");
+    }
+}
