@@ -319,14 +319,16 @@ mod tests {
         assert!((shifted - plain).abs() < 1e-12);
         // no difference inside either stratum, but `a` has most trials of the high one:
         // pooled ranks call it a difference, stratified ranks do not
-        let (lo_a, lo_b) = (
-            vec![1.0, 2.0, 3.0],
-            vec![1.1, 2.1, 3.1, 1.2, 2.2, 3.2, 1.3, 2.3, 3.3],
-        );
-        let (hi_a, hi_b) = (
-            vec![11.0, 12.0, 13.0, 11.1, 12.1, 13.1, 11.2, 12.2, 13.2],
-            vec![11.05, 12.05, 13.05],
-        );
+        // (12 trials of a stratum spread evenly over [base, base + 3), every 4th taken for the
+        // smaller group)
+        let spread = |base: f64, every: usize, offset: usize| -> Vec<f64> {
+            (0..12)
+                .filter(|i| i % every == offset)
+                .map(|i| base + 0.25 * i as f64)
+                .collect()
+        };
+        let (lo_a, lo_b) = (spread(0.0, 4, 1), spread(0.01, 1, 0));
+        let (hi_a, hi_b) = (spread(10.0, 1, 0), spread(10.01, 4, 2));
         let strat = van_elteren(&[(&lo_a, &lo_b), (&hi_a, &hi_b)]).unwrap();
         let pooled_a: Vec<f64> = lo_a.iter().chain(&hi_a).copied().collect();
         let pooled_b: Vec<f64> = lo_b.iter().chain(&hi_b).copied().collect();

@@ -97,7 +97,7 @@ pub(super) fn parse(item: &Item) -> Result<SweepSpec, Vec<(KeyPath, String)>> {
             values,
         });
     }
-    if spec.axes.is_empty() && spec.variants.is_empty() {
+    if spec.axes.is_empty() && spec.variants.is_empty() && problems.is_empty() {
         problems.push((
             at,
             "declares no points: give a setting path and its values, `seeds`, or `[[sweep.variants]]`"

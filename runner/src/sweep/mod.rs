@@ -383,7 +383,28 @@ fn run_point(
         max_threads: Some(threads),
         quiet,
     };
-    let result = run::run(&sweep.point_config(&p.name), &opts, registry, cancel);
+    // the point's own flag: a run that fails sets it to stop its other trials, which must not
+    // stop the sweep; a signal (the sweep's flag) is passed on to it
+    let point_cancel = Arc::new(AtomicBool::new(false));
+    let done = AtomicBool::new(false);
+    let result = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !done.load(Ordering::Relaxed) {
+                if cancel.load(Ordering::Relaxed) {
+                    point_cancel.store(true, Ordering::Relaxed);
+                }
+                std::thread::sleep(std::time::Duration::from_millis(50));
+            }
+        });
+        let r = run::run(
+            &sweep.point_config(&p.name),
+            &opts,
+            registry,
+            point_cancel.clone(),
+        );
+        done.store(true, Ordering::Relaxed);
+        r
+    });
     let (state, message, outcome) = match result {
         Ok(_) => (PointState::Finished, None, PointResult::Finished),
         Err(RunError::Interrupted { .. }) => (

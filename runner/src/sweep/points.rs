@@ -170,7 +170,7 @@ fn short_names(axes: &[Axis]) -> Vec<String> {
         .map(|a| {
             let l = last(a);
             if axes.iter().filter(|b| last(b) == l).count() > 1 {
-                file_safe(&a.key)
+                key_safe(&a.key)
             } else {
                 file_safe(&l)
             }
@@ -184,6 +184,14 @@ fn shown_value(text: &str) -> String {
         Ok(toml_edit::Value::String(s)) => s.value().clone(),
         _ => text.to_string(),
     }
+}
+
+/// A setting path in a folder name: `method[0].selector.eps` → `method-0-selector-eps`.
+fn key_safe(key: &str) -> String {
+    key.split(|c: char| !c.is_ascii_alphanumeric() && c != '_')
+        .filter(|p| !p.is_empty())
+        .collect::<Vec<_>>()
+        .join("-")
 }
 
 /// Letters, digits, `-`, `_`, `.` kept; anything else becomes `-`.
@@ -316,7 +324,7 @@ mod tests {
         );
         assert_eq!(
             expand(&spec).unwrap()[0].name,
-            "planning-threshold-0.5_method-0-.selector.threshold-1"
+            "planning-threshold-0.5_method-0-selector-threshold-1"
         );
         let long = expand(&combine(
             None,

@@ -12,3 +12,4 @@ mod mycobot_loop;
 mod perception_on_sim;
 mod reference_docs;
 mod report;
+mod sweep;
