@@ -15,8 +15,8 @@
 use super::KeyPath;
 use toml_edit::{Item, Value};
 
-/// The key the sweep's `seeds` list sets.
-pub const SEED_KEY: &str = "experiment.seed";
+/// The key the sweep's `seeds` list sets (the record's seed axis).
+pub use crate::record::sweep::SEED_AXIS as SEED_KEY;
 
 /// A `[sweep]` table as declared.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -6,6 +6,9 @@ use super::folder::RunFolder;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// The axis of a sweep's seeds: the setting `seeds = [...]` sweeps, by which the report pools.
+pub const SEED_AXIS: &str = "experiment.seed";
+
 /// One sweep folder and every path inside it:
 ///
 /// ```text

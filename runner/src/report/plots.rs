@@ -537,8 +537,16 @@ fn half_size(img: &RgbImage) -> RgbImage {
 /// 95 % CI, the ground truth's reduction %).
 pub struct ReductionSeries {
     pub label: String,
-    pub points: Vec<(usize, f64, Option<(f64, f64)>, Option<f64>)>,
+    pub points: Vec<ReductionPoint>,
 }
+
+pub type ReductionPoint = (usize, f64, Option<(f64, f64)>, Option<f64>);
+
+/// A method's mean per iteration: (method, [(iteration, mean)]).
+pub type Curve = (String, Vec<(u32, f64)>);
+
+/// One small multiple: its title and its curves.
+pub type Panel = (String, Vec<Curve>);
 
 /// The reduction against one swept setting: each series a method against its baseline (and
 /// the other settings), filled dots with CI bars perceived, hollow ones by ground truth.
@@ -651,11 +659,7 @@ fn draw_reduction<DB: DrawingBackend>(
 
 /// Every point's convergence curves (mean per iteration, one line per method) as a grid of
 /// small panels sharing one scale.
-pub fn small_multiples(
-    dir: &Path,
-    name: &str,
-    panels: &[(String, Vec<(String, Vec<(u32, f64)>)>)],
-) -> Result<(), String> {
+pub fn small_multiples(dir: &Path, name: &str, panels: &[Panel]) -> Result<(), String> {
     ensure_font()?;
     let cols = (panels.len() as f64).sqrt().ceil().max(1.0) as usize;
     let rows = panels.len().div_ceil(cols);
@@ -671,7 +675,7 @@ pub fn small_multiples(
 
 fn draw_multiples<DB: DrawingBackend>(
     area: DrawingArea<DB, Shift>,
-    panels: &[(String, Vec<(String, Vec<(u32, f64)>)>)],
+    panels: &[Panel],
     rows: usize,
     cols: usize,
 ) -> Result<(), String> {

@@ -7,9 +7,8 @@
 use super::load::{self, Run};
 use super::page::{self, Block};
 use super::{plots, write_atomically, Written, HTML_FILE, MARKDOWN_FILE, PLOTS_DIR};
-use crate::config::SEED_KEY;
 use crate::record::sweep::{
-    PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder,
+    PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder, SEED_AXIS,
 };
 use crate::record::tables::write_frame;
 use crate::stats;
@@ -42,7 +41,7 @@ impl PointView<'_> {
         self.def
             .settings
             .iter()
-            .filter(|(a, _)| a != SEED_KEY)
+            .filter(|(a, _)| a != SEED_AXIS)
             .cloned()
             .collect()
     }
@@ -135,7 +134,7 @@ fn pairs(views: &[PointView<'_>]) -> Vec<(String, String)> {
 /// Groups of points that differ only by seed, pooled per pair; empty when nothing is
 /// replicated over seeds.
 fn pool(def: &SweepDefinition, views: &[PointView<'_>]) -> Vec<Pooled> {
-    if !def.axes.iter().any(|a| a == SEED_KEY) {
+    if !def.axes.iter().any(|a| a == SEED_AXIS) {
         return Vec::new();
     }
     let mut groups: Vec<Vec<(String, String)>> = Vec::new();
@@ -351,7 +350,7 @@ fn blocks(
     if !pooled.is_empty() {
         out.push(Block::Heading("Pooled over seeds".into()));
         out.push(Block::Paragraph(format!(
-            "Points that differ only by `{SEED_KEY}` pooled. Each seed draws its own mannequins, \
+            "Points that differ only by `{SEED_AXIS}` pooled. Each seed draws its own mannequins, \
              so the seeds are strata: p is van Elteren's stratified rank-sum test (trials ranked \
              within their seed, each seed weighted 1/(n + 1); two-sided, normal approximation) \
              rather than a Mann–Whitney test of the pooled trials, which a seed whose hair is \
@@ -452,7 +451,7 @@ fn draw(
         convergence: None,
     };
     // the swept settings to plot against: every one but the seed, or the seed alone
-    let mut axes: Vec<&String> = def.axes.iter().filter(|a| *a != SEED_KEY).collect();
+    let mut axes: Vec<&String> = def.axes.iter().filter(|a| *a != SEED_AXIS).collect();
     let by_point = pooled.is_empty();
     if axes.is_empty() {
         axes = def.axes.iter().collect();
@@ -484,7 +483,7 @@ fn draw(
         let others = |settings: &[(String, String)]| {
             settings
                 .iter()
-                .filter(|(a, _)| a != *axis && (by_point || a != SEED_KEY))
+                .filter(|(a, _)| a != *axis && (by_point || a != SEED_AXIS))
                 .map(|(a, v)| format!("{a}={v}"))
                 .collect::<Vec<_>>()
         };
@@ -540,7 +539,7 @@ fn draw(
         plots::reduction_by_setting(dir, &name, axis, &values, &series)?;
         figures.reduction.push(((*axis).clone(), name));
     }
-    let panels: Vec<(String, Vec<(String, Vec<(u32, f64)>)>)> = views
+    let panels: Vec<plots::Panel> = views
         .iter()
         .filter_map(|v| {
             let run = v.run.as_ref()?;
@@ -648,7 +647,7 @@ fn write_tables(
         Column::new(name.into(), pooled.iter().map(f).collect::<Vec<_>>())
     };
     let mut columns = vec![ptext("group", &|p| Some(settings_text(&p.group)))];
-    for a in def.axes.iter().filter(|a| *a != SEED_KEY) {
+    for a in def.axes.iter().filter(|a| *a != SEED_AXIS) {
         columns.push(ptext(a, &|p| {
             p.group.iter().find(|(k, _)| k == a).map(|(_, v)| v.clone())
         }));
