@@ -88,16 +88,7 @@ pub fn prepare(
 /// Trials that may run at once: as configured (0 = one per core), never more than there are
 /// trials to run, and one when a stage owns a device that trials cannot share.
 fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
-    let exclusive = [StageKind::World, StageKind::Arm]
-        .into_iter()
-        .find_map(|kind| {
-            let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
-            exp.registry
-                .get(kind, &spec.kind)
-                .filter(|p| p.capabilities.exclusive_device)
-                .map(|_| format!("{kind} `{}`", spec.kind))
-        });
-    if let Some(stage) = exclusive {
+    if let Some(stage) = exclusive_stage(exp) {
         let note = (exp.file.experiment.threads != 1 && jobs > 1)
             .then(|| format!("{stage} owns one device: its trials run one at a time"));
         return (1, note);
@@ -107,6 +98,19 @@ fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
         n => n,
     };
     (configured.min(jobs).max(1), None)
+}
+
+/// The stage that owns a device no two trials (or runs) may share, e.g. `arm `mycobot``.
+pub fn exclusive_stage(exp: &Experiment) -> Option<String> {
+    [StageKind::World, StageKind::Arm]
+        .into_iter()
+        .find_map(|kind| {
+            let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
+            exp.registry
+                .get(kind, &spec.kind)
+                .filter(|p| p.capabilities.exclusive_device)
+                .map(|_| format!("{kind} `{}`", spec.kind))
+        })
 }
 
 pub fn run(

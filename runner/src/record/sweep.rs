@@ -69,7 +69,12 @@ impl SweepFolder {
     }
 
     pub fn run(&self, name: &str) -> RunFolder {
-        RunFolder::at(self.root.join("runs").join(name))
+        RunFolder::at(self.root.join(Self::run_dir(name)))
+    }
+
+    /// A point's run folder relative to the sweep folder.
+    pub fn run_dir(name: &str) -> String {
+        format!("runs/{name}")
     }
 
     pub fn tables(&self) -> PathBuf {
@@ -100,6 +105,27 @@ impl SweepFolder {
             Ok(text) => serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display())),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(PointStatus::pending()),
             Err(e) => Err(format!("{}: {e}", path.display())),
+        }
+    }
+
+    /// Takes the point's lock (`status/<name>.lock`), held while one process runs the point,
+    /// so two sweep processes (a resume beside a running sweep, two Slurm tasks) never run
+    /// one point at once; `None` when another process holds it. Released when dropped or
+    /// when the process ends in any way.
+    pub fn lock_point(&self, name: &str) -> Result<Option<std::fs::File>, String> {
+        let path = self.root.join("status").join(format!("{name}.lock"));
+        let io = |e: std::io::Error| format!("{}: {e}", path.display());
+        std::fs::create_dir_all(path.parent().expect("status/")).map_err(io)?;
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .map_err(io)?;
+        match file.try_lock() {
+            Ok(()) => Ok(Some(file)),
+            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => Err(io(e)),
         }
     }
 
@@ -194,6 +220,9 @@ pub struct PointStatus {
     pub host: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pid: Option<u32>,
+    /// The point's run folder, relative to the sweep folder.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_dir: Option<String>,
     /// `SLURM_ARRAY_JOB_ID_SLURM_ARRAY_TASK_ID` when a Slurm task ran it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub slurm_task: Option<String>,
@@ -208,6 +237,7 @@ impl PointStatus {
             ended_utc: None,
             host: None,
             pid: None,
+            run_dir: None,
             slurm_task: None,
         }
     }
@@ -232,5 +262,16 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(left, ["a.json"], "no temporary file left behind");
+    }
+
+    #[test]
+    fn a_point_is_run_by_one_process_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let sweep = SweepFolder::at(dir.path());
+        let held = sweep.lock_point("a").unwrap().expect("free");
+        assert!(sweep.lock_point("a").unwrap().is_none(), "held");
+        assert!(sweep.lock_point("b").unwrap().is_some(), "another point is free");
+        drop(held);
+        assert!(sweep.lock_point("a").unwrap().is_some(), "released");
     }
 }

@@ -281,13 +281,44 @@ pub fn run(
     cancel: Arc<AtomicBool>,
 ) -> Result<SweepOutcome, SweepError> {
     let def = sweep.read_definition().map_err(SweepError::Usage)?;
-    let jobs = opts.jobs.clamp(1, indices.len().max(1));
+    let mut jobs = opts.jobs.clamp(1, indices.len().max(1));
+    if jobs > 1 {
+        // two points must never share a device (one serial port, one camera)
+        for &i in indices {
+            let path = sweep.point_config(&def.points[i].name);
+            let exp =
+                config::load(&path, &[], registry).map_err(|e| SweepError::Usage(e.to_string()))?;
+            if let Some(stage) = run::exclusive_stage(&exp) {
+                if !opts.quiet {
+                    eprintln!("note: {stage} owns one device: the points run one at a time");
+                }
+                jobs = 1;
+                break;
+            }
+        }
+    }
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = opts.threads.unwrap_or((cores / jobs).max(1));
     let next = AtomicUsize::new(0);
     let outcome = Mutex::new(SweepOutcome::default());
     let fatal = Mutex::new(None);
     let total = def.points.len();
+    let started = Instant::now();
+    let finished = AtomicUsize::new(0);
+    // the rest's duration from the points finished so far, as points run `jobs` at a time
+    let eta = |done: usize| -> String {
+        let left = indices.len().saturating_sub(done);
+        if done == 0 || left == 0 {
+            return String::new();
+        }
+        let per = started.elapsed().as_secs_f64() / done as f64;
+        let secs = (per * left as f64) as u64;
+        format!(
+            "; {left} to go, about {}h{:02}m",
+            secs / 3600,
+            secs % 3600 / 60
+        )
+    };
     std::thread::scope(|scope| {
         for _ in 0..jobs {
             scope.spawn(|| loop {
@@ -303,7 +334,18 @@ pub fn run(
                     }
                 };
                 let quiet = opts.quiet || jobs > 1; // several progress bars would garble
-                match run_point(sweep, p, registry, quiet, threads, cancel.clone(), &say) {
+                let result = run_point(sweep, p, registry, quiet, threads, cancel.clone(), &say);
+                if matches!(result, Ok(PointResult::Finished | PointResult::Failed(_))) {
+                    let done = finished.fetch_add(1, Ordering::Relaxed) + 1;
+                    if !opts.quiet && done < indices.len() {
+                        eprintln!(
+                            "sweep: {done} of {} points done{}",
+                            indices.len(),
+                            eta(done)
+                        );
+                    }
+                }
+                match result {
                     Ok(PointResult::Finished) => outcome.lock().unwrap().ran.push(p.name.clone()),
                     Ok(PointResult::Failed(m)) => {
                         outcome.lock().unwrap().failed.push((p.name.clone(), m))
@@ -349,16 +391,10 @@ fn run_point(
         return Ok(PointResult::Finished);
     }
     // a point another process runs (another array task, a sweep not yet killed) is its own
-    if folder.root().is_dir() {
-        match folder.lock() {
-            Ok(lock) => drop(lock),
-            Err(crate::record::folder::LockError::Held { holder, .. }) => {
-                say(&format!("running elsewhere ({holder}); skipped"));
-                return Ok(PointResult::Busy);
-            }
-            Err(e) => return Err(SweepError::Failed(e.to_string())),
-        }
-    }
+    let Some(_point_lock) = sweep.lock_point(&p.name).map_err(SweepError::Failed)? else {
+        say("being run by another process; left to it");
+        return Ok(PointResult::Busy);
+    };
     let now = || provenance::utc_timestamp(SystemTime::now());
     let mut status = PointStatus {
         state: PointState::Running,
@@ -367,6 +403,7 @@ fn run_point(
         ended_utc: None,
         host: Some(provenance::host_name()),
         pid: Some(std::process::id()),
+        run_dir: Some(SweepFolder::run_dir(&p.name)),
         slurm_task: slurm::task_id(),
     };
     sweep

@@ -306,6 +306,16 @@ fn a_failing_point_is_recorded_and_the_others_run() {
         std::fs::metadata(&journal).unwrap().modified().unwrap(),
         modified
     );
+    // the failed point alone as a Slurm array (written, not submitted)
+    let o = hairloop(&[
+        "sweep",
+        "--resume",
+        sweep.to_str().unwrap(),
+        "--only-failed",
+        "--slurm",
+    ]);
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert!(read(sweep.join("slurm/sweep.sbatch")).contains("#SBATCH --array=0\n"));
     // a resume takes no new settings
     let o = hairloop(&[
         "sweep",
@@ -371,6 +381,45 @@ fn a_sweep_killed_and_resumed_equals_one_never_interrupted() {
         "killed before the end"
     );
     let first = read(sweep.join("runs/seed-1/journal.jsonl"));
+
+    // Ctrl-C during the resume: the running point stops as interrupted, the message says how
+    // to go on
+    let lines = read_or_empty(&second).lines().count();
+    let child = Command::new(env!("CARGO_BIN_EXE_hairloop"))
+        .args([
+            "sweep",
+            "--resume",
+            sweep.to_str().unwrap(),
+            "--quiet",
+            "--threads",
+            "1",
+        ])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while read_or_empty(&second).lines().count() <= lines {
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "the resume never ran"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let sent = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("hairloop sweep --resume"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(state(&sweep, "seed-2"), "interrupted");
 
     let o = hairloop(&["sweep", "--resume", sweep.to_str().unwrap(), "--quiet"]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
