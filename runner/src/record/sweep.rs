@@ -270,7 +270,10 @@ mod tests {
         let sweep = SweepFolder::at(dir.path());
         let held = sweep.lock_point("a").unwrap().expect("free");
         assert!(sweep.lock_point("a").unwrap().is_none(), "held");
-        assert!(sweep.lock_point("b").unwrap().is_some(), "another point is free");
+        assert!(
+            sweep.lock_point("b").unwrap().is_some(),
+            "another point is free"
+        );
         drop(held);
         assert!(sweep.lock_point("a").unwrap().is_some(), "released");
     }

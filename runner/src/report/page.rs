@@ -655,7 +655,8 @@ pub(super) fn html_of(
                 s.push_str("</ul>\n");
             }
             Block::Table(header, rows) => {
-                s.push_str("<table><thead><tr>");
+                // wide tables scroll instead of running off the page
+                s.push_str("<div style=\"overflow-x:auto\"><table><thead><tr>");
                 for h in header {
                     let _ = write!(s, "<th>{}</th>", escape(h));
                 }
@@ -667,7 +668,7 @@ pub(super) fn html_of(
                     }
                     s.push_str("</tr>");
                 }
-                s.push_str("</tbody></table>\n");
+                s.push_str("</tbody></table></div>\n");
             }
             Block::Figure(f, caption) => {
                 let path = plots.join(format!("{f}.png"));
