@@ -420,9 +420,14 @@ impl Page<'_> {
 }
 
 fn md_table(s: &mut String, t: &Table) {
-    let _ = writeln!(s, "| {} |", t.header.join(" | "));
-    let _ = writeln!(s, "|{}", "---|".repeat(t.header.len()));
-    for r in &t.rows {
+    md_rows(s, &t.header, &t.rows);
+}
+
+fn md_rows<H: AsRef<str>>(s: &mut String, header: &[H], rows: &[Vec<String>]) {
+    let header: Vec<&str> = header.iter().map(AsRef::as_ref).collect();
+    let _ = writeln!(s, "| {} |", header.join(" | "));
+    let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
+    for r in rows {
         let _ = writeln!(s, "| {} |", r.join(" | "));
     }
     s.push('\n');
@@ -557,12 +562,16 @@ impl Page<'_> {
 }
 
 fn html_table(s: &mut String, t: &Table) {
+    html_rows(s, &t.header, &t.rows);
+}
+
+fn html_rows<H: AsRef<str>>(s: &mut String, header: &[H], rows: &[Vec<String>]) {
     s.push_str("<table><thead><tr>");
-    for h in &t.header {
-        let _ = write!(s, "<th>{}</th>", escape(h));
+    for h in header {
+        let _ = write!(s, "<th>{}</th>", escape(h.as_ref()));
     }
     s.push_str("</tr></thead><tbody>");
-    for r in &t.rows {
+    for r in rows {
         s.push_str("<tr>");
         for c in r {
             let _ = write!(s, "<td>{}</td>", escape(c));
@@ -604,14 +613,7 @@ pub(super) fn markdown_of(title: &str, blocks: &[Block]) -> String {
                 }
                 s.push('\n');
             }
-            Block::Table(header, rows) => {
-                let _ = writeln!(s, "| {} |", header.join(" | "));
-                let _ = writeln!(s, "|{}", "---|".repeat(header.len()));
-                for r in rows {
-                    let _ = writeln!(s, "| {} |", r.join(" | "));
-                }
-                s.push('\n');
-            }
+            Block::Table(header, rows) => md_rows(&mut s, header, rows),
             Block::Figure(f, caption) => {
                 let _ = writeln!(
                     s,
@@ -656,19 +658,9 @@ pub(super) fn html_of(
             }
             Block::Table(header, rows) => {
                 // wide tables scroll instead of running off the page
-                s.push_str("<div style=\"overflow-x:auto\"><table><thead><tr>");
-                for h in header {
-                    let _ = write!(s, "<th>{}</th>", escape(h));
-                }
-                s.push_str("</tr></thead><tbody>");
-                for r in rows {
-                    s.push_str("<tr>");
-                    for c in r {
-                        let _ = write!(s, "<td>{}</td>", escape(c));
-                    }
-                    s.push_str("</tr>");
-                }
-                s.push_str("</tbody></table></div>\n");
+                s.push_str("<div style=\"overflow-x:auto\">");
+                html_rows(&mut s, header, rows);
+                s.push_str("</div>\n");
             }
             Block::Figure(f, caption) => {
                 let path = plots.join(format!("{f}.png"));
