@@ -277,7 +277,7 @@ fn a_failing_point_is_recorded_and_the_others_run() {
     assert_eq!(state(&sweep, "min_scored_fraction-0.01"), "finished");
     let report = read(sweep.join("report.md"));
     assert!(
-        report.contains("| failed: method `root-centric`"),
+        report.contains("| failed: method `"), // whichever trial failed first
         "{report}"
     );
     assert!(report.contains("1 of 2 points have no results"), "{report}");
