@@ -677,7 +677,7 @@ fn write_tables(
             Some(
                 p.per_seed_p
                     .iter()
-                    .map(|x| x.map_or("".into(), |v| format!("{v:e}")))
+                    .map(|x| x.map_or("-".into(), |v| format!("{v:e}")))
                     .collect::<Vec<_>>()
                     .join(" "),
             )
