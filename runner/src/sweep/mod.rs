@@ -70,6 +70,16 @@ pub fn plan(
         )));
     }
     let spec = points::combine(base.sweep.as_ref(), &axes);
+    if let Some(o) = base_sets.iter().find(|o| {
+        spec.axes
+            .iter()
+            .any(|a| points::same_key(&a.key, &o.key.to_string()))
+    }) {
+        return Err(SweepError::Usage(format!(
+            "`--set {}` sets a setting the sweep varies: drop it, or sweep it with --over",
+            o.text
+        )));
+    }
     let points = points::expand(&spec).map_err(SweepError::Usage)?;
     let mut problems = Vec::new();
     let mut configs = Vec::new();

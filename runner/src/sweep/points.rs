@@ -100,6 +100,19 @@ pub fn combine(file: Option<&SweepSpec>, overs: &[Axis]) -> SweepSpec {
 
 /// Every point: variants × the grid's Cartesian product, the last axis varying fastest.
 pub fn expand(spec: &SweepSpec) -> Result<Vec<Point>, String> {
+    // a setting both swept and set by a variant would be named by one value and run with the other
+    for v in &spec.variants {
+        if let Some((k, _)) = v
+            .set
+            .iter()
+            .find(|(k, _)| spec.axes.iter().any(|a| same_key(&a.key, k)))
+        {
+            return Err(format!(
+                "`{k}` is set by variant `{}` and swept as an axis: keep one",
+                v.name
+            ));
+        }
+    }
     let variants: Vec<Option<&crate::config::Variant>> = if spec.variants.is_empty() {
         vec![None]
     } else {
@@ -226,6 +239,14 @@ fn point_name(parts: &[String]) -> String {
     format!("{}-{hash}", &name[..MAX_NAME_LEN - 17])
 }
 
+/// Whether two setting paths name the same setting (`a[0].b` and `a.0.b` do).
+pub fn same_key(a: &str, b: &str) -> bool {
+    match (KeyPath::parse(a), KeyPath::parse(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
+    }
+}
+
 /// Whether an axis is the seed's.
 pub fn is_seed_axis(axis: &str) -> bool {
     axis == SEED_KEY
@@ -301,6 +322,20 @@ mod tests {
         for p in &points {
             hairloop_api::options::check_file_name(&p.name).unwrap();
         }
+    }
+
+    #[test]
+    fn a_setting_swept_and_set_by_a_variant_is_refused() {
+        let spec = SweepSpec {
+            variants: vec![Variant {
+                name: "other".into(),
+                set: vec![("world.target".into(), "\"part-7-3\"".into())],
+            }],
+            axes: vec![parse_over("world.target=part-5-5").unwrap()],
+        };
+        let err = expand(&spec).unwrap_err();
+        assert!(err.contains("variant `other`"), "{err}");
+        assert!(same_key("method[0].selector.eps", "method.0.selector.eps"));
     }
 
     #[test]

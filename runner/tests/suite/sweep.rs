@@ -251,6 +251,20 @@ fn every_bad_point_is_reported_before_anything_runs() {
     let o = hairloop(&["sweep", single.to_str().unwrap()]);
     assert_eq!(code(&o), Some(2));
     assert!(stderr(&o).contains("nothing to sweep"), "{}", stderr(&o));
+    let o = hairloop(&[
+        "sweep",
+        single.to_str().unwrap(),
+        "--over",
+        "world.target=part-5-5,part-7-3",
+        "--set",
+        "world.target=natural",
+    ]);
+    assert_eq!(code(&o), Some(2));
+    assert!(
+        stderr(&o).contains("sets a setting the sweep varies"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -573,6 +587,8 @@ impl Slurm {
 
 impl Drop for Slurm {
     fn drop(&mut self) {
+        // jobs of a failed test must not outlive the cluster (only this controller's: SLURM_CONF)
+        let _ = self.command("scancel").args(["--user", "root"]).status();
         for pid_file in ["slurmd.pid", "slurmctld.pid", "munge/munged.pid"] {
             let Ok(pid) = read_or_empty(&self.dir.path().join(pid_file))
                 .trim()
