@@ -48,7 +48,7 @@ def main():
         "over the row's seeds; reduction of the method's mean against the baseline's; "
         "95 % CI of the difference (stratified bootstrap); p: van Elteren's stratified test.",
         "",
-        "| setting | seeds | method vs baseline | perceived | reduction, 95 % CI, p | per-seed p | ground truth | reduction, 95 % CI, p |",
+        "| setting | seeds | method vs baseline | perceived | reduction; 95 % CI of the difference (rad); p | per-seed p | ground truth | reduction; 95 % CI (rad); p |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -59,10 +59,10 @@ def main():
         lines.append(
             f"| {setting} | {r['seeds']} | {r['method']} vs {r['baseline']} "
             f"| {num(r['final_mean'])} vs {num(r['baseline_final_mean'])} "
-            f"| {float(r['reduction_pct']):.1f} %, {ci}, p = {pvalue(r['p_van_elteren'])} "
+            f"| {float(r['reduction_pct']):.1f} %; {ci}; p = {pvalue(r['p_van_elteren'])} "
             f"| {per_seed} "
             f"| {num(r['gt_final_mean'])} vs {num(r['gt_baseline_final_mean'])} "
-            f"| {num(r['gt_reduction_pct'], 1)} %, {gt_ci}, p = {pvalue(r['gt_p_van_elteren'])} |"
+            f"| {num(r['gt_reduction_pct'], 1)} %; {gt_ci}; p = {pvalue(r['gt_p_van_elteren'])} |"
         )
     begin, end = f"<!-- sweep:{name}:begin -->", f"<!-- sweep:{name}:end -->"
     text = target.read_text()

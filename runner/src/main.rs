@@ -350,6 +350,20 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             out,
             baseline,
         } => {
+            if let [one] = run_dirs.as_slice() {
+                if hairloop::record::sweep::SweepFolder::is_sweep(one) {
+                    if out.is_some() || baseline.is_some() {
+                        return Err(Failure::usage(
+                            "a sweep's report goes into its folder and compares each point's \
+                             methods as the point does: --out and --baseline are for run folders",
+                        ));
+                    }
+                    let written = hairloop::report::sweep::write(one).map_err(Failure::runtime)?;
+                    println!("report: {}", written.html.display());
+                    println!("        {}", written.markdown.display());
+                    return Ok(());
+                }
+            }
             let out = match (out, run_dirs.as_slice()) {
                 (Some(o), _) => o,
                 (None, [one]) => one.clone(),
@@ -357,14 +371,6 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
                 ),
             };
-            if let [one] = run_dirs.as_slice() {
-                if hairloop::record::sweep::SweepFolder::is_sweep(one) {
-                    let written = hairloop::report::sweep::write(one).map_err(Failure::runtime)?;
-                    println!("report: {}", written.html.display());
-                    println!("        {}", written.markdown.display());
-                    return Ok(());
-                }
-            }
             // into a run folder only while no run writes there
             let folder = RunFolder::at(&out);
             let _lock = if folder.config().exists() {
@@ -455,6 +461,12 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             let def = folder.read_definition().map_err(Failure::runtime)?;
             let indices = sweep::select(&folder, &def, &selection).map_err(sweep_failure)?;
             if let Some(opts) = slurm {
+                if indices.is_empty() {
+                    return Err(Failure::usage(format!(
+                        "{}: no point to submit (every selected point is finished)",
+                        folder.root().display()
+                    )));
+                }
                 let scripts =
                     sweep::slurm::write_scripts(&folder, &def.experiment, &indices, &opts)
                         .map_err(Failure::runtime)?;
@@ -484,12 +496,17 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 threads,
                 quiet,
             };
-            let outcome =
-                sweep::run(&folder, &indices, &opts, &registry, cancel).map_err(sweep_failure)?;
+            let outcome = sweep::run(&folder, &def, &indices, &opts, &registry, cancel)
+                .map_err(sweep_failure)?;
             if !no_report {
-                let written =
-                    hairloop::report::sweep::write(folder.root()).map_err(Failure::runtime)?;
-                println!("report: {}", written.html.display());
+                // the outcome below matters more than the report: a report error is a warning
+                match hairloop::report::sweep::write(folder.root()) {
+                    Ok(written) => println!("report: {}", written.html.display()),
+                    Err(e) => eprintln!(
+                        "warning: the sweep report was not written: {e}\n(write it with: hairloop report {})",
+                        folder.root().display()
+                    ),
+                }
             }
             println!("sweep folder: {}", folder.root().display());
             for b in &outcome.busy {
@@ -694,7 +711,7 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
     };
     match e {
         RunError::Config(c) => Failure::usage(c.to_string()),
-        RunError::Usage(m) => Failure::usage(m),
+        RunError::Usage(m) | RunError::Busy(m) => Failure::usage(m),
         RunError::Failed {
             message,
             run_dir,

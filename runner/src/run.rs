@@ -52,6 +52,9 @@ pub enum RunError {
     },
     #[error("interrupted")]
     Interrupted { run_dir: PathBuf },
+    /// Another process holds the run folder (exit 2).
+    #[error("{0}")]
+    Busy(String),
 }
 
 /// A finished run.
@@ -310,7 +313,7 @@ pub fn run(
 /// The run folder's lock; a folder another process writes into is refused.
 fn lock(folder: &RunFolder) -> Result<RunLock, RunError> {
     folder.lock().map_err(|e| match e {
-        LockError::Held { .. } => RunError::Usage(e.to_string()),
+        LockError::Held { .. } => RunError::Busy(e.to_string()),
         LockError::Io(m) => RunError::Failed {
             message: m,
             run_dir: Some(folder.root().to_path_buf()),

@@ -67,16 +67,18 @@ pub struct MannWhitney {
 /// Samples up to this many pairs without ties get the exact p-value.
 const EXACT_MAX_PAIRS: usize = 2500;
 
-/// Two-sided Mann–Whitney U test; `None` when a sample is empty.
-pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
-    let (n1, n2) = (a.len(), b.len());
-    if n1 == 0 || n2 == 0 {
-        return None;
-    }
-    // Average ranks over the pooled sample, and the tie correction Σ (t³ − t) over tie groups.
+/// How much lower `mean` is than `baseline`, in % of the baseline (the reduction every
+/// comparison reports; negative when `mean` is higher).
+pub fn reduction_pct(mean: f64, baseline: f64) -> f64 {
+    100.0 * (baseline - mean) / baseline
+}
+
+/// The rank sum of `a` over the pooled sample of `a` and `b` (average ranks for ties) and the
+/// tie correction Σ (t³ − t) over the tie groups.
+fn rank_sum_and_ties(a: &[f64], b: &[f64]) -> (f64, f64) {
     let pooled: Vec<f64> = a.iter().chain(b).copied().collect();
     let ranks = average_ranks(&pooled);
-    let rank_sum_a: f64 = ranks[..n1].iter().sum();
+    let rank_sum_a: f64 = ranks[..a.len()].iter().sum();
     let mut sorted = pooled;
     sorted.sort_by(f64::total_cmp);
     let tie_term: f64 = sorted
@@ -86,6 +88,16 @@ pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
             t * t * t - t
         })
         .sum();
+    (rank_sum_a, tie_term)
+}
+
+/// Two-sided Mann–Whitney U test; `None` when a sample is empty.
+pub fn mann_whitney(a: &[f64], b: &[f64]) -> Option<MannWhitney> {
+    let (n1, n2) = (a.len(), b.len());
+    if n1 == 0 || n2 == 0 {
+        return None;
+    }
+    let (rank_sum_a, tie_term) = rank_sum_and_ties(a, b);
     let (f1, f2) = (n1 as f64, n2 as f64);
     let u = rank_sum_a - f1 * (f1 + 1.0) / 2.0;
     let u_small = u.min(f1 * f2 - u);
@@ -172,22 +184,8 @@ pub fn bootstrap_mean_difference(
     level: f64,
     seed: u64,
 ) -> Option<(f64, f64)> {
-    use rand::{Rng, SeedableRng};
-    if a.is_empty() || b.is_empty() || resamples == 0 {
-        return None;
-    }
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let resample_mean = |xs: &[f64], rng: &mut rand_chacha::ChaCha8Rng| {
-        (0..xs.len())
-            .map(|_| xs[rng.gen_range(0..xs.len())])
-            .sum::<f64>()
-            / xs.len() as f64
-    };
-    let diffs: Vec<f64> = (0..resamples)
-        .map(|_| resample_mean(a, &mut rng) - resample_mean(b, &mut rng))
-        .collect();
-    let tail = (1.0 - level) / 2.0;
-    Some((quantile(&diffs, tail), quantile(&diffs, 1.0 - tail)))
+    // one stratum: the same draws, in the same order, as the stratified bootstrap's
+    bootstrap_stratified_difference(&[(a, b)], resamples, level, seed)
 }
 
 /// Van Elteren's stratified rank-sum test: two-sided p of "within every stratum, `a` and `b`
@@ -198,22 +196,15 @@ pub fn bootstrap_mean_difference(
 pub fn van_elteren(strata: &[(&[f64], &[f64])]) -> Option<f64> {
     let (mut t, mut v, mut used) = (0.0, 0.0, 0);
     for (a, b) in strata {
-        let (n1, n2) = (a.len() as f64, b.len() as f64);
         if a.is_empty() || b.is_empty() {
             continue;
         }
         used += 1;
-        let pooled: Vec<f64> = a.iter().chain(b.iter()).copied().collect();
-        let ranks = average_ranks(&pooled);
-        let w_a: f64 = ranks[..a.len()].iter().sum();
+        let (n1, n2) = (a.len() as f64, b.len() as f64);
         let n = n1 + n2;
-        let mut sorted = pooled;
-        sorted.sort_by(f64::total_cmp);
-        let ties: f64 = sorted
-            .chunk_by(|x, y| x == y)
-            .map(|g| (g.len() as f64).powi(3) - g.len() as f64)
-            .sum();
-        let var = n1 * n2 / 12.0 * ((n + 1.0) - if n > 1.0 { ties / (n * (n - 1.0)) } else { 0.0 });
+        let (w_a, ties) = rank_sum_and_ties(a, b);
+        let tie_share = if n > 1.0 { ties / (n * (n - 1.0)) } else { 0.0 };
+        let var = n1 * n2 / 12.0 * ((n + 1.0) - tie_share);
         let w = 1.0 / (n + 1.0);
         t += w * (w_a - n1 * (n + 1.0) / 2.0);
         v += w * w * var;

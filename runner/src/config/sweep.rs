@@ -15,8 +15,8 @@
 use super::KeyPath;
 use toml_edit::{Item, Value};
 
-/// The key the sweep's `seeds` list sets (the record's seed axis).
-pub use crate::record::sweep::SEED_AXIS as SEED_KEY;
+/// The key the sweep's `seeds` list sets.
+pub const SEED_KEY: &str = "experiment.seed";
 
 /// A `[sweep]` table as declared.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -120,6 +120,10 @@ fn axes(
     problems: &mut Vec<(KeyPath, String)>,
 ) {
     let path = setting_path(at);
+    if let Err(e) = KeyPath::parse(&path) {
+        problems.push((at.clone(), format!("not a setting path: {e}")));
+        return;
+    }
     if let Some(values) = value_list(item) {
         if values.is_empty() {
             problems.push((at.clone(), "an empty list sweeps nothing".into()));
@@ -222,7 +226,10 @@ fn flatten_set(
                 flatten_set(inner, &at.clone().key(k), &path, out, problems)
             }
             Item::Table(inner) => flatten_set(inner, &at.clone().key(k), &path, out, problems),
-            Item::Value(value) => out.push((path, text(value))),
+            Item::Value(value) => match KeyPath::parse(&path) {
+                Ok(_) => out.push((path, text(value))),
+                Err(e) => problems.push((at.clone().key(k), format!("not a setting path: {e}"))),
+            },
             _ => problems.push((at.clone().key(k), "not a setting value".into())),
         }
     }

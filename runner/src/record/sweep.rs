@@ -6,9 +6,6 @@ use super::folder::RunFolder;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// The axis of a sweep's seeds: the setting `seeds = [...]` sweeps, by which the report pools.
-pub const SEED_AXIS: &str = "experiment.seed";
-
 /// One sweep folder and every path inside it:
 ///
 /// ```text
@@ -95,7 +92,28 @@ impl SweepFolder {
                 Self::DEFINITION
             )
         })?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+        let def: SweepDefinition =
+            serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        // the names become paths inside this folder: never outside it, never two alike
+        let mut seen = std::collections::BTreeSet::new();
+        for p in &def.points {
+            hairloop_api::options::check_file_name(&p.name)
+                .map_err(|e| format!("{}: point name {e}", path.display()))?;
+            if !seen.insert(&p.name) {
+                return Err(format!(
+                    "{}: point `{}` is named twice",
+                    path.display(),
+                    p.name
+                ));
+            }
+        }
+        Ok(def)
+    }
+
+    /// Whether a point has finished: its status says so and its run folder has its tables.
+    pub fn is_finished(&self, name: &str) -> Result<bool, String> {
+        Ok(self.read_status(name)?.state == PointState::Finished
+            && self.run(name).tables().is_dir())
     }
 
     /// A point's state; `Pending` when it has never started.
@@ -131,6 +149,7 @@ impl SweepFolder {
 
     /// Replaces a point's status file in one rename, so a reader never sees half of it.
     pub fn write_status(&self, name: &str, status: &PointStatus) -> Result<(), String> {
+        // the pid in the temporary name: two writers never share one
         let path = self.status(name);
         let tmp = path.with_extension(format!("json.{}.tmp", std::process::id()));
         let text = serde_json::to_string_pretty(status).expect("serializable");
@@ -155,6 +174,10 @@ pub struct SweepDefinition {
     pub overs: Vec<String>,
     /// The swept setting paths in order (a variant's as `variant`), the seed's last.
     pub axes: Vec<String>,
+    /// The axis that repeats every point over seeds (`experiment.seed`), if any: the report
+    /// pools the points that differ only in it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replicate_axis: Option<String>,
     pub points: Vec<PointDefinition>,
 }
 

@@ -307,7 +307,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         col("baseline_final_mean", &c, |x| x.baseline_mean),
         col("difference", &c, |x| x.mean - x.baseline_mean),
         col("reduction_pct", &c, |x| {
-            100.0 * (x.baseline_mean - x.mean) / x.baseline_mean
+            crate::stats::reduction_pct(x.mean, x.baseline_mean)
         }),
         col("difference_ci95_low", &c, |x| x.ci.map(|c| c.0)),
         col("difference_ci95_high", &c, |x| x.ci.map(|c| c.1)),
@@ -383,7 +383,9 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         columns.extend([
             col(mean, &c, |x| f(x).map(|g| g.0)),
             col(base, &c, |x| f(x).map(|g| g.1)),
-            col(reduction, &c, |x| f(x).map(|g| 100.0 * (g.1 - g.0) / g.1)),
+            col(reduction, &c, |x| {
+                f(x).map(|g| crate::stats::reduction_pct(g.0, g.1))
+            }),
             col(p, &c, |x| f(x).map(|g| g.2.p)),
         ]);
     }
@@ -511,7 +513,7 @@ pub fn write_all(
 pub fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
     let write = |ext: &str, df: &mut DataFrame| -> Result<(), String> {
         let path = dir.join(format!("{name}.{ext}"));
-        let tmp = dir.join(format!(".{name}.{ext}.tmp"));
+        let tmp = dir.join(format!(".{name}.{ext}.{}.tmp", std::process::id()));
         let err = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
         let mut bytes = Vec::new();
         match ext {

@@ -58,7 +58,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
             let by = |x: &Option<Vec<f64>>, y: &Option<Vec<f64>>| match (x, y) {
                 (Some(x), Some(y)) => stats::mann_whitney(x, y).map(|t| {
                     let (mx, my) = (stats::mean(x), stats::mean(y));
-                    (100.0 * (my - mx) / my, t.p)
+                    (stats::reduction_pct(mx, my), t.p)
                 }),
                 _ => None,
             };
@@ -66,7 +66,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 method: l.label.clone(),
                 baseline: baseline.label.clone(),
                 difference: ma - mb,
-                reduction_pct: 100.0 * (mb - ma) / mb,
+                reduction_pct: stats::reduction_pct(ma, mb),
                 ci: stats::bootstrap_mean_difference(&a.finals, &b.finals, BOOTSTRAP, 0.95, seed),
                 u: test.map(|t| t.u),
                 p: test.map(|t| t.p),

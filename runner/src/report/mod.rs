@@ -97,7 +97,11 @@ fn comparisons(
 
 /// Through a temporary file renamed into place: an interrupted write never leaves half a report.
 fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
-    let tmp = path.with_extension("tmp");
+    // its own temporary name (two writers, or report.html and report.md, never share one)
+    let name = path
+        .file_name()
+        .map_or("report".into(), |n| n.to_string_lossy().to_string());
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
     std::fs::write(&tmp, text)
         .and_then(|_| std::fs::rename(&tmp, path))
         .map_err(|e| format!("writing {}: {e}", path.display()))

@@ -8,7 +8,7 @@ use super::load::{self, Run};
 use super::page::{self, Block};
 use super::{plots, write_atomically, Written, HTML_FILE, MARKDOWN_FILE, PLOTS_DIR};
 use crate::record::sweep::{
-    PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder, SEED_AXIS,
+    PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder,
 };
 use crate::record::tables::write_frame;
 use crate::stats;
@@ -37,11 +37,11 @@ impl PointView<'_> {
     }
 
     /// Its settings without the seed: the points of one group differ only by seed.
-    fn group(&self) -> Vec<(String, String)> {
+    fn group(&self, seed: &str) -> Vec<(String, String)> {
         self.def
             .settings
             .iter()
-            .filter(|(a, _)| a != SEED_AXIS)
+            .filter(|(a, _)| a != seed)
             .cloned()
             .collect()
     }
@@ -134,19 +134,19 @@ fn pairs(views: &[PointView<'_>]) -> Vec<(String, String)> {
 /// Groups of points that differ only by seed, pooled per pair; empty when nothing is
 /// replicated over seeds.
 fn pool(def: &SweepDefinition, views: &[PointView<'_>]) -> Vec<Pooled> {
-    if !def.axes.iter().any(|a| a == SEED_AXIS) {
+    let Some(seed) = def.replicate_axis.as_deref() else {
         return Vec::new();
-    }
+    };
     let mut groups: Vec<Vec<(String, String)>> = Vec::new();
     for v in views {
-        let g = v.group();
+        let g = v.group(seed);
         if !groups.contains(&g) {
             groups.push(g);
         }
     }
     let mut out = Vec::new();
     for g in groups {
-        let members: Vec<&PointView<'_>> = views.iter().filter(|v| v.group() == g).collect();
+        let members: Vec<&PointView<'_>> = views.iter().filter(|v| v.group(seed) == g).collect();
         for (m, b) in pairs(views) {
             let mut strata: Vec<(&[f64], &[f64])> = Vec::new();
             let mut gt_strata: Vec<(&[f64], &[f64])> = Vec::new();
@@ -158,6 +158,7 @@ fn pool(def: &SweepDefinition, views: &[PointView<'_>]) -> Vec<Pooled> {
                 };
                 let find = |name: &str| run.methods.iter().find(|x| x.name == name);
                 let (Some(mm), Some(bm)) = (find(&m), find(&b)) else {
+                    per_seed_p.push(None);
                     continue;
                 };
                 strata.push((&mm.finals, &bm.finals));
@@ -179,7 +180,7 @@ fn pool(def: &SweepDefinition, views: &[PointView<'_>]) -> Vec<Pooled> {
                 let b: Vec<f64> = s.iter().flat_map(|x| x.1.iter().copied()).collect();
                 ((stats::mean(&a), stats::mean(&b)), (a.len(), b.len()))
             };
-            let reduction = |(a, b): (f64, f64)| 100.0 * (b - a) / b;
+            let reduction = |(a, b): (f64, f64)| stats::reduction_pct(a, b);
             let label = format!("{g:?}/{m}/{b}");
             let (mean_pair, trials) = means(&strata);
             let gt = (gt_strata.len() == strata.len()).then(|| {
@@ -350,13 +351,14 @@ fn blocks(
     if !pooled.is_empty() {
         out.push(Block::Heading("Pooled over seeds".into()));
         out.push(Block::Paragraph(format!(
-            "Points that differ only by `{SEED_AXIS}` pooled. Each seed draws its own mannequins, \
+            "Points that differ only by `{}` pooled. Each seed draws its own mannequins, \
              so the seeds are strata: p is van Elteren's stratified rank-sum test (trials ranked \
              within their seed, each seed weighted 1/(n + 1); two-sided, normal approximation) \
              rather than a Mann–Whitney test of the pooled trials, which a seed whose hair is \
              harder for every method could sway; the 95 % CI of the difference of the pooled \
              means resamples trials within each seed ({BOOTSTRAP} resamples). The per-seed p \
-             are each point's own Mann–Whitney p."
+             are each point's own Mann–Whitney p.",
+            def.replicate_axis.as_deref().unwrap_or("the seed")
         )));
         let mut header: Vec<String> = vec!["group".into()];
         header.extend(
@@ -414,8 +416,8 @@ fn blocks(
                 file.clone(),
                 format!(
                     "Reduction of each method's mean final difference against its baseline, \
-                     by `{axis}`{}; bars: 95 % CI; hollow: by ground truth.",
-                    if pooled.is_empty() {
+                     by `{axis}`{}; bars: the 95 % CI of the difference, in % of the baseline's mean; hollow: by ground truth.",
+                    if pooled.is_empty() || Some(axis.as_str()) == def.replicate_axis.as_deref() {
                         ""
                     } else {
                         ", pooled over seeds"
@@ -450,11 +452,18 @@ fn draw(
         reduction: Vec::new(),
         convergence: None,
     };
-    // the swept settings to plot against: every one but the seed, or the seed alone
-    let mut axes: Vec<&String> = def.axes.iter().filter(|a| *a != SEED_AXIS).collect();
-    let by_point = pooled.is_empty();
+    // the swept settings to plot against: every one but the seed (pooled over it), or, when
+    // only the seed varies, the seed itself (one reduction per point)
+    let seed = def.replicate_axis.as_deref();
+    let mut axes: Vec<&String> = def
+        .axes
+        .iter()
+        .filter(|a| Some(a.as_str()) != seed)
+        .collect();
+    let mut by_point = pooled.is_empty();
     if axes.is_empty() {
         axes = def.axes.iter().collect();
+        by_point = true;
     }
     for (k, axis) in axes.iter().enumerate() {
         // the axis's values in the order the points take them
@@ -483,7 +492,7 @@ fn draw(
         let others = |settings: &[(String, String)]| {
             settings
                 .iter()
-                .filter(|(a, _)| a != *axis && (by_point || a != SEED_AXIS))
+                .filter(|(a, _)| a != *axis && (by_point || Some(a.as_str()) != seed))
                 .map(|(a, v)| format!("{a}={v}"))
                 .collect::<Vec<_>>()
         };
@@ -647,7 +656,11 @@ fn write_tables(
         Column::new(name.into(), pooled.iter().map(f).collect::<Vec<_>>())
     };
     let mut columns = vec![ptext("group", &|p| Some(settings_text(&p.group)))];
-    for a in def.axes.iter().filter(|a| *a != SEED_AXIS) {
+    for a in def
+        .axes
+        .iter()
+        .filter(|a| Some(a.as_str()) != def.replicate_axis.as_deref())
+    {
         columns.push(ptext(a, &|p| {
             p.group.iter().find(|(k, _)| k == a).map(|(_, v)| v.clone())
         }));

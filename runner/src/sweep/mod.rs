@@ -70,10 +70,20 @@ pub fn plan(
         )));
     }
     let spec = points::combine(base.sweep.as_ref(), &axes);
+    let varied: Vec<&str> = spec
+        .axes
+        .iter()
+        .map(|a| a.key.as_str())
+        .chain(
+            spec.variants
+                .iter()
+                .flat_map(|v| v.set.iter().map(|(k, _)| k.as_str())),
+        )
+        .collect();
     if let Some(o) = base_sets.iter().find(|o| {
-        spec.axes
+        varied
             .iter()
-            .any(|a| points::same_key(&a.key, &o.key.to_string()))
+            .any(|k| points::same_key(k, &o.key.to_string()))
     }) {
         return Err(SweepError::Usage(format!(
             "`--set {}` sets a setting the sweep varies: drop it, or sweep it with --over",
@@ -120,6 +130,11 @@ pub fn plan(
             sets: sets.to_vec(),
             overs: overs.to_vec(),
             axes: axis_names,
+            replicate_axis: spec
+                .axes
+                .iter()
+                .find(|a| a.is_seed())
+                .map(|a| a.key.clone()),
             points: points
                 .into_iter()
                 .map(
@@ -263,15 +278,11 @@ pub fn select(
     let mut out = Vec::new();
     for (i, p) in def.points.iter().enumerate() {
         let s = state(&p.name)?;
+        let finished = sweep.is_finished(&p.name).map_err(SweepError::Failed)?;
         let take = match selection {
-            Selection::NotFinished => s != PointState::Finished,
+            Selection::NotFinished => !finished,
             Selection::OnlyFailed => s == PointState::Failed,
-            Selection::OnlyUnfinished => {
-                matches!(
-                    s,
-                    PointState::Pending | PointState::Running | PointState::Interrupted
-                )
-            }
+            Selection::OnlyUnfinished => s != PointState::Failed && !finished,
             Selection::Point(_) => unreachable!(),
         };
         if take {
@@ -285,13 +296,20 @@ pub fn select(
 /// go on. Stops starting points once `cancel` is set.
 pub fn run(
     sweep: &SweepFolder,
+    def: &SweepDefinition,
     indices: &[usize],
     opts: &SweepRunOptions,
     registry: &Registry,
     cancel: Arc<AtomicBool>,
 ) -> Result<SweepOutcome, SweepError> {
-    let def = sweep.read_definition().map_err(SweepError::Usage)?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let mut jobs = opts.jobs.clamp(1, indices.len().max(1));
+    if jobs > cores {
+        if !opts.quiet {
+            eprintln!("note: --jobs {jobs} on {cores} cores: {cores} points at a time");
+        }
+        jobs = cores;
+    }
     if jobs > 1 {
         // two points must never share a device (one serial port, one camera)
         for &i in indices {
@@ -307,8 +325,10 @@ pub fn run(
             }
         }
     }
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let threads = opts.threads.unwrap_or((cores / jobs).max(1));
+    if jobs * threads > cores && !opts.quiet {
+        eprintln!("note: {jobs} points × {threads} trials at once on {cores} cores share them");
+    }
     let next = AtomicUsize::new(0);
     let outcome = Mutex::new(SweepOutcome::default());
     let fatal = Mutex::new(None);
@@ -395,16 +415,17 @@ fn run_point(
     say: &dyn Fn(&str),
 ) -> Result<PointResult, SweepError> {
     let folder = sweep.run(&p.name);
-    let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
-    if before.state == PointState::Finished && folder.tables().is_dir() {
-        say("finished already; left as it is");
-        return Ok(PointResult::Finished);
-    }
     // a point another process runs (another array task, a sweep not yet killed) is its own
     let Some(_point_lock) = sweep.lock_point(&p.name).map_err(SweepError::Failed)? else {
         say("being run by another process; left to it");
         return Ok(PointResult::Busy);
     };
+    // read under the lock: the other process may have finished it a moment ago
+    if sweep.is_finished(&p.name).map_err(SweepError::Failed)? {
+        say("finished already; left as it is");
+        return Ok(PointResult::Finished);
+    }
+    let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
     let now = || provenance::utc_timestamp(SystemTime::now());
     let mut status = PointStatus {
         state: PointState::Running,
@@ -453,6 +474,14 @@ fn run_point(
         r
     });
     let (state, message, outcome) = match result {
+        Err(RunError::Busy(m)) => {
+            // its run folder is another process's (`hairloop run --resume` on it): leave it be
+            sweep
+                .write_status(&p.name, &before)
+                .map_err(SweepError::Failed)?;
+            say(&format!("left to another process: {m}"));
+            return Ok(PointResult::Busy);
+        }
         Ok(_) => (PointState::Finished, None, PointResult::Finished),
         Err(RunError::Interrupted { .. }) => (
             PointState::Interrupted,

@@ -1,7 +1,7 @@
 //! From a `[sweep]` declaration and `--over` axes to the list of points: their settings,
 //! their overrides and their folder names.
 
-use crate::config::{Axis, KeyPath, Seg, SweepSpec, SEED_KEY};
+use crate::config::{Axis, KeyPath, Seg, SweepSpec};
 use hairloop_api::options::MAX_NAME_LEN;
 
 /// The axis name a variant's setting goes under in the report.
@@ -54,7 +54,7 @@ pub fn parse_over(text: &str) -> Result<Axis, String> {
 fn integer_range(v: &str) -> Option<Result<std::ops::RangeInclusive<i64>, String>> {
     let (a, b) = v.split_once("..")?;
     let (a, b) = (a.trim().parse::<i64>().ok()?, b.trim().parse::<i64>().ok()?);
-    Some(if a <= b && b - a < 10_000 {
+    Some(if a <= b && b.checked_sub(a).is_some_and(|d| d < 10_000) {
         Ok(a..=b)
     } else {
         Err(format!(
@@ -89,7 +89,7 @@ fn split_top_level(s: &str) -> Vec<String> {
 pub fn combine(file: Option<&SweepSpec>, overs: &[Axis]) -> SweepSpec {
     let mut spec = file.cloned().unwrap_or_default();
     for o in overs {
-        match spec.axes.iter_mut().find(|a| a.key == o.key) {
+        match spec.axes.iter_mut().find(|a| same_key(&a.key, &o.key)) {
             Some(a) => *a = o.clone(),
             None => spec.axes.push(o.clone()),
         }
@@ -100,6 +100,15 @@ pub fn combine(file: Option<&SweepSpec>, overs: &[Axis]) -> SweepSpec {
 
 /// Every point: variants × the grid's Cartesian product, the last axis varying fastest.
 pub fn expand(spec: &SweepSpec) -> Result<Vec<Point>, String> {
+    // one setting on two axes (spelled two ways) would name points by both and run the last
+    for (i, a) in spec.axes.iter().enumerate() {
+        if let Some(b) = spec.axes[..i].iter().find(|b| same_key(&a.key, &b.key)) {
+            return Err(format!(
+                "`{}` and `{}` sweep the same setting: keep one",
+                b.key, a.key
+            ));
+        }
+    }
     // a setting both swept and set by a variant would be named by one value and run with the other
     for v in &spec.variants {
         if let Some((k, _)) = v
@@ -247,11 +256,6 @@ pub fn same_key(a: &str, b: &str) -> bool {
     }
 }
 
-/// Whether an axis is the seed's.
-pub fn is_seed_axis(axis: &str) -> bool {
-    axis == SEED_KEY
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -336,6 +340,28 @@ mod tests {
         let err = expand(&spec).unwrap_err();
         assert!(err.contains("variant `other`"), "{err}");
         assert!(same_key("method[0].selector.eps", "method.0.selector.eps"));
+        // --over replaces a file axis however it is spelled; two spellings in one spec are refused
+        let file = SweepSpec {
+            variants: vec![],
+            axes: vec![parse_over("method.0.selector.eps=0.1").unwrap()],
+        };
+        let combined = combine(
+            Some(&file),
+            &[parse_over("method[0].selector.eps=0.2,0.3").unwrap()],
+        );
+        assert_eq!(combined.axes.len(), 1);
+        assert_eq!(combined.axes[0].values, ["0.2", "0.3"]);
+        let twice = SweepSpec {
+            variants: vec![],
+            axes: vec![
+                parse_over("method.0.selector.eps=0.1").unwrap(),
+                parse_over("method[0].selector.eps=0.2").unwrap(),
+            ],
+        };
+        assert!(expand(&twice)
+            .unwrap_err()
+            .contains("sweep the same setting"));
+        assert!(parse_over("x=-5000000000000000000..5000000000000000000").is_err());
     }
 
     #[test]

@@ -92,7 +92,8 @@ pub fn write_scripts(
         format!("#SBATCH --job-name=hairloop-{experiment}"),
         format!("#SBATCH --array={array_spec}"),
         format!("#SBATCH --cpus-per-task={}", opts.cpus_per_task.max(1)),
-        format!("#SBATCH --output={root_text}/slurm/point-%a.out"),
+        // job id in the name: a resubmitted point keeps the failed attempt's log
+        format!("#SBATCH --output={root_text}/slurm/point-%a-%A.out"),
     ];
     if let Some(t) = &opts.time {
         array.push(format!("#SBATCH --time={t}"));
@@ -113,7 +114,7 @@ pub fn write_scripts(
         "#!/bin/bash".to_string(),
         format!("#SBATCH --job-name=hairloop-{experiment}-report"),
         "#SBATCH --cpus-per-task=1".to_string(),
-        format!("#SBATCH --output={root_text}/slurm/report.out"),
+        format!("#SBATCH --output={root_text}/slurm/report-%j.out"),
     ];
     report.extend(common);
     report.push(String::new());
@@ -138,7 +139,14 @@ pub fn write_scripts(
 /// Submits the array, then the report job depending on it; returns both job ids.
 pub fn submit(scripts: &Scripts) -> Result<(String, String), String> {
     let array = sbatch(&[], &scripts.array)?;
-    let report = sbatch(&[format!("--dependency=afterany:{array}")], &scripts.report)?;
+    let report =
+        sbatch(&[format!("--dependency=afterany:{array}")], &scripts.report).map_err(|e| {
+            format!(
+                "array job {array} was submitted, the report job was not: {e}\n(once the \
+                 array is done: hairloop report SWEEP_DIR, or sbatch {} by hand)",
+                scripts.report.display()
+            )
+        })?;
     Ok((array, report))
 }
 

@@ -217,6 +217,13 @@ fn every_bad_point_is_reported_before_anything_runs() {
         assert!(e.contains(needle), "{needle}: {e}");
     }
     assert!(!out.exists(), "nothing written");
+    let check = hairloop(&["check", file.to_str().unwrap()]);
+    assert_eq!(code(&check), Some(2));
+    assert!(
+        stderr(&check).contains("3 of 4 points cannot run"),
+        "{}",
+        stderr(&check)
+    );
     // a malformed [sweep] is placed in the file, and so are bad --over axes
     let file = experiment(
         dir.path(),
@@ -320,6 +327,24 @@ fn a_failing_point_is_recorded_and_the_others_run() {
         std::fs::metadata(&journal).unwrap().modified().unwrap(),
         modified
     );
+    // a point whose run folder another process holds is left to it, its status untouched
+    let held = std::fs::File::open(sweep.join("runs/min_scored_fraction-0.9/run.lock")).unwrap();
+    held.try_lock().unwrap();
+    let o = hairloop(&[
+        "sweep",
+        "--resume",
+        sweep.to_str().unwrap(),
+        "--point",
+        "min_scored_fraction-0.9",
+    ]);
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("left to another process"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(state(&sweep, "min_scored_fraction-0.9"), "failed");
+    drop(held);
     // the failed point alone as a Slurm array (written, not submitted)
     let o = hairloop(&[
         "sweep",
@@ -444,6 +469,8 @@ fn a_sweep_killed_and_resumed_equals_one_never_interrupted() {
         "finished point untouched"
     );
     assert_eq!(result_tables(&sweep), result_tables(&sweep_dir(&whole)));
+    // only the seed varies: the reduction is drawn per seed
+    assert!(sweep.join("plots/reduction-00.png").is_file());
 }
 
 fn read_or_empty(path: &Path) -> String {
@@ -609,6 +636,12 @@ impl Drop for Slurm {
 
 #[test]
 fn the_same_sweep_as_a_slurm_job_array_gives_the_same_tables() {
+    // the daemons run as root (SlurmUser, SlurmdUser), as CI runs the tests
+    let uid = String::from_utf8(Command::new("id").arg("-u").output().unwrap().stdout).unwrap();
+    if uid.trim() != "0" {
+        eprintln!("skipped: the one-node Slurm of this test needs root (CI runs it as root)");
+        return;
+    }
     let slurm = Slurm::start();
     let dir = tempfile::tempdir().unwrap();
     let file = experiment(dir.path(), "sweep", 2, SWEEP);
