@@ -257,13 +257,19 @@ pub fn run(
         worker_threads(&exp, jobs.len().min(opts.max_threads.unwrap_or(usize::MAX)));
     notes.extend(note);
 
+    // the trials' own flag: a failing trial sets it to stop the others, and that must not
+    // reach the caller's (a sweep goes on after a failed point); a signal on the caller's
+    // flag is passed on to it
+    let stop = Arc::new(AtomicBool::new(cancel.load(Ordering::Relaxed)));
     let env = TrialEnv {
         experiment: &exp,
         registry,
         run_dir: Some(folder.clone()),
-        cancel: cancel.clone(),
+        cancel: stop.clone(),
     };
-    let (errors, journal_error) = execute(&env, &jobs, threads, &mut done, &mut journal, &bar);
+    let (errors, journal_error) = passing_on(&cancel, &stop, || {
+        execute(&env, &jobs, threads, &mut done, &mut journal, &bar)
+    });
     bar.finish_and_clear();
 
     if let Some(e) = journal_error {
@@ -319,6 +325,24 @@ fn lock(folder: &RunFolder) -> Result<RunLock, RunError> {
             run_dir: Some(folder.root().to_path_buf()),
             resumable: true,
         },
+    })
+}
+
+/// Runs `work` while a watcher sets `to` whenever `from` is set.
+fn passing_on<T>(from: &AtomicBool, to: &AtomicBool, work: impl FnOnce() -> T) -> T {
+    let finished = AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            while !finished.load(Ordering::Relaxed) {
+                if from.load(Ordering::Relaxed) {
+                    to.store(true, Ordering::Relaxed);
+                }
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+        });
+        let result = work();
+        finished.store(true, Ordering::Relaxed);
+        result
     })
 }
 

@@ -84,6 +84,11 @@ impl Experiment {
         checker.into_error()
     }
 
+    /// The experiment file's text as read (before overrides).
+    pub fn source_text(&self) -> &str {
+        &self.source.text
+    }
+
     /// The key path of a method's stage: its own override, else the experiment's section.
     pub fn stage_key(&self, method: usize, kind: StageKind) -> KeyPath {
         self.file.stage_key(method, kind)

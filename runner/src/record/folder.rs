@@ -146,7 +146,11 @@ pub struct RunLock {
 
 impl RunLock {
     fn acquire(run_dir: &Path) -> Result<RunLock, LockError> {
-        let path = run_dir.join(RunFolder::LOCK);
+        Self::acquire_file(run_dir.join(RunFolder::LOCK), run_dir)
+    }
+
+    /// The lock of the lock file `path`, which guards the folder `run_dir` (for messages).
+    pub(crate) fn acquire_file(path: PathBuf, run_dir: &Path) -> Result<RunLock, LockError> {
         let io = |e: std::io::Error| LockError::Io(format!("{}: {e}", path.display()));
         let mut file = OpenOptions::new()
             .read(true)

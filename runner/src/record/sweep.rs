@@ -2,7 +2,7 @@
 //! status file per point, so points running at once (threads, or Slurm tasks on other nodes
 //! sharing the folder) never write the same file.
 
-use super::folder::RunFolder;
+use super::folder::{LockError, RunFolder, RunLock};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -110,10 +110,10 @@ impl SweepFolder {
         Ok(def)
     }
 
-    /// Whether a point has finished: its status says so and its run folder has its tables.
-    pub fn is_finished(&self, name: &str) -> Result<bool, String> {
-        Ok(self.read_status(name)?.state == PointState::Finished
-            && self.run(name).tables().is_dir())
+    /// Whether a point with this status has finished: the status says so and its run folder
+    /// has its tables.
+    pub fn is_finished(&self, name: &str, status: &PointStatus) -> bool {
+        status.state == PointState::Finished && self.run(name).tables().is_dir()
     }
 
     /// A point's state; `Pending` when it has never started.
@@ -121,7 +121,7 @@ impl SweepFolder {
         let path = self.status(name);
         match std::fs::read_to_string(&path) {
             Ok(text) => serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display())),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(PointStatus::pending()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(PointStatus::default()),
             Err(e) => Err(format!("{}: {e}", path.display())),
         }
     }
@@ -130,20 +130,13 @@ impl SweepFolder {
     /// so two sweep processes (a resume beside a running sweep, two Slurm tasks) never run
     /// one point at once; `None` when another process holds it. Released when dropped or
     /// when the process ends in any way.
-    pub fn lock_point(&self, name: &str) -> Result<Option<std::fs::File>, String> {
-        let path = self.root.join("status").join(format!("{name}.lock"));
-        let io = |e: std::io::Error| format!("{}: {e}", path.display());
-        std::fs::create_dir_all(path.parent().expect("status/")).map_err(io)?;
-        let file = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&path)
-            .map_err(io)?;
-        match file.try_lock() {
-            Ok(()) => Ok(Some(file)),
-            Err(std::fs::TryLockError::WouldBlock) => Ok(None),
-            Err(std::fs::TryLockError::Error(e)) => Err(io(e)),
+    pub fn lock_point(&self, name: &str) -> Result<Option<RunLock>, String> {
+        let status = self.root.join("status");
+        std::fs::create_dir_all(&status).map_err(|e| format!("{}: {e}", status.display()))?;
+        match RunLock::acquire_file(status.join(format!("{name}.lock")), &self.root) {
+            Ok(lock) => Ok(Some(lock)),
+            Err(LockError::Held { .. }) => Ok(None),
+            Err(LockError::Io(m)) => Err(m),
         }
     }
 
@@ -205,9 +198,10 @@ impl SweepDefinition {
     }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PointState {
+    #[default]
     Pending,
     Running,
     Finished,
@@ -227,8 +221,8 @@ impl PointState {
     }
 }
 
-/// One point's entry in the sweep journal.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+/// One point's entry in the sweep journal (the default: never started).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct PointStatus {
     pub state: PointState,
     /// Why it failed or stopped.
@@ -251,21 +245,6 @@ pub struct PointStatus {
     pub slurm_task: Option<String>,
 }
 
-impl PointStatus {
-    pub fn pending() -> PointStatus {
-        PointStatus {
-            state: PointState::Pending,
-            message: None,
-            started_utc: None,
-            ended_utc: None,
-            host: None,
-            pid: None,
-            run_dir: None,
-            slurm_task: None,
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -275,9 +254,11 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let sweep = SweepFolder::at(dir.path());
         assert_eq!(sweep.read_status("a").unwrap().state, PointState::Pending);
-        let mut s = PointStatus::pending();
-        s.state = PointState::Failed;
-        s.message = Some("boom".into());
+        let s = PointStatus {
+            state: PointState::Failed,
+            message: Some("boom".into()),
+            ..Default::default()
+        };
         sweep.write_status("a", &s).unwrap();
         assert_eq!(sweep.read_status("a").unwrap(), s);
         let left: Vec<_> = std::fs::read_dir(dir.path().join("status"))

@@ -25,7 +25,8 @@ pub fn sorted(records: &[IterationRecord], methods: &[String]) -> Vec<IterationR
     v
 }
 
-fn col<R, X>(name: &str, rows: &[R], f: impl Fn(&R) -> X) -> Column
+/// A column of `f` over `rows`.
+pub fn col<R, X>(name: &str, rows: &[R], f: impl Fn(&R) -> X) -> Column
 where
     Series: NamedFrom<Vec<X>, [X]>,
 {

@@ -20,6 +20,11 @@ pub(super) fn num(v: f64) -> String {
     }
 }
 
+/// `[low, high]`, or a dash without an interval.
+pub(super) fn interval(ci: Option<(f64, f64)>) -> String {
+    ci.map_or("–".into(), |(a, b)| format!("[{}, {}]", num(a), num(b)))
+}
+
 pub(super) fn p_value(p: f64) -> String {
     if p < 1e-4 {
         format!("{p:.2e}")
@@ -87,7 +92,7 @@ fn comparison_table(comparisons: &[Comparison]) -> Table {
                     c.method.clone(),
                     c.baseline.clone(),
                     num(c.difference),
-                    c.ci.map_or("–".into(), |(a, b)| format!("[{}, {}]", num(a), num(b))),
+                    interval(c.ci),
                     format!("{:.1} %", c.reduction_pct),
                     c.u.map_or("–".into(), |u| format!("{u}")),
                     match (c.p, &c.p_method) {

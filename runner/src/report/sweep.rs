@@ -10,7 +10,7 @@ use super::{plots, write_atomically, Written, HTML_FILE, MARKDOWN_FILE, PLOTS_DI
 use crate::record::sweep::{
     PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder,
 };
-use crate::record::tables::write_frame;
+use crate::record::tables::{col, write_frame};
 use crate::stats;
 use polars::prelude::*;
 use std::path::Path;
@@ -235,12 +235,6 @@ fn mean_sd(m: Option<&load::Method>) -> String {
     })
 }
 
-fn ci_text(ci: Option<(f64, f64)>) -> String {
-    ci.map_or("–".into(), |(lo, hi)| {
-        format!("[{}, {}]", page::num(lo), page::num(hi))
-    })
-}
-
 fn p_text(p: Option<f64>) -> String {
     p.map_or("–".into(), page::p_value)
 }
@@ -332,7 +326,7 @@ fn blocks(
                         c.baseline.clone(),
                         mean_sd(find(&c.baseline)),
                         format!("{:.1} %", c.reduction_pct),
-                        ci_text(c.ci),
+                        page::interval(c.ci),
                         p_text(c.p),
                         c.gt.map_or("–".into(), |(r, _)| format!("{r:.1} %")),
                         p_text(c.gt.map(|g| g.1)),
@@ -391,7 +385,7 @@ fn blocks(
                     page::num(p.means.0),
                     page::num(p.means.1),
                     format!("{:.1} %", p.reduction_pct),
-                    ci_text(p.ci),
+                    page::interval(p.ci),
                     p_text(p.p),
                     p.per_seed_p
                         .iter()
@@ -400,7 +394,7 @@ fn blocks(
                         .join(", "),
                     p.gt.as_ref()
                         .map_or("–".into(), |g| format!("{:.1} %", g.1)),
-                    ci_text(p.gt_ci),
+                    page::interval(p.gt_ci),
                     p_text(p.gt.as_ref().and_then(|g| g.2)),
                 ]
             })
@@ -616,12 +610,8 @@ fn write_tables(
             }),
         }
     }
-    let text = |name: &str, f: &dyn Fn(&Row) -> Option<String>| {
-        Column::new(name.into(), rows.iter().map(f).collect::<Vec<_>>())
-    };
-    let float = |name: &str, f: &dyn Fn(&Row) -> Option<f64>| {
-        Column::new(name.into(), rows.iter().map(f).collect::<Vec<_>>())
-    };
+    let text = |name: &str, f: &dyn Fn(&Row) -> Option<String>| col(name, &rows, f);
+    let float = |name: &str, f: &dyn Fn(&Row) -> Option<f64>| col(name, &rows, f);
     let mut columns = vec![text("point", &|r| Some(views[r.point].def.name.clone()))];
     for a in &def.axes {
         columns.push(text(a, &|r| Some(views[r.point].setting(a))));
@@ -649,12 +639,8 @@ fn write_tables(
     let mut df = DataFrame::new(columns).map_err(|e| format!("building table points: {e}"))?;
     write_frame(&dir, "points", &mut df)?;
 
-    let ptext = |name: &str, f: &dyn Fn(&Pooled) -> Option<String>| {
-        Column::new(name.into(), pooled.iter().map(f).collect::<Vec<_>>())
-    };
-    let pfloat = |name: &str, f: &dyn Fn(&Pooled) -> Option<f64>| {
-        Column::new(name.into(), pooled.iter().map(f).collect::<Vec<_>>())
-    };
+    let ptext = |name: &str, f: &dyn Fn(&Pooled) -> Option<String>| col(name, pooled, f);
+    let pfloat = |name: &str, f: &dyn Fn(&Pooled) -> Option<f64>| col(name, pooled, f);
     let mut columns = vec![ptext("group", &|p| Some(settings_text(&p.group)))];
     for a in def
         .axes

@@ -114,8 +114,6 @@ pub fn plan(
             problems.join("\n")
         )));
     }
-    let source_text = std::fs::read_to_string(file)
-        .map_err(|e| SweepError::Usage(format!("{}: {e}", file.display())))?;
     let mut axis_names: Vec<String> = Vec::new();
     if !spec.variants.is_empty() {
         axis_names.push(points::VARIANT_AXIS.into());
@@ -123,7 +121,7 @@ pub fn plan(
     axis_names.extend(spec.axes.iter().map(|a| a.key.clone()));
     Ok(Planned {
         experiment: base.file.experiment.name.clone(),
-        source_text,
+        source_text: base.source_text().to_string(),
         definition: SweepDefinition {
             experiment: base.file.experiment.name.clone(),
             source: file.display().to_string(),
@@ -259,12 +257,6 @@ pub fn select(
     def: &SweepDefinition,
     selection: &Selection,
 ) -> Result<Vec<usize>, SweepError> {
-    let state = |name: &str| {
-        sweep
-            .read_status(name)
-            .map(|s| s.state)
-            .map_err(SweepError::Failed)
-    };
     if let Selection::Point(which) = selection {
         let (i, _) = def.point(which).ok_or_else(|| {
             SweepError::Usage(format!(
@@ -277,12 +269,13 @@ pub fn select(
     }
     let mut out = Vec::new();
     for (i, p) in def.points.iter().enumerate() {
-        let s = state(&p.name)?;
-        let finished = sweep.is_finished(&p.name).map_err(SweepError::Failed)?;
+        let status = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
+        let finished = sweep.is_finished(&p.name, &status);
+        let failed = status.state == PointState::Failed;
         let take = match selection {
             Selection::NotFinished => !finished,
-            Selection::OnlyFailed => s == PointState::Failed,
-            Selection::OnlyUnfinished => s != PointState::Failed && !finished,
+            Selection::OnlyFailed => failed,
+            Selection::OnlyUnfinished => !failed && !finished,
             Selection::Point(_) => unreachable!(),
         };
         if take {
@@ -421,11 +414,11 @@ fn run_point(
         return Ok(PointResult::Busy);
     };
     // read under the lock: the other process may have finished it a moment ago
-    if sweep.is_finished(&p.name).map_err(SweepError::Failed)? {
+    let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
+    if sweep.is_finished(&p.name, &before) {
         say("finished already; left as it is");
         return Ok(PointResult::Finished);
     }
-    let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
     let now = || provenance::utc_timestamp(SystemTime::now());
     let mut status = PointStatus {
         state: PointState::Running,
@@ -451,28 +444,7 @@ fn run_point(
         max_threads: Some(threads),
         quiet,
     };
-    // the point's own flag: a run that fails sets it to stop its other trials, which must not
-    // stop the sweep; a signal (the sweep's flag) is passed on to it
-    let point_cancel = Arc::new(AtomicBool::new(false));
-    let done = AtomicBool::new(false);
-    let result = std::thread::scope(|scope| {
-        scope.spawn(|| {
-            while !done.load(Ordering::Relaxed) {
-                if cancel.load(Ordering::Relaxed) {
-                    point_cancel.store(true, Ordering::Relaxed);
-                }
-                std::thread::sleep(std::time::Duration::from_millis(50));
-            }
-        });
-        let r = run::run(
-            &sweep.point_config(&p.name),
-            &opts,
-            registry,
-            point_cancel.clone(),
-        );
-        done.store(true, Ordering::Relaxed);
-        r
-    });
+    let result = run::run(&sweep.point_config(&p.name), &opts, registry, cancel);
     let (state, message, outcome) = match result {
         Err(RunError::Busy(m)) => {
             // its run folder is another process's (`hairloop run --resume` on it): leave it be
