@@ -12,6 +12,7 @@ pub fn plugins() -> Vec<Plugin> {
         hairloop_onnx::plugins(),
         hairloop_root_centric::plugins(),
         hairloop_random::plugins(),
+        hairloop_predictive::plugins(),
         hairloop_dry_run::plugins(),
         hairloop_mycobot::plugins(),
     ]

@@ -316,7 +316,9 @@ fn run_iterations(
                 &current,
                 &seen,
                 stages.selector.as_mut(),
+                stages.world.as_ref(),
                 &exp.settings,
+                &exp.file.perception,
                 iteration_seed,
             )
             .map_err(fail("planning"))?;

@@ -5,6 +5,8 @@
 
 use crate::compare::CurrentAndTarget;
 use crate::grid::{Mask, RgbImage};
+use crate::lab::StrokeLab;
+use crate::observation::GroundTruth;
 use crate::observation::Observation;
 use crate::options::{OptionDoc, Options, StageError};
 use crate::orientation::OrientationField;
@@ -142,6 +144,13 @@ pub trait World: Send {
     fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
         None
     }
+    /// The ground truth this world would show after `trajectories`, executed in order on a
+    /// copy of its true state; the world itself is unchanged. Declared by
+    /// [`Capabilities::rehearsal`]; `None` (the default) when the world cannot.
+    fn rehearse(&self, trajectories: &[Trajectory]) -> Option<Result<GroundTruth, StageError>> {
+        let _ = trajectories;
+        None
+    }
 }
 
 /// Hair segmentation of an observation (before the runner's erosion).
@@ -195,6 +204,9 @@ pub struct SelectionInput<'a> {
     pub seed: u64,
     /// How strands are traced (`[planning.trace]`), for selectors that trace target strands.
     pub trace: &'a TraceParams,
+    /// The pipeline's stroke tools (build, check, rehearse a candidate's stroke); `None` where
+    /// there is no pipeline to ask (plugin libraries of ABI version 2).
+    pub lab: Option<StrokeLab<'a>>,
 }
 
 /// A target path chosen for one stroke.
@@ -277,6 +289,10 @@ pub struct Capabilities {
     /// The stage owns one device (a serial port, a camera): two trials cannot use it at once,
     /// so the runner runs such trials one after another.
     pub exclusive_device: bool,
+    /// A world: it can rehearse strokes on a copy of its true state ([`World::rehearse`]).
+    /// A selector: it needs a world that can (it scores candidates by rehearsing them), so
+    /// `check` refuses it with any other world.
+    pub rehearsal: bool,
 }
 
 impl Capabilities {
@@ -294,6 +310,12 @@ impl Capabilities {
     /// The same, owning one device.
     pub fn exclusive(mut self) -> Self {
         self.exclusive_device = true;
+        self
+    }
+
+    /// The same, rehearsing strokes (a world) or needing a world that does (a selector).
+    pub fn rehearsing(mut self) -> Self {
+        self.rehearsal = true;
         self
     }
 }

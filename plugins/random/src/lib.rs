@@ -243,6 +243,7 @@ mod tests {
             count,
             seed,
             trace: &trace,
+            lab: None,
         };
         RandomSelector::new(variant, RandomOptions::default()).select(&input)
     }

@@ -339,6 +339,7 @@ mod tests {
             count,
             seed,
             trace: &trace,
+            lab: None,
         };
         RootCentric::new(options).select(&input).unwrap()
     }
@@ -467,6 +468,7 @@ mod tests {
             count: 1,
             seed: 4,
             trace: &trace,
+            lab: None,
         };
         let chosen = RootCentric::new(RootCentricOptions::default())
             .select(&input)
@@ -501,6 +503,7 @@ mod tests {
             count: 1,
             seed: 0,
             trace: &trace,
+            lab: None,
         };
         // radius 15 → 30 → 60 never reaches x < 20 from x = 150
         assert!(RootCentric::new(RootCentricOptions::default())

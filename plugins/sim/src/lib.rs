@@ -39,7 +39,7 @@ pub fn plugins() -> Vec<Plugin> {
             Ok(Box::new(SimWorld::new(o, ctx.seed)?) as Box<dyn hairloop_api::World>)
         },
     )
-    .with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE));
+    .with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE).rehearsing());
     let arm = Plugin::new(
         PluginInfo::new(
             "sim",

@@ -371,6 +371,39 @@ impl World for SimWorld {
     fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
         Some(self.scene.clone())
     }
+
+    /// A copy of the scene combed along `trajectories` (execution noise from a fixed seed of
+    /// its own, so a rehearsal neither draws from nor foresees the arm's) and its ground truth
+    /// rendered from this camera; the scene itself is only read.
+    fn rehearse(&self, trajectories: &[Trajectory]) -> Option<Result<GroundTruth, StageError>> {
+        let rehearsed = || {
+            let mut copy = lock(&self.scene)?.clone();
+            let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(self.seed, "sim/rehearsal"));
+            for t in trajectories {
+                copy.execute(t, &mut rng)?;
+            }
+            let mut frame = render::Frame::new(self.camera.width, self.camera.height);
+            let width_px = copy.options.hair.width_px;
+            render::render_hair_into(
+                &mut frame,
+                &self.camera,
+                &copy.pose,
+                &self.look,
+                &copy.hair,
+                &self.face,
+                width_px,
+                false,
+            );
+            let (hair_mask, orientation) =
+                truth_field(frame.width, frame.height, frame.hair, frame.angle);
+            Ok(GroundTruth {
+                hair_mask,
+                orientation,
+                target: Some(self.target_truth.clone()),
+            })
+        };
+        Some(rehearsed())
+    }
 }
 
 /// Arm `sim`: executes trajectories by moving the comb through the shared scene.

@@ -3,7 +3,9 @@
 
 use crate::perceive::Perceived;
 use crate::PerceptionConfig;
-use hairloop_api::{DifferenceMap, Mask, Observation, StageError};
+use hairloop_api::{
+    DifferenceMap, GroundTruth, Mask, Observation, OrientationField, StageError, TargetTruth,
+};
 
 /// The current-mask pixels a difference is scored at. Where the target has hair but the
 /// erosion took its orientation away (a band along the target's outline, about half the
@@ -124,14 +126,9 @@ pub fn ground_truth_scores(
         return TruthScores::default();
     };
     let directed = seen.difference.directed;
-    let (a, b) = if directed {
-        (gt.orientation.clone(), target.orientation.clone())
-    } else {
-        (gt.orientation.undirected(), target.orientation.undirected())
-    };
-    let raw = DifferenceMap::compute(&a, &gt.hair_mask, &b, &target.hair_mask, cfg.mismatch);
+    let (a, b) = compared_truth(gt, target, directed);
     let mut scores = TruthScores {
-        gt_score: Some(raw.score),
+        gt_score: gt_score(gt, directed, cfg),
         hair_mismatch: hair_mismatch(&gt.hair_mask, &target.hair_mask),
         ..TruthScores::default()
     };
@@ -150,6 +147,29 @@ pub fn ground_truth_scores(
         scores.axis_error_deg = error(false);
     }
     scores
+}
+
+/// The ground-truth score of a frame's truth (e.g. one a world rehearsed), compared as
+/// perception compares (`directed` as its difference map was): `gt_score` of
+/// [`ground_truth_scores`]. `None` without the target's truth.
+pub fn gt_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
+    let target = truth.target.as_ref()?;
+    let (a, b) = compared_truth(truth, target, directed);
+    let map = DifferenceMap::compute(&a, &truth.hair_mask, &b, &target.hair_mask, cfg.mismatch);
+    Some(map.score)
+}
+
+/// Both truths' fields on the scale perception compared on.
+fn compared_truth(
+    gt: &GroundTruth,
+    target: &TargetTruth,
+    directed: bool,
+) -> (OrientationField, OrientationField) {
+    if directed {
+        (gt.orientation.clone(), target.orientation.clone())
+    } else {
+        (gt.orientation.undirected(), target.orientation.undirected())
+    }
 }
 
 /// 1 − IoU of two masks of one size; `None` when they differ in size or neither has a pixel.

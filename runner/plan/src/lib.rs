@@ -16,7 +16,8 @@ pub use regions::{significant_regions, Region};
 
 use hairloop_api::{
     derive_seed, CurrentAndTarget, CurrentStrand, HairView, Landmarks, Mask, Selection,
-    SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeOrigin, Vec2,
+    SelectionInput, StageError, Strand, StrandSelector, Stroke, StrokeLab, StrokeOrigin,
+    StrokeTrials, Unchecked, Vec2,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -76,6 +77,18 @@ pub fn plan_avoiding(
     selector: &mut dyn StrandSelector,
     cfg: &PlanningConfig,
 ) -> Result<Plan, StageError> {
+    plan_with(input, keep_out, &Unchecked, selector, cfg)
+}
+
+/// [`plan_avoiding`], the selector able to ask `trials` about candidate strokes (the
+/// trajectory's checks, a rehearsal in the world) through [`SelectionInput::lab`].
+pub fn plan_with(
+    input: &PlanInput<'_>,
+    keep_out: Option<&Mask>,
+    trials: &dyn StrokeTrials,
+    selector: &mut dyn StrandSelector,
+    cfg: &PlanningConfig,
+) -> Result<Plan, StageError> {
     hairloop_api::Options::validate(cfg)?;
     check_sizes(input, keep_out)?;
     let hair = &input.hair;
@@ -104,6 +117,12 @@ pub fn plan_avoiding(
     for i in regions.iter().flat_map(|r| &r.pixels) {
         region_mask.data_mut()[*i] = true;
     }
+    let builder = StrokeBuilder {
+        hair,
+        keep_out,
+        cfg,
+    };
+    let build = |s: &Selection| builder.stroke(s).ok();
     // the selector is asked for the strokes first, and for the spares only when a stroke is
     // dropped: most iterations need none and a root-centric selection costs milliseconds.
     // Selectors answer a larger count with the same first selections, so the second answer
@@ -115,17 +134,11 @@ pub fn plan_avoiding(
         count: cfg.strokes_per_iteration,
         seed: derive_seed(input.seed, "plan/select"),
         trace: &cfg.trace,
+        lab: Some(StrokeLab::new(&build, trials)),
     };
     let mut selections = selector.select(&selection_input)?;
     let mut strokes = Vec::with_capacity(cfg.strokes_per_iteration);
     let mut dropped = 0;
-    let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
-    let outside_keep_out = |p: Vec2| !in_mask(keep_out, p);
-    // the comb may start only on hair (either style's) and outside the keep-out zone
-    let lead_in_allowed = |p: Vec2| {
-        outside_keep_out(p)
-            && (in_mask(Some(hair.current.mask), p) || in_mask(Some(hair.target.mask), p))
-    };
     let mut tried = 0;
     let mut asked_for_spares = false;
     while strokes.len() < cfg.strokes_per_iteration {
@@ -140,39 +153,16 @@ pub fn plan_avoiding(
             continue;
         }
         let i = tried;
-        let s = &selections[i];
         tried += 1;
-        let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
-        if !finite(&s.root) || !s.path.points.iter().all(finite) {
-            return Err(StageError::runtime(format!(
-                "strand selector returned a non-finite point in selection {i}"
-            )));
+        match builder.stroke(&selections[i]) {
+            Ok(stroke) => strokes.push(stroke),
+            Err(Unusable::NonFinite) => {
+                return Err(StageError::runtime(format!(
+                    "strand selector returned a non-finite point in selection {i}"
+                )))
+            }
+            Err(Unusable::Dropped) => dropped += 1,
         }
-        let Some(raw) = stroke::raw_stroke(
-            s.root,
-            &s.path,
-            cfg.comb_length_px,
-            cfg.stroke_spacing_px,
-            &lead_in_allowed,
-        ) else {
-            dropped += 1; // a path without length cannot be combed
-            continue;
-        };
-        let curve = stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px);
-        let path = stroke::cut_at_first_forbidden(&curve, &outside_keep_out);
-        if path.len() < 2 || Strand::new(path.clone()).length() < cfg.min_stroke_length_px {
-            dropped += 1;
-            continue;
-        }
-        strokes.push(Stroke {
-            path,
-            origin: StrokeOrigin {
-                region: s.region,
-                root: Some(s.root),
-                cluster_size: s.cluster_size,
-                fallback: s.fallback,
-            },
-        });
     }
     selections.truncate(tried);
     Ok(Plan {
@@ -182,6 +172,63 @@ pub fn plan_avoiding(
         strokes,
         dropped,
     })
+}
+
+/// Why a selection gives no stroke.
+enum Unusable {
+    /// A non-finite point: the selector's bug.
+    NonFinite,
+    /// A path without length, or a stroke shorter than `min_stroke_length_px` after the cut at
+    /// the keep-out zone.
+    Dropped,
+}
+
+/// Turns a selection into the stroke the comb travels: the one rule for executed strokes and
+/// for the candidates a selector asks about ([`StrokeLab::stroke`]).
+struct StrokeBuilder<'a> {
+    hair: &'a CurrentAndTarget<'a>,
+    keep_out: Option<&'a Mask>,
+    cfg: &'a PlanningConfig,
+}
+
+impl StrokeBuilder<'_> {
+    fn stroke(&self, s: &Selection) -> Result<Stroke, Unusable> {
+        let cfg = self.cfg;
+        let finite = |p: &Vec2| p.x.is_finite() && p.y.is_finite();
+        if !finite(&s.root) || !s.path.points.iter().all(finite) {
+            return Err(Unusable::NonFinite);
+        }
+        let in_mask = |m: Option<&Mask>, p: Vec2| matches!(m.and_then(|m| m.at(p)), Some(true));
+        let outside_keep_out = |p: Vec2| !in_mask(self.keep_out, p);
+        // the comb may start only on hair (either style's) and outside the keep-out zone
+        let lead_in_allowed = |p: Vec2| {
+            outside_keep_out(p)
+                && (in_mask(Some(self.hair.current.mask), p)
+                    || in_mask(Some(self.hair.target.mask), p))
+        };
+        let raw = stroke::raw_stroke(
+            s.root,
+            &s.path,
+            cfg.comb_length_px,
+            cfg.stroke_spacing_px,
+            &lead_in_allowed,
+        )
+        .ok_or(Unusable::Dropped)?;
+        let curve = stroke::smooth(&raw, cfg.bezier_degree, cfg.stroke_spacing_px);
+        let path = stroke::cut_at_first_forbidden(&curve, &outside_keep_out);
+        if path.len() < 2 || Strand::new(path.clone()).length() < cfg.min_stroke_length_px {
+            return Err(Unusable::Dropped);
+        }
+        Ok(Stroke {
+            path,
+            origin: StrokeOrigin {
+                region: s.region,
+                root: Some(s.root),
+                cluster_size: s.cluster_size,
+                fallback: s.fallback,
+            },
+        })
+    }
 }
 
 /// The face below the brow line, raised by `margin_px`, as a keep-out mask (`true` = keep

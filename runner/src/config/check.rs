@@ -287,6 +287,34 @@ impl Checker<'_> {
                 &m.selector,
                 at.clone().key("selector"),
             );
+            if let (Ok(world), Ok(selector)) = (
+                registry.find(StageKind::World, &f.world.kind),
+                registry.find(StageKind::Selector, &m.selector.kind),
+            ) {
+                if selector.capabilities.rehearsal && !world.capabilities.rehearsal {
+                    self.report(
+                        at.clone().key("selector"),
+                        format!(
+                            "selector `{}` scores candidates by rehearsing them on a copy of the \
+                             world's true state, which world `{}` cannot do (only a simulator \
+                             can: world `sim`)",
+                            m.selector.kind, f.world.kind
+                        ),
+                    );
+                }
+                // what sees the true state must say so wherever methods are named
+                if selector.capabilities.rehearsal && !m.name.contains("oracle") {
+                    self.report(
+                        at.clone().key("name"),
+                        format!(
+                            "method `{}` uses selector `{}`, which sees the simulator's true \
+                             state: name it so every table and plot says so (a name containing \
+                             `oracle`)",
+                            m.name, m.selector.kind
+                        ),
+                    );
+                }
+            }
             for (kind, spec, name) in [
                 (StageKind::Segmenter, &m.segmenter, "segmenter"),
                 (StageKind::Aligner, &m.aligner, "aligner"),

@@ -2,20 +2,25 @@
 
 use crate::config::Settings;
 use crate::{image_io, render};
-use hairloop_api::{derive_seed, Observation, StageError, StrandSelector, Stroke, Trajectory};
-use hairloop_perceive::Perceived;
+use hairloop_api::{
+    derive_seed, Observation, StageError, StrandSelector, Stroke, StrokeTrials, Trajectory, World,
+};
+use hairloop_perceive::{Perceived, PerceptionConfig};
 use hairloop_plan::{Plan, PlanInput};
 use hairloop_trajectory::Refusal;
 use std::path::Path;
 
 /// The strokes for this iteration (paper §III-C). Strokes are cut where they would enter the
 /// face keep-out zone of `[safety]`, widened so the whole comb stays out, so the planner does
-/// not propose what the safety check must then refuse.
+/// not propose what the safety check must then refuse. The selector may ask about candidate
+/// strokes: their trajectory's checks, and a rehearsal in `world` ([`Trials`]).
 pub fn plan(
     current: &Observation,
     seen: &Perceived,
     selector: &mut dyn StrandSelector,
+    world: &dyn World,
     settings: &Settings,
+    perception: &PerceptionConfig,
     seed: u64,
 ) -> Result<Plan, StageError> {
     let input = PlanInput {
@@ -31,7 +36,72 @@ pub fn plan(
         ),
         _ => None,
     };
-    hairloop_plan::plan_avoiding(&input, keep_out.as_ref(), selector, &settings.planning)
+    let trials = Trials {
+        current,
+        world,
+        settings,
+        perception,
+        directed: seen.difference.directed,
+        seed,
+    };
+    hairloop_plan::plan_with(
+        &input,
+        keep_out.as_ref(),
+        &trials,
+        selector,
+        &settings.planning,
+    )
+}
+
+/// What the pipeline tells a selector about a candidate stroke before anything moves.
+struct Trials<'a> {
+    current: &'a Observation,
+    world: &'a dyn World,
+    settings: &'a Settings,
+    perception: &'a PerceptionConfig,
+    directed: bool,
+    seed: u64,
+}
+
+impl Trials<'_> {
+    fn lift(&self, stroke: &Stroke, index: usize) -> Result<Trajectory, Refusal> {
+        hairloop_trajectory::plan_and_check(
+            stroke,
+            self.current,
+            &self.settings.trajectory,
+            &self.settings.safety,
+            trajectory_seed(self.seed, index),
+            index,
+        )
+    }
+}
+
+impl StrokeTrials for Trials<'_> {
+    fn check(&self, stroke: &Stroke) -> Result<(), String> {
+        self.lift(stroke, 0).map(|_| ()).map_err(|r| r.to_string())
+    }
+
+    fn rehearse(&self, strokes: &[Stroke]) -> Option<Result<f64, StageError>> {
+        // what the loop would execute: each stroke lifted as the i-th, a refused one skipped
+        let trajectories: Vec<Trajectory> = strokes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| self.lift(s, i).ok())
+            .collect();
+        let truth = match self.world.rehearse(&trajectories)? {
+            Ok(truth) => truth,
+            Err(e) => return Some(Err(e)),
+        };
+        Some(
+            hairloop_perceive::gt_score(&truth, self.directed, self.perception).ok_or_else(|| {
+                StageError::runtime("the world's rehearsal has no target truth to score against")
+            }),
+        )
+    }
+}
+
+fn trajectory_seed(iteration_seed: u64, index: usize) -> u64 {
+    derive_seed(iteration_seed, &format!("trajectory/{index}"))
 }
 
 /// Every stroke lifted to 3D and checked (paper §III-D), before anything moves: a trajectory,
@@ -51,7 +121,7 @@ pub fn trajectories(
                 current,
                 &settings.trajectory,
                 &settings.safety,
-                derive_seed(seed, &format!("trajectory/{i}")),
+                trajectory_seed(seed, i),
                 i,
             )
         })

@@ -320,6 +320,7 @@ fn a_selector_and_an_arm_get_and_return_their_data_intact() {
         count: 5,
         seed: 42,
         trace: &trace,
+        lab: None,
     };
     let got = sel.select(&input).unwrap();
     assert_eq!(got.len(), 2);

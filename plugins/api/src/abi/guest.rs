@@ -413,6 +413,7 @@ unsafe extern "C" fn select(
             count: v.count,
             seed: v.seed,
             trace: &trace,
+            lab: None,
         })?;
         let mut strands = Vec::new();
         let mut all_points = Vec::new();

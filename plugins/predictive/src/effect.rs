@@ -1,0 +1,322 @@
+//! The model of a comb stroke's effect on the perceived orientation field: hair under the comb
+//! turns toward the stroke's direction, fully at most `amplitude`, less with the distance from
+//! the comb's path (a Gaussian of `width_px`) and past the stroke's end (decaying over
+//! `tail_px`: combed strands are pulled along beyond where the comb lifts).
+//!
+//! Its parameters are fitted on simulator data by `runner/examples/fit_stroke_effect.rs`
+//! (model/README.md: the data, the fit, the held-out figures) and read from
+//! `model/stroke_effect.json` at build time — never from the simulator at run time.
+
+use hairloop_api::options::within;
+use hairloop_api::orientation::{angular_distance, wrap};
+use hairloop_api::{Stroke, Vec2};
+use std::f32::consts::{PI, TAU};
+
+hairloop_api::options! {
+    /// The stroke-effect model's parameters (defaults: the committed fit).
+    pub struct EffectParams {
+        /// how far hair under the comb's centre line turns toward the stroke's direction (0 = not at all, 1 = fully)
+        amplitude: f64 = fitted().amplitude, within(0.0, 1.0);
+        /// Gaussian width of the effect across the comb's path, pixels
+        width_px: f64 = fitted().width_px, within(0.5, 100.0);
+        /// decay length of the effect past the stroke's end, pixels (0 = none)
+        tail_px: f64 = fitted().tail_px, within(0.0, 200.0);
+    }
+}
+
+/// The committed fit, `model/stroke_effect.json`.
+pub fn fitted() -> Fitted {
+    serde_json::from_str(include_str!("../model/stroke_effect.json"))
+        .expect("model/stroke_effect.json is checked by this crate's tests")
+}
+
+/// The parameters as `model/stroke_effect.json` stores them.
+#[derive(Clone, Copy, Debug, serde::Deserialize, serde::Serialize, PartialEq)]
+pub struct Fitted {
+    pub amplitude: f64,
+    pub width_px: f64,
+    pub tail_px: f64,
+}
+
+/// One pixel near a stroke: where it lies relative to the comb's path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Touch {
+    /// Row-major pixel index.
+    pub pixel: u32,
+    /// Distance to the nearest point of the path (or of its extension past the end), px.
+    pub distance: f32,
+    /// How far past the stroke's end that nearest point lies, px (0 on the stroke).
+    pub beyond: f32,
+    /// Directed image angle of the comb's travel there, [0, 2π).
+    pub heading: f32,
+}
+
+impl EffectParams {
+    /// How far the hair at `touch` turns toward the comb's heading, in [0, amplitude].
+    pub fn weight(&self, touch: &Touch) -> f32 {
+        let s = self.width_px as f32;
+        let across = (-(touch.distance * touch.distance) / (2.0 * s * s)).exp();
+        let past = if touch.beyond > 0.0 {
+            if self.tail_px > 0.0 {
+                (-touch.beyond / self.tail_px as f32).exp()
+            } else {
+                0.0
+            }
+        } else {
+            1.0
+        };
+        self.amplitude as f32 * across * past
+    }
+
+    /// Pixels are visited this far from the path: 3 widths.
+    pub fn reach_px(&self) -> f64 {
+        3.0 * self.width_px
+    }
+
+    /// The path is extended this far past its end: 3 decay lengths.
+    pub fn tail_reach_px(&self) -> f64 {
+        3.0 * self.tail_px
+    }
+}
+
+/// The orientation `angle` at a pixel becomes after turning by `weight` toward `heading`:
+/// unit vectors blended (doubled angles when `directed` is false, so θ and θ + π agree).
+pub fn turned(angle: f32, heading: f32, weight: f32, directed: bool) -> f32 {
+    let k = if directed { 1.0 } else { 2.0 };
+    let (a, h) = (angle * k, heading * k);
+    let x = (1.0 - weight) * a.cos() + weight * h.cos();
+    let y = (1.0 - weight) * a.sin() + weight * h.sin();
+    if x.abs() + y.abs() < 1e-6 {
+        return angle; // opposite and equal: no direction wins
+    }
+    let period = if directed { TAU } else { PI };
+    wrap(y.atan2(x) / k, period)
+}
+
+/// Per-pixel buffers [`footprint`] reuses, left as they were found.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    /// Nearest distance so far; infinite where untouched.
+    best: Vec<f32>,
+    /// Where the pixel's touch is in the list being built.
+    slot: Vec<u32>,
+}
+
+/// The pixels within `reach` of `stroke`'s path, the path extended straight past its end by
+/// `tail_reach`, each with its nearest path point's distance, heading and distance past the
+/// end.
+pub fn footprint(
+    stroke: &Stroke,
+    width: usize,
+    height: usize,
+    reach: f64,
+    tail_reach: f64,
+    scratch: &mut Scratch,
+) -> Vec<Touch> {
+    if scratch.best.len() != width * height {
+        scratch.best = vec![f32::INFINITY; width * height];
+        scratch.slot = vec![0; width * height];
+    }
+    let samples = path_samples(&stroke.path, tail_reach);
+    let mut touches: Vec<Touch> = Vec::new();
+    let r = reach.max(0.0);
+    for (p, heading, beyond) in &samples {
+        if p.x + r < 0.0 || p.y + r < 0.0 || width == 0 || height == 0 {
+            continue;
+        }
+        let x0 = (p.x - r).floor().max(0.0) as usize;
+        let y0 = (p.y - r).floor().max(0.0) as usize;
+        let x1 = ((p.x + r).ceil() as usize).min(width - 1);
+        let y1 = ((p.y + r).ceil() as usize).min(height - 1);
+        for y in y0..=y1 {
+            for x in x0..=x1 {
+                let d = ((x as f64 - p.x).powi(2) + (y as f64 - p.y).powi(2)).sqrt();
+                if d > r {
+                    continue;
+                }
+                let (i, d) = (y * width + x, d as f32);
+                if d >= scratch.best[i] {
+                    continue;
+                }
+                let touch = Touch {
+                    pixel: i as u32,
+                    distance: d,
+                    beyond: *beyond as f32,
+                    heading: *heading,
+                };
+                if scratch.best[i].is_infinite() {
+                    scratch.slot[i] = touches.len() as u32;
+                    touches.push(touch);
+                } else {
+                    touches[scratch.slot[i] as usize] = touch;
+                }
+                scratch.best[i] = d;
+            }
+        }
+    }
+    for t in &touches {
+        scratch.best[t.pixel as usize] = f32::INFINITY;
+    }
+    touches
+}
+
+/// Points along the path about every pixel, with the heading there and the distance past the
+/// end (0 on the path), then the straight extension.
+fn path_samples(path: &[Vec2], tail_reach: f64) -> Vec<(Vec2, f32, f64)> {
+    let mut out = Vec::new();
+    let heading = |d: Vec2| wrap(d.y.atan2(d.x) as f32, TAU);
+    let mut last_dir = None;
+    for w in path.windows(2) {
+        let d = w[1] - w[0];
+        let len = d.norm();
+        if len < 1e-9 {
+            continue;
+        }
+        let h = heading(d);
+        let n = len.ceil() as usize;
+        for k in 0..n {
+            out.push((w[0] + d * (k as f64 / n as f64), h, 0.0));
+        }
+        last_dir = Some(d / len);
+    }
+    let (Some(end), Some(dir)) = (path.last(), last_dir) else {
+        return out;
+    };
+    let h = heading(dir);
+    out.push((*end, h, 0.0));
+    let n = tail_reach.max(0.0).ceil() as usize;
+    for k in 1..=n {
+        out.push((end + dir * k as f64, h, k as f64));
+    }
+    out
+}
+
+/// The predicted change of the summed difference at the touched pixels if the hair there
+/// turned as the model says: Σ [d(θ', θ_t) − d(θ, θ_t)] over pixels that are scored
+/// (`scored`), where `current` and `target` give θ and θ_t. Negative = better.
+pub fn predicted_change(
+    params: &EffectParams,
+    touches: &[Touch],
+    current: &[f32],
+    target: &[f32],
+    scored: &[bool],
+    directed: bool,
+) -> f64 {
+    touches
+        .iter()
+        .filter(|t| scored[t.pixel as usize])
+        .map(|t| {
+            let i = t.pixel as usize;
+            let before = angular_distance(current[i], target[i], directed);
+            let after = angular_distance(
+                turned(current[i], t.heading, params.weight(t), directed),
+                target[i],
+                directed,
+            );
+            (after - before) as f64
+        })
+        .sum()
+}
+
+/// Turns the hair at the touched pixels of `current` as the model says (the predicted field
+/// after the stroke, for choosing the next one).
+pub fn apply(params: &EffectParams, touches: &[Touch], current: &mut [f32], directed: bool) {
+    for t in touches {
+        let i = t.pixel as usize;
+        current[i] = turned(current[i], t.heading, params.weight(t), directed);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hairloop_api::Options;
+
+    #[test]
+    fn the_committed_fit_is_the_default_and_within_range() {
+        let p = EffectParams::default();
+        let f = fitted();
+        assert_eq!(
+            (p.amplitude, p.width_px, p.tail_px),
+            (f.amplitude, f.width_px, f.tail_px)
+        );
+        p.validate().unwrap();
+    }
+
+    #[test]
+    fn turning_blends_toward_the_heading_on_the_right_scale() {
+        // undirected: 170° and 10° are 20° apart through 0, the blend goes that way
+        let a = turned(170f32.to_radians(), 10f32.to_radians(), 0.5, false);
+        assert!((a.to_degrees() - 0.0).abs() < 0.01 || (a.to_degrees() - 180.0).abs() < 0.01);
+        // directed: fully turned is the heading; not turned is itself
+        let h = 4.0;
+        assert!((turned(1.0, h, 1.0, true) - h).abs() < 1e-5);
+        assert!((turned(1.0, h, 0.0, true) - 1.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn the_footprint_is_the_band_around_the_path_and_its_tail() {
+        // a horizontal stroke from x = 10 to 30 at y = 20, heading 0
+        let stroke = Stroke {
+            path: (0..=10)
+                .map(|i| Vec2::new(10.0 + 2.0 * i as f64, 20.0))
+                .collect(),
+            ..Stroke::default()
+        };
+        let mut scratch = Scratch::default();
+        let t = footprint(&stroke, 64, 40, 3.0, 5.0, &mut scratch);
+        assert!(
+            scratch.best.iter().all(|v| v.is_infinite()),
+            "scratch restored"
+        );
+        let at = |x: usize, y: usize| t.iter().find(|t| t.pixel as usize == y * 64 + x);
+        let on = at(20, 20).unwrap();
+        assert_eq!((on.distance, on.beyond), (0.0, 0.0));
+        assert!(on.heading.abs() < 1e-6);
+        assert!((at(20, 23).unwrap().distance - 3.0).abs() < 1e-6);
+        assert!(at(20, 24).is_none(), "beyond reach");
+        assert_eq!(at(34, 20).unwrap().beyond, 4.0, "on the tail");
+        assert!(at(37, 20).is_none(), "past the tail");
+        assert!(at(6, 20).is_none(), "nothing before the start");
+        // each pixel once
+        let mut px: Vec<u32> = t.iter().map(|t| t.pixel).collect();
+        px.sort();
+        px.dedup();
+        assert_eq!(px.len(), t.len());
+    }
+
+    #[test]
+    fn the_predicted_change_is_negative_where_the_stroke_goes_the_target_way() {
+        let (w, h) = (64, 40);
+        let stroke = Stroke {
+            path: (0..=20)
+                .map(|i| Vec2::new(10.0 + 2.0 * i as f64, 20.0))
+                .collect(),
+            ..Stroke::default()
+        };
+        let params = EffectParams {
+            amplitude: 0.8,
+            width_px: 3.0,
+            tail_px: 0.0,
+        };
+        let mut scratch = Scratch::default();
+        let t = footprint(&stroke, w, h, params.reach_px(), 0.0, &mut scratch);
+        let current = vec![PI / 2.0; w * h]; // hair hangs down
+        let scored = vec![true; w * h];
+        let toward = predicted_change(&params, &t, &current, &vec![0.0; w * h], &scored, false);
+        assert!(toward < -1.0, "{toward}");
+        let already = predicted_change(&params, &t, &current, &current, &scored, false);
+        assert!(
+            already > 1.0,
+            "combing across a matching field makes it worse: {already}"
+        );
+        let mut after = current.clone();
+        apply(&params, &t, &mut after, false);
+        assert!(
+            after[20 * w + 30] < 0.5,
+            "turned toward 0: {}",
+            after[20 * w + 30]
+        );
+        assert_eq!(after[2 * w + 30], PI / 2.0, "out of reach");
+    }
+}
