@@ -1,7 +1,9 @@
-//! The model of a comb stroke's effect on the perceived orientation field: hair under the comb
-//! turns toward the stroke's direction, fully at most `amplitude`, less with the distance from
-//! the comb's path (a Gaussian of `width_px`) and past the stroke's end (decaying over
-//! `tail_px`: combed strands are pulled along beyond where the comb lifts).
+//! The model of a comb stroke's effect on the perceived difference: hair under the comb turns
+//! toward the stroke's direction, fully at most `amplitude`, less with the distance from the
+//! comb's path (a Gaussian of `width_px`) and past the stroke's end (decaying over `tail_px`:
+//! combed strands are pulled along beyond where the comb lifts); and hair the target lacks
+//! (scored at the mismatch rule's maximum) leaves where the combed strand lay — the current
+//! strand from the comb's root — with weight `vacate`, by the same Gaussian.
 //!
 //! Its parameters are fitted on simulator data by `runner/examples/fit_stroke_effect.rs`
 //! (model/README.md: the data, the fit, the held-out figures) and read from
@@ -21,6 +23,8 @@ hairloop_api::options! {
         width_px: f64 = fitted().width_px, within(0.5, 100.0);
         /// decay length of the effect past the stroke's end, pixels (0 = none)
         tail_px: f64 = fitted().tail_px, within(0.0, 200.0);
+        /// share of the hair the target lacks that leaves from under the combed strand's old place (0 = none, 1 = all)
+        vacate: f64 = fitted().vacate, within(0.0, 1.0);
     }
 }
 
@@ -36,6 +40,7 @@ pub struct Fitted {
     pub amplitude: f64,
     pub width_px: f64,
     pub tail_px: f64,
+    pub vacate: f64,
 }
 
 /// One pixel near a stroke: where it lies relative to the comb's path.
@@ -66,6 +71,12 @@ impl EffectParams {
             1.0
         };
         self.amplitude as f32 * across * past
+    }
+
+    /// How much of the hair at `touch` (of the combed strand's old place) leaves, in [0, vacate].
+    pub fn vacated(&self, touch: &Touch) -> f32 {
+        let s = self.width_px as f32;
+        self.vacate as f32 * (-(touch.distance * touch.distance) / (2.0 * s * s)).exp()
     }
 
     /// Pixels are visited this far from the path: 3 widths.
@@ -218,6 +229,25 @@ pub fn predicted_change(
         .sum()
 }
 
+/// The predicted change of the score (the mean of `values` over `scored_px` pixels, now
+/// `score`) as hair leaves the `mismatched` pixels (scored; the target has no hair there) near
+/// where the combed strand lay (`lay`: the footprint of the current strand from the comb's
+/// root): each leaves the mean in part. Negative = better.
+pub fn predicted_vacated(
+    params: &EffectParams,
+    lay: &[Touch],
+    values: &[f32],
+    mismatched: &[bool],
+    score: f64,
+    scored_px: f64,
+) -> f64 {
+    lay.iter()
+        .filter(|t| mismatched[t.pixel as usize])
+        .map(|t| -(params.vacated(t) as f64) * (values[t.pixel as usize] as f64 - score))
+        .sum::<f64>()
+        / scored_px.max(1.0)
+}
+
 /// Turns the hair at the touched pixels of `current` as the model says (the predicted field
 /// after the stroke, for choosing the next one).
 pub fn apply(params: &EffectParams, touches: &[Touch], current: &mut [f32], directed: bool) {
@@ -298,6 +328,7 @@ mod tests {
             amplitude: 0.8,
             width_px: 3.0,
             tail_px: 0.0,
+            vacate: 0.5,
         };
         let mut scratch = Scratch::default();
         let t = footprint(&stroke, w, h, params.reach_px(), 0.0, &mut scratch);

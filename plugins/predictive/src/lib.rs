@@ -19,7 +19,7 @@ use effect::{EffectParams, Scratch};
 use hairloop_api::options::group;
 use hairloop_api::{
     Capabilities, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
-    StrandSelector, Stroke, StrokeLab,
+    Strand, StrandSelector, Stroke, StrokeLab, Vec2,
 };
 use pool::PoolOptions;
 
@@ -85,75 +85,121 @@ pub struct Oracle {
 /// How a candidate stroke is judged: the score expected after it (lower is better), given the
 /// strokes already chosen this iteration.
 pub trait Judge {
-    fn after(&mut self, chosen: &[Stroke], candidate: &Stroke) -> Result<f64, StageError>;
-    /// `stroke` was chosen.
-    fn chosen(&mut self, stroke: &Stroke);
+    fn after(
+        &mut self,
+        chosen: &[Stroke],
+        selection: &Selection,
+        stroke: &Stroke,
+    ) -> Result<f64, StageError>;
+    /// `stroke` (for `selection`) was chosen.
+    fn chosen(&mut self, selection: &Selection, stroke: &Stroke);
 }
 
-/// The model's prediction: the perceived difference summed over the scored pixels, on a field
-/// turned by every stroke chosen so far.
-pub struct Prediction {
+/// The model's prediction of the change of the perceived score, on a field turned (and hair
+/// the target lacks cleared) by every stroke chosen so far.
+pub struct Prediction<'a> {
+    input: &'a SelectionInput<'a>,
     params: EffectParams,
     current: Vec<f32>,
-    target: Vec<f32>,
-    /// Pixels whose difference is scored and compares two orientations (not a hair mismatch).
+    /// Pixels whose difference is scored and compares two orientations.
     scored: Vec<bool>,
-    directed: bool,
-    width: usize,
-    height: usize,
+    /// Scored pixels where only the current hair is (the mismatch rule's maximum).
+    mismatched: Vec<bool>,
+    scored_px: f64,
     scratch: Scratch,
 }
 
-impl Prediction {
-    pub fn new(input: &SelectionInput<'_>, params: EffectParams) -> Prediction {
+impl<'a> Prediction<'a> {
+    pub fn new(input: &'a SelectionInput<'a>, params: EffectParams) -> Prediction<'a> {
         let hair = &input.hair;
         let values = hair.difference.values.data();
         let target_mask = hair.target.mask.data();
-        Prediction {
-            params,
-            current: hair.current.field.angle.data().to_vec(),
-            target: hair.target.field.angle.data().to_vec(),
-            scored: values
+        let on = |want_target: bool| -> Vec<bool> {
+            values
                 .iter()
                 .zip(target_mask)
-                .map(|(v, &t)| v.is_finite() && t)
-                .collect(),
-            directed: hair.difference.directed,
-            width: hair.difference.values.width(),
-            height: hair.difference.values.height(),
+                .map(|(v, &t)| v.is_finite() && t == want_target)
+                .collect()
+        };
+        Prediction {
+            input,
+            params,
+            current: hair.current.field.angle.data().to_vec(),
+            scored: on(true),
+            mismatched: on(false),
+            scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
             scratch: Scratch::default(),
         }
     }
 
-    fn touches(&mut self, stroke: &Stroke) -> Vec<effect::Touch> {
+    fn footprint(&mut self, path: &Stroke, tail: bool) -> Vec<effect::Touch> {
         let p = &self.params;
+        let values = &self.input.hair.difference.values;
+        let tail = if tail { p.tail_reach_px() } else { 0.0 };
         effect::footprint(
-            stroke,
-            self.width,
-            self.height,
+            path,
+            values.width(),
+            values.height(),
             p.reach_px(),
-            p.tail_reach_px(),
+            tail,
             &mut self.scratch,
         )
     }
+
+    fn lay(&mut self, selection: &Selection) -> Vec<effect::Touch> {
+        match combed_strand(self.input, selection.root) {
+            Some(s) if self.params.vacate > 0.0 => self.footprint(
+                &Stroke {
+                    path: s.points,
+                    ..Stroke::default()
+                },
+                false,
+            ),
+            _ => Vec::new(),
+        }
+    }
 }
 
-impl Judge for Prediction {
-    fn after(&mut self, _: &[Stroke], candidate: &Stroke) -> Result<f64, StageError> {
-        let touches = self.touches(candidate);
-        Ok(effect::predicted_change(
+impl Judge for Prediction<'_> {
+    fn after(
+        &mut self,
+        _: &[Stroke],
+        selection: &Selection,
+        stroke: &Stroke,
+    ) -> Result<f64, StageError> {
+        let hair = &self.input.hair;
+        let directed = hair.difference.directed;
+        let touches = self.footprint(stroke, true);
+        let turned = effect::predicted_change(
             &self.params,
             &touches,
             &self.current,
-            &self.target,
+            hair.target.field.angle.data(),
             &self.scored,
-            self.directed,
-        ))
+            directed,
+        ) / self.scored_px.max(1.0);
+        let lay = self.lay(selection);
+        let vacated = effect::predicted_vacated(
+            &self.params,
+            &lay,
+            hair.difference.values.data(),
+            &self.mismatched,
+            hair.difference.score,
+            self.scored_px,
+        );
+        Ok(turned + vacated)
     }
 
-    fn chosen(&mut self, stroke: &Stroke) {
-        let touches = self.touches(stroke);
-        effect::apply(&self.params, &touches, &mut self.current, self.directed);
+    fn chosen(&mut self, selection: &Selection, stroke: &Stroke) {
+        let directed = self.input.hair.difference.directed;
+        let touches = self.footprint(stroke, true);
+        effect::apply(&self.params, &touches, &mut self.current, directed);
+        for t in self.lay(selection) {
+            // mostly cleared: no longer counted as hair the target lacks
+            if self.params.vacated(&t) >= 0.5 {
+                self.mismatched[t.pixel as usize] = false;
+            }
+        }
     }
 }
 
@@ -163,7 +209,12 @@ pub struct Rehearsal<'a> {
 }
 
 impl Judge for Rehearsal<'_> {
-    fn after(&mut self, chosen: &[Stroke], candidate: &Stroke) -> Result<f64, StageError> {
+    fn after(
+        &mut self,
+        chosen: &[Stroke],
+        _: &Selection,
+        candidate: &Stroke,
+    ) -> Result<f64, StageError> {
         let mut strokes = chosen.to_vec();
         strokes.push(candidate.clone());
         self.lab.rehearse(&strokes).unwrap_or_else(|| {
@@ -173,7 +224,16 @@ impl Judge for Rehearsal<'_> {
         })
     }
 
-    fn chosen(&mut self, _: &Stroke) {}
+    fn chosen(&mut self, _: &Selection, _: &Stroke) {}
+}
+
+/// Where the strand a comb engaging at `root` combs lies now: the current strand traced
+/// tipward from there.
+pub fn combed_strand(input: &SelectionInput<'_>, root: Vec2) -> Option<Strand> {
+    let current = &input.hair.current;
+    current
+        .field
+        .trace_tipward(root, current.mask, input.trace, current.root_hint)
 }
 
 fn lab<'a>(input: &SelectionInput<'a>, who: &str) -> Result<StrokeLab<'a>, StageError> {
@@ -203,8 +263,8 @@ pub fn choose(
     let mut out = Vec::new();
     while out.len() < input.count && !built.is_empty() {
         let mut ranked = Vec::with_capacity(built.len());
-        for (i, (_, stroke)) in built.iter().enumerate() {
-            ranked.push((judge.after(&chosen, stroke)?, i));
+        for (i, (selection, stroke)) in built.iter().enumerate() {
+            ranked.push((judge.after(&chosen, selection, stroke)?, i));
         }
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
         let mut leaving = Vec::new();
@@ -227,7 +287,7 @@ pub fn choose(
         let Some((selection, stroke)) = picked else {
             break; // every remaining candidate is refused
         };
-        judge.chosen(&stroke);
+        judge.chosen(&selection, &stroke);
         chosen.push(stroke);
         out.push(selection);
     }
@@ -252,5 +312,268 @@ impl StrandSelector for Oracle {
         let lab = lab(input, "oracle")?;
         let pool = selections(pool::candidates(input, &self.options.candidates));
         choose(input, &lab, pool, &mut Rehearsal { lab })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hairloop_api::{
+        CurrentAndTarget, CurrentStrand, DifferenceMap, Grid, HairView, Mask, MismatchRule,
+        OrientationField, RootHint, StrokeTrials, TraceParams,
+    };
+    use std::f32::consts::PI;
+
+    /// Current hair hangs straight down everywhere; the target is combed sideways (angle 0) in
+    /// the block x ∈ [60, 110), y ∈ [20, 80): the best strokes run sideways through the block.
+    struct Frame {
+        current: OrientationField,
+        target: OrientationField,
+        mask: Mask,
+        difference: DifferenceMap,
+        regions: Mask,
+        candidates: Vec<CurrentStrand>,
+        hint: RootHint,
+        trace: TraceParams,
+    }
+
+    const W: usize = 140;
+    const H: usize = 100;
+
+    fn in_block(p: Vec2) -> bool {
+        (60.0..110.0).contains(&p.x) && (20.0..80.0).contains(&p.y)
+    }
+
+    fn frame() -> Frame {
+        let field = |angle: Grid<f32>| OrientationField {
+            angle,
+            confidence: Grid::new(W, H, 1.0),
+            directed: false,
+        };
+        let current = field(Grid::new(W, H, PI / 2.0));
+        let target = field(Grid::from_fn(W, H, |x, y| {
+            if in_block(Vec2::new(x as f64, y as f64)) {
+                0.0
+            } else {
+                PI / 2.0
+            }
+        }));
+        let mask = Grid::new(W, H, true);
+        let difference = DifferenceMap::compute(&current, &mask, &target, &mask, MismatchRule::Max);
+        let regions = Mask::from_fn(W, H, |x, y| in_block(Vec2::new(x as f64, y as f64)));
+        let candidates = [70.0, 85.0, 100.0]
+            .iter()
+            .map(|&x| CurrentStrand {
+                strand: Strand::new((0..50).map(|k| Vec2::new(x, 2.0 * k as f64)).collect()),
+                region: 0,
+                region_score: 1.0,
+            })
+            .collect();
+        Frame {
+            current,
+            target,
+            mask,
+            difference,
+            regions,
+            candidates,
+            hint: RootHint::Toward(Vec2::new(0.0, 50.0)),
+            trace: TraceParams::default(),
+        }
+    }
+
+    /// A stroke is the path moved to start at the root; strokes whose root is left of
+    /// `refuse_left_of` are refused.
+    struct Straight {
+        refuse_left_of: f64,
+    }
+    impl StrokeTrials for Straight {
+        fn check(&self, stroke: &Stroke) -> Result<(), String> {
+            match stroke.path[0].x < self.refuse_left_of {
+                true => Err("in the keep-out zone".into()),
+                false => Ok(()),
+            }
+        }
+        fn rehearse(&self, _: &[Stroke]) -> Option<Result<f64, StageError>> {
+            None
+        }
+    }
+
+    fn build(s: &Selection) -> Option<Stroke> {
+        let first = s.path.root()?;
+        (s.path.length() > 5.0).then(|| Stroke {
+            path: s.path.points.iter().map(|p| p - first + s.root).collect(),
+            ..Stroke::default()
+        })
+    }
+
+    fn input<'a>(f: &'a Frame, lab: StrokeLab<'a>, count: usize) -> SelectionInput<'a> {
+        let view = |field| HairView::new(field, &f.mask, &f.hint);
+        SelectionInput {
+            hair: CurrentAndTarget {
+                current: view(&f.current),
+                target: view(&f.target),
+                difference: &f.difference,
+            },
+            regions: &f.regions,
+            candidates: &f.candidates,
+            count,
+            seed: 5,
+            trace: &f.trace,
+            lab: Some(lab),
+        }
+    }
+
+    #[test]
+    fn the_pool_holds_every_kind_of_candidate_and_is_reproducible() {
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: f64::NEG_INFINITY,
+        };
+        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let pool = pool::candidates(&input, &PoolOptions::default());
+        assert!(pool.len() >= 64, "{}", pool.len());
+        use pool::Kind::*;
+        for kind in [RootMean, RootStrand, LaterStart, Turned, Shorter, Random] {
+            assert!(pool.iter().any(|c| c.kind == kind), "{kind:?} missing");
+        }
+        // a root mean from the current root follows the target: sideways inside the block
+        let mean = pool.iter().find(|c| c.kind == RootMean).unwrap();
+        let path = &mean.selection.path;
+        assert!(in_block(mean.selection.root) || mean.selection.root.y < 20.0);
+        // random strands seeded in and around the region, combed from their own roots
+        for c in pool.iter().filter(|c| c.kind == Random) {
+            assert_eq!(c.selection.root, c.selection.path.points[0]);
+        }
+        assert!(path.points.len() >= 2);
+        let again = pool::candidates(&input, &PoolOptions::default());
+        let paths = |p: &[pool::Candidate]| -> Vec<Strand> {
+            p.iter().map(|c| c.selection.path.clone()).collect()
+        };
+        assert_eq!(paths(&pool), paths(&again));
+    }
+
+    #[test]
+    fn predictive_combs_sideways_through_the_block_where_the_target_is_sideways() {
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: f64::NEG_INFINITY,
+        };
+        let lab = StrokeLab::new(&build, &trials);
+        let mut selector = Predictive {
+            options: PredictiveOptions::default(),
+        };
+        let input = input(&f, lab, 2);
+        let chosen = selector.select(&input).unwrap();
+        assert_eq!(chosen.len(), 2);
+        for s in &chosen {
+            let stroke = build(s).unwrap();
+            let inside = stroke.path.iter().filter(|p| in_block(**p)).count();
+            assert!(
+                inside * 10 >= stroke.path.len() * 7,
+                "{inside} of {} points in the block",
+                stroke.path.len()
+            );
+            let d = stroke.path.last().unwrap() - stroke.path[0];
+            assert!(d.x.abs() > 3.0 * d.y.abs(), "sideways: {d}");
+        }
+        // the model's prediction for the choice is a reduction; hanging hair combed down is not
+        let mut judge = Prediction::new(&input, PredictiveOptions::default().effect);
+        let first = build(&chosen[0]).unwrap();
+        assert!(judge.after(&[], &chosen[0], &first).unwrap() < 0.0);
+        let down = Selection {
+            root: Vec2::new(85.0, 20.0),
+            path: Strand::new((0..30).map(|k| Vec2::new(85.0, 20.0 + 2.0 * k as f64)).collect()),
+            ..Selection::default()
+        };
+        let down_stroke = build(&down).unwrap();
+        assert!(judge.after(&[], &down, &down_stroke).unwrap() >= 0.0);
+        // and a larger count begins with the smaller one's answer
+        let one = selector.select(&input_with_count(&input, 1)).unwrap();
+        assert_eq!(one[0], chosen[0]);
+    }
+
+    fn input_with_count<'a>(input: &SelectionInput<'a>, count: usize) -> SelectionInput<'a> {
+        SelectionInput { count, ..*input }
+    }
+
+    /// Scores a candidate by its root's x (smaller is better); once one is chosen, candidates
+    /// within 10 px of it are worth nothing (the hair there is combed).
+    struct ByX {
+        taken: Vec<f64>,
+    }
+    impl Judge for ByX {
+        fn after(&mut self, _: &[Stroke], s: &Selection, _: &Stroke) -> Result<f64, StageError> {
+            let near = self.taken.iter().any(|x| (x - s.root.x).abs() < 10.0);
+            Ok(if near { 1e3 } else { s.root.x })
+        }
+        fn chosen(&mut self, s: &Selection, _: &Stroke) {
+            self.taken.push(s.root.x);
+        }
+    }
+
+    #[test]
+    fn greedy_choice_takes_the_best_then_the_best_given_it_and_skips_refused_strokes() {
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: 10.0,
+        };
+        let lab = StrokeLab::new(&build, &trials);
+        let pool: Vec<Selection> = [40.0, 5.0, 45.0, 20.0, 80.0, 22.0, 0.0]
+            .iter()
+            .map(|&x| Selection {
+                root: Vec2::new(x, 10.0),
+                path: Strand::new(vec![Vec2::new(x, 10.0), Vec2::new(x + 20.0, 10.0)]),
+                ..Selection::default()
+            })
+            .chain(std::iter::once(Selection {
+                // no length: the pipeline would drop it, so it is never chosen
+                root: Vec2::new(1.0, 1.0),
+                path: Strand::new(vec![Vec2::new(1.0, 1.0); 2]),
+                ..Selection::default()
+            }))
+            .collect();
+        let choose_xs = |count| -> Vec<f64> {
+            let input = input(&f, lab, count);
+            choose(&input, &lab, pool.clone(), &mut ByX { taken: vec![] })
+                .unwrap()
+                .iter()
+                .map(|s| s.root.x)
+                .collect()
+        };
+        // 0 and 5 are refused; 20 is best, then 22 is spoilt by it, so 40, then 80 (45 too near 40)
+        assert_eq!(choose_xs(3), vec![20.0, 40.0, 80.0]);
+        assert_eq!(choose_xs(1), vec![20.0]);
+        assert_eq!(choose_xs(10), vec![20.0, 40.0, 80.0], "the rest are spoilt");
+    }
+
+    #[test]
+    fn without_the_pipeline_the_selectors_say_so_and_the_oracle_needs_a_rehearsing_world() {
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: f64::NEG_INFINITY,
+        };
+        let mut no_lab = input(&f, StrokeLab::new(&build, &trials), 1);
+        no_lab.lab = None;
+        let mut p = Predictive {
+            options: PredictiveOptions::default(),
+        };
+        let e = p.select(&no_lab).unwrap_err().to_string();
+        assert!(e.contains("pipeline"), "{e}");
+        let mut o = Oracle {
+            options: OracleOptions::default(),
+        };
+        let with_lab = input(&f, StrokeLab::new(&build, &trials), 1);
+        let e = o.select(&with_lab).unwrap_err().to_string();
+        assert!(e.contains("rehearse"), "{e}");
+        let registered = plugins();
+        let caps = |name: &str| {
+            registered
+                .iter()
+                .find(|p| p.info.name == name)
+                .unwrap()
+                .capabilities
+                .rehearsal
+        };
+        assert!(caps("oracle") && !caps("predictive"));
     }
 }

@@ -409,3 +409,48 @@ fn render_to_dir_writes_the_cli_files() {
     ));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_rehearsal_shows_what_the_arm_then_does_and_changes_nothing() {
+    // noiseless execution, so the rehearsal's own noise seed cannot differ from the arm's
+    let mut o = WorldOptions::default();
+    (o.comb.jitter, o.comb.jitter_deg, o.comb.slip) = (0.0, 0.0, 0.0);
+    let mut w = SimWorld::new(o, 3).unwrap();
+    let (target, pose) = {
+        let scene = w.scene();
+        let s = scene.lock().unwrap();
+        (
+            s.style_hair(Style::parse(&s.options.target).unwrap()),
+            s.pose.clone(),
+        )
+    };
+    let strokes = script::target_strokes(&target, &pose, 4, 0.01, 0.004);
+    let before = w.capture().unwrap();
+    let truth = |obs: &Observation| obs.ground_truth.clone().unwrap();
+    let rehearsed = w.rehearse(&strokes).expect("world sim rehearses").unwrap();
+    let again = w.rehearse(&strokes).unwrap().unwrap();
+    assert_eq!(rehearsed.orientation, again.orientation, "deterministic");
+    // the world is untouched: the same truth as before, and no stroke counted
+    let after = w.capture().unwrap();
+    assert_eq!(truth(&after).orientation, truth(&before).orientation);
+    assert_eq!(truth(&after).hair_mask, truth(&before).hair_mask);
+    assert_eq!(w.scene().lock().unwrap().strokes, 0);
+    let changed = rehearsed
+        .orientation
+        .angle
+        .data()
+        .iter()
+        .zip(truth(&before).orientation.angle.data())
+        .filter(|(a, b)| (*a - *b).abs() > 0.1)
+        .count();
+    assert!(changed > 1000, "the strokes moved hair: {changed} px");
+    // executed for real, the strokes leave exactly the rehearsed truth
+    let mut arm = SimArm::new(w.shared_state(), 9).unwrap();
+    for t in &strokes {
+        arm.execute(t).unwrap();
+    }
+    let combed = truth(&w.capture().unwrap());
+    assert_eq!(combed.orientation, rehearsed.orientation);
+    assert_eq!(combed.hair_mask, rehearsed.hair_mask);
+    assert!(rehearsed.target.is_some(), "scored against the target's truth");
+}

@@ -1,4 +1,5 @@
-//! One planning step on a 512² frame of world `sim` (goal ≤ 20 ms in release):
+//! One planning step on a 512² frame of world `sim` (goal ≤ 20 ms in release; `predictive`,
+//! 64 candidate strokes: ≤ 200 ms):
 //! `cargo bench -p hairloop-plan --bench plan_step`.
 
 #[path = "../tests/support/sim_frame.rs"]
@@ -85,6 +86,11 @@ fn bench_frame(erosion: usize) {
             Default::default(),
         );
         measure("random", &frame, &mut random, &cfg);
+        // 64 candidate strokes (pool, built by the pipeline, judged by the model), greedy
+        let mut predictive = hairloop_predictive::Predictive {
+            options: Default::default(),
+        };
+        measure("predictive", &frame, &mut predictive, &cfg);
     }
     // the experiments' setting: both fields averaged before tracing
     let cfg = PlanningConfig {
@@ -99,6 +105,10 @@ fn bench_frame(erosion: usize) {
         Default::default(),
     );
     measure("random", &frame, &mut random, &cfg);
+    let mut predictive = hairloop_predictive::Predictive {
+        options: Default::default(),
+    };
+    measure("predictive", &frame, &mut predictive, &cfg);
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());
     let p = plan_avoiding(&frame.input(0), Some(&frame.keep_out), &mut rc, &cfg).expect("planning");

@@ -719,4 +719,35 @@ mod tests {
             assert_eq!(c, PlanningConfig::default(), "{}", doc.key);
         }
     }
+
+    /// [`Down`]'s selections, having asked the lab for each one's stroke first.
+    struct AsksTheLab {
+        asked: Vec<Option<Stroke>>,
+    }
+    impl StrandSelector for AsksTheLab {
+        fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+            let chosen = Down.select(input)?;
+            let lab = input.lab.expect("plan offers its lab");
+            self.asked = chosen.iter().map(|s| lab.stroke(s)).collect();
+            assert!(lab.rehearse(&[]).is_none(), "no world to rehearse in");
+            Ok(chosen)
+        }
+    }
+
+    #[test]
+    fn the_lab_builds_exactly_the_stroke_the_plan_combs() {
+        let f = frame();
+        let cfg = PlanningConfig {
+            strokes_per_iteration: 2,
+            ..PlanningConfig::default()
+        };
+        // a keep-out zone cutting the strokes, so the cut is part of what must agree
+        let keep_out = Mask::from_fn(120, 100, |_, y| y > 70);
+        let mut selector = AsksTheLab { asked: Vec::new() };
+        let p = plan_avoiding(&input(&f), Some(&keep_out), &mut selector, &cfg).unwrap();
+        assert_eq!(p.strokes.len(), 2);
+        let asked: Vec<Stroke> = selector.asked.into_iter().map(Option::unwrap).collect();
+        assert_eq!(asked, p.strokes);
+        assert!(p.strokes.iter().all(|s| s.path.iter().all(|q| q.y <= 70.0)));
+    }
 }

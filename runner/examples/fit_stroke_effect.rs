@@ -1,0 +1,351 @@
+//! Fits the stroke-effect model of selector `predictive` (plugins/predictive/src/effect.rs) on
+//! simulator data and measures it on held-out trials; writes the parameters and the figures to
+//! plugins/predictive/model/stroke_effect.json. Run from the repository root:
+//!
+//!     cargo run --release -p hairloop --example fit_stroke_effect
+//!
+//! The data: paper-table1's setting (world `sim` natural → part-5-5, perception by strand_net)
+//! with experiment seed 1000 — trials the experiments never run — where each iteration combs
+//! one candidate drawn at random from `predictive`'s own pool (so the model is fitted on the
+//! strokes it must rank). Per stroke: the pixels near it (their perceived current and target
+//! orientation, as the planner sees them) and the observed change of the perceived score over
+//! that iteration. Trials 0–15 fit (a grid search minimising the squared error of the predicted
+//! change of the score), trials 16–23 are held out.
+
+use hairloop::config;
+use hairloop::record::IterationRecord;
+use hairloop::registry::Registry;
+use hairloop::trial::{run_trial, TrialEnv, TrialJob};
+use hairloop_api::{
+    derive_seed, Factory, NoOptions, Plugin, PluginInfo, Selection, SelectionInput, StageError,
+    StageKind, StrandSelector,
+};
+use hairloop_predictive::effect::{self, EffectParams, Scratch, Touch};
+use hairloop_predictive::pool::{self, PoolOptions};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+const TRIALS: u32 = 24;
+const FIT_TRIALS: u32 = 16;
+const SEED: u64 = 1000;
+/// The grid's widest reach, so one footprint serves every parameter set.
+const MAX_WIDTH: f64 = 16.0;
+const MAX_TAIL: f64 = 60.0;
+
+/// What one combed stroke left to fit on.
+struct Sample {
+    touches: Vec<Touch>,
+    current: Vec<f32>,
+    target: Vec<f32>,
+    scored: Vec<bool>,
+    /// Scored pixels of the whole map: the score is their mean.
+    scored_px: f64,
+    score: f64,
+    directed: bool,
+    /// The scored pixels near the combed strand's old place where the target has no hair:
+    /// (distance, difference there).
+    lay: Vec<(Touch, f32)>,
+}
+
+impl Sample {
+    fn predicted(&self, p: &EffectParams) -> f64 {
+        let (mut sum, n) = (0.0, self.touches.len());
+        for k in 0..n {
+            if !self.scored[k] {
+                continue;
+            }
+            let t = &self.touches[k];
+            // what the plugin's footprint at these parameters would not visit
+            if t.distance as f64 > p.reach_px() || t.beyond as f64 > p.tail_reach_px() {
+                continue;
+            }
+            let before =
+                hairloop_api::angular_distance(self.current[k], self.target[k], self.directed);
+            let after = hairloop_api::angular_distance(
+                effect::turned(self.current[k], t.heading, p.weight(t), self.directed),
+                self.target[k],
+                self.directed,
+            );
+            sum += (after - before) as f64;
+        }
+        let vacated: f64 = self
+            .lay
+            .iter()
+            .filter(|(t, _)| t.distance as f64 <= p.reach_px())
+            .map(|(t, v)| -(p.vacated(t) as f64) * (*v as f64 - self.score))
+            .sum();
+        (sum + vacated) / self.scored_px
+    }
+}
+
+/// Selector `effect-probe`: a random candidate of `predictive`'s pool, its neighbourhood kept.
+struct Probe {
+    samples: Arc<Mutex<Vec<Sample>>>,
+}
+
+impl StrandSelector for Probe {
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let lab = input.lab.expect("the pipeline offers its lab");
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "effect-probe"));
+        let mut built: Vec<_> = pool::candidates(input, &PoolOptions::default())
+            .into_iter()
+            .filter_map(|c| lab.stroke(&c.selection).map(|s| (c.selection, s)))
+            .filter(|(_, s)| lab.check(s).is_ok())
+            .collect();
+        if built.is_empty() {
+            return Ok(Vec::new());
+        }
+        let (selection, stroke) = built.swap_remove(rng.gen_range(0..built.len()));
+        let hair = &input.hair;
+        let (w, h) = (
+            hair.difference.values.width(),
+            hair.difference.values.height(),
+        );
+        let widest = EffectParams {
+            amplitude: 1.0,
+            width_px: MAX_WIDTH,
+            tail_px: MAX_TAIL,
+            vacate: 1.0,
+        };
+        let touches = effect::footprint(
+            &stroke,
+            w,
+            h,
+            widest.reach_px(),
+            widest.tail_reach_px(),
+            &mut Scratch::default(),
+        );
+        let values = hair.difference.values.data();
+        let target_mask = hair.target.mask.data();
+        let lay = match hairloop_predictive::combed_strand(input, selection.root) {
+            Some(s) => effect::footprint(
+                &hairloop_api::Stroke {
+                    path: s.points,
+                    ..Default::default()
+                },
+                w,
+                h,
+                widest.reach_px(),
+                0.0,
+                &mut Scratch::default(),
+            ),
+            None => Vec::new(),
+        };
+        let lay = lay
+            .into_iter()
+            .filter(|t| {
+                let i = t.pixel as usize;
+                values[i].is_finite() && !target_mask[i]
+            })
+            .map(|t| (t, values[t.pixel as usize]))
+            .collect();
+        let at = |g: &[f32]| touches.iter().map(|t| g[t.pixel as usize]).collect();
+        let sample = Sample {
+            current: at(hair.current.field.angle.data()),
+            target: at(hair.target.field.angle.data()),
+            scored: touches
+                .iter()
+                .map(|t| {
+                    let i = t.pixel as usize;
+                    values[i].is_finite() && target_mask[i]
+                })
+                .collect(),
+            scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
+            score: hair.difference.score,
+            directed: hair.difference.directed,
+            lay,
+            touches,
+        };
+        self.samples.lock().unwrap().push(sample);
+        Ok(vec![selection])
+    }
+}
+
+/// The stroke's sample and the observed change of the score over its iteration.
+fn trial_data(
+    exp: &config::Experiment,
+    samples: &Arc<Mutex<Vec<Sample>>>,
+    trial: u32,
+) -> Vec<(Sample, f64)> {
+    let env = TrialEnv {
+        experiment: exp,
+        registry: &exp.registry,
+        run_dir: None,
+        cancel: Arc::new(AtomicBool::new(false)),
+    };
+    let mut records: Vec<IterationRecord> = Vec::new();
+    run_trial(&env, &TrialJob { method: 0, trial }, &mut |r| {
+        records.push(r);
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    let mut mine: Vec<Sample> = std::mem::take(&mut *samples.lock().unwrap());
+    mine.reverse();
+    let mut out = Vec::new();
+    for w in records.windows(2) {
+        if w[0].regions == 0 || w[0].strokes_planned == 0 {
+            continue; // the selector was not asked, or found nothing
+        }
+        let sample = mine.pop().expect("one sample per stroke planned");
+        if w[0].strokes_executed == 1 {
+            out.push((sample, w[1].score - w[0].score));
+        }
+    }
+    out
+}
+
+fn pearson(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len() as f64;
+    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
+    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
+    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
+    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
+    cov / (va * vb).sqrt()
+}
+
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..v.len()).collect();
+    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < idx.len() {
+        let mut j = i;
+        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
+            j += 1;
+        }
+        for k in i..=j {
+            r[idx[k]] = (i + j) as f64 / 2.0;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+#[derive(serde::Serialize)]
+struct Figures {
+    strokes: usize,
+    pearson_r: f64,
+    spearman_rho: f64,
+    mae: f64,
+    rmse: f64,
+    /// RMSE of predicting every stroke's change as the fit trials' mean change.
+    rmse_of_the_mean: f64,
+    mean_observed: f64,
+    mean_predicted: f64,
+}
+
+fn figures(data: &[(Sample, f64)], p: &EffectParams, mean_change: f64) -> Figures {
+    let pred: Vec<f64> = data.iter().map(|(s, _)| s.predicted(p)).collect();
+    let obs: Vec<f64> = data.iter().map(|(_, o)| *o).collect();
+    let n = obs.len() as f64;
+    let err = |f: &dyn Fn(usize) -> f64| (0..obs.len()).map(f).sum::<f64>() / n;
+    Figures {
+        strokes: obs.len(),
+        pearson_r: pearson(&pred, &obs),
+        spearman_rho: pearson(&ranks(&pred), &ranks(&obs)),
+        mae: err(&|i| (pred[i] - obs[i]).abs()),
+        rmse: err(&|i| (pred[i] - obs[i]).powi(2)).sqrt(),
+        rmse_of_the_mean: err(&|i| (mean_change - obs[i]).powi(2)).sqrt(),
+        mean_observed: obs.iter().sum::<f64>() / n,
+        mean_predicted: pred.iter().sum::<f64>() / n,
+    }
+}
+
+/// The built-in plugins and `effect-probe`, recording into `samples`.
+fn probe_registry(samples: &Arc<Mutex<Vec<Sample>>>) -> Registry {
+    let mut registry = Registry::builtin();
+    let shared = samples.clone();
+    registry
+        .add(Plugin::new::<NoOptions, dyn StrandSelector>(
+            PluginInfo::new(
+                "effect-probe",
+                StageKind::Selector,
+                "a random candidate of predictive's pool, its neighbourhood recorded",
+                "0",
+            ),
+            Factory::Selector,
+            move |_, _| {
+                Ok(Box::new(Probe {
+                    samples: shared.clone(),
+                }))
+            },
+        ))
+        .expect("a name no built-in plugin has");
+    registry
+}
+
+fn main() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let file = root.join("experiments/paper-table1.toml");
+    let text = std::fs::read_to_string(&file).expect("experiments/paper-table1.toml");
+    let methods = text.find("[[method]]").expect("paper-table1 has methods");
+    let text = format!(
+        "{}[[method]]\nname = \"probe\"\nselector = \"effect-probe\"\n",
+        text[..methods]
+            .replace("seed = 1\n", &format!("seed = {SEED}\n"))
+            .replace("baseline = \"random\"", "")
+    );
+    let registry = probe_registry(&Arc::new(Mutex::new(Vec::new())));
+    let exp = config::load_str(&file, &text, &[], &registry).unwrap_or_else(|e| panic!("{e}"));
+    // one trial at a time per thread: each collects its own samples
+    let data: Vec<(u32, Vec<(Sample, f64)>)> = (0..TRIALS)
+        .into_par_iter()
+        .map(|t| {
+            let own = Arc::new(Mutex::new(Vec::new()));
+            let registry = probe_registry(&own);
+            let mut exp = exp.clone();
+            exp.registry = registry;
+            eprintln!("trial {t}");
+            (t, trial_data(&exp, &own, t))
+        })
+        .collect();
+    let (mut fit, mut held) = (Vec::new(), Vec::new());
+    for (t, d) in data {
+        if t < FIT_TRIALS {
+            fit.extend(d)
+        } else {
+            held.extend(d)
+        }
+    }
+    let mean_change = fit.iter().map(|(_, o)| o).sum::<f64>() / fit.len() as f64;
+    let mut grid = Vec::new();
+    for a in (1..=10).map(|k| k as f64 * 0.1) {
+        for w in [2.0, 4.0, 6.0, 8.0, 12.0, 16.0] {
+            for tail in [0.0, 10.0, 30.0, 60.0] {
+                for vacate in [0.0, 0.25, 0.5, 0.75, 1.0] {
+                    grid.push(EffectParams {
+                        amplitude: a,
+                        width_px: w,
+                        tail_px: tail,
+                        vacate,
+                    });
+                }
+            }
+        }
+    }
+    let sse =
+        |p: &EffectParams| -> f64 { fit.iter().map(|(s, o)| (s.predicted(p) - o).powi(2)).sum() };
+    let best = grid
+        .par_iter()
+        .map(|p| (sse(p), p.clone()))
+        .min_by(|a, b| a.0.total_cmp(&b.0));
+    let (_, p) = best.expect("a grid");
+    let out = serde_json::json!({
+        "amplitude": p.amplitude,
+        "width_px": p.width_px,
+        "tail_px": p.tail_px,
+        "vacate": p.vacate,
+        "fitted_by": "runner/examples/fit_stroke_effect.rs",
+        "data": format!("paper-table1 setting, experiment seed {SEED}, trials 0-{} fit, {FIT_TRIALS}-{} held out; one random candidate of predictive's pool combed per iteration", FIT_TRIALS - 1, TRIALS - 1),
+        "fit": figures(&fit, &p, mean_change),
+        "held_out": figures(&held, &p, mean_change),
+    });
+    let text = serde_json::to_string_pretty(&out).expect("json") + "\n";
+    let path = root.join("plugins/predictive/model/stroke_effect.json");
+    std::fs::write(&path, &text).expect("write the model");
+    println!("{text}");
+}
