@@ -306,7 +306,10 @@ mod tests {
         assert!((at(20, 23).unwrap().distance - 3.0).abs() < 1e-6);
         assert!(at(20, 24).is_none(), "beyond reach");
         assert_eq!(at(34, 20).unwrap().beyond, 4.0, "on the tail");
-        assert!(at(37, 20).is_none(), "past the tail");
+        assert!(
+            at(38, 20).is_some() && at(39, 20).is_none(),
+            "past the tail's reach"
+        );
         assert!(at(6, 20).is_none(), "nothing before the start");
         // each pixel once
         let mut px: Vec<u32> = t.iter().map(|t| t.pixel).collect();

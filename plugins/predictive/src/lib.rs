@@ -376,7 +376,7 @@ mod tests {
             difference,
             regions,
             candidates,
-            hint: RootHint::Toward(Vec2::new(0.0, 50.0)),
+            hint: RootHint::Up,
             trace: TraceParams::default(),
         }
     }
@@ -459,9 +459,11 @@ mod tests {
             refuse_left_of: f64::NEG_INFINITY,
         };
         let lab = StrokeLab::new(&build, &trials);
-        let mut selector = Predictive {
-            options: PredictiveOptions::default(),
-        };
+        // a narrow model leaves block hair for a second stroke: both sideways through it
+        let mut options = PredictiveOptions::default();
+        options.effect.width_px = 4.0;
+        options.effect.tail_px = 0.0;
+        let mut selector = Predictive { options };
         let input = input(&f, lab, 2);
         let chosen = selector.select(&input).unwrap();
         assert_eq!(chosen.len(), 2);
@@ -476,13 +478,28 @@ mod tests {
             let d = stroke.path.last().unwrap() - stroke.path[0];
             assert!(d.x.abs() > 3.0 * d.y.abs(), "sideways: {d}");
         }
+        assert!(
+            (chosen[0].root.y - chosen[1].root.y).abs() > 8.0,
+            "the second stroke combs other hair than the first"
+        );
+        // the committed model's first choice too
+        let mut committed = Predictive {
+            options: PredictiveOptions::default(),
+        };
+        let first = committed.select(&input_with_count(&input, 1)).unwrap();
+        let stroke = build(&first[0]).unwrap();
+        let d = stroke.path.last().unwrap() - stroke.path[0];
+        assert!(d.x.abs() > 3.0 * d.y.abs() && in_block(stroke.path[stroke.path.len() / 2]));
         // the model's prediction for the choice is a reduction; hanging hair combed down is not
         let mut judge = Prediction::new(&input, PredictiveOptions::default().effect);
-        let first = build(&chosen[0]).unwrap();
-        assert!(judge.after(&[], &chosen[0], &first).unwrap() < 0.0);
+        assert!(judge.after(&[], &first[0], &stroke).unwrap() < 0.0);
         let down = Selection {
             root: Vec2::new(85.0, 20.0),
-            path: Strand::new((0..30).map(|k| Vec2::new(85.0, 20.0 + 2.0 * k as f64)).collect()),
+            path: Strand::new(
+                (0..30)
+                    .map(|k| Vec2::new(85.0, 20.0 + 2.0 * k as f64))
+                    .collect(),
+            ),
             ..Selection::default()
         };
         let down_stroke = build(&down).unwrap();
@@ -490,6 +507,8 @@ mod tests {
         // and a larger count begins with the smaller one's answer
         let one = selector.select(&input_with_count(&input, 1)).unwrap();
         assert_eq!(one[0], chosen[0]);
+        let two = committed.select(&input).unwrap();
+        assert_eq!(two[0], first[0]);
     }
 
     fn input_with_count<'a>(input: &SelectionInput<'a>, count: usize) -> SelectionInput<'a> {
@@ -543,7 +562,8 @@ mod tests {
         // 0 and 5 are refused; 20 is best, then 22 is spoilt by it, so 40, then 80 (45 too near 40)
         assert_eq!(choose_xs(3), vec![20.0, 40.0, 80.0]);
         assert_eq!(choose_xs(1), vec![20.0]);
-        assert_eq!(choose_xs(10), vec![20.0, 40.0, 80.0], "the rest are spoilt");
+        // the spoilt ones come last (a stroke is always combed), equal ones in pool order
+        assert_eq!(choose_xs(10), vec![20.0, 40.0, 80.0, 45.0, 22.0]);
     }
 
     #[test]

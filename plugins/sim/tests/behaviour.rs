@@ -452,5 +452,8 @@ fn a_rehearsal_shows_what_the_arm_then_does_and_changes_nothing() {
     let combed = truth(&w.capture().unwrap());
     assert_eq!(combed.orientation, rehearsed.orientation);
     assert_eq!(combed.hair_mask, rehearsed.hair_mask);
-    assert!(rehearsed.target.is_some(), "scored against the target's truth");
+    assert!(
+        rehearsed.target.is_some(),
+        "scored against the target's truth"
+    );
 }
