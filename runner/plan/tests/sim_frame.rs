@@ -139,3 +139,55 @@ fn write_ppm(img: &hairloop_api::RgbImage, path: &std::path::Path) {
     bytes.extend(img.data().iter().flatten());
     std::fs::write(path, bytes).unwrap();
 }
+
+/// Refuses every stroke and fails every rehearsal: a selector that consulted it would change.
+struct Hostile;
+impl hairloop_api::StrokeTrials for Hostile {
+    fn check(&self, _: &Stroke) -> Result<(), String> {
+        Err("refused".into())
+    }
+    fn rehearse(&self, _: &[Stroke]) -> Option<Result<f64, hairloop_api::StageError>> {
+        Some(Err(hairloop_api::StageError::runtime("no")))
+    }
+}
+
+#[test]
+fn root_centric_and_random_never_consult_the_lab_so_their_plans_stay_as_they_were() {
+    let frame = SimFrame::new(1);
+    let cfg = PlanningConfig {
+        strokes_per_iteration: 3,
+        ..PlanningConfig::default()
+    };
+    for variant in [
+        hairloop_random::Variant::Anywhere,
+        hairloop_random::Variant::InRegion,
+        hairloop_random::Variant::AtRoot,
+    ] {
+        let random = || hairloop_random::RandomSelector::new(variant, Default::default());
+        let plain = plan_avoiding(&frame.input(3), Some(&frame.keep_out), &mut random(), &cfg);
+        let asked = hairloop_plan::plan_with(
+            &frame.input(3),
+            Some(&frame.keep_out),
+            &Hostile,
+            &mut random(),
+            &cfg,
+        );
+        assert_eq!(
+            plain.unwrap().strokes,
+            asked.unwrap().strokes,
+            "{variant:?}"
+        );
+    }
+    let rc = || hairloop_root_centric::RootCentric::new(Default::default());
+    let plain = plan_avoiding(&frame.input(3), Some(&frame.keep_out), &mut rc(), &cfg).unwrap();
+    let asked = hairloop_plan::plan_with(
+        &frame.input(3),
+        Some(&frame.keep_out),
+        &Hostile,
+        &mut rc(),
+        &cfg,
+    )
+    .unwrap();
+    assert_eq!(plain.strokes, asked.strokes);
+    assert_eq!(plain.strokes.len(), 3);
+}

@@ -305,3 +305,49 @@ fn the_effective_configuration_records_where_relative_paths_resolve() {
     assert_eq!(again.base_dir, dir);
     assert_eq!(again.effective_toml, exp.effective_toml);
 }
+
+#[test]
+fn the_oracle_needs_a_world_that_rehearses_and_a_name_that_says_oracle() {
+    // a world that cannot rehearse (like a camera's): declared so, never built by `load`
+    let mut registry = Registry::builtin();
+    let still = hairloop_api::Plugin::new::<hairloop_api::NoOptions, dyn hairloop_api::World>(
+        hairloop_api::PluginInfo::new("still", hairloop_api::StageKind::World, "frames", "0"),
+        hairloop_api::Factory::World,
+        |_, _| Err(hairloop_api::StageError::runtime("not built in this test")),
+    )
+    .with_capabilities(hairloop_api::Capabilities::scene(
+        hairloop_api::Capabilities::PHYSICAL_SCENE,
+    ));
+    registry.add(still).unwrap();
+    let oracle = |name: &str| format!("method[0].name={name}");
+    let on = |world: &str, name: &str| {
+        config::load(
+            &quickstart(),
+            &sets(&[
+                &format!("world.kind={world}"),
+                "method[0].selector=oracle",
+                &oracle(name),
+                "arm.kind=dry-run",
+                "experiment.open_loop=true",
+            ]),
+            &registry,
+        )
+    };
+    let text = on("still", "oracle").unwrap_err().to_string();
+    assert!(
+        text.contains("method[0].selector") && text.contains("world `still` cannot do"),
+        "{text}"
+    );
+    let text = on("sim", "best").unwrap_err().to_string();
+    assert!(
+        text.contains("method[0].name") && text.contains("containing `oracle`"),
+        "{text}"
+    );
+    // on the simulator, named as what it is: accepted (the loop closed by arm sim)
+    let exp = config::load(
+        &quickstart(),
+        &sets(&["method[0].selector=oracle", &oracle("oracle-sim")]),
+        &registry,
+    );
+    exp.unwrap_or_else(|e| panic!("{e}"));
+}

@@ -1,0 +1,124 @@
+#!/usr/bin/env python3
+"""The README's table of `predictive` and `oracle` against root-centric, from a sweep folder of
+experiments/predictive.toml (hairloop sweep experiments/predictive.toml --over experiment.seed=1..5).
+
+Usage: scripts/predictive-summary.py SWEEP_DIR [README.md]
+
+Reads every point's runs/<point>/tables/iterations.csv and, pooled over the points (seeds), for
+each method against the baseline root-centric, perceived and by ground truth: the final
+difference, the area under the convergence curve (the mean over iterations 0..N), and the
+iterations a method needs to reach root-centric's final value of the same trial (N + 1 when it
+never does). Trials of one (seed, trial) share their initial head and target, so differences are
+paired: the mean paired difference with a 95 % bootstrap CI (10 000 resamples of the pairs, seed 0)
+and Wilcoxon's signed-rank test. Also the median planning time per iteration. Writes the table
+between <!-- predictive:begin --> and <!-- predictive:end --> in README.md (or the file given).
+"""
+
+import csv
+import pathlib
+import sys
+
+import numpy as np
+from scipy import stats
+
+BASELINE = "root-centric"
+
+
+def load(sweep):
+    rows = {}
+    for f in sorted(sweep.glob("runs/*/tables/iterations.csv")):
+        point = f.parent.parent.name
+        with f.open() as fh:
+            for r in csv.DictReader(fh):
+                key = (r["method"], point, int(r["trial"]))
+                rows.setdefault(key, []).append(r)
+    curves = {}
+    for key, rs in rows.items():
+        rs.sort(key=lambda r: int(r["iteration"]))
+        curves[key] = {
+            "score": np.array([float(r["score"]) for r in rs]),
+            "gt": np.array([float(r["gt_score"]) for r in rs]),
+            "plan_ms": np.array([float(r["t_plan_ms"]) for r in rs[:-1]]),
+        }
+    return curves
+
+
+def reach(curve, goal):
+    hit = np.nonzero(curve <= goal + 1e-12)[0]
+    return int(hit[0]) if len(hit) else len(curve)
+
+
+def paired(a, b):
+    d = np.asarray(a) - np.asarray(b)
+    rng = np.random.default_rng(0)
+    boots = rng.choice(d, size=(10000, len(d)), replace=True).mean(axis=1)
+    lo, hi = np.percentile(boots, [2.5, 97.5])
+    p = stats.wilcoxon(a, b).pvalue if np.any(d != 0) else 1.0
+    return d.mean(), lo, hi, p
+
+
+def fmt_p(p):
+    return f"{p:.3f}" if p >= 0.001 else f"{p:.1e}"
+
+
+def main():
+    if len(sys.argv) not in (2, 3):
+        sys.exit(__doc__)
+    sweep = pathlib.Path(sys.argv[1])
+    target = pathlib.Path(sys.argv[2] if len(sys.argv) == 3 else "README.md")
+    curves = load(sweep)
+    pairs = sorted({(p, t) for (m, p, t) in curves if m == BASELINE})
+    # the planner first, then the upper bound
+    methods = sorted({m for (m, _, _) in curves if m != BASELINE}, key=lambda m: ("oracle" in m, m))
+    points = sorted({p for p, _ in pairs})
+    lines = [
+        f"From `scripts/predictive-summary.py` on the sweep of `experiments/predictive.toml`: "
+        f"{len(points)} seeds × {len(pairs) // max(len(points), 1)} trials, paired by (seed, trial); "
+        f"reduction of the method's mean against root-centric's; 95 % bootstrap CI of the mean "
+        f"paired difference; p: Wilcoxon's signed-rank test.",
+        "",
+        "| method vs root-centric | measure | perceived | reduction; CI (rad or it.); p | ground truth | reduction; CI; p |",
+        "|---|---|---|---|---|---|",
+    ]
+    for m in methods:
+        keep = [k for k in pairs if (m, *k) in curves]
+        base = [curves[(BASELINE, *k)] for k in keep]
+        own = [curves[(m, *k)] for k in keep]
+        for measure in ("final", "mean over iterations", "iterations to reach root-centric's final"):
+            cells = []
+            for side in ("score", "gt"):
+                if measure == "final":
+                    a = [c[side][-1] for c in own]
+                    b = [c[side][-1] for c in base]
+                elif measure == "mean over iterations":
+                    a = [c[side].mean() for c in own]
+                    b = [c[side].mean() for c in base]
+                else:
+                    a = [reach(o[side], bc[side][-1]) for o, bc in zip(own, base)]
+                    b = [reach(bc[side], bc[side][-1]) for bc in base]
+                d, lo, hi, p = paired(a, b)
+                red = 100 * (1 - np.mean(a) / np.mean(b))
+                cells.append(f"{np.mean(a):.3f} vs {np.mean(b):.3f}")
+                cells.append(f"{red:.1f} %; [{lo:.3f}, {hi:.3f}]; p = {fmt_p(p)}")
+            lines.append(f"| {m} | {measure} | " + " | ".join(cells) + " |")
+    times = {
+        m: np.median(np.concatenate([c["plan_ms"] for (mm, _, _), c in curves.items() if mm == m]))
+        for m in [BASELINE] + methods
+    }
+    lines.append("")
+    lines.append(
+        "Median planning time per iteration (the run's `t_plan_ms`, one 512² frame, 2 cores shared "
+        "by the trials): " + ", ".join(f"{m} {t:.0f} ms" for m, t in times.items()) + "."
+    )
+    text = target.read_text()
+    begin, end = "<!-- predictive:begin -->", "<!-- predictive:end -->"
+    if begin not in text or end not in text:
+        sys.exit(f"error: {target} has no {begin} … {end} block to fill")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    target.write_text(head + begin + "\n" + "\n".join(lines) + "\n" + end + tail)
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
