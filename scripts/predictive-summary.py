@@ -101,6 +101,18 @@ def main():
                 cells.append(f"{np.mean(a):.3f} vs {np.mean(b):.3f}")
                 cells.append(f"{red:.1f} %; [{lo:.3f}, {hi:.3f}]; p = {fmt_p(p)}")
             lines.append(f"| {m} | {measure} | " + " | ".join(cells) + " |")
+    lines.append("")
+    for m in methods:
+        for side, label in (("score", "perceived"), ("gt", "ground truth")):
+            per = []
+            for point in points:
+                keep = [k for k in pairs if k[0] == point and (m, *k) in curves]
+                a = [curves[(m, *k)][side][-1] for k in keep]
+                b = [curves[(BASELINE, *k)][side][-1] for k in keep]
+                if keep:
+                    _, _, _, p = paired(a, b)
+                    per.append(f"{point} {100 * (1 - np.mean(a) / np.mean(b)):.1f} % (p = {fmt_p(p)})")
+            lines.append(f"- {m}, final {label}, per seed: " + ", ".join(per))
     times = {
         m: np.median(np.concatenate([c["plan_ms"] for (mm, _, _), c in curves.items() if mm == m]))
         for m in [BASELINE] + methods

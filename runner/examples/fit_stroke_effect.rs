@@ -15,6 +15,7 @@
 use hairloop::config;
 use hairloop::record::IterationRecord;
 use hairloop::registry::Registry;
+use hairloop::stats;
 use hairloop::trial::{run_trial, TrialEnv, TrialJob};
 use hairloop_api::{
     derive_seed, Factory, NoOptions, Plugin, PluginInfo, Selection, SelectionInput, StageError,
@@ -198,33 +199,6 @@ fn trial_data(
     out
 }
 
-fn pearson(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len() as f64;
-    let (ma, mb) = (a.iter().sum::<f64>() / n, b.iter().sum::<f64>() / n);
-    let cov: f64 = a.iter().zip(b).map(|(x, y)| (x - ma) * (y - mb)).sum();
-    let va: f64 = a.iter().map(|x| (x - ma).powi(2)).sum();
-    let vb: f64 = b.iter().map(|y| (y - mb).powi(2)).sum();
-    cov / (va * vb).sqrt()
-}
-
-fn ranks(v: &[f64]) -> Vec<f64> {
-    let mut idx: Vec<usize> = (0..v.len()).collect();
-    idx.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
-    let mut r = vec![0.0; v.len()];
-    let mut i = 0;
-    while i < idx.len() {
-        let mut j = i;
-        while j + 1 < idx.len() && v[idx[j + 1]] == v[idx[i]] {
-            j += 1;
-        }
-        for k in i..=j {
-            r[idx[k]] = (i + j) as f64 / 2.0;
-        }
-        i = j + 1;
-    }
-    r
-}
-
 #[derive(serde::Serialize)]
 struct Figures {
     strokes: usize,
@@ -245,8 +219,8 @@ fn figures(data: &[(Sample, f64)], p: &EffectParams, mean_change: f64) -> Figure
     let err = |f: &dyn Fn(usize) -> f64| (0..obs.len()).map(f).sum::<f64>() / n;
     Figures {
         strokes: obs.len(),
-        pearson_r: pearson(&pred, &obs),
-        spearman_rho: pearson(&ranks(&pred), &ranks(&obs)),
+        pearson_r: stats::pearson(&pred, &obs).unwrap_or(f64::NAN),
+        spearman_rho: stats::spearman(&pred, &obs).unwrap_or(f64::NAN),
         mae: err(&|i| (pred[i] - obs[i]).abs()),
         rmse: err(&|i| (pred[i] - obs[i]).powi(2)).sqrt(),
         rmse_of_the_mean: err(&|i| (mean_change - obs[i]).powi(2)).sqrt(),

@@ -275,13 +275,21 @@ fn average_ranks(xs: &[f64]) -> Vec<f64> {
 /// Spearman's rank correlation of paired samples (Pearson's on average ranks); `None` with
 /// fewer than 3 pairs, unequal lengths, or a sample without spread.
 pub fn spearman(a: &[f64], b: &[f64]) -> Option<f64> {
+    if a.len() != b.len() {
+        return None;
+    }
+    pearson(&average_ranks(a), &average_ranks(b))
+}
+
+/// Pearson's correlation of paired samples; `None` with fewer than 3 pairs, unequal lengths,
+/// or a sample without spread.
+pub fn pearson(a: &[f64], b: &[f64]) -> Option<f64> {
     if a.len() != b.len() || a.len() < 3 {
         return None;
     }
-    let (ra, rb) = (average_ranks(a), average_ranks(b));
-    let (ma, mb) = (mean(&ra), mean(&rb));
+    let (ma, mb) = (mean(a), mean(b));
     let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for (x, y) in ra.iter().zip(&rb) {
+    for (x, y) in a.iter().zip(b) {
         ab += (x - ma) * (y - mb);
         aa += (x - ma) * (x - ma);
         bb += (y - mb) * (y - mb);
