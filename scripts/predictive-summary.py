@@ -113,6 +113,20 @@ def main():
                     _, _, _, p = paired(a, b)
                     per.append(f"{point} {100 * (1 - np.mean(a) / np.mean(b)):.1f} % (p = {fmt_p(p)})")
             lines.append(f"- {m}, final {label}, per seed: " + ", ".join(per))
+    # where each method's lead lies: the perceived field, the true angles over the perceived
+    # masks (gt_view), the world's own masks (ground truth), the hair masks' mismatch
+    finals = {}
+    for f in sorted(sweep.glob("runs/*/tables/trials.csv")):
+        with f.open() as fh:
+            for r in csv.DictReader(fh):
+                cols = ("final_score", "final_gt_view_score", "final_gt_score", "final_gt_hair_mismatch")
+                finals.setdefault(r["method"], []).append([float(r[c]) for c in cols])
+    lines.append("")
+    lines.append("| method | final perceived | final `gt_view` | final ground truth | final hair mismatch (1 − IoU) |")
+    lines.append("|---|---|---|---|---|")
+    for m in [BASELINE] + methods:
+        means = np.mean(finals[m], axis=0)
+        lines.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in means) + " |")
     times = {
         m: np.median(np.concatenate([c["plan_ms"] for (mm, _, _), c in curves.items() if mm == m]))
         for m in [BASELINE] + methods
