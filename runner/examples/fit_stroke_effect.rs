@@ -21,7 +21,7 @@ use hairloop_api::{
     derive_seed, Factory, NoOptions, Plugin, PluginInfo, Selection, SelectionInput, StageError,
     StageKind, StrandSelector,
 };
-use hairloop_predictive::effect::{self, EffectParams, Scratch, Touch};
+use hairloop_predictive::effect::{self, EffectParams, Pixels, Touch};
 use hairloop_predictive::pool::{self, PoolOptions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -112,15 +112,12 @@ impl StrandSelector for Probe {
             tail_px: MAX_TAIL,
             vacate: 1.0,
         };
-        let touches = effect::footprint(
-            &stroke,
-            w,
-            h,
-            widest.reach_px(),
-            widest.tail_reach_px(),
-            &mut Scratch::default(),
-        );
         let values = hair.difference.values.data();
+        // only pixels whose difference is scored can count
+        let finite: Vec<bool> = values.iter().map(|v| v.is_finite()).collect();
+        let finite = Pixels::of(&finite, w, h);
+        let touches =
+            effect::footprint(&stroke, &finite, widest.reach_px(), widest.tail_reach_px());
         let target_mask = hair.target.mask.data();
         let lay = match hairloop_predictive::combed_strand(input, selection.root) {
             Some(s) => effect::footprint(
@@ -128,11 +125,9 @@ impl StrandSelector for Probe {
                     path: s.points,
                     ..Default::default()
                 },
-                w,
-                h,
+                &finite,
                 widest.reach_px(),
                 0.0,
-                &mut Scratch::default(),
             ),
             None => Vec::new(),
         };

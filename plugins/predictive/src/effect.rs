@@ -104,71 +104,144 @@ pub fn turned(angle: f32, heading: f32, weight: f32, directed: bool) -> f32 {
     wrap(y.atan2(x) / k, period)
 }
 
-/// Per-pixel buffers [`footprint`] reuses, left as they were found.
-#[derive(Clone, Debug, Default)]
-pub struct Scratch {
-    /// Nearest distance so far; infinite where untouched.
-    best: Vec<f32>,
-    /// Where the pixel's touch is in the list being built.
-    slot: Vec<u32>,
-}
-
-/// The pixels within `reach` of `stroke`'s path, the path extended straight past its end by
-/// `tail_reach`, each with its nearest path point's distance, heading and distance past the
-/// end.
-pub fn footprint(
-    stroke: &Stroke,
+/// The pixels a footprint may touch: those whose prediction can matter (the scored pixels of
+/// a frame), listed once so that a footprint visits only them.
+#[derive(Clone, Debug)]
+pub struct Pixels {
     width: usize,
     height: usize,
-    reach: f64,
-    tail_reach: f64,
-    scratch: &mut Scratch,
-) -> Vec<Touch> {
-    if scratch.best.len() != width * height {
-        scratch.best = vec![f32::INFINITY; width * height];
-        scratch.slot = vec![0; width * height];
-    }
-    let samples = path_samples(&stroke.path, tail_reach);
-    let mut touches: Vec<Touch> = Vec::new();
-    let r = reach.max(0.0);
-    for (p, heading, beyond) in &samples {
-        if p.x + r < 0.0 || p.y + r < 0.0 || width == 0 || height == 0 {
-            continue;
+    /// Row-major indices, ascending.
+    list: Vec<u32>,
+    /// Row y's pixels are `list[row_start[y]..row_start[y + 1]]`.
+    row_start: Vec<usize>,
+}
+
+impl Pixels {
+    /// The pixels where `mask` (row-major, `width` × `height`) is true.
+    pub fn of(mask: &[bool], width: usize, height: usize) -> Pixels {
+        assert_eq!(mask.len(), width * height, "mask of the frame's size");
+        let list: Vec<u32> = (0..mask.len() as u32)
+            .filter(|&i| mask[i as usize])
+            .collect();
+        let row_start = (0..=height)
+            .map(|y| list.partition_point(|&i| (i as usize) < y * width))
+            .collect();
+        Pixels {
+            width,
+            height,
+            list,
+            row_start,
         }
-        let x0 = (p.x - r).floor().max(0.0) as usize;
-        let y0 = (p.y - r).floor().max(0.0) as usize;
-        let x1 = ((p.x + r).ceil() as usize).min(width - 1);
-        let y1 = ((p.y + r).ceil() as usize).min(height - 1);
-        for y in y0..=y1 {
-            for x in x0..=x1 {
-                let d = ((x as f64 - p.x).powi(2) + (y as f64 - p.y).powi(2)).sqrt();
-                if d > r {
-                    continue;
-                }
-                let (i, d) = (y * width + x, d as f32);
-                if d >= scratch.best[i] {
-                    continue;
-                }
-                let touch = Touch {
-                    pixel: i as u32,
-                    distance: d,
-                    beyond: *beyond as f32,
-                    heading: *heading,
-                };
-                if scratch.best[i].is_infinite() {
-                    scratch.slot[i] = touches.len() as u32;
-                    touches.push(touch);
-                } else {
-                    touches[scratch.slot[i] as usize] = touch;
-                }
-                scratch.best[i] = d;
+    }
+
+    /// Every pixel of a `width` × `height` frame.
+    pub fn all(width: usize, height: usize) -> Pixels {
+        Pixels::of(&vec![true; width * height], width, height)
+    }
+
+    /// Row `y`'s listed pixels with x in `x0..=x1`.
+    fn row(&self, y: usize, x0: usize, x1: usize) -> &[u32] {
+        let row = &self.list[self.row_start[y]..self.row_start[y + 1]];
+        let base = (y * self.width) as u32;
+        let from = row.partition_point(|&i| i < base + x0 as u32);
+        let to = row.partition_point(|&i| i <= base + x1 as u32);
+        &row[from..to]
+    }
+}
+
+/// The listed pixels within `reach` of `stroke`'s path, the path extended straight past its
+/// end by `tail_reach`, each with its nearest path point's distance, heading and distance past
+/// the end.
+///
+/// The path is sampled about every pixel; a pixel's touch is its nearest sample (the first of
+/// equals), and touches are listed in the order of the first sample within reach of them, then
+/// row-major — the order in which painting each sample's disc in turn would first reach them,
+/// which sums over a footprint follow.
+pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) -> Vec<Touch> {
+    let samples = path_samples(&stroke.path, tail_reach);
+    let (width, height) = (pixels.width, pixels.height);
+    let r = reach.max(0.0);
+    if samples.is_empty() || width == 0 || height == 0 {
+        return Vec::new();
+    }
+    // consecutive samples are at most this far apart, so the distance from a pixel to sample
+    // k + j is at least its distance to sample k less j steps: far samples are skipped
+    let step = samples
+        .windows(2)
+        .map(|w| (w[1].0 - w[0].0).norm())
+        .fold(0.0, f64::max)
+        * (1.0 + 1e-9)
+        + 1e-12;
+    let (mut lo, mut hi) = (samples[0].0, samples[0].0);
+    for (p, ..) in &samples {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    let first_row = (lo.y - r).ceil().max(0.0);
+    let last_row = (hi.y + r).floor().min((height - 1) as f64);
+    let first_col = (lo.x - r).ceil().max(0.0);
+    let last_col = (hi.x + r).floor().min((width - 1) as f64);
+    if !(first_row <= last_row && first_col <= last_col) {
+        return Vec::new();
+    }
+    let mut found: Vec<(usize, Touch)> = Vec::new();
+    for y in first_row as usize..=last_row as usize {
+        for &i in pixels.row(y, first_col as usize, last_col as usize) {
+            let q = Vec2::new((i as usize % width) as f64, y as f64);
+            if let Some((first, k, d)) = nearest_sample(&samples, q, r, step) {
+                let (_, heading, beyond) = samples[k];
+                found.push((
+                    first,
+                    Touch {
+                        pixel: i,
+                        distance: d,
+                        beyond: beyond as f32,
+                        heading,
+                    },
+                ));
             }
         }
     }
-    for t in &touches {
-        scratch.best[t.pixel as usize] = f32::INFINITY;
+    found.sort_unstable_by_key(|(first, t)| (*first, t.pixel));
+    found.into_iter().map(|(_, t)| t).collect()
+}
+
+/// For pixel `q`: the first sample within `r` and the nearest one (the first of those whose
+/// distance, as f32, is least) with that distance; `None` when no sample is within `r`.
+/// `step` bounds the distance between consecutive samples.
+fn nearest_sample(
+    samples: &[(Vec2, f32, f64)],
+    q: Vec2,
+    r: f64,
+    step: f64,
+) -> Option<(usize, usize, f32)> {
+    let mut found: Option<(usize, usize, f32, f64)> = None;
+    let mut k = 0;
+    while k < samples.len() {
+        let p = samples[k].0;
+        let d = ((q.x - p.x).powi(2) + (q.y - p.y).powi(2)).sqrt();
+        // the distance a later sample must come under to matter
+        let bar = match &mut found {
+            None if d <= r => {
+                found = Some((k, k, d as f32, d));
+                d
+            }
+            None => r,
+            Some(best) => {
+                if (d as f32) < best.2 {
+                    (best.1, best.2, best.3) = (k, d as f32, d);
+                }
+                best.3
+            }
+        };
+        // samples closer than `gap / step` steps on are farther than the bar (the margin
+        // covers the rounding of d)
+        let gap = d - bar - 1e-9 * (1.0 + d);
+        // (a positive float's cast truncates: its floor)
+        let skip = if gap > 0.0 { (gap / step) as usize } else { 0 };
+        k = k.saturating_add(skip.max(1));
     }
-    touches
+    found.map(|(first, k, d, _)| (first, k, d))
 }
 
 /// Points along the path about every pixel, with the heading there and the distance past the
@@ -293,12 +366,7 @@ mod tests {
                 .collect(),
             ..Stroke::default()
         };
-        let mut scratch = Scratch::default();
-        let t = footprint(&stroke, 64, 40, 3.0, 5.0, &mut scratch);
-        assert!(
-            scratch.best.iter().all(|v| v.is_infinite()),
-            "scratch restored"
-        );
+        let t = footprint(&stroke, &Pixels::all(64, 40), 3.0, 5.0);
         let at = |x: usize, y: usize| t.iter().find(|t| t.pixel as usize == y * 64 + x);
         let on = at(20, 20).unwrap();
         assert_eq!((on.distance, on.beyond), (0.0, 0.0));
@@ -333,8 +401,7 @@ mod tests {
             tail_px: 0.0,
             vacate: 0.5,
         };
-        let mut scratch = Scratch::default();
-        let t = footprint(&stroke, w, h, params.reach_px(), 0.0, &mut scratch);
+        let t = footprint(&stroke, &Pixels::all(w, h), params.reach_px(), 0.0);
         let current = vec![PI / 2.0; w * h]; // hair hangs down
         let scored = vec![true; w * h];
         let toward = predicted_change(&params, &t, &current, &vec![0.0; w * h], &scored, false);
@@ -352,5 +419,89 @@ mod tests {
             after[20 * w + 30]
         );
         assert_eq!(after[2 * w + 30], PI / 2.0, "out of reach");
+    }
+
+    /// The footprint's definition, painted sample by sample: each sample's disc in turn, a
+    /// pixel taking a sample strictly nearer than its nearest so far.
+    fn painted(stroke: &Stroke, w: usize, h: usize, reach: f64, tail_reach: f64) -> Vec<Touch> {
+        let mut best = vec![f32::INFINITY; w * h];
+        let mut slot = vec![0usize; w * h];
+        let mut touches: Vec<Touch> = Vec::new();
+        for (p, heading, beyond) in path_samples(&stroke.path, tail_reach) {
+            for y in 0..h {
+                for x in 0..w {
+                    let d = ((x as f64 - p.x).powi(2) + (y as f64 - p.y).powi(2)).sqrt();
+                    let i = y * w + x;
+                    if d > reach || d as f32 >= best[i] {
+                        continue;
+                    }
+                    let touch = Touch {
+                        pixel: i as u32,
+                        distance: d as f32,
+                        beyond: beyond as f32,
+                        heading,
+                    };
+                    if best[i].is_infinite() {
+                        slot[i] = touches.len();
+                        touches.push(touch);
+                    } else {
+                        touches[slot[i]] = touch;
+                    }
+                    best[i] = d as f32;
+                }
+            }
+        }
+        touches
+    }
+
+    #[test]
+    fn the_footprint_is_exactly_the_painted_one_on_the_listed_pixels() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (w, h) = (90, 70);
+        for case in 0..60 {
+            // wandering paths with 2 px steps, some looping back, some leaving the frame
+            let mut p = Vec2::new(rng.gen_range(-10.0..100.0), rng.gen_range(-10.0..80.0));
+            let mut angle: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
+            let turn = rng.gen_range(0.0..0.4);
+            let mut path = vec![p];
+            for _ in 0..rng.gen_range(1..60) {
+                angle += rng.gen_range(-turn..turn) + if case % 5 == 0 { 0.2 } else { 0.0 };
+                let len = if rng.gen_bool(0.1) {
+                    rng.gen_range(0.0..0.5)
+                } else {
+                    2.0
+                };
+                p += Vec2::new(angle.cos(), angle.sin()) * len;
+                path.push(p);
+            }
+            let stroke = Stroke {
+                path,
+                ..Stroke::default()
+            };
+            let reach = rng.gen_range(0.5..20.0);
+            let tail = if rng.gen_bool(0.5) {
+                rng.gen_range(0.0..30.0)
+            } else {
+                0.0
+            };
+            let painted = painted(&stroke, w, h, reach, tail);
+            assert_eq!(
+                footprint(&stroke, &Pixels::all(w, h), reach, tail),
+                painted,
+                "case {case}"
+            );
+            // on a subset of pixels: the painted touches there, in the same order
+            let mask: Vec<bool> = (0..w * h).map(|_| rng.gen_bool(0.3)).collect();
+            let listed: Vec<Touch> = painted
+                .into_iter()
+                .filter(|t| mask[t.pixel as usize])
+                .collect();
+            assert_eq!(
+                footprint(&stroke, &Pixels::of(&mask, w, h), reach, tail),
+                listed,
+                "case {case}, subset"
+            );
+        }
     }
 }

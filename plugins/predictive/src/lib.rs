@@ -15,7 +15,7 @@
 pub mod effect;
 pub mod pool;
 
-use effect::{EffectParams, Scratch};
+use effect::{EffectParams, Pixels, Touch};
 use hairloop_api::options::group;
 use hairloop_api::{
     Capabilities, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
@@ -83,16 +83,18 @@ pub struct Oracle {
 }
 
 /// How a candidate stroke is judged: the score expected after it (lower is better), given the
-/// strokes already chosen this iteration.
+/// strokes already chosen this iteration. `candidate` numbers the pool's candidates: the same
+/// number is always the same selection and stroke (a judge may keep what it worked out).
 pub trait Judge {
     fn after(
         &mut self,
         chosen: &[Stroke],
+        candidate: usize,
         selection: &Selection,
         stroke: &Stroke,
     ) -> Result<f64, StageError>;
-    /// `stroke` (for `selection`) was chosen.
-    fn chosen(&mut self, selection: &Selection, stroke: &Stroke);
+    /// Candidate `candidate` (`stroke`, for `selection`) was chosen.
+    fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke);
 }
 
 /// The model's prediction of the change of the perceived score, on a field turned (and hair
@@ -106,7 +108,13 @@ pub struct Prediction<'a> {
     /// Scored pixels where only the current hair is (the mismatch rule's maximum).
     mismatched: Vec<bool>,
     scored_px: f64,
-    scratch: Scratch,
+    /// The pixels a stroke's turning can matter at (scored ones) and those hair can leave
+    /// (mismatched ones): footprints visit only these.
+    turnable: Pixels,
+    leavable: Pixels,
+    /// Each candidate's footprint, once worked out; and each combed root's strand's.
+    touches: Vec<Option<Vec<Touch>>>,
+    lays: Vec<(Vec2, Vec<Touch>)>,
 }
 
 impl<'a> Prediction<'a> {
@@ -121,42 +129,56 @@ impl<'a> Prediction<'a> {
                 .map(|(v, &t)| v.is_finite() && t == want_target)
                 .collect()
         };
+        let (scored, mismatched) = (on(true), on(false));
+        let (w, h) = (
+            hair.difference.values.width(),
+            hair.difference.values.height(),
+        );
         Prediction {
             input,
             params,
             current: hair.current.field.angle.data().to_vec(),
-            scored: on(true),
-            mismatched: on(false),
+            turnable: Pixels::of(&scored, w, h),
+            leavable: Pixels::of(&mismatched, w, h),
+            scored,
+            mismatched,
             scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
-            scratch: Scratch::default(),
+            touches: Vec::new(),
+            lays: Vec::new(),
         }
     }
 
-    fn footprint(&mut self, path: &Stroke, tail: bool) -> Vec<effect::Touch> {
+    /// Works out (once) the pixels `stroke`, candidate `candidate`, turns.
+    fn find_touches(&mut self, candidate: usize, stroke: &Stroke) {
+        if self.touches.len() <= candidate {
+            self.touches.resize(candidate + 1, None);
+        }
         let p = &self.params;
-        let values = &self.input.hair.difference.values;
-        let tail = if tail { p.tail_reach_px() } else { 0.0 };
-        effect::footprint(
-            path,
-            values.width(),
-            values.height(),
-            p.reach_px(),
-            tail,
-            &mut self.scratch,
-        )
+        self.touches[candidate].get_or_insert_with(|| {
+            effect::footprint(stroke, &self.turnable, p.reach_px(), p.tail_reach_px())
+        });
     }
 
-    fn lay(&mut self, selection: &Selection) -> Vec<effect::Touch> {
-        match combed_strand(self.input, selection.root) {
-            Some(s) if self.params.vacate > 0.0 => self.footprint(
-                &Stroke {
-                    path: s.points,
-                    ..Stroke::default()
-                },
-                false,
-            ),
-            _ => Vec::new(),
-        }
+    /// Where in `lays` the pixels are that hair can leave where the strand a comb engaging at
+    /// `root` combs lay (worked out once per root).
+    fn find_lay(&mut self, root: Vec2) -> usize {
+        let known = self.lays.iter().position(|(r, _)| *r == root);
+        known.unwrap_or_else(|| {
+            let lay = match combed_strand(self.input, root) {
+                Some(s) if self.params.vacate > 0.0 => effect::footprint(
+                    &Stroke {
+                        path: s.points,
+                        ..Stroke::default()
+                    },
+                    &self.leavable,
+                    self.params.reach_px(),
+                    0.0,
+                ),
+                _ => Vec::new(),
+            };
+            self.lays.push((root, lay));
+            self.lays.len() - 1
+        })
     }
 }
 
@@ -164,24 +186,27 @@ impl Judge for Prediction<'_> {
     fn after(
         &mut self,
         _: &[Stroke],
+        candidate: usize,
         selection: &Selection,
         stroke: &Stroke,
     ) -> Result<f64, StageError> {
         let hair = &self.input.hair;
         let directed = hair.difference.directed;
-        let touches = self.footprint(stroke, true);
+        self.find_touches(candidate, stroke);
+        let lay = self.find_lay(selection.root);
+        let touches = self.touches[candidate].as_deref().unwrap_or_default();
+        let lay = &self.lays[lay].1;
         let turned = effect::predicted_change(
             &self.params,
-            &touches,
+            touches,
             &self.current,
             hair.target.field.angle.data(),
             &self.scored,
             directed,
         ) / self.scored_px.max(1.0);
-        let lay = self.lay(selection);
         let vacated = effect::predicted_vacated(
             &self.params,
-            &lay,
+            lay,
             hair.difference.values.data(),
             &self.mismatched,
             hair.difference.score,
@@ -190,13 +215,15 @@ impl Judge for Prediction<'_> {
         Ok(turned + vacated)
     }
 
-    fn chosen(&mut self, selection: &Selection, stroke: &Stroke) {
+    fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke) {
         let directed = self.input.hair.difference.directed;
-        let touches = self.footprint(stroke, true);
-        effect::apply(&self.params, &touches, &mut self.current, directed);
-        for t in self.lay(selection) {
+        self.find_touches(candidate, stroke);
+        let lay = self.find_lay(selection.root);
+        let touches = self.touches[candidate].as_deref().unwrap_or_default();
+        effect::apply(&self.params, touches, &mut self.current, directed);
+        for t in &self.lays[lay].1 {
             // mostly cleared: no longer counted as hair the target lacks
-            if self.params.vacated(&t) >= 0.5 {
+            if self.params.vacated(t) >= 0.5 {
                 self.mismatched[t.pixel as usize] = false;
             }
         }
@@ -212,6 +239,7 @@ impl Judge for Rehearsal<'_> {
     fn after(
         &mut self,
         chosen: &[Stroke],
+        _: usize,
         _: &Selection,
         candidate: &Stroke,
     ) -> Result<f64, StageError> {
@@ -224,7 +252,7 @@ impl Judge for Rehearsal<'_> {
         })
     }
 
-    fn chosen(&mut self, _: &Selection, _: &Stroke) {}
+    fn chosen(&mut self, _: usize, _: &Selection, _: &Stroke) {}
 }
 
 /// Where the strand a comb engaging at `root` combs lies now: the current strand traced
@@ -255,41 +283,34 @@ pub fn choose(
     pool: Vec<Selection>,
     judge: &mut dyn Judge,
 ) -> Result<Vec<Selection>, StageError> {
-    let mut built: Vec<(Selection, Stroke)> = pool
+    let built: Vec<(Selection, Stroke)> = pool
         .into_iter()
         .filter_map(|s| lab.stroke(&s).map(|stroke| (s, stroke)))
         .collect();
+    // candidates neither chosen nor refused by the checks
+    let mut open: Vec<usize> = (0..built.len()).collect();
     let mut chosen: Vec<Stroke> = Vec::new();
     let mut out = Vec::new();
-    while out.len() < input.count && !built.is_empty() {
-        let mut ranked = Vec::with_capacity(built.len());
-        for (i, (selection, stroke)) in built.iter().enumerate() {
-            ranked.push((judge.after(&chosen, selection, stroke)?, i));
+    while out.len() < input.count && !open.is_empty() {
+        let mut ranked = Vec::with_capacity(open.len());
+        for &i in &open {
+            let (selection, stroke) = &built[i];
+            ranked.push((judge.after(&chosen, i, selection, stroke)?, i));
         }
         ranked.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
-        let mut leaving = Vec::new();
-        let mut pick = None;
-        for &(_, i) in &ranked {
-            leaving.push(i);
-            if lab.check(&built[i].1).is_ok() {
-                pick = Some(i);
-                break;
-            }
-        }
-        leaving.sort_unstable_by(|a, b| b.cmp(a));
-        let mut picked = None;
-        for i in leaving {
-            let candidate = built.remove(i);
-            if Some(i) == pick {
-                picked = Some(candidate);
-            }
-        }
-        let Some((selection, stroke)) = picked else {
+        // the best the checks pass; those ranked above it are refused and leave too
+        let passed = ranked
+            .iter()
+            .position(|&(_, i)| lab.check(&built[i].1).is_ok());
+        let leaving = &ranked[..passed.map_or(ranked.len(), |p| p + 1)];
+        open.retain(|i| !leaving.iter().any(|&(_, l)| l == *i));
+        let Some(pick) = passed.map(|p| ranked[p].1) else {
             break; // every remaining candidate is refused
         };
-        judge.chosen(&selection, &stroke);
-        chosen.push(stroke);
-        out.push(selection);
+        let (selection, stroke) = &built[pick];
+        judge.chosen(pick, selection, stroke);
+        chosen.push(stroke.clone());
+        out.push(selection.clone());
     }
     Ok(out)
 }
@@ -492,7 +513,7 @@ mod tests {
         assert!(d.x.abs() > 3.0 * d.y.abs() && in_block(stroke.path[stroke.path.len() / 2]));
         // the model's prediction for the choice is a reduction; hanging hair combed down is not
         let mut judge = Prediction::new(&input, PredictiveOptions::default().effect);
-        assert!(judge.after(&[], &first[0], &stroke).unwrap() < 0.0);
+        assert!(judge.after(&[], 0, &first[0], &stroke).unwrap() < 0.0);
         let down = Selection {
             root: Vec2::new(85.0, 20.0),
             path: Strand::new(
@@ -503,7 +524,7 @@ mod tests {
             ..Selection::default()
         };
         let down_stroke = build(&down).unwrap();
-        assert!(judge.after(&[], &down, &down_stroke).unwrap() >= 0.0);
+        assert!(judge.after(&[], 1, &down, &down_stroke).unwrap() >= 0.0);
         // and a larger count begins with the smaller one's answer
         let one = selector.select(&input_with_count(&input, 1)).unwrap();
         assert_eq!(one[0], chosen[0]);
@@ -521,11 +542,17 @@ mod tests {
         taken: Vec<f64>,
     }
     impl Judge for ByX {
-        fn after(&mut self, _: &[Stroke], s: &Selection, _: &Stroke) -> Result<f64, StageError> {
+        fn after(
+            &mut self,
+            _: &[Stroke],
+            _: usize,
+            s: &Selection,
+            _: &Stroke,
+        ) -> Result<f64, StageError> {
             let near = self.taken.iter().any(|x| (x - s.root.x).abs() < 10.0);
             Ok(if near { 1e3 } else { s.root.x })
         }
-        fn chosen(&mut self, s: &Selection, _: &Stroke) {
+        fn chosen(&mut self, _: usize, s: &Selection, _: &Stroke) {
             self.taken.push(s.root.x);
         }
     }
