@@ -60,15 +60,16 @@ fn main() {
     if !std::env::args().any(|a| a == "--bench") {
         return;
     }
-    for erosion in [15, 0] {
-        bench_frame(erosion);
+    for (close, erosion) in [(1, 15), (1, 0), (9, 15)] {
+        bench_frame(close, erosion);
     }
 }
 
-fn bench_frame(erosion: usize) {
-    let frame = sim_frame::SimFrame::with_erosion(1, erosion);
+fn bench_frame(close: usize, erosion: usize) {
+    // (9, 15) is the experiments' setting: segmenter `sim` closes the mask by 9 px first
+    let frame = sim_frame::SimFrame::segmented(1, close, erosion);
     println!(
-        "frame {}×{}, erosion {erosion} px, score {:.4} rad, current mask {} px",
+        "frame {}×{}, closing {close} px, erosion {erosion} px, score {:.4} rad, current mask {} px",
         frame.current.width(),
         frame.current.height(),
         frame.difference.score,

@@ -35,11 +35,21 @@ impl SimFrame {
     }
 
     pub fn with_erosion(seed: u64, erosion: usize) -> SimFrame {
+        SimFrame::segmented(seed, 1, erosion)
+    }
+
+    /// The hair masks closed by `close` px before the erosion, as segmenter `sim` does in the
+    /// experiments (`close = 9`): the renderer's gaps between strands filled.
+    pub fn segmented(seed: u64, close: usize, erosion: usize) -> SimFrame {
         let options = hairloop_sim::WorldOptions::parse(&toml::Table::new()).unwrap();
         let mut world = hairloop_sim::SimWorld::new(options, seed).unwrap();
         let observation = world.capture().unwrap();
-        let truth = observation.ground_truth.clone().unwrap();
-        let target_truth = truth.target.clone().unwrap();
+        let mut truth = observation.ground_truth.clone().unwrap();
+        let mut target_truth = truth.target.clone().unwrap();
+        if close > 1 {
+            truth.hair_mask = hairloop_segment::close(&truth.hair_mask, close);
+            target_truth.hair_mask = hairloop_segment::close(&target_truth.hair_mask, close);
+        }
         let current_mask = truth.hair_mask.erode(erosion);
         let target_mask = target_truth.hair_mask.erode(erosion);
         let difference = DifferenceMap::compute(
