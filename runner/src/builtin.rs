@@ -5,6 +5,7 @@ use hairloop_api::Plugin;
 pub fn plugins() -> Vec<Plugin> {
     [
         hairloop_sim::plugins(),
+        hairloop_camera::plugins(),
         hairloop_segment::plugins(),
         hairloop_align::plugins(),
         hairloop_haar::plugins(),

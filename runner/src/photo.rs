@@ -5,70 +5,21 @@ use crate::config::{Override, Seg};
 use crate::image_io;
 use crate::registry::Registry;
 use crate::render;
-use hairloop_api::{
-    Grid, Intrinsics, Landmarks, Mask, Observation, OrientationField, RootHint, Segmenter,
-    StageContext, StageError,
-};
+use hairloop_api::{Mask, Observation, OrientationField, Segmenter, StageContext, StageError};
 use hairloop_perceive::{perceive, PerceptionStages, Target};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// A photo as an observation: its pixels, landmarks from `<stem>.landmarks.json` or a
-/// `landmarks.json` beside it (what `hairloop sim render` writes), intrinsics from
-/// `intrinsics.json` beside it or a guess (focal length = the larger side), no depth.
+/// A photo as an observation (world `camera`'s reading of a photo: landmarks from
+/// `<stem>.landmarks.json` or a `landmarks.json` beside it, intrinsics from `intrinsics.json`
+/// beside it or a guess, no depth).
 pub fn load_photo(path: &Path) -> Result<Observation, String> {
-    let rgb = image_io::read_rgb(path)?;
-    let landmarks = match landmarks_file(path) {
-        Some(p) => Some(read_json::<Landmarks>(&p)?),
-        None => None,
-    };
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let intrinsics = match Some(dir.join("intrinsics.json")).filter(|p| p.exists()) {
-        Some(p) => read_json::<Intrinsics>(&p)?,
-        None => {
-            let f = rgb.width().max(rgb.height()) as f64;
-            Intrinsics {
-                fx: f,
-                fy: f,
-                cx: (rgb.width() as f64 - 1.0) / 2.0,
-                cy: (rgb.height() as f64 - 1.0) / 2.0,
-                width: rgb.width(),
-                height: rgb.height(),
-            }
-        }
-    };
-    let depth = Grid::new(rgb.width(), rgb.height(), 0.0);
-    Ok(Observation {
-        rgb,
-        depth,
-        intrinsics,
-        landmarks,
-        ground_truth: None,
-        root_hint: RootHint::Up,
-    })
-}
-
-/// The landmarks file of a photo: `<stem>.landmarks.json`, else `landmarks.json`, beside it.
-/// Its format is one JSON object of named image points, `{"left_eye": [x, y], ...}`, in
-/// pixels (x right, y down); see `hairloop_api::Landmarks` for the names aligners use.
-fn landmarks_file(photo: &Path) -> Option<PathBuf> {
-    let dir = photo.parent().unwrap_or(Path::new("."));
-    let stem = photo.file_stem()?.to_string_lossy().into_owned();
-    [format!("{stem}.landmarks.json"), "landmarks.json".into()]
-        .into_iter()
-        .map(|n| dir.join(n))
-        .find(|p| p.exists())
+    hairloop_camera::frame::load_photo(path, None).map_err(|e| e.to_string())
 }
 
 /// Whether a photo has a landmarks file beside it (see [`load_photo`]).
 pub fn has_landmarks(photo: &Path) -> bool {
-    landmarks_file(photo).is_some()
-}
-
-fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    hairloop_camera::frame::landmarks_file(photo).is_some()
 }
 
 /// Stage options from `--set STAGE.KEY=VALUE` (STAGE: segmenter, aligner, orientation).

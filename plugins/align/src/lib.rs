@@ -259,6 +259,7 @@ mod tests {
                 height: size,
             },
             landmarks,
+            supplied_mask: None,
             ground_truth: None,
             root_hint: RootHint::Up,
         }

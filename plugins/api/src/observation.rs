@@ -14,6 +14,10 @@ pub struct Observation {
     pub intrinsics: Intrinsics,
     /// Face landmarks when the world knows them (the simulator, or a JSON file beside a photo).
     pub landmarks: Option<Landmarks>,
+    /// A hair mask that came with the frame — a capture script's own segmentation (e.g.
+    /// MediaPipe's, as the paper used), `mask.png` in a frame folder — for segmenter
+    /// `supplied`; `None` otherwise.
+    pub supplied_mask: Option<Mask>,
     /// Simulator ground truth; `None` for real cameras and photos.
     pub ground_truth: Option<GroundTruth>,
     /// Which end of a traced strand is its root.

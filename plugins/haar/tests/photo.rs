@@ -39,6 +39,7 @@ fn observation(rgb: RgbImage) -> Observation {
         },
         rgb,
         landmarks: None,
+        supplied_mask: None,
         ground_truth: None,
         root_hint: RootHint::Up,
     }

@@ -16,7 +16,7 @@ pub const LIMIT_Z_MAX_MM: f64 = 412.67;
 hairloop_api::options! {
     /// Options of the `mycobot` arm (`[arm]` table).
     pub struct MyCobotOptions {
-        /// serial device of the robot (or the emulator's pty)
+        /// serial device of the robot (or the emulator's pty); a relative path is relative to the experiment file
         port: String = "/dev/ttyUSB0".into(), NON_EMPTY;
         /// baud rate (the M5 uses 115200)
         baud: u32 = 115_200, within(1_200.0, 4_000_000.0);
@@ -46,6 +46,20 @@ const NON_EMPTY: Accepts = Accepts::Rule {
     },
     describe: "a device path",
 };
+
+/// The flange pose in the base frame that myCobot coordinates name (the inverse of
+/// [`pose_to_coords`]).
+pub fn coords_to_pose(c: &[f64; 6]) -> Pose {
+    let rotation = hairloop_api::nalgebra::UnitQuaternion::from_euler_angles(
+        c[3].to_radians(),
+        c[4].to_radians(),
+        c[5].to_radians(),
+    );
+    Pose::from_parts(
+        hairloop_api::nalgebra::Translation3::new(c[0] / 1000.0, c[1] / 1000.0, c[2] / 1000.0),
+        rotation,
+    )
+}
 
 /// myCobot coordinates of a flange pose in the base frame: x, y, z in millimetres, then
 /// rx, ry, rz in degrees (fixed-axis roll about x, pitch about y, yaw about z: R = Rz·Ry·Rx).

@@ -210,6 +210,9 @@ pub struct EmulatorCore {
     fired: Vec<bool>,
     garbage_state: u64,
     snapshot: Snapshot,
+    /// Where coordinate motions ended (reached, stopped or superseded), oldest first, until
+    /// taken ([`EmulatorCore::take_path`]): the tool's path, for a host that moves a scene.
+    path: Vec<[f64; 6]>,
 }
 
 impl EmulatorCore {
@@ -224,6 +227,7 @@ impl EmulatorCore {
             motion: None,
             fired,
             garbage_state: 0x9E37_79B9_7F4A_7C15,
+            path: Vec::new(),
             snapshot: Snapshot {
                 coords: cfg.start_coords,
                 angles: cfg.start_angles,
@@ -280,12 +284,29 @@ impl EmulatorCore {
             self.angles = now;
         }
         if done {
+            if coords {
+                self.path.push(now);
+            }
             self.motion = None;
             self.snapshot.moves_completed += 1;
         }
     }
 
+    /// The coordinates where coordinate motions ended since the last call, oldest first.
+    pub fn take_path(&mut self) -> Vec<[f64; 6]> {
+        std::mem::take(&mut self.path)
+    }
+
+    /// A coordinate motion cut short (STOP, power loss, a new target) ends where it is.
+    fn cut_motion(&mut self) {
+        if self.motion.as_ref().is_some_and(|m| m.coords) {
+            self.path.push(self.coords);
+        }
+        self.motion = None;
+    }
+
     fn start_motion(&mut self, coords: bool, to: [f64; 6], speed: u8) {
+        self.cut_motion();
         let from = if coords { self.coords } else { self.angles };
         let s = speed.clamp(1, 100) as f64 / 100.0;
         let (lin, rot) = (self.cfg.full_speed_mm_s * s, self.cfg.full_speed_deg_s * s);
@@ -390,7 +411,7 @@ impl EmulatorCore {
                 self.fired[i] = true;
                 self.power_lost = true;
                 self.powered = false;
-                self.motion = None;
+                self.cut_motion();
             }
         }
     }
@@ -442,7 +463,7 @@ impl EmulatorCore {
             }
             cmd::POWER_OFF => {
                 self.powered = false;
-                self.motion = None;
+                self.cut_motion();
                 Vec::new()
             }
             cmd::IS_POWER_ON => self.flag(cmd::IS_POWER_ON, self.powered),
@@ -471,7 +492,7 @@ impl EmulatorCore {
             }
             cmd::STOP => {
                 self.snapshot.stops += 1;
-                self.motion = None;
+                self.cut_motion();
                 Vec::new()
             }
             cmd::IS_IN_POSITION if frame.payload.len() == 13 => {
@@ -539,6 +560,14 @@ impl Emulator {
         match self.core.lock() {
             Ok(c) => c.snapshot(),
             Err(poisoned) => poisoned.into_inner().snapshot(),
+        }
+    }
+
+    /// Where coordinate motions ended since the last call ([`EmulatorCore::take_path`]).
+    pub fn take_path(&self) -> Vec<[f64; 6]> {
+        match self.core.lock() {
+            Ok(mut c) => c.take_path(),
+            Err(poisoned) => poisoned.into_inner().take_path(),
         }
     }
 
@@ -673,5 +702,38 @@ mod tests {
             1,
             "once"
         );
+    }
+
+    #[test]
+    fn the_tool_path_holds_where_each_coordinate_motion_ended() {
+        let mut core = EmulatorCore::new(EmulatorConfig::default());
+        let a = [150.0, 100.0, 200.0, -180.0, 0.0, -90.0];
+        let b = [150.0, 100.0, 100.0, -180.0, 0.0, -90.0];
+        let move_to = |core: &mut EmulatorCore, c: &[f64; 6]| {
+            core.handle(&protocol::send_coords(c, 50, protocol::Mode::Linear).unwrap());
+        };
+        move_to(&mut core, &a);
+        core.advance(Duration::from_secs(2));
+        // cut short: the path ends where STOP caught it, halfway to b
+        move_to(&mut core, &b);
+        core.advance(Duration::from_millis(500));
+        core.handle(&protocol::bare(cmd::STOP));
+        // joint motions are not tool positions
+        let mut angles = protocol::encode_angles(&[10.0; 6]).unwrap();
+        angles.push(50);
+        core.handle(&Frame::new(cmd::SEND_ANGLES, angles));
+        core.advance(Duration::from_secs(2));
+        let path = core.take_path();
+        assert_eq!(path.len(), 2, "{path:?}");
+        assert_eq!(path[0], a);
+        assert!((path[1][2] - 150.0).abs() < 0.5, "{:?}", path[1]);
+        assert!(core.take_path().is_empty(), "taken once");
+        // and the flange pose of a reading comes back from its coordinates
+        let pose = crate::coords_to_pose(&a);
+        let again = crate::pose_to_coords(&pose);
+        for (x, y) in a.iter().zip(again) {
+            let d = (x - y).abs() % 360.0;
+            assert!(d < 1e-9 || (360.0 - d) < 1e-9, "{a:?} vs {again:?}");
+        }
     }
 }

@@ -11,7 +11,7 @@ pub mod arm;
 pub mod emulator;
 pub mod protocol;
 
-pub use arm::{open, pose_to_coords, preflight, MyCobot, MyCobotOptions};
+pub use arm::{coords_to_pose, open, pose_to_coords, preflight, MyCobot, MyCobotOptions};
 pub use emulator::{Emulator, EmulatorConfig, EmulatorCore, Fault, FaultKind, Snapshot};
 
 use hairloop_api::{
@@ -95,7 +95,11 @@ pub fn plugins() -> Vec<Plugin> {
         "myCobot 280 M5 over its serial protocol (SEND_COORDS, linear mode)",
         env!("CARGO_PKG_VERSION"),
     );
-    let plugin = Plugin::new(info, Factory::Arm, |opts: MyCobotOptions, ctx| {
+    let plugin = Plugin::new(info, Factory::Arm, |mut opts: MyCobotOptions, ctx| {
+        // a relative port (e.g. an emulator's link) is relative to the experiment file
+        if std::path::Path::new(&opts.port).is_relative() {
+            opts.port = ctx.base_dir.join(&opts.port).display().to_string();
+        }
         let arm = OnFirstMotion::new(opts, ctx.cancel.clone())?;
         Ok(Box::new(arm) as Box<dyn Arm>)
     });

@@ -26,40 +26,62 @@ hairloop_api::options! {
     }
 }
 
-/// Returns the simulator's ground-truth hair mask, optionally closed: the renderer leaves gaps
-/// between strands that a region segmenter (the paper's) would not, and without the closing
-/// the erosion of eq. 2 removes most of the fringe.
+/// Where a mask that is given, not computed, comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum GivenMask {
+    /// The simulator's ground truth (segmenter `sim`).
+    Truth,
+    /// The frame's own `mask.png` (segmenter `supplied`).
+    Supplied,
+}
+
+/// Returns a given hair mask — the simulator's truth or the frame's own — optionally closed:
+/// the renderer leaves gaps between strands that a region segmenter (the paper's) would not,
+/// and without the closing the erosion of eq. 2 removes most of the fringe.
 #[derive(Debug)]
 pub struct SimSegmenter {
     pub close: usize,
+    pub from: GivenMask,
 }
 
 impl Segmenter for SimSegmenter {
     fn segment(&mut self, observation: &Observation) -> Result<Mask, StageError> {
-        let truth = observation.ground_truth.as_ref().ok_or_else(|| {
-            StageError::input(
+        let (mask, name) = match self.from {
+            GivenMask::Truth => (
+                observation.ground_truth.as_ref().map(|t| &t.hair_mask),
                 "segmenter `sim` needs the simulator's ground truth, and this observation has \
                  none: use world `sim`, or segmenter `color` for photos and camera frames",
-            )
-        })?;
-        if !truth.hair_mask.same_size(&observation.rgb) {
+            ),
+            GivenMask::Supplied => (
+                observation.supplied_mask.as_ref(),
+                "segmenter `supplied` needs a hair mask with each frame (mask.png in the frame \
+                 folder), and this observation has none: use segmenter `color`",
+            ),
+        };
+        let mask = mask.ok_or_else(|| StageError::input(name))?;
+        if !mask.same_size(&observation.rgb) {
             return Err(StageError::input(format!(
-                "segmenter `sim`: ground-truth mask is {}x{} but the image is {}x{}",
-                truth.hair_mask.width(),
-                truth.hair_mask.height(),
+                "segmenter `{}`: the given mask is {}x{} but the image is {}x{}",
+                if self.from == GivenMask::Truth {
+                    "sim"
+                } else {
+                    "supplied"
+                },
+                mask.width(),
+                mask.height(),
                 observation.rgb.width(),
                 observation.rgb.height()
             )));
         }
         Ok(if self.close > 1 {
-            close(&truth.hair_mask, self.close)
+            close(mask, self.close)
         } else {
-            truth.hair_mask.clone()
+            mask.clone()
         })
     }
 }
 
-/// The plugins of this crate: segmenters `sim` and `color`.
+/// The plugins of this crate: segmenters `sim`, `supplied` and `color`.
 pub fn plugins() -> Vec<Plugin> {
     let version = env!("CARGO_PKG_VERSION");
     vec![
@@ -74,6 +96,23 @@ pub fn plugins() -> Vec<Plugin> {
             |o: SimOptions, _| {
                 Ok(Box::new(SimSegmenter {
                     close: o.close as usize,
+                    from: GivenMask::Truth,
+                }) as Box<dyn Segmenter>)
+            },
+        ),
+        Plugin::new(
+            PluginInfo::new(
+                "supplied",
+                StageKind::Segmenter,
+                "the hair mask that came with the frame (mask.png, e.g. a capture script's own \
+                 segmentation)",
+                version,
+            ),
+            Factory::Segmenter,
+            |o: SimOptions, _| {
+                Ok(Box::new(SimSegmenter {
+                    close: o.close as usize,
+                    from: GivenMask::Supplied,
                 }) as Box<dyn Segmenter>)
             },
         ),
@@ -108,6 +147,7 @@ mod tests {
                 height: 6,
             },
             landmarks: None,
+            supplied_mask: None,
             ground_truth: truth.map(|m| GroundTruth {
                 hair_mask: m,
                 orientation: OrientationField::empty(8, 6, true),
@@ -120,9 +160,12 @@ mod tests {
     #[test]
     fn sim_returns_the_ground_truth_mask() {
         let mask = Grid::from_fn(8, 6, |x, y| x > y);
-        let got = SimSegmenter { close: 1 }
-            .segment(&observation(Some(mask.clone())))
-            .unwrap();
+        let got = SimSegmenter {
+            close: 1,
+            from: GivenMask::Truth,
+        }
+        .segment(&observation(Some(mask.clone())))
+        .unwrap();
         assert_eq!(got, mask);
     }
 
@@ -130,9 +173,12 @@ mod tests {
     fn sim_closing_fills_the_gaps_between_strands() {
         // one-pixel strands with one-pixel gaps, as the renderer leaves them
         let mask = Grid::from_fn(8, 6, |x, _| x % 2 == 0);
-        let got = SimSegmenter { close: 3 }
-            .segment(&observation(Some(mask.clone())))
-            .unwrap();
+        let got = SimSegmenter {
+            close: 3,
+            from: GivenMask::Truth,
+        }
+        .segment(&observation(Some(mask.clone())))
+        .unwrap();
         for x in 1..6 {
             assert!(got[(x, 3)], "gap at x = {x} not filled");
         }
@@ -145,7 +191,12 @@ mod tests {
 
     #[test]
     fn sim_without_ground_truth_names_the_fix() {
-        match (SimSegmenter { close: 1 }).segment(&observation(None)) {
+        match (SimSegmenter {
+            close: 1,
+            from: GivenMask::Truth,
+        })
+        .segment(&observation(None))
+        {
             Err(StageError::Input(m)) => {
                 assert!(m.contains("world `sim`") && m.contains("`color`"), "{m}")
             }
@@ -157,8 +208,8 @@ mod tests {
     fn plugins_build_and_reject_bad_options() {
         let plugins = plugins();
         let names: Vec<_> = plugins.iter().map(|p| p.info.name.as_str()).collect();
-        assert_eq!(names, ["sim", "color"]);
-        let color = &plugins[1];
+        assert_eq!(names, ["sim", "supplied", "color"]);
+        let color = &plugins[2];
         let bad: toml::Table = toml::from_str("val_max = 2.0").unwrap();
         match (color.validate)(&bad) {
             Err(StageError::Options { key, .. }) => assert_eq!(key, "val_max"),
@@ -178,5 +229,23 @@ mod tests {
             (color.validate)(&unknown),
             Err(StageError::Options { .. })
         ));
+    }
+
+    #[test]
+    fn supplied_returns_the_frames_own_mask_and_says_when_there_is_none() {
+        let mask = Grid::from_fn(8, 6, |x, _| x % 2 == 0);
+        let mut with_mask = observation(None);
+        with_mask.supplied_mask = Some(mask.clone());
+        let mut supplied = SimSegmenter {
+            close: 1,
+            from: GivenMask::Supplied,
+        };
+        assert_eq!(supplied.segment(&with_mask).unwrap(), mask);
+        // the truth is not what it reads
+        let e = supplied.segment(&observation(Some(mask))).unwrap_err();
+        assert!(e.to_string().contains("mask.png"), "{e}");
+        with_mask.supplied_mask = Some(Grid::new(3, 3, true));
+        let e = supplied.segment(&with_mask).unwrap_err().to_string();
+        assert!(e.contains("supplied") && e.contains("3x3"), "{e}");
     }
 }

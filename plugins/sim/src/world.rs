@@ -287,6 +287,7 @@ fn observe(
         depth: Grid::from_vec(w, h, depth).expect("frame size"),
         intrinsics: *camera,
         landmarks: Some(render::landmarks(camera, pose)),
+        supplied_mask: None,
         ground_truth: Some(GroundTruth {
             hair_mask,
             orientation,

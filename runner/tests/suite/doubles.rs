@@ -75,6 +75,7 @@ fn observation(angles: &[f32], target: f32) -> Observation {
         depth: Grid::new(SIZE, SIZE, 0.4),
         intrinsics: intrinsics(),
         landmarks: Some(landmarks),
+        supplied_mask: None,
         ground_truth: Some(GroundTruth {
             hair_mask: mask.clone(),
             orientation: field(&|i| angles[i]),

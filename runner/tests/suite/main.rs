@@ -12,4 +12,5 @@ mod mycobot_loop;
 mod perception_on_sim;
 mod reference_docs;
 mod report;
+mod robot_emulated;
 mod sweep;

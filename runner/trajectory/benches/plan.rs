@@ -33,6 +33,7 @@ fn observation() -> Observation {
         depth,
         intrinsics: k,
         landmarks: Some(lm),
+        supplied_mask: None,
         ground_truth: None,
         root_hint: RootHint::Up,
     }

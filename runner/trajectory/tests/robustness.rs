@@ -19,6 +19,7 @@ fn observation(depth: Vec<f32>, fx: f64) -> Observation {
             height: SIZE,
         },
         landmarks: None,
+        supplied_mask: None,
         ground_truth: None,
         root_hint: RootHint::Up,
     }

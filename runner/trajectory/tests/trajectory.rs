@@ -39,6 +39,7 @@ fn observation(depth: DepthMap) -> Observation {
         depth,
         intrinsics: intrinsics(),
         landmarks: Some(landmarks()),
+        supplied_mask: None,
         ground_truth: None,
         root_hint: RootHint::Up,
     }

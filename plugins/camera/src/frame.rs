@@ -1,0 +1,215 @@
+//! The RGB-D frame folder — what `hairloop sim render` writes, a capture command must write and
+//! a recorded session holds, one folder per frame:
+//!
+//! - `rgb.png`: 8-bit colour (grey and alpha are accepted and dropped);
+//! - `depth.png`: 16-bit grey, millimetres along the optical axis, 0 = no reading, the same
+//!   size as `rgb.png` (registered to the colour camera);
+//! - `intrinsics.json`: `{"fx", "fy", "cx", "cy", "width", "height"}` in pixels
+//!   (`hairloop_api::Intrinsics`), of the colour image;
+//! - `landmarks.json` (optional): named face points in pixels, `{"points": {"left_eye": [x, y],
+//!   ...}}` (`hairloop_api::Landmarks`);
+//! - `mask.png` (optional): the capture's own hair segmentation, 8-bit grey, non-zero = hair,
+//!   the size of `rgb.png` (`Observation::supplied_mask`, for segmenter `supplied`; world `sim`
+//!   writes its true hair mask here).
+//!
+//! Photos (a target, `hairloop orient`/`diff`) are read by [`load_photo`].
+
+use hairloop_api::{Grid, Intrinsics, Landmarks, Observation, RgbImage, RootHint, StageError};
+use std::path::{Path, PathBuf};
+
+pub const RGB: &str = "rgb.png";
+pub const DEPTH: &str = "depth.png";
+pub const INTRINSICS: &str = "intrinsics.json";
+pub const LANDMARKS: &str = "landmarks.json";
+pub const MASK: &str = "mask.png";
+
+fn bad(path: &Path, what: impl std::fmt::Display) -> StageError {
+    StageError::input(format!("{}: {what}", path.display()))
+}
+
+/// A colour image of any format `image` reads (PNG, JPEG).
+pub fn read_rgb(path: &Path) -> Result<RgbImage, StageError> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
+        .with_guessed_format()
+        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
+        .decode()
+        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
+        .into_rgb8();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Grid::from_vec(w, h, img.pixels().map(|p| p.0).collect())
+        .ok_or_else(|| bad(path, "cannot read image: bad size"))
+}
+
+/// A 16-bit depth PNG in millimetres, as metres (0 = no reading).
+pub fn read_depth_mm(path: &Path) -> Result<Grid<f32>, StageError> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?
+        .with_guessed_format()
+        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?
+        .decode()
+        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?;
+    let image::DynamicImage::ImageLuma16(img) = img else {
+        return Err(bad(
+            path,
+            format!(
+                "depth must be a 16-bit grey PNG in millimetres; this one is {:?}",
+                img.color()
+            ),
+        ));
+    };
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let metres = img.pixels().map(|p| p.0[0] as f32 / 1000.0).collect();
+    Grid::from_vec(w, h, metres).ok_or_else(|| bad(path, "cannot read depth image: bad size"))
+}
+
+/// A grey mask image of `w` × `h` pixels: non-zero is inside.
+fn read_mask(path: &Path, w: usize, h: usize) -> Result<hairloop_api::Mask, StageError> {
+    let img = image::open(path)
+        .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
+        .into_luma8();
+    let size = (img.width() as usize, img.height() as usize);
+    if size != (w, h) {
+        return Err(bad(
+            path,
+            format!("is {}×{}, {RGB} is {w}×{h}", size.0, size.1),
+        ));
+    }
+    Grid::from_vec(w, h, img.pixels().map(|p| p.0[0] > 0).collect())
+        .ok_or_else(|| bad(path, "cannot read mask: bad size"))
+}
+
+/// A JSON file as `T`, errors naming the file.
+pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, StageError> {
+    let text = std::fs::read_to_string(path).map_err(|e| bad(path, format!("cannot read: {e}")))?;
+    serde_json::from_str(&text).map_err(|e| bad(path, e))
+}
+
+fn check_intrinsics(k: &Intrinsics, path: &Path, w: usize, h: usize) -> Result<(), StageError> {
+    let positive = [k.fx, k.fy].iter().all(|v| v.is_finite() && *v > 0.0);
+    if !positive || !k.cx.is_finite() || !k.cy.is_finite() {
+        return Err(bad(path, "fx and fy must be positive, cx and cy finite"));
+    }
+    if (k.width, k.height) != (w, h) {
+        return Err(bad(
+            path,
+            format!(
+                "intrinsics are for {}×{} pixels, the image is {w}×{h}",
+                k.width, k.height
+            ),
+        ));
+    }
+    Ok(())
+}
+
+fn read_landmarks(path: &Path) -> Result<Landmarks, StageError> {
+    let lm: Landmarks = read_json(path)?;
+    if let Some((name, _)) = lm
+        .points
+        .iter()
+        .find(|(_, p)| !p.iter().all(|v| v.is_finite()))
+    {
+        return Err(bad(
+            path,
+            format!("landmark `{name}` is not a finite point"),
+        ));
+    }
+    Ok(lm)
+}
+
+/// One frame folder (see the module's documentation).
+pub fn read_frame(dir: &Path) -> Result<Observation, StageError> {
+    if !dir.is_dir() {
+        return Err(bad(dir, "is not a frame folder"));
+    }
+    let rgb = read_rgb(&dir.join(RGB))?;
+    let (w, h) = (rgb.width(), rgb.height());
+    let depth_path = dir.join(DEPTH);
+    let depth = read_depth_mm(&depth_path)?;
+    if (depth.width(), depth.height()) != (w, h) {
+        return Err(bad(
+            &depth_path,
+            format!(
+                "is {}×{}, {RGB} is {w}×{h}: depth must be registered to the colour image",
+                depth.width(),
+                depth.height()
+            ),
+        ));
+    }
+    let intrinsics_path = dir.join(INTRINSICS);
+    let intrinsics: Intrinsics = read_json(&intrinsics_path)?;
+    check_intrinsics(&intrinsics, &intrinsics_path, w, h)?;
+    let landmarks_path = dir.join(LANDMARKS);
+    let landmarks = match landmarks_path.exists() {
+        true => Some(read_landmarks(&landmarks_path)?),
+        false => None,
+    };
+    let mask_path = dir.join(MASK);
+    let supplied_mask = match mask_path.exists() {
+        true => Some(read_mask(&mask_path, w, h)?),
+        false => None,
+    };
+    Ok(Observation {
+        rgb,
+        depth,
+        intrinsics,
+        landmarks,
+        supplied_mask,
+
+        ground_truth: None,
+        root_hint: RootHint::Up,
+    })
+}
+
+/// The landmarks file of a photo: `<stem>.landmarks.json`, else `landmarks.json`, beside it.
+pub fn landmarks_file(photo: &Path) -> Option<PathBuf> {
+    let dir = photo.parent().unwrap_or(Path::new("."));
+    let stem = photo.file_stem()?.to_string_lossy().into_owned();
+    [format!("{stem}.landmarks.json"), LANDMARKS.into()]
+        .into_iter()
+        .map(|n| dir.join(n))
+        .find(|p| p.exists())
+}
+
+/// A photo as an observation: its pixels, landmarks from [`landmarks_file`] (or `landmarks`
+/// when given), intrinsics from `intrinsics.json` beside it or a guess (focal length = the
+/// larger side), no depth.
+pub fn load_photo(path: &Path, landmarks: Option<&Path>) -> Result<Observation, StageError> {
+    let rgb = read_rgb(path)?;
+    let (w, h) = (rgb.width(), rgb.height());
+    let landmarks = match landmarks
+        .map(Path::to_path_buf)
+        .or_else(|| landmarks_file(path))
+    {
+        Some(p) => Some(read_landmarks(&p)?),
+        None => None,
+    };
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let intrinsics = match Some(dir.join(INTRINSICS)).filter(|p| p.exists()) {
+        Some(p) => {
+            let k: Intrinsics = read_json(&p)?;
+            check_intrinsics(&k, &p, w, h)?;
+            k
+        }
+        None => {
+            let f = w.max(h) as f64;
+            Intrinsics {
+                fx: f,
+                fy: f,
+                cx: (w as f64 - 1.0) / 2.0,
+                cy: (h as f64 - 1.0) / 2.0,
+                width: w,
+                height: h,
+            }
+        }
+    };
+    Ok(Observation {
+        depth: Grid::new(w, h, 0.0),
+        rgb,
+        intrinsics,
+        landmarks,
+        supplied_mask: None,
+        ground_truth: None,
+        root_hint: RootHint::Up,
+    })
+}
