@@ -2,7 +2,7 @@
 # The real robot path closed without hardware (experiments/robot-emulated.toml): builds the
 # release binaries, starts mycobot-sim-emulator (the myCobot protocol on a pty, the simulated
 # mannequin in front of the camera) with its socket and pty link in reports/robot-emulated/,
-# renders the target there, runs the experiment, and stops the emulator.
+# runs the experiment (each trial's target rendered by the emulator), and stops the emulator.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -15,6 +15,4 @@ bin=target/release/mycobot-sim-emulator
 emulator=$!
 trap 'kill $emulator 2>/dev/null || true' EXIT
 for _ in $(seq 50); do [ -S "$dir/sim.sock" ] && break; sleep 0.1; done
-# the target style rendered once (a sim run renders each trial's with that trial's camera noise)
-"$bin" target --socket "$dir/sim.sock" --out "$dir/target"
 target/release/hairloop run experiments/robot-emulated.toml "$@"

@@ -172,6 +172,7 @@ fn trial_data(
         registry: &exp.registry,
         run_dir: None,
         cancel: Arc::new(AtomicBool::new(false)),
+        session: hairloop::supervise::Session::new(&exp.settings.safety, None),
     };
     let mut records: Vec<IterationRecord> = Vec::new();
     run_trial(&env, &TrialJob { method: 0, trial }, &mut |r| {

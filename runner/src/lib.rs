@@ -15,5 +15,6 @@ pub mod report;
 pub mod run;
 pub mod signals;
 pub mod stats;
+pub mod supervise;
 pub mod sweep;
 pub mod trial;

@@ -11,6 +11,7 @@ use hairloop::sweep;
 use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -40,6 +41,11 @@ enum Command {
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
+        /// Before each iteration's strokes move the arm, show them (an overlay PNG, the poses
+        /// summarised) and wait for y (execute), n (skip) or q (stop) on the terminal; refused
+        /// without one. Trials run one at a time.
+        #[arg(long)]
+        confirm: bool,
     },
     /// Run an experiment over many settings and seeds (its [sweep] table and --over axes):
     /// every point is validated first, then each runs into its own run folder inside one
@@ -259,15 +265,24 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             out,
             resume,
             quiet,
+            confirm,
         } => {
+            let cancel = hairloop::signals::install();
+            let supervisor = match confirm {
+                true => Some(Arc::new(
+                    hairloop::supervise::Terminal::open(cancel.clone()).map_err(Failure::usage)?,
+                )
+                    as Arc<dyn hairloop::supervise::Supervisor>),
+                false => None,
+            };
             let opts = RunOptions {
                 overrides: parse_overrides(&set)?,
                 out,
                 resume,
                 quiet,
+                supervisor,
                 ..Default::default()
             };
-            let cancel = hairloop::signals::install();
             match run::run(&file, &opts, &registry, cancel) {
                 Ok(outcome) => {
                     for n in &outcome.notes {
@@ -726,8 +741,9 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
             ),
             (None, _) => message,
         }),
-        RunError::Interrupted { run_dir } => Failure::runtime(format!(
-            "interrupted; the arm was stopped\n{}",
+        RunError::Interrupted { run_dir, reason } => Failure::runtime(format!(
+            "{}; the arm was stopped\n{}",
+            reason.unwrap_or_else(|| "interrupted".into()),
             resume_hint(&run_dir)
         )),
     }

@@ -7,6 +7,7 @@ use crate::record::journal::{self, Entry, Journal, JournalError};
 use crate::record::provenance::{self, Provenance};
 use crate::record::{tables, IterationRecord};
 use crate::registry::Registry;
+use crate::supervise::{Session, Supervisor};
 use crate::trial::{run_trial, trial_seed, TrialEnv, TrialError, TrialJob};
 use hairloop_api::StageKind;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -32,6 +33,9 @@ pub struct RunOptions {
     /// several points at once shares the cores out).
     pub max_threads: Option<usize>,
     pub quiet: bool,
+    /// Asked before each iteration's strokes move the arm (`--confirm`); trials then run one
+    /// at a time and the progress bar is hidden.
+    pub supervisor: Option<Arc<dyn Supervisor>>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -50,8 +54,12 @@ pub enum RunError {
         /// (the same iteration would fail the same way again).
         resumable: bool,
     },
-    #[error("interrupted")]
-    Interrupted { run_dir: PathBuf },
+    /// Stopped by a signal, by the operator or by a session cap (`reason`, when not a signal).
+    #[error("{}", reason.as_deref().unwrap_or("interrupted"))]
+    Interrupted {
+        run_dir: PathBuf,
+        reason: Option<String>,
+    },
     /// Another process holds the run folder (exit 2).
     #[error("{0}")]
     Busy(String),
@@ -251,10 +259,14 @@ pub fn run(
 
     let total = (methods.len() * e.trials as usize * per_trial) as u64;
     let already: u64 = done.values().map(|d| d.len() as u64).sum();
-    let bar = progress_bar(total, opts.quiet);
+    // the operator's prompts and a progress bar would share one terminal
+    let bar = progress_bar(total, opts.quiet || opts.supervisor.is_some());
     bar.set_position(already);
-    let (threads, note) =
-        worker_threads(&exp, jobs.len().min(opts.max_threads.unwrap_or(usize::MAX)));
+    let most = match opts.supervisor {
+        Some(_) => 1, // one operator answers one trial at a time
+        None => opts.max_threads.unwrap_or(usize::MAX),
+    };
+    let (threads, note) = worker_threads(&exp, jobs.len().min(most));
     notes.extend(note);
 
     // the trials' own flag: a failing trial sets it to stop the others, and that must not
@@ -266,6 +278,7 @@ pub fn run(
         registry,
         run_dir: Some(folder.clone()),
         cancel: stop.clone(),
+        session: Session::new(&exp.settings.safety, opts.supervisor.clone()),
     };
     let (errors, journal_error) = passing_on(&cancel, &stop, || {
         execute(&env, &jobs, threads, &mut done, &mut journal, &bar)
@@ -292,7 +305,10 @@ pub fn run(
         });
     }
     if !errors.is_empty() || cancel.load(Ordering::Relaxed) {
-        return Err(RunError::Interrupted { run_dir });
+        return Err(RunError::Interrupted {
+            run_dir,
+            reason: env.session.stopped(),
+        });
     }
 
     // Tables come from what the journal holds, not from memory.

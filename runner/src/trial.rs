@@ -6,7 +6,10 @@ use crate::record::folder::RunFolder;
 use crate::record::panels::{self, PanelRecord};
 use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
-use hairloop_api::{derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, World};
+use crate::supervise::{Decision, Review, Session};
+use hairloop_api::{
+    derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, Trajectory, World,
+};
 use hairloop_perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use std::fmt;
 use std::path::PathBuf;
@@ -74,6 +77,8 @@ pub struct TrialEnv<'a> {
     /// The run folder; `None` writes nothing but records (tests).
     pub run_dir: Option<RunFolder>,
     pub cancel: Arc<AtomicBool>,
+    /// The session's caps and who is asked before the arm moves.
+    pub session: Session,
 }
 
 struct Stages {
@@ -150,6 +155,7 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
         registry: &exp.registry,
         run_dir: None,
         cancel: Arc::new(AtomicBool::new(false)),
+        session: Session::new(&exp.settings.safety, None),
     };
     let mut problems: Vec<(KeyPath, StageError)> = Vec::new();
     for (i, method) in exp.file.methods.iter().enumerate() {
@@ -333,6 +339,56 @@ fn run_iterations(
             let checked = act::trajectories(&plan.strokes, &current, &exp.settings, iteration_seed);
             timing.trajectory_ms = ms(t);
 
+            // then the operator (--confirm) and the session's caps: all or none of them moves
+            let stop = |reason: String| {
+                env.session.stop(reason);
+                env.cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+                fail("session")(StageError::Interrupted)
+            };
+            let decision = if env.session.supervised() {
+                let overlay = match &output_dir {
+                    Some(dir) => {
+                        let path = dir.join(format!("confirm-iter-{i:03}-plan.png"));
+                        let picture =
+                            hairloop_plan::draw_overlay(&current.rgb, &plan, &seen.difference);
+                        crate::image_io::write_rgb(&path, &picture)
+                            .map_err(|e| fail("output")(StageError::runtime(e)))?;
+                        Some(path)
+                    }
+                    None => None,
+                };
+                let review = Review {
+                    method: &method.name,
+                    trial: job.trial,
+                    iteration: i,
+                    overlay: overlay.as_deref(),
+                    strokes: &checked,
+                    session: env.session.totals(),
+                };
+                env.session.review(&review).unwrap_or_else(|e| {
+                    env.session.stop(format!("no decision: {e}"));
+                    Decision::Stop
+                })
+            } else {
+                Decision::Execute
+            };
+            if decision == Decision::Stop {
+                return Err(stop(format!(
+                    "stopped by the operator before method `{}`, trial {}, iteration {i} moved",
+                    method.name, job.trial
+                )));
+            }
+            if decision == Decision::Execute {
+                let moving: Vec<&Trajectory> = checked.iter().flatten().collect();
+                if let Err(cap) = env.session.admit(&moving) {
+                    return Err(stop(format!(
+                        "the session's cap is reached before method `{}`, trial {}, iteration \
+                         {i}: {cap}",
+                        method.name, job.trial
+                    )));
+                }
+            }
+
             let t = Instant::now();
             for (stroke, outcome) in plan.strokes.iter().zip(&checked) {
                 let mut rec = StrokeRecord {
@@ -345,6 +401,11 @@ fn run_iterations(
                     refused_by: None,
                 };
                 match outcome {
+                    Ok(_) if decision == Decision::Skip => {
+                        rec.refused = Some("skipped by the operator (--confirm)".into());
+                        rec.refused_by = Some("operator".into());
+                        record.strokes_refused += 1;
+                    }
                     Ok(trajectory) => {
                         if cancelled() {
                             return Err(fail("interrupt")(StageError::Interrupted));

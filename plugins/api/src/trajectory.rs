@@ -37,3 +37,18 @@ pub struct Trajectory {
     /// Index of the stroke within its iteration.
     pub stroke: usize,
 }
+
+impl Trajectory {
+    /// How far the flange travels, metres (straight between waypoints).
+    pub fn flange_path_m(&self) -> f64 {
+        self.waypoints
+            .windows(2)
+            .map(|w| (w[1].base.translation.vector - w[0].base.translation.vector).norm())
+            .sum()
+    }
+
+    /// How long the motion takes at its speed, seconds (what a session's time cap counts).
+    pub fn motion_s(&self) -> f64 {
+        self.flange_path_m() / self.speed
+    }
+}

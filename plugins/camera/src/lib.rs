@@ -2,7 +2,9 @@
 //! the frame folder layout of [`frame`]. Frames come either from a folder of recorded frames
 //! (`frames`: a session replayed, one sub-folder per capture in name order) or from a command
 //! run for each capture (`capture`: it writes the frame into the folder it is given, within
-//! `timeout_s`). The target is a photo (or a frame folder) with optional landmarks.
+//! `timeout_s`). The target is a photo (or a frame folder) with optional landmarks, or a frame
+//! a command writes once per trial (`target_capture`, e.g. a simulator rendering the trial's
+//! target).
 //!
 //! Captured frames are kept in the trial's folder (`frames/NNN/`, with the command's output in
 //! `capture.log`), so a run can be replayed from its own folder.
@@ -31,11 +33,24 @@ hairloop_api::options! {
         /// how long a capture or start command may take, seconds
         timeout_s: f64 = 30.0, within(0.1, 3600.0);
         /// the target: a photo (PNG, JPEG) or a frame folder; relative to the experiment file
-        target: String = String::new(), REQUIRED;
+        target: String = String::new(), TARGET;
+        /// instead of `target`: a command that writes the target frame into `{dir}` (`{seed}` as above), run once per trial after `start`
+        target_capture: Vec<String> = Vec::new();
         /// the target's landmarks JSON (default: `<stem>.landmarks.json` or `landmarks.json` beside the photo)
         target_landmarks: String = String::new();
     }
     check_together = |o: &CameraOptions| {
+        match (o.target.trim().is_empty(), o.target_capture.is_empty()) {
+            (true, true) => return Err(StageError::option(
+                "target",
+                "is required: world `camera` needs a target photo or frame folder (or a `target_capture` command)",
+            )),
+            (false, false) => return Err(StageError::option(
+                "target_capture",
+                "give `target` or `target_capture`, not both",
+            )),
+            _ => {}
+        }
         match (o.frames.is_empty(), o.capture.is_empty()) {
             (true, true) => return Err(StageError::option(
                 "frames",
@@ -47,6 +62,9 @@ hairloop_api::options! {
             )),
             _ => {}
         }
+        if o.target_capture.first().is_some_and(|p| p.trim().is_empty()) {
+            return Err(StageError::option("target_capture", "the first element must name a program"));
+        }
         if o.capture.first().is_some_and(|p| p.trim().is_empty()) {
             return Err(StageError::option("capture", "the first element must name a program"));
         }
@@ -57,12 +75,10 @@ hairloop_api::options! {
     };
 }
 
-const REQUIRED: Accepts = Accepts::Rule {
-    check: |v| match v.as_str() {
-        Some(p) if !p.trim().is_empty() => Ok(()),
-        _ => Err("is required: world `camera` needs a target photo or frame folder".into()),
-    },
-    describe: "required",
+/// One of `target` and `target_capture` is required (checked together with the others).
+const TARGET: Accepts = Accepts::Rule {
+    check: |_| Ok(()),
+    describe: "required unless `target_capture` names a command",
 };
 
 /// World `camera`.
@@ -85,17 +101,26 @@ pub fn plugins() -> Vec<Plugin> {
 /// Where frames come from.
 enum Source {
     Recorded(Vec<PathBuf>),
+    Command { capture: Vec<String> },
+}
+
+/// Where the target comes from: read when the world is built, or written by a command at the
+/// trial's start.
+enum TargetSource {
+    Read(Observation),
     Command {
-        capture: Vec<String>,
-        start: Vec<String>,
-        started: bool,
+        args: Vec<String>,
+        taken: Option<Observation>,
     },
 }
 
 /// World `camera`.
 pub struct Camera {
     source: Source,
-    target: Observation,
+    /// Run once before the trial's first capture or target.
+    start: Vec<String>,
+    started: bool,
+    target: TargetSource,
     target_name: String,
     captures: usize,
     timeout: Duration,
@@ -112,21 +137,25 @@ impl Camera {
     pub fn new(o: CameraOptions, ctx: &StageContext) -> Result<Camera, StageError> {
         hairloop_api::Options::validate(&o)?;
         let at = |p: &str| ctx.base_dir.join(p);
-        let target_path = at(&o.target);
-        let target = if target_path.is_dir() {
-            frame::read_frame(&target_path)?
+        let (target, target_name) = if o.target_capture.is_empty() {
+            let target_path = at(&o.target);
+            let target = if target_path.is_dir() {
+                frame::read_frame(&target_path)?
+            } else {
+                let landmarks = (!o.target_landmarks.is_empty()).then(|| at(&o.target_landmarks));
+                frame::load_photo(&target_path, landmarks.as_deref())?
+            };
+            let name = target_path
+                .file_stem()
+                .map_or("target".into(), |s| s.to_string_lossy().into_owned());
+            (TargetSource::Read(target), name)
         } else {
-            let landmarks = (!o.target_landmarks.is_empty()).then(|| at(&o.target_landmarks));
-            frame::load_photo(&target_path, landmarks.as_deref())?
+            let args = o.target_capture.clone();
+            (TargetSource::Command { args, taken: None }, "target".into())
         };
-        let target_name = target_path
-            .file_stem()
-            .map_or("target".into(), |s| s.to_string_lossy().into_owned());
         let source = if o.frames.is_empty() {
             Source::Command {
                 capture: o.capture.clone(),
-                start: o.start.clone(),
-                started: false,
             }
         } else {
             Source::Recorded(recorded_frames(&at(&o.frames))?)
@@ -140,6 +169,8 @@ impl Camera {
         };
         Ok(Camera {
             source,
+            start: o.start.clone(),
+            started: false,
             target,
             target_name,
             captures: 0,
@@ -150,6 +181,52 @@ impl Camera {
             _scratch: scratch,
             cancel: ctx.cancel.clone(),
         })
+    }
+
+    /// The `start` command, once per trial, before anything else it runs.
+    fn ensure_started(&mut self) -> Result<(), StageError> {
+        if !self.started && !self.start.is_empty() {
+            create_dir(&self.frames_dir)?;
+            let log = self.frames_dir.join("start.log");
+            self.run("start", &self.start, &self.frames_dir, &log)?;
+        }
+        self.started = true;
+        Ok(())
+    }
+
+    /// An empty folder `name` in the trial's frames folder: a resumed trial captures again,
+    /// and what an earlier attempt left there is replaced.
+    fn fresh_dir(&self, name: &str) -> Result<PathBuf, StageError> {
+        let dir = self.frames_dir.join(name);
+        if dir.exists() {
+            let _ = std::fs::remove_dir_all(&dir);
+        }
+        create_dir(&dir)?;
+        Ok(dir)
+    }
+
+    /// The target, from its file or (the first time) from its command.
+    fn target_frame(&mut self) -> Result<Observation, StageError> {
+        let args = match &self.target {
+            TargetSource::Read(obs) => return Ok(obs.clone()),
+            TargetSource::Command {
+                taken: Some(obs), ..
+            } => return Ok(obs.clone()),
+            TargetSource::Command { args, taken: None } => args.clone(),
+        };
+        self.ensure_started()?;
+        let dir = self.fresh_dir("target")?;
+        self.run("target_capture", &args, &dir, &dir.join("capture.log"))?;
+        let obs = frame::read_frame(&dir).map_err(|e| match e {
+            StageError::Input(m) => StageError::input(format!(
+                "world `camera`: the target is not a usable frame: {m}"
+            )),
+            other => other,
+        })?;
+        if let TargetSource::Command { taken, .. } = &mut self.target {
+            *taken = Some(obs.clone());
+        }
+        Ok(obs)
     }
 
     /// `args` with `{dir}` and `{seed}` filled in.
@@ -227,6 +304,15 @@ impl Camera {
     }
 }
 
+fn create_dir(dir: &Path) -> Result<(), StageError> {
+    std::fs::create_dir_all(dir).map_err(|e| {
+        StageError::runtime(format!(
+            "world `camera`: cannot create {}: {e}",
+            dir.display()
+        ))
+    })
+}
+
 /// The last lines a command wrote, for an error message.
 fn tail(log: &Path) -> String {
     let text = std::fs::read_to_string(log).unwrap_or_default();
@@ -287,36 +373,10 @@ impl World for Camera {
                     n + 1
                 ))
             })?,
-            Source::Command {
-                capture,
-                start,
-                started,
-            } => {
-                let (capture, start, started) = (capture.clone(), start.clone(), *started);
-                std::fs::create_dir_all(&self.frames_dir).map_err(|e| {
-                    StageError::runtime(format!(
-                        "world `camera`: cannot create {}: {e}",
-                        self.frames_dir.display()
-                    ))
-                })?;
-                if !started && !start.is_empty() {
-                    let log = self.frames_dir.join("start.log");
-                    self.run("start", &start, &self.frames_dir, &log)?;
-                }
-                if let Source::Command { started, .. } = &mut self.source {
-                    *started = true;
-                }
-                let dir = self.frames_dir.join(format!("{n:03}"));
-                // a resumed trial captures again: what an earlier attempt left is replaced
-                if dir.exists() {
-                    let _ = std::fs::remove_dir_all(&dir);
-                }
-                std::fs::create_dir_all(&dir).map_err(|e| {
-                    StageError::runtime(format!(
-                        "world `camera`: cannot create {}: {e}",
-                        dir.display()
-                    ))
-                })?;
+            Source::Command { capture } => {
+                let capture = capture.clone();
+                self.ensure_started()?;
+                let dir = self.fresh_dir(&format!("{n:03}"))?;
                 self.run("capture", &capture, &dir, &dir.join("capture.log"))?;
                 dir
             }
@@ -334,12 +394,11 @@ impl World for Camera {
 
     fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError> {
         match name {
-            None => Ok(self.target.clone()),
-            Some(n) if n == self.target_name => Ok(self.target.clone()),
-            Some(n) => Err(StageError::input(format!(
+            Some(n) if n != self.target_name => Err(StageError::input(format!(
                 "world `camera` has one target, `{}`; `{n}` asked for",
                 self.target_name
             ))),
+            _ => self.target_frame(),
         }
     }
 
@@ -539,6 +598,43 @@ mod tests {
     }
 
     #[test]
+    fn a_target_capture_command_writes_the_trials_target_once_after_start() {
+        let d = tempfile::tempdir().unwrap();
+        write_frame(&d.path().join("source"), 5, 8, 6);
+        write_frame(&d.path().join("goal"), 7, 8, 6);
+        let trial = d.path().join("trial");
+        let mut cam = camera(
+            d.path(),
+            Some(&trial),
+            "capture = [\"sh\", \"-c\", \"cp source/* {dir}/\"]\n\
+             start = [\"sh\", \"-c\", \"echo start >> order\"]\n\
+             target_capture = [\"sh\", \"-c\", \"echo target {seed} >> order && cp goal/* {dir}/\"]",
+        )
+        .unwrap();
+        assert!(!d.path().join("order").exists(), "nothing runs when built");
+        for _ in 0..2 {
+            assert_eq!(cam.target(None).unwrap().rgb[(0, 0)], [7, 0, 9]);
+        }
+        assert_eq!(cam.target(Some("target")).unwrap().rgb[(0, 0)], [7, 0, 9]);
+        assert_eq!(cam.capture().unwrap().rgb[(0, 0)], [5, 0, 9]);
+        let order = std::fs::read_to_string(d.path().join("order")).unwrap();
+        assert_eq!(order, "start\ntarget 42\n", "start first, the target once");
+        assert!(trial.join("frames/target").join(frame::RGB).exists());
+        // a target command that writes no frame
+        let mut cam = camera(
+            d.path(),
+            None,
+            "capture = [\"true\"]\ntarget_capture = [\"true\"]",
+        )
+        .unwrap();
+        let e = cam.target(None).unwrap_err().to_string();
+        assert!(
+            e.contains("the target is not a usable frame") && e.contains("rgb.png"),
+            "{e}"
+        );
+    }
+
+    #[test]
     fn a_failing_slow_or_silent_capture_command_is_an_error_that_says_which() {
         let d = tempfile::tempdir().unwrap();
         write_frame(&d.path().join("target"), 7, 8, 6);
@@ -583,6 +679,10 @@ mod tests {
             check("frames = \"f\"\ncapture = [\"x\"]\ntarget = \"t.png\"").contains("not both")
         );
         assert!(check("frames = \"f\"").contains("target"));
+        assert!(
+            check("frames = \"f\"\ntarget = \"t.png\"\ntarget_capture = [\"x\"]")
+                .contains("not both")
+        );
         assert!(check("capture = [\"\"]\ntarget = \"t.png\"").contains("program"));
         // a photo target: landmarks from <stem>.landmarks.json, intrinsics guessed
         write_frame(&d.path().join("s/000"), 1, 8, 6);

@@ -240,17 +240,13 @@ impl Arm for DryRun {
             return Err(StageError::Interrupted);
         }
         self.check(t)?;
-        let length_m: f64 = t
-            .waypoints
-            .windows(2)
-            .map(|w| (w[1].base.translation.vector - w[0].base.translation.vector).norm())
-            .sum();
+        let length_m = t.flange_path_m();
         let added = Recorded {
             index: self.record.trajectories.len(),
             stroke: t.stroke,
             speed_m_s: t.speed,
             length_m,
-            seconds: length_m / t.speed,
+            seconds: t.motion_s(),
             waypoints: t.waypoints.clone(),
         };
         self.record.trajectories.push(added.clone());

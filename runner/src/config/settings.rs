@@ -23,11 +23,28 @@ impl Settings {
         let trajectory = section::<TrajectoryConfig>(&file.trajectory, "trajectory", &mut problems);
         let safety = section::<SafetyConfig>(&file.safety, "safety", &mut problems);
         match (planning, trajectory, safety) {
-            (Some(planning), Some(trajectory), Some(safety)) => Ok(Settings {
-                planning,
-                trajectory,
-                safety,
-            }),
+            (Some(planning), Some(trajectory), Some(safety)) => {
+                // every stroke would be refused: say so before anything runs
+                if trajectory.speed_m_s > safety.speed_cap() {
+                    return Err(vec![(
+                        KeyPath::root().key("trajectory"),
+                        StageError::option(
+                            "speed_m_s",
+                            format!(
+                                "{} m/s is above the [safety] cap {}: every stroke would be \
+                                 refused",
+                                trajectory.speed_m_s,
+                                safety.speed_cap_rule()
+                            ),
+                        ),
+                    )]);
+                }
+                Ok(Settings {
+                    planning,
+                    trajectory,
+                    safety,
+                })
+            }
             _ => Err(problems),
         }
     }

@@ -443,6 +443,7 @@ fn run_point(
         into: (!resuming).then(|| folder.root().to_path_buf()),
         max_threads: Some(threads),
         quiet,
+        supervisor: None,
     };
     let result = run::run(&sweep.point_config(&p.name), &opts, registry, cancel);
     let (state, message, outcome) = match result {

@@ -209,10 +209,32 @@ fn every_documented_override_works_on_the_shipped_files() {
         if file.extension().is_none_or(|e| e != "toml") {
             continue;
         }
+        // the READMEs' `world.` examples are world `sim`'s options
+        let text = std::fs::read_to_string(&file).unwrap();
+        let table: toml::Table = toml::from_str(&text).unwrap();
+        let kind = |stage: &str| {
+            table
+                .get(stage)
+                .and_then(|w| w.get("kind"))
+                .and_then(|k| k.as_str())
+                .unwrap_or("sim")
+                .to_string()
+        };
+        // a file naming a serial device is checked against the emulator
+        let emulator = (kind("arm") == "mycobot").then(|| {
+            hairloop_mycobot::Emulator::spawn(hairloop_mycobot::EmulatorConfig::default()).unwrap()
+        });
+        let port = emulator
+            .as_ref()
+            .map(|e| Override::parse(&format!("arm.port={}", e.path().display())).unwrap());
         for example in &examples {
+            if kind("world") != "sim" && example.starts_with("world.") {
+                continue;
+            }
             let o = Override::parse(example).unwrap();
             // as `check` takes it: the stages are built too
-            run::prepare(&file, &[o], &registry)
+            let overrides: Vec<Override> = port.iter().cloned().chain([o]).collect();
+            run::prepare(&file, &overrides, &registry)
                 .unwrap_or_else(|e| panic!("--set {example} on {}: {e}", file.display()));
         }
     }

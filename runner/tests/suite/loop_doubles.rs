@@ -134,6 +134,7 @@ fn one_trial_alone_replays_the_same_numbers() {
         registry: &registry,
         run_dir: None,
         cancel: no_cancel(),
+        session: hairloop::supervise::Session::new(&exp.settings.safety, None),
     };
     let mut alone = Vec::new();
     run_trial(

@@ -13,4 +13,5 @@ mod perception_on_sim;
 mod reference_docs;
 mod report;
 mod robot_emulated;
+mod supervised;
 mod sweep;

@@ -13,7 +13,12 @@ use std::time::{Duration, Instant};
 
 /// An experiment driving the emulated robot. World `sim` does not see what a real arm does,
 /// so the experiment declares its loop open.
-fn experiment(dir: &Path, port: &str, trials: u32, iterations: u32) -> std::path::PathBuf {
+pub(crate) fn experiment(
+    dir: &Path,
+    port: &str,
+    trials: u32,
+    iterations: u32,
+) -> std::path::PathBuf {
     let file = dir.join("serial.toml");
     std::fs::write(
         &file,

@@ -57,7 +57,16 @@ fn replies(run_dir: &Path) -> Vec<(u32, u64, f64)> {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(&frames)
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.is_dir())
+        // one folder per capture, numbered (beside them `target/`)
+        .filter(|p| {
+            p.is_dir()
+                && p.file_name()
+                    .unwrap()
+                    .to_str()
+                    .unwrap()
+                    .parse::<u32>()
+                    .is_ok()
+        })
         .collect();
     dirs.sort();
     dirs.iter()
@@ -84,18 +93,6 @@ fn replies(run_dir: &Path) -> Vec<(u32, u64, f64)> {
 }
 
 fn run_emulated(dir: &Path, served: &Served, iterations: u32) -> (PathBuf, Vec<f64>) {
-    let target = dir.join("target");
-    let status = Command::new(EMULATOR)
-        .args(["target", "--socket"])
-        .arg(&served.socket)
-        .arg("--out")
-        .arg(&target)
-        // rendered as world `sim` renders trial 0's target
-        .args(["--seed", &hairloop::trial::world_seed(1, 0).to_string()])
-        .stdout(Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
     let socket = served.socket.display();
     let sets = [
         "experiment.trials=1".to_string(),
@@ -103,7 +100,8 @@ fn run_emulated(dir: &Path, served: &Served, iterations: u32) -> (PathBuf, Vec<f
         "report.panels=false".into(),
         format!("world.start=[\"{EMULATOR}\", \"reset\", \"--socket\", \"{socket}\", \"--seed\", \"{{seed}}\"]"),
         format!("world.capture=[\"{EMULATOR}\", \"capture\", \"--socket\", \"{socket}\", \"--out\", \"{{dir}}\"]"),
-        format!("world.target=\"{}\"", target.display()),
+        // the trial's target, rendered as world `sim` renders it
+        format!("world.target_capture=[\"{EMULATOR}\", \"target\", \"--socket\", \"{socket}\", \"--out\", \"{{dir}}\", \"--seed\", \"{{seed}}\"]"),
         format!("arm.port=\"{}\"", served.pty),
     ];
     let opts = RunOptions {

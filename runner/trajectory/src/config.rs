@@ -166,6 +166,30 @@ pub struct KeepOutBox {
     pub max_m: [f64; 3],
 }
 
+impl SafetyConfig {
+    /// The fastest a trajectory may be: `max_speed_m_s`, and `person_max_speed_m_s` too with a
+    /// person under the comb.
+    pub fn speed_cap(&self) -> f64 {
+        if self.person {
+            self.max_speed_m_s.min(self.person_max_speed_m_s)
+        } else {
+            self.max_speed_m_s
+        }
+    }
+
+    /// The cap's name and value, as refusals and configuration errors quote it.
+    pub fn speed_cap_rule(&self) -> String {
+        if self.person && self.person_max_speed_m_s < self.max_speed_m_s {
+            format!(
+                "person_max_speed_m_s = {} (person = true)",
+                self.person_max_speed_m_s
+            )
+        } else {
+            format!("max_speed_m_s = {}", self.max_speed_m_s)
+        }
+    }
+}
+
 impl KeepOutBox {
     pub fn contains(&self, p: &Vector3<f64>) -> bool {
         (0..3).all(|i| p[i] >= self.min_m[i] && p[i] <= self.max_m[i])
@@ -189,6 +213,14 @@ hairloop_api::options! {
         reach_radius_m: f64 = 0.28, above(0.0, 10.0);
         /// faster trajectories are refused, m/s
         max_speed_m_s: f64 = 0.05, above(0.0, 10.0);
+        /// a person sits under the comb: the slower cap `person_max_speed_m_s` applies too
+        person: bool = false;
+        /// the speed cap while `person = true`, m/s
+        person_max_speed_m_s: f64 = 0.01, above(0.0, 10.0);
+        /// at most this many strokes move the arm in one session (a `hairloop run`, or one resume of it); 0 = no cap
+        max_strokes: usize = 0, within(0.0, 1e9);
+        /// at most this much motion in one session, seconds: a stroke whose estimated time (path length / speed) would pass it does not start; 0 = no cap
+        max_motion_s: f64 = 0.0, within(0.0, 1e9);
         /// longest move between consecutive contact poses, metres
         max_step_m: f64 = 0.02, above(0.0, 10.0);
         /// longest move between an approach/retreat pose and its contact pose, metres

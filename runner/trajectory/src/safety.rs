@@ -42,12 +42,13 @@ pub fn check(
             format!("speed {} m/s is not a positive number", trajectory.speed),
         ));
     }
-    if trajectory.speed > safety.max_speed_m_s {
+    if trajectory.speed > safety.speed_cap() {
         return Err(refuse(
             Rule::Speed,
             format!(
-                "speed {} m/s exceeds max_speed_m_s = {}",
-                trajectory.speed, safety.max_speed_m_s
+                "speed {} m/s exceeds {}",
+                trajectory.speed,
+                safety.speed_cap_rule()
             ),
         ));
     }

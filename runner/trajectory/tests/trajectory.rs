@@ -286,6 +286,19 @@ fn out_of_workspace_pose_is_refused_with_the_pose_and_the_rule() {
             .rule,
         Rule::Speed
     );
+    // with a person under the comb the slower cap applies: 2 cm/s passes for a mannequin only
+    let mut brisk = t.clone();
+    brisk.speed = 0.02;
+    let person = SafetyConfig {
+        person: true,
+        ..SafetyConfig::default()
+    };
+    assert!(check(&brisk, &obs, &SafetyConfig::default()).is_ok());
+    let r = check(&brisk, &obs, &person).unwrap_err();
+    assert_eq!(r.rule, Rule::Speed);
+    assert!(r.to_string().contains("person_max_speed_m_s = 0.01"), "{r}");
+    brisk.speed = 0.01;
+    assert!(check(&brisk, &obs, &person).is_ok());
     // a jump between contact poses
     let mut jump = t.clone();
     jump.waypoints[3].camera.translation.vector.x += 0.05;
