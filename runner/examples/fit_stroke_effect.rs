@@ -175,10 +175,18 @@ fn trial_data(
         session: hairloop::supervise::Session::new(&exp.settings.safety, None),
     };
     let mut records: Vec<IterationRecord> = Vec::new();
-    run_trial(&env, &TrialJob { method: 0, trial }, &mut |r| {
-        records.push(r);
-        Ok(())
-    })
+    run_trial(
+        &env,
+        &TrialJob {
+            method: 0,
+            trial,
+            from: 0,
+        },
+        &mut |r| {
+            records.push(r);
+            Ok(())
+        },
+    )
     .unwrap_or_else(|e| panic!("{e}"));
     let mut mine: Vec<Sample> = std::mem::take(&mut *samples.lock().unwrap());
     mine.reverse();

@@ -9,7 +9,7 @@ use crate::record::{tables, IterationRecord};
 use crate::registry::Registry;
 use crate::supervise::{Session, Supervisor};
 use crate::trial::{run_trial, trial_seed, TrialEnv, TrialError, TrialJob};
-use hairloop_api::StageKind;
+use hairloop_api::{Capabilities, StageKind};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
 use std::collections::BTreeMap;
@@ -109,6 +109,20 @@ fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
         n => n,
     };
     (configured.min(jobs).max(1), None)
+}
+
+/// The world or arm that acts on a real head (`Capabilities::PHYSICAL_SCENE`), whose trials
+/// cannot be replayed.
+pub fn physical_stage(exp: &Experiment) -> Option<String> {
+    [StageKind::World, StageKind::Arm]
+        .into_iter()
+        .find_map(|kind| {
+            let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
+            exp.registry
+                .get(kind, &spec.kind)
+                .filter(|p| p.capabilities.scene.as_deref() == Some(Capabilities::PHYSICAL_SCENE))
+                .map(|_| format!("{kind} `{}`", spec.kind))
+        })
 }
 
 /// The stage that owns a device no two trials (or runs) may share, e.g. `arm `mycobot``.
@@ -248,14 +262,35 @@ pub fn run(
             .insert(r.iteration, r);
     }
     let per_trial = e.iterations as usize + 1;
+    let physical = physical_stage(&exp);
+    let journaled = |m: usize, trial: u32| {
+        done.get(&(methods[m].clone(), trial)).map_or(0, |d| {
+            (0..).take_while(|i| d.contains_key(i)).count() as u32
+        })
+    };
     let jobs: Vec<TrialJob> = (0..methods.len())
-        .flat_map(|m| (0..e.trials).map(move |trial| TrialJob { method: m, trial }))
+        .flat_map(|m| (0..e.trials).map(move |trial| (m, trial)))
+        .map(|(method, trial)| TrialJob {
+            method,
+            trial,
+            from: if physical.is_some() {
+                journaled(method, trial)
+            } else {
+                0
+            },
+        })
         .filter(|j| {
             done.get(&(methods[j.method].clone(), j.trial))
                 .map_or(0, |d| d.len())
                 < per_trial
         })
         .collect();
+    if let Some(stage) = physical.filter(|_| jobs.iter().any(|j| j.from > 0)) {
+        notes.push(format!(
+            "{stage} acts on a real head: resumed trials go on from the iteration after the \
+             last journaled one, from the state the head is in (nothing is combed twice)"
+        ));
+    }
 
     let total = (methods.len() * e.trials as usize * per_trial) as u64;
     let already: u64 = done.values().map(|d| d.len() as u64).sum();

@@ -22,6 +22,10 @@ use std::time::Instant;
 pub struct TrialJob {
     pub method: usize,
     pub trial: u32,
+    /// The first iteration to run. 0 replays what the journal holds (the loop is deterministic
+    /// in a simulator); a resumed trial with a real head or arm goes on from the state the head
+    /// is in instead, so no stroke is combed twice.
+    pub from: u32,
 }
 
 /// The seed of a (method, trial): from the experiment seed, the method's name and the trial.
@@ -261,14 +265,15 @@ fn run_iterations(
         .map_err(fail(None, "segmenter (target)"))?;
     let cancelled = || env.cancel.load(std::sync::atomic::Ordering::Relaxed);
     let mut panels = match &env.run_dir {
-        Some(run) if exp.file.report.panels && job.trial == 0 => Some(
+        // a trial going on from a journaled iteration has no initial state to show
+        Some(run) if exp.file.report.panels && job.trial == 0 && job.from == 0 => Some(
             Panels::new(run.panels(&method.name, job.trial), stages)
                 .map_err(|(stage, e)| fail(None, stage)(e))?,
         ),
         _ => None,
     };
 
-    for i in 0..=iterations {
+    for i in job.from..=iterations {
         let fail = |stage| fail(Some(i), stage);
         if cancelled() {
             return Err(fail("interrupt")(StageError::Interrupted));

@@ -20,6 +20,8 @@ hairloop_api::options! {
         height: usize = 512, within(64.0, 4096.0);
         /// focal length in image widths (700 px at 512)
         focal: f64 = 1.3671875, within(0.3, 5.0);
+        /// give planning the simulator's root map (arc length from the root) to tell a traced strand's root end; false: the upward rule a camera's frames get
+        root_map: bool = true;
         /// front hair
         hair: HairOptions = HairOptions::default(), group::<HairOptions>();
         /// quasi-static physics

@@ -281,7 +281,6 @@ fn observe(
     let (rgb, depth) = render::finish(scratch, options.noise.rgb, options.noise.depth, rng);
     let (w, h) = (scratch.width, scratch.height);
     let (hair_mask, orientation) = truth_field(w, h, scratch.hair.clone(), scratch.angle.clone());
-    let arc = Grid::from_vec(w, h, scratch.arc.clone()).expect("frame size");
     Observation {
         rgb: Grid::from_vec(w, h, rgb).expect("frame size"),
         depth: Grid::from_vec(w, h, depth).expect("frame size"),
@@ -293,7 +292,11 @@ fn observe(
             orientation,
             target,
         }),
-        root_hint: RootHint::Map(arc),
+        root_hint: if options.root_map {
+            RootHint::Map(Grid::from_vec(w, h, scratch.arc.clone()).expect("frame size"))
+        } else {
+            RootHint::Up
+        },
     }
 }
 

@@ -228,6 +228,26 @@ fn capture_fills_every_field_consistently() {
 }
 
 #[test]
+fn without_the_root_map_frames_carry_the_cameras_upward_rule_and_nothing_else_changes() {
+    let mut with = world(3);
+    let o = WorldOptions {
+        root_map: false,
+        ..WorldOptions::default()
+    };
+    let mut without = SimWorld::new(o, 3).unwrap();
+    for (a, b) in [
+        (with.capture().unwrap(), without.capture().unwrap()),
+        (with.target(None).unwrap(), without.target(None).unwrap()),
+    ] {
+        assert!(matches!(a.root_hint, hairloop_api::RootHint::Map(_)));
+        assert!(matches!(b.root_hint, hairloop_api::RootHint::Up));
+        assert_eq!(a.rgb, b.rgb);
+        let bits = |d: &[f32]| d.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(a.depth.data()), bits(b.depth.data()));
+    }
+}
+
+#[test]
 fn targets_have_their_own_pose_unless_told_otherwise() {
     let mut w = world(1);
     let own = w.target(None).unwrap();

@@ -142,6 +142,7 @@ fn one_trial_alone_replays_the_same_numbers() {
         &TrialJob {
             method: 1,
             trial: 2,
+            from: 0,
         },
         &mut |r| {
             alone.push(r);

@@ -294,3 +294,65 @@ fn the_session_caps_stop_a_run_before_the_iteration_that_would_pass_them() {
         "{reason}"
     );
 }
+
+#[test]
+fn a_resumed_session_on_a_real_arm_goes_on_and_combs_nothing_twice() {
+    let mut emulator = Emulator::spawn(EmulatorConfig {
+        time_scale: 50.0,
+        echo: true,
+        ..Default::default()
+    })
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 3);
+    // one stroke per session: the cap stops each session after one iteration's strokes
+    let opts = |resume: Option<PathBuf>| RunOptions {
+        overrides: vec![Override::parse("safety.max_strokes=1").unwrap()],
+        out: Some(dir.path().join("out")),
+        resume,
+        quiet: true,
+        ..Default::default()
+    };
+    let session = |resume: Option<PathBuf>| -> (PathBuf, String) {
+        match run(
+            &file,
+            &opts(resume),
+            &Registry::builtin(),
+            Arc::new(AtomicBool::new(false)),
+        ) {
+            Err(RunError::Interrupted {
+                run_dir,
+                reason: Some(reason),
+            }) => (run_dir, reason),
+            other => panic!("the cap should have stopped it: {other:?}"),
+        }
+    };
+    let (run_dir, reason) = session(None);
+    let first = records_in(&run_dir);
+    let sent_first = sends(&emulator);
+    assert!(reason.contains("max_strokes = 1"), "{reason}");
+    assert!(sent_first >= 3, "{sent_first} SEND_COORDS");
+    let n = first.len();
+    assert!(n >= 1 && first.iter().map(|r| r.strokes_executed).sum::<u32>() == 1);
+
+    // the resumed session starts at the next iteration: its one stroke is a new one
+    let (again, reason) = session(Some(run_dir.clone()));
+    assert_eq!(again, run_dir);
+    assert!(reason.contains("max_strokes = 1"), "{reason}");
+    let second = records_in(&run_dir);
+    emulator.shutdown();
+    assert!(
+        second.len() > n,
+        "the resumed session got further: {second:?}"
+    );
+    assert_eq!(
+        second[..n],
+        first[..],
+        "the journaled iterations stay as they were"
+    );
+    let combed: u32 = second.iter().map(|r| r.strokes_executed).sum();
+    assert_eq!(
+        combed, 2,
+        "one stroke per session, none repeated: {second:?}"
+    );
+}
