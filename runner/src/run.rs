@@ -114,26 +114,25 @@ fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
 /// The world or arm that acts on a real head (`Capabilities::PHYSICAL_SCENE`), whose trials
 /// cannot be replayed.
 pub fn physical_stage(exp: &Experiment) -> Option<String> {
-    [StageKind::World, StageKind::Arm]
-        .into_iter()
-        .find_map(|kind| {
-            let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
-            exp.registry
-                .get(kind, &spec.kind)
-                .filter(|p| p.capabilities.scene.as_deref() == Some(Capabilities::PHYSICAL_SCENE))
-                .map(|_| format!("{kind} `{}`", spec.kind))
-        })
+    stage_that(exp, |c| {
+        c.scene.as_deref() == Some(Capabilities::PHYSICAL_SCENE)
+    })
 }
 
 /// The stage that owns a device no two trials (or runs) may share, e.g. `arm `mycobot``.
 pub fn exclusive_stage(exp: &Experiment) -> Option<String> {
+    stage_that(exp, |c| c.exclusive_device)
+}
+
+/// The world or arm whose capabilities pass `test`, named as messages name it.
+fn stage_that(exp: &Experiment, test: impl Fn(&Capabilities) -> bool) -> Option<String> {
     [StageKind::World, StageKind::Arm]
         .into_iter()
         .find_map(|kind| {
             let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
             exp.registry
                 .get(kind, &spec.kind)
-                .filter(|p| p.capabilities.exclusive_device)
+                .filter(|p| test(&p.capabilities))
                 .map(|_| format!("{kind} `{}`", spec.kind))
         })
 }

@@ -121,6 +121,16 @@ fn last_iteration(shown: &str) -> u32 {
     rest.split(':').next().unwrap().parse().unwrap()
 }
 
+/// The firmware emulator, its motions 50 times faster than the arm's.
+fn fast_emulator() -> Emulator {
+    Emulator::spawn(EmulatorConfig {
+        time_scale: 50.0,
+        echo: true,
+        ..Default::default()
+    })
+    .unwrap()
+}
+
 fn sends(emulator: &Emulator) -> usize {
     let s = emulator.snapshot();
     s.received.iter().filter(|f| f.cmd == SEND_COORDS).count()
@@ -128,12 +138,7 @@ fn sends(emulator: &Emulator) -> usize {
 
 #[test]
 fn confirm_asks_before_every_motion_y_moves_n_skips_q_stops_and_keeps_the_journal() {
-    let mut emulator = Emulator::spawn(EmulatorConfig {
-        time_scale: 50.0,
-        echo: true,
-        ..Default::default()
-    })
-    .unwrap();
+    let mut emulator = fast_emulator();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 6);
@@ -297,12 +302,7 @@ fn the_session_caps_stop_a_run_before_the_iteration_that_would_pass_them() {
 
 #[test]
 fn a_resumed_session_on_a_real_arm_goes_on_and_combs_nothing_twice() {
-    let mut emulator = Emulator::spawn(EmulatorConfig {
-        time_scale: 50.0,
-        echo: true,
-        ..Default::default()
-    })
-    .unwrap();
+    let mut emulator = fast_emulator();
     let dir = tempfile::tempdir().unwrap();
     let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 3);
     // one stroke per session: the cap stops each session after one iteration's strokes
