@@ -5,7 +5,8 @@ set -euo pipefail
 
 packages=(pkg-config clang libclang-dev libopencv-dev opencv-data fonts-dejavu-core)
 # the tests start a real one-node Slurm (munged, slurmctld, slurmd) for the sweep's job arrays
-[ "${HAIRLOOP_SETUP_TESTS:-}" = 1 ] && packages+=(slurm-wlm munge)
+# (and python3: a test runs scripts/capture-realsense.py's camera-free path)
+[ "${HAIRLOOP_SETUP_TESTS:-}" = 1 ] && packages+=(slurm-wlm munge python3)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

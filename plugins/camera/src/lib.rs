@@ -635,6 +635,37 @@ mod tests {
     }
 
     #[test]
+    fn the_realsense_script_writes_frames_this_world_reads_with_depth_in_millimetres() {
+        let d = tempfile::tempdir().unwrap();
+        write_frame(&d.path().join("target"), 7, 8, 6);
+        let script =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scripts/capture-realsense.py");
+        // a device whose depth unit is 0.25 mm (the script's own camera-free path)
+        let capture = format!(
+            "capture = [\"python3\", \"{}\", \"--synthetic\", \"{{dir}}\", \"--width\", \"64\", \
+             \"--height\", \"48\", \"--depth-scale\", \"0.00025\"]\ntarget = \"target\"",
+            script.display()
+        );
+        let obs = camera(d.path(), None, &capture).unwrap().capture().unwrap();
+        assert_eq!((obs.rgb.width(), obs.rgb.height()), (64, 48));
+        assert_eq!(obs.rgb[(10, 20)], [10, 20, 128]);
+        assert_eq!(obs.depth[(0, 5)], 0.0, "no reading stays no reading");
+        for x in [1, 30, 63] {
+            let want = (400 + x) as f32 / 1000.0;
+            assert!(
+                (obs.depth[(x, 7)] - want).abs() < 1e-6,
+                "{x}: {}",
+                obs.depth[(x, 7)]
+            );
+        }
+        let k = obs.intrinsics;
+        assert_eq!(
+            (k.fx, k.cx, k.cy, k.width, k.height),
+            (57.6, 31.5, 23.5, 64, 48)
+        );
+    }
+
+    #[test]
     fn a_failing_slow_or_silent_capture_command_is_an_error_that_says_which() {
         let d = tempfile::tempdir().unwrap();
         write_frame(&d.path().join("target"), 7, 8, 6);
