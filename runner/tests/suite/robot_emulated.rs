@@ -1,10 +1,11 @@
 //! The real robot path closed without hardware: `experiments/robot-emulated.toml` — world
 //! `camera` whose capture command asks `mycobot-sim-emulator` for a frame, arm `mycobot` over
 //! the serial protocol to the same emulator, whose motions, taken back through the hand–eye
-//! chain, comb the simulated mannequin. A wrong hand–eye transform shows as hair that does
-//! not move.
+//! chain, comb the simulated mannequin. Its first iteration is a sim run's (perceived score and
+//! first stroke alike); a wrong hand–eye transform shows as hair that does not move.
 
 use hairloop::config::Override;
+use hairloop::record::IterationRecord;
 use hairloop::registry::Registry;
 use hairloop::run::{run, RunOptions};
 use std::io::{BufRead, BufReader};
@@ -92,7 +93,7 @@ fn replies(run_dir: &Path) -> Vec<(u32, u64, f64)> {
         .collect()
 }
 
-fn run_emulated(dir: &Path, served: &Served, iterations: u32) -> (PathBuf, Vec<f64>) {
+fn run_emulated(dir: &Path, served: &Served, iterations: u32) -> (PathBuf, Vec<IterationRecord>) {
     let socket = served.socket.display();
     let sets = [
         "experiment.trials=1".to_string(),
@@ -117,15 +118,60 @@ fn run_emulated(dir: &Path, served: &Served, iterations: u32) -> (PathBuf, Vec<f
         Arc::new(AtomicBool::new(false)),
     )
     .unwrap_or_else(|e| panic!("{e}"));
-    let scores = outcome.records.iter().map(|r| r.score).collect();
-    (outcome.run_dir, scores)
+    (outcome.run_dir, outcome.records)
+}
+
+/// The same experiment with world `sim` itself in front of arm `sim`, without the simulator's
+/// root map (the upward rule world `camera` gets): one iteration's records.
+fn run_in_sim(dir: &Path) -> Vec<IterationRecord> {
+    let text = std::fs::read_to_string(experiment()).unwrap();
+    let mut file: toml::Table = toml::from_str(&text).unwrap();
+    let table = |t: &str| toml::from_str::<toml::Table>(t).unwrap();
+    file.insert(
+        "world".into(),
+        table("kind = \"sim\"\nroot_map = false").into(),
+    );
+    file.insert(
+        "segmenter".into(),
+        table("kind = \"sim\"\nclose = 9").into(),
+    );
+    file.insert("arm".into(), table("kind = \"sim\"").into());
+    let model = experiment()
+        .parent()
+        .unwrap()
+        .join("../plugins/onnx/model/strand_net/strand_net.onnx");
+    file["orientation"]["model"] = model.display().to_string().into();
+    let path = dir.join("in-sim.toml");
+    std::fs::write(&path, toml::to_string(&file).unwrap()).unwrap();
+    let opts = RunOptions {
+        overrides: [
+            "experiment.trials=1",
+            "experiment.iterations=1",
+            "report.panels=false",
+        ]
+        .iter()
+        .map(|s| Override::parse(s).unwrap())
+        .collect(),
+        out: Some(dir.join("out-sim")),
+        quiet: true,
+        ..Default::default()
+    };
+    run(
+        &path,
+        &opts,
+        &Registry::builtin(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+    .records
 }
 
 #[test]
 fn the_emulated_robot_combs_the_mannequin_and_the_true_difference_falls() {
     let dir = tempfile::tempdir().unwrap();
     let served = serve(dir.path(), &[]);
-    let (run_dir, perceived) = run_emulated(dir.path(), &served, 4);
+    let (run_dir, records) = run_emulated(dir.path(), &served, 4);
+    let perceived: Vec<f64> = records.iter().map(|r| r.score).collect();
     let replies = replies(&run_dir);
     assert_eq!(
         replies.len(),
@@ -139,6 +185,21 @@ fn the_emulated_robot_combs_the_mannequin_and_the_true_difference_falls() {
     for w in replies.windows(2) {
         assert!(w[1].1 > w[0].1, "each stroke touched hair: {replies:?}");
     }
+    // through frame files, the protocol and the hand-eye chain, the first iteration is a sim
+    // run's (without the root map no camera has): the same score and the same first stroke
+    let sim = run_in_sim(dir.path());
+    assert!(
+        (records[0].score - sim[0].score).abs() < 1e-9,
+        "{} vs {}",
+        records[0].score,
+        sim[0].score
+    );
+    let root = |r: &IterationRecord| r.strokes[0].root.unwrap();
+    let (a, b) = (root(&records[0]), root(&sim[0]));
+    assert!(
+        (a[0] - b[0]).abs() < 1e-6 && (a[1] - b[1]).abs() < 1e-6,
+        "first stroke's root {a:?} vs the sim run's {b:?}"
+    );
     // the hair moved toward the target: the ground truth falls
     let (first, last) = (replies[0].2, replies[4].2);
     assert!(
