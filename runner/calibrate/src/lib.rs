@@ -1,0 +1,57 @@
+//! Calibration of the camera and of the camera–robot transform, from images of a chessboard:
+//!
+//! - [`calibrate_camera`]: pinhole intrinsics and lens distortion from views of the board
+//!   (`hairloop calibrate camera`);
+//! - [`hand_eye::solve`]: eye-to-hand — the board on the flange, the camera fixed — the camera's
+//!   pose in the robot base frame (`[trajectory] camera_to_base`) from pairs of a flange pose
+//!   and a view (`hairloop calibrate hand-eye`);
+//! - [`Board::render`]: synthetic views of the board at known poses, what the tests and the
+//!   emulator's calibration scene use.
+//!
+//! Files, arms and cameras are the runner's business (`hairloop::calibrate`); this crate
+//! works on images, corners and poses.
+
+pub mod board;
+pub mod camera;
+pub mod detect;
+pub mod hand_eye;
+
+pub use board::Board;
+pub use camera::{board_pose, calibrate_camera, CameraCalibration, CameraModel};
+pub use detect::find_corners;
+pub use hand_eye::{HandEye, Pair};
+
+use hairloop_api::Pose;
+
+fn cv(what: &str) -> impl Fn(opencv::Error) -> String + '_ {
+    move |e| format!("OpenCV failed to {what}: {e}")
+}
+
+/// A pose as the experiment file writes a transform: `xyz` in metres and `rpy` in degrees
+/// (R = Rz·Ry·Rx, as `[trajectory]` reads it).
+pub fn xyz_rpy(p: &Pose) -> ([f64; 3], [f64; 3]) {
+    let t = p.translation.vector;
+    let (r, pi, y) = p.rotation.euler_angles();
+    (
+        [t.x, t.y, t.z],
+        [r.to_degrees(), pi.to_degrees(), y.to_degrees()],
+    )
+}
+
+/// The TOML fragment `hairloop calibrate hand-eye` writes: `[trajectory] camera_to_base`,
+/// with `comments` (what it came from, the residuals) above it.
+pub fn hand_eye_fragment(result: &HandEye, comments: &[String]) -> String {
+    let (xyz, rpy) = xyz_rpy(&result.camera_to_base);
+    let mut out = String::new();
+    for c in comments {
+        out.push_str(&format!("# {c}\n"));
+    }
+    out.push_str(&format!(
+        "[trajectory.camera_to_base]\nxyz = [{:.7}, {:.7}, {:.7}]\nrpy = [{:.6}, {:.6}, {:.6}]\n",
+        xyz[0], xyz[1], xyz[2], rpy[0], rpy[1], rpy[2]
+    ));
+    out
+}
+
+#[cfg(test)]
+mod tests;
