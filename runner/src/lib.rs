@@ -3,6 +3,7 @@
 //! The CLI (`main.rs`) is a thin layer over these operations; see ARCHITECTURE.md.
 
 pub mod builtin;
+pub mod calibrate;
 pub mod config;
 pub mod dynamic;
 pub mod image_io;

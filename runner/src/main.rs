@@ -150,6 +150,9 @@ enum Command {
     /// The simulated mannequin.
     #[command(subcommand)]
     Sim(SimCommand),
+    /// Calibrate the camera and the camera–robot transform from chessboard views.
+    #[command(subcommand)]
+    Calibrate(CalibrateCommand),
     /// Orientation map of a photo: a colour-wheel picture and the raw field (`.npy`).
     Orient {
         image: PathBuf,
@@ -216,6 +219,68 @@ enum SimCommand {
     },
 }
 
+#[derive(clap::Args)]
+struct BoardArgs {
+    /// The chessboard's inner corners, COLSxROWS (counts of different parity, e.g. 9x6).
+    #[arg(long)]
+    board: String,
+    /// The side of one square, millimetres.
+    #[arg(long)]
+    square_mm: f64,
+}
+
+impl BoardArgs {
+    fn board(&self) -> Result<hairloop_calibrate::Board, Failure> {
+        hairloop_calibrate::Board::parse(&self.board, self.square_mm).map_err(Failure::usage)
+    }
+}
+
+#[derive(Subcommand)]
+enum CalibrateCommand {
+    /// Intrinsics and lens distortion from images of the board (10–20, tilted differently):
+    /// writes a JSON with the frame layout's intrinsics.json keys, the distortion and the fit.
+    Camera {
+        #[arg(required = true)]
+        images: Vec<PathBuf>,
+        #[command(flatten)]
+        board: BoardArgs,
+        /// The JSON to write (never over an existing file).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Eye-to-hand: the camera's pose in the robot base frame from the pairs `calibrate
+    /// collect` wrote (board on the flange); writes the TOML fragment
+    /// `[trajectory.camera_to_base]` an experiment takes with `include = ["FILE"]`.
+    HandEye {
+        pairs: PathBuf,
+        #[command(flatten)]
+        board: BoardArgs,
+        /// A `calibrate camera` file (default: each pair's own intrinsics.json, no distortion).
+        #[arg(long)]
+        camera: Option<PathBuf>,
+        /// The fragment to write (never over an existing file).
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Drive the experiment's arm (mycobot) through the poses of a file, each checked by the
+    /// experiment's [safety] before the first motion, reading the flange's pose back and
+    /// taking a view with the experiment's world at each: one pair per pose.
+    Collect {
+        experiment: PathBuf,
+        /// `[[pose]] coords = [x, y, z, rx, ry, rz]`: the arm's coordinates (mm, degrees).
+        #[arg(long)]
+        poses: PathBuf,
+        /// The pairs folder to write (new or empty).
+        #[arg(long)]
+        out: PathBuf,
+        /// Wait after a pose is reached before the view, seconds.
+        #[arg(long, default_value_t = 0.5)]
+        settle_s: f64,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
 /// An error and the exit code it maps to.
 struct Failure {
     code: u8,
@@ -233,6 +298,96 @@ impl Failure {
         Failure {
             code: 1,
             message: message.into(),
+        }
+    }
+}
+
+fn calibrate(command: CalibrateCommand, registry: &Registry) -> Result<(), Failure> {
+    use hairloop::calibrate as cal;
+    let mut out = std::io::stdout();
+    match command {
+        CalibrateCommand::Camera {
+            images,
+            board,
+            out: file,
+        } => {
+            let found = cal::camera(&images, &board.board()?, &file).map_err(Failure::runtime)?;
+            for (p, why) in &found.skipped {
+                eprintln!("note: {} not used: {why}", p.display());
+            }
+            let k = &found.calibration.model.intrinsics;
+            let d = &found.calibration.model.distortion;
+            let _ = writeln!(
+                out,
+                "{} views: fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2} px; distortion k1 {:.5}, k2 {:.5},                  p1 {:.5}, p2 {:.5}\nRMS reprojection error {:.3} px\nwrote {}",
+                found.used.len(),
+                k.fx,
+                k.fy,
+                k.cx,
+                k.cy,
+                d[0],
+                d[1],
+                d[2],
+                d[3],
+                found.calibration.rms_px,
+                file.display()
+            );
+            Ok(())
+        }
+        CalibrateCommand::HandEye {
+            pairs,
+            board,
+            camera,
+            out: file,
+        } => {
+            let found = cal::hand_eye(&pairs, &board.board()?, camera.as_deref(), &file)
+                .map_err(Failure::runtime)?;
+            for (p, why) in &found.skipped {
+                eprintln!("note: pair {p} not used: {why}");
+            }
+            for (i, name) in found.used.iter().enumerate() {
+                let _ = writeln!(
+                    out,
+                    "pair {name}: residual {:.2} mm, {:.2}°",
+                    found.result.residual_mm[i], found.result.residual_deg[i]
+                );
+            }
+            let _ = writeln!(out, "{}wrote {}", found.fragment, file.display());
+            Ok(())
+        }
+        CalibrateCommand::Collect {
+            experiment,
+            poses,
+            out: dir,
+            settle_s,
+            set,
+        } => {
+            if !(0.0..=60.0).contains(&settle_s) {
+                return Err(Failure::usage(
+                    "--settle-s must be between 0 and 60 seconds",
+                ));
+            }
+            let opts = cal::CollectOptions {
+                experiment,
+                overrides: parse_overrides(&set)?,
+                poses,
+                out: dir.clone(),
+                settle: std::time::Duration::from_secs_f64(settle_s),
+            };
+            let cancel = hairloop::signals::install();
+            let n = cal::collect(&opts, registry, cancel, &mut |i, n, r| {
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "pose {}/{n}: flange at {:.1}, {:.1}, {:.1} mm",
+                    i + 1,
+                    r.xyz_m[0] * 1000.0,
+                    r.xyz_m[1] * 1000.0,
+                    r.xyz_m[2] * 1000.0
+                );
+            })
+            .map_err(Failure::runtime)?;
+            let _ = writeln!(out, "{n} pairs in {}", dir.display());
+            Ok(())
         }
     }
 }
@@ -551,6 +706,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             }
             Ok(())
         }
+        Command::Calibrate(c) => calibrate(c, &registry),
         Command::Sim(SimCommand::Render {
             style,
             seed,

@@ -39,6 +39,15 @@ hairloop_api::options! {
     }
 }
 
+impl MyCobotOptions {
+    /// A relative port (e.g. an emulator's link) is relative to the experiment file's folder.
+    pub fn resolve_port(&mut self, base_dir: &std::path::Path) {
+        if std::path::Path::new(&self.port).is_relative() {
+            self.port = base_dir.join(&self.port).display().to_string();
+        }
+    }
+}
+
 const NON_EMPTY: Accepts = Accepts::Rule {
     check: |v| match v.as_str() {
         Some(s) if s.trim().is_empty() => Err("must name a serial device".into()),

@@ -96,10 +96,7 @@ pub fn plugins() -> Vec<Plugin> {
         env!("CARGO_PKG_VERSION"),
     );
     let plugin = Plugin::new(info, Factory::Arm, |mut opts: MyCobotOptions, ctx| {
-        // a relative port (e.g. an emulator's link) is relative to the experiment file
-        if std::path::Path::new(&opts.port).is_relative() {
-            opts.port = ctx.base_dir.join(&opts.port).display().to_string();
-        }
+        opts.resolve_port(&ctx.base_dir);
         let arm = OnFirstMotion::new(opts, ctx.cancel.clone())?;
         Ok(Box::new(arm) as Box<dyn Arm>)
     });

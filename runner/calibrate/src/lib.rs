@@ -38,6 +38,15 @@ pub fn xyz_rpy(p: &Pose) -> ([f64; 3], [f64; 3]) {
     )
 }
 
+/// The pose [`xyz_rpy`] describes.
+pub fn pose_from_xyz_rpy(xyz: [f64; 3], rpy_deg: [f64; 3]) -> Pose {
+    let r = rpy_deg.map(f64::to_radians);
+    Pose::from_parts(
+        xyz.into(),
+        nalgebra::UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+    )
+}
+
 /// The TOML fragment `hairloop calibrate hand-eye` writes: `[trajectory] camera_to_base`,
 /// with `comments` (what it came from, the residuals) above it.
 pub fn hand_eye_fragment(result: &HandEye, comments: &[String]) -> String {

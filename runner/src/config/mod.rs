@@ -1,7 +1,8 @@
 //! Experiment files: strict TOML, `--set` overrides, range and name checks and plugin-name
 //! checks, with errors that name the file, line, column and key path.
 //!
-//! Loading goes: parse (toml_edit, keeping spans) → apply overrides (`overrides.rs`) →
+//! Loading goes: parse (toml_edit, keeping spans) → merge the `include`d fragments
+//! (`include.rs`) → apply overrides (`overrides.rs`) →
 //! deserialize the runner's own sections strictly (`file.rs`) → check every declared range and
 //! the rules between sections (`check.rs`) → check stage names against the registry → let each
 //! stage and pipeline library validate its own table (`settings.rs`). Every problem found is
@@ -9,6 +10,7 @@
 
 mod check;
 mod file;
+mod include;
 mod locate;
 mod overrides;
 mod path;
@@ -157,7 +159,15 @@ pub fn load_str(
     };
     checker.original = Some((text, &original));
 
+    // `quickstart.toml` has the parent "": the working directory
+    let file_dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
     let mut doc: DocumentMut = text.parse().expect("parsed once already");
+    for (key, message) in include::merge_includes(&mut doc, &file_dir) {
+        checker.report(key, message);
+    }
     for o in overrides {
         if let Err(message) = apply_override(&mut doc, o) {
             checker.report(o.key.clone(), message);
@@ -175,11 +185,6 @@ pub fn load_str(
             }
         });
     checker.finish()?;
-    // `quickstart.toml` has the parent "": the working directory
-    let file_dir = match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
     record_base_dir(&mut doc, &file_dir);
     let effective_toml = doc.to_string();
     let mut value: toml::Value = match toml::from_str(&effective_toml) {

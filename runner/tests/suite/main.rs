@@ -2,6 +2,7 @@
 //! says which). One binary rather than one per file because each links the whole runner
 //! (polars, OpenCV, tract), and those links were the slowest part of a CI run.
 
+mod calibration;
 mod cli;
 mod config_errors;
 #[allow(dead_code)] // the doubles carry more than today's tests use

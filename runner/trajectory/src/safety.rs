@@ -2,7 +2,7 @@
 
 use crate::config::SafetyConfig;
 use crate::refusal::{Frame, Refusal, Rule};
-use hairloop_api::{Landmarks, Observation, Phase, Stroke, Trajectory, Vec2, Vec3};
+use hairloop_api::{Landmarks, Observation, Phase, Pose, Stroke, Trajectory, Vec2, Vec3};
 
 fn phase_name(p: Phase) -> &'static str {
     match p {
@@ -78,7 +78,6 @@ pub fn check(
         None
     };
     let max_tilt_cos = safety.max_tilt_deg.to_radians().cos();
-    let reach_center = Vec3::from(safety.reach_center_m);
     let mut prev: Option<(Phase, Vec3)> = None;
     for (i, wp) in trajectory.waypoints.iter().enumerate() {
         let flange = wp.base.translation.vector;
@@ -97,32 +96,8 @@ pub fn check(
             });
         }
         let phase = phase_name(wp.phase);
-        if let Some(why) = outside_box(&flange, &safety.workspace_min_m, &safety.workspace_max_m) {
-            return Err(refuse(
-                Rule::Workspace,
-                format!("{phase} pose: flange {why} (workspace box)"),
-            )
-            .at(i, Frame::Base, flange));
-        }
-        let r = (flange - reach_center).norm();
-        if r > safety.reach_radius_m {
-            return Err(refuse(
-                Rule::Reach,
-                format!(
-                    "{phase} pose: flange {:.4} m from the reach centre, beyond reach_radius_m = {}",
-                    r, safety.reach_radius_m
-                ),
-            )
-            .at(i, Frame::Base, flange));
-        }
-        for b in &safety.keep_out {
-            if b.contains(&flange) {
-                return Err(refuse(
-                    Rule::KeepOut,
-                    format!("{phase} pose: flange inside keep-out box `{}`", b.name),
-                )
-                .at(i, Frame::Base, flange));
-            }
+        if let Err((rule, why)) = flange_rules(&flange, safety) {
+            return Err(refuse(rule, format!("{phase} pose: {why}")).at(i, Frame::Base, flange));
         }
         if tip_cam.z <= 0.0 {
             return Err(refuse(
@@ -196,6 +171,92 @@ pub fn check(
             }
         }
         prev = Some((wp.phase, tip_cam));
+    }
+    Ok(())
+}
+
+/// The rules on where the flange may be: the workspace box, the reach sphere, the keep-out
+/// boxes.
+fn flange_rules(flange: &Vec3, safety: &SafetyConfig) -> Result<(), (Rule, String)> {
+    if let Some(why) = outside_box(flange, &safety.workspace_min_m, &safety.workspace_max_m) {
+        return Err((Rule::Workspace, format!("flange {why} (workspace box)")));
+    }
+    let r = (flange - Vec3::from(safety.reach_center_m)).norm();
+    if r > safety.reach_radius_m {
+        return Err((
+            Rule::Reach,
+            format!(
+                "flange {:.4} m from the reach centre, beyond reach_radius_m = {}",
+                r, safety.reach_radius_m
+            ),
+        ));
+    }
+    for b in &safety.keep_out {
+        if b.contains(flange) {
+            return Err((
+                Rule::KeepOut,
+                format!("flange inside keep-out box `{}`", b.name),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// How finely [`check_moves`] follows a straight move, metres.
+const MOVE_SAMPLE_M: f64 = 0.005;
+
+/// Checks free moves of the flange (no comb on the head: e.g. a calibration board carried
+/// between poses) before any motion: the speed cap, and every pose and the straight line to
+/// it from the one before (linear moves, followed every 5 mm) against the workspace box, the
+/// reach sphere and the keep-out boxes. `poses[0]` is where the arm starts. The rules about
+/// the comb on the head (tilt, face, steps) do not apply to free moves.
+pub fn check_moves(poses: &[Pose], speed: f64, safety: &SafetyConfig) -> Result<(), Refusal> {
+    let refuse = |rule, detail: String| Refusal::new(0, rule, detail);
+    if !speed.is_finite() || speed <= 0.0 {
+        return Err(refuse(
+            Rule::Speed,
+            format!("speed {speed} m/s is not a positive number"),
+        ));
+    }
+    if speed > safety.speed_cap() {
+        return Err(refuse(
+            Rule::Speed,
+            format!("speed {speed} m/s exceeds {}", safety.speed_cap_rule()),
+        ));
+    }
+    for (i, pose) in poses.iter().enumerate() {
+        let to = pose.translation.vector;
+        if !to
+            .iter()
+            .chain(pose.rotation.coords.iter())
+            .all(|v| v.is_finite())
+        {
+            return Err(Refusal {
+                pose: Some(i),
+                ..refuse(
+                    Rule::NonFinite,
+                    "the pose has a NaN or infinite value".into(),
+                )
+            });
+        }
+        let from = match i {
+            0 => to,
+            _ => poses[i - 1].translation.vector,
+        };
+        let steps = ((to - from).norm() / MOVE_SAMPLE_M).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let p = from + (to - from) * (k as f64 / steps as f64);
+            if let Err((rule, why)) = flange_rules(&p, safety) {
+                let at = match k {
+                    k if k == steps => format!("pose {i}"),
+                    _ => format!(
+                        "the move to pose {i}, {:.0} mm along it",
+                        (p - from).norm() * 1000.0
+                    ),
+                };
+                return Err(refuse(rule, format!("{at}: {why}")).at(i, Frame::Base, p));
+            }
+        }
     }
     Ok(())
 }

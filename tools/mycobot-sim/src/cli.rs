@@ -12,9 +12,11 @@ use std::time::Duration;
 pub const USAGE: &str = "usage:
   mycobot-sim-emulator serve --socket PATH [--link PATH] [--experiment FILE] [--set KEY=VALUE]...
                              [--seed N] [--time-scale X] [--camera-to-base X,Y,Z,ROLL,PITCH,YAW]
+                             [--board COLSxROWS --square-mm S --board-in-flange X,Y,Z,ROLL,PITCH,YAW]
   mycobot-sim-emulator reset --socket PATH --seed N
   mycobot-sim-emulator capture --socket PATH --out DIR
   mycobot-sim-emulator target --socket PATH --out DIR [--seed N]
+  mycobot-sim-emulator board --socket PATH --out DIR
 
 serve: the myCobot 280 M5 serial protocol on a new pseudo-terminal (its path printed on the
 first stdout line, the socket's on the second), with world `sim`'s mannequin combed by the
@@ -27,7 +29,10 @@ motions it receives; serves until killed.
   --time-scale X     run motions X times faster than real time (default 1)
   --camera-to-base   override the camera's pose in the base frame (metres, degrees), e.g. to
                      see what a wrong hand-eye transform does
-reset, capture, target: send that request to a serving emulator and wait for its answer.";
+  --board, --square-mm, --board-in-flange
+                     a chessboard (inner corners, square in mm) mounted on the flange at this
+                     pose (metres, degrees): `board` requests render it as the camera sees it
+reset, capture, target, board: send that request to a serving emulator and wait for its answer.";
 
 /// Runs the command line `args` (without the program name).
 pub fn main(args: Vec<String>) -> ExitCode {
@@ -52,7 +57,7 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
             Ok(ExitCode::SUCCESS)
         }
         "serve" => serve(&flags, &socket()?),
-        "reset" | "capture" | "target" => {
+        "reset" | "capture" | "target" | "board" => {
             let arg = match verb.as_str() {
                 "reset" => flags.one("--seed")?.to_string(),
                 _ => {
@@ -89,14 +94,8 @@ fn serve(flags: &Flags, socket: &Path) -> Result<ExitCode, String> {
         Some(file) => HandEye::from_experiment(Path::new(file))?,
         None => HandEye::default(),
     };
-    if let Some(v) = flags.get("--camera-to-base") {
-        hand_eye.camera_to_base = six_numbers(v)
-            .and_then(|n| {
-                Transform::from_xyz_rpy([n[0], n[1], n[2]], [n[3], n[4], n[5]])
-                    .to_pose()
-                    .map_err(|(_, m)| m)
-            })
-            .map_err(|m| format!("--camera-to-base `{v}`: {m}"))?;
+    if let Some(pose) = pose_flag(flags, "--camera-to-base")? {
+        hand_eye.camera_to_base = pose;
     }
     let mut world = toml::Table::new();
     for kv in flags.all("--set") {
@@ -115,8 +114,22 @@ fn serve(flags: &Flags, socket: &Path) -> Result<ExitCode, String> {
             .map_err(|_| format!("--seed: `{s}` is not a seed"))?,
         None => 0,
     };
+    let board = match flags.get("--board") {
+        None => None,
+        Some(size) => {
+            let square: f64 = flags
+                .one("--square-mm")?
+                .parse()
+                .map_err(|_| "--square-mm: not a number".to_string())?;
+            let board = hairloop_calibrate::Board::parse(size, square)?;
+            let in_flange =
+                pose_flag(flags, "--board-in-flange")?.ok_or("--board needs --board-in-flange")?;
+            Some(crate::MountedBoard { board, in_flange })
+        }
+    };
     let host = Host::spawn(
         HostConfig {
+            board,
             world,
             hand_eye,
             emulator,
@@ -136,6 +149,21 @@ fn serve(flags: &Flags, socket: &Path) -> Result<ExitCode, String> {
     loop {
         std::thread::sleep(Duration::from_secs(1));
     }
+}
+
+/// A pose given as `X,Y,Z,ROLL,PITCH,YAW` (metres, degrees; R = Rz·Ry·Rx).
+fn pose_flag(flags: &Flags, flag: &str) -> Result<Option<hairloop_api::Pose>, String> {
+    let Some(v) = flags.get(flag) else {
+        return Ok(None);
+    };
+    six_numbers(v)
+        .and_then(|n| {
+            Transform::from_xyz_rpy([n[0], n[1], n[2]], [n[3], n[4], n[5]])
+                .to_pose()
+                .map_err(|(_, m)| m)
+        })
+        .map(Some)
+        .map_err(|m| format!("{flag} `{v}`: {m}"))
 }
 
 fn six_numbers(v: &str) -> Result<Vec<f64>, String> {

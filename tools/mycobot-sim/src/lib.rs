@@ -24,7 +24,11 @@
 //!   loop checks, since world `camera` itself sees pixels only;
 //! - `target DIR [SEED]` — the experiment's target style, rendered the same way (by the
 //!   mannequin of world seed SEED, as world `sim` renders a trial's target; default: the
-//!   current one).
+//!   current one);
+//! - `board DIR` — (with a calibration board configured: `--board`) a view of the chessboard
+//!   mounted on the flange, where the arm's coordinates and the configured hand–eye chain
+//!   put it, as a frame in DIR (rgb, depth, intrinsics of world `sim`'s camera): what
+//!   `hairloop calibrate collect` takes its views with. Motions before it comb nothing.
 
 pub mod cli;
 
@@ -88,9 +92,18 @@ impl Default for HandEye {
     }
 }
 
+/// A chessboard on the flange, for calibration runs against the emulator.
+#[derive(Clone, Debug)]
+pub struct MountedBoard {
+    pub board: hairloop_calibrate::Board,
+    /// p_flange = T · p_board.
+    pub in_flange: Pose,
+}
+
 /// What the host is given.
 #[derive(Clone, Debug)]
 pub struct HostConfig {
+    pub board: Option<MountedBoard>,
     /// World `sim`'s options (its `[world]` table).
     pub world: toml::Table,
     pub hand_eye: HandEye,
@@ -119,6 +132,7 @@ impl Mannequin {
 }
 
 struct Shared {
+    board: Option<MountedBoard>,
     emulator: Emulator,
     options: WorldOptions,
     hand_eye: HandEye,
@@ -143,7 +157,32 @@ impl Shared {
                 self.emulator.take_path(); // motions before the reset comb nothing
                 Ok(format!("ok seed={seed}"))
             }
-            "capture" | "target" if arg.is_empty() => Err(format!("{verb}: which folder?")),
+            "capture" | "target" | "board" if arg.is_empty() => {
+                Err(format!("{verb}: which folder?"))
+            }
+            "board" => {
+                let mounted = self
+                    .board
+                    .as_ref()
+                    .ok_or("board: no calibration board is mounted (serve --board)")?;
+                self.emulator.take_path(); // a board on the flange combs nothing
+                let flange = coords_to_pose(&self.emulator.snapshot().coords);
+                let in_camera = self.hand_eye.camera_to_base.inverse() * flange * mounted.in_flange;
+                let intrinsics = m.world.intrinsics();
+                let (rgb, depth) = mounted.board.render(&in_camera, &intrinsics);
+                let obs = hairloop_api::Observation {
+                    rgb,
+                    depth,
+                    intrinsics,
+                    landmarks: None,
+                    supplied_mask: None,
+                    ground_truth: None,
+                    root_hint: hairloop_api::RootHint::Up,
+                };
+                hairloop_sim::output::write_observation(&obs, Path::new(arg))
+                    .map_err(|e| e.to_string())?;
+                Ok("ok".into())
+            }
             "capture" => {
                 self.comb(&mut m).map_err(|e| e.to_string())?;
                 let obs = m.world.capture().map_err(|e| e.to_string())?;
@@ -183,7 +222,7 @@ impl Shared {
                 Ok("ok".into())
             }
             _ => Err(format!(
-                "unknown request `{request}`: reset SEED, capture DIR, target DIR"
+                "unknown request `{request}`: reset SEED, capture DIR, target DIR, board DIR"
             )),
         }
     }
@@ -251,6 +290,7 @@ impl Host {
             .set_nonblocking(true)
             .map_err(|e| format!("{}: {e}", socket.display()))?;
         let shared = Arc::new(Shared {
+            board: cfg.board,
             emulator,
             options,
             hand_eye: cfg.hand_eye,

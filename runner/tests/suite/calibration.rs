@@ -1,0 +1,346 @@
+//! `hairloop calibrate` end to end against the emulator: `collect` drives arm `mycobot` over
+//! the serial protocol to `mycobot-sim-emulator`, whose `board` request renders the chessboard
+//! on its flange where its hand–eye truth puts it; `hand-eye` recovers that truth from the
+//! pairs within 1 mm and 0.5°; an experiment includes the fragment. Safety refuses a pose set
+//! before the first motion; `camera` recovers the intrinsics of rendered views.
+
+use hairloop::calibrate::FlangeRecord;
+use hairloop::registry::Registry;
+use hairloop_api::{Intrinsics, Pose};
+use hairloop_calibrate::Board;
+use nalgebra::{Translation3, UnitQuaternion};
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+
+const EMULATOR: &str = env!("CARGO_BIN_EXE_mycobot-sim-emulator");
+const HAIRLOOP: &str = env!("CARGO_BIN_EXE_hairloop");
+
+/// The emulator's truth: the default `camera_to_base` moved by a few mm and degrees.
+const TRUTH: [f64; 6] = [-0.142, 0.011, 0.137, -87.0, 2.0, -93.5];
+/// The board on the flange (metres, degrees).
+const IN_FLANGE: [f64; 6] = [-0.06, -0.0375, 0.01, 0.0, 0.0, 0.0];
+
+fn board() -> Board {
+    Board::new(9, 6, 0.015).unwrap()
+}
+
+fn pose(v: [f64; 6]) -> Pose {
+    hairloop_calibrate::pose_from_xyz_rpy([v[0], v[1], v[2]], [v[3], v[4], v[5]])
+}
+
+struct Served(Child);
+
+impl Drop for Served {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A serving emulator with the board mounted; its pty and socket.
+fn serve(dir: &Path) -> (Served, String, PathBuf) {
+    let socket = dir.join("sim.sock");
+    let csv = |v: [f64; 6]| v.map(|x| x.to_string()).join(",");
+    let mut child = Command::new(EMULATOR)
+        .args(["serve", "--time-scale", "200", "--socket"])
+        .arg(&socket)
+        .args(["--camera-to-base", &csv(TRUTH)])
+        .args(["--board", "9x6", "--square-mm", "15"])
+        .args(["--board-in-flange", &csv(IN_FLANGE)])
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = BufReader::new(child.stdout.take().unwrap()).lines();
+    let pty = lines.next().unwrap().unwrap();
+    lines.next().unwrap().unwrap();
+    (Served(child), pty, socket)
+}
+
+/// An experiment for the emulated setup: world `camera` viewing through the emulator's `board`
+/// request, arm `mycobot` on its pty; `extra` appended.
+fn experiment(dir: &Path, pty: &str, socket: &Path, extra: &str) -> PathBuf {
+    let board = format!(
+        "[\"{EMULATOR}\", \"board\", \"--socket\", \"{}\", \"--out\", \"{{dir}}\"]",
+        socket.display()
+    );
+    let text = format!(
+        "[experiment]\nname = \"calibration\"\n\n[world]\nkind = \"camera\"\ncapture = {board}\n\
+         target_capture = {board}\n\n[arm]\nkind = \"mycobot\"\nport = \"{pty}\"\n\n\
+         [[method]]\nname = \"root-centric\"\nselector = \"root-centric\"\n{extra}"
+    );
+    let path = dir.join(format!("calibration-{}.toml", extra.len()));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// The flange poses that show the board at views tilted about different axes: the chain
+/// `flange = camera_to_base · board_in_camera · board_in_flange⁻¹` solved with the truth, as
+/// an operator jogging the arm would find them; written as the arm's coordinates.
+fn poses_file(dir: &Path) -> PathBuf {
+    let views = [
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 0.36]),
+        ([20.0, 0.0, 5.0], [0.01, -0.01, 0.37]),
+        ([-20.0, 5.0, -5.0], [-0.01, 0.01, 0.38]),
+        ([0.0, 25.0, 10.0], [0.015, 0.0, 0.36]),
+        ([5.0, -25.0, -10.0], [-0.015, 0.01, 0.35]),
+        ([15.0, 15.0, 20.0], [0.0, 0.01, 0.40]),
+        ([-15.0, -15.0, -20.0], [0.005, -0.01, 0.39]),
+        ([10.0, -20.0, 30.0], [-0.005, 0.0, 0.36]),
+    ];
+    let centre = board().centre();
+    let mut text = String::from("# flange poses (mm, degrees) that show the board to the camera\n");
+    for (rpy, at) in views {
+        let r = rpy.map(|d: f64| d.to_radians());
+        let in_camera = Pose::from_parts(
+            Translation3::new(at[0], at[1], at[2]),
+            UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+        ) * Pose::from_parts((-centre).into(), UnitQuaternion::identity());
+        let flange = pose(TRUTH) * in_camera * pose(IN_FLANGE).inverse();
+        let c = hairloop_mycobot::pose_to_coords(&flange);
+        text.push_str(&format!("[[pose]]\ncoords = {:?}\n", c));
+    }
+    let path = dir.join("poses.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn hairloop(args: &[&str]) -> Output {
+    Command::new(HAIRLOOP).args(args).output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+#[test]
+fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_includes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_served, pty, socket) = serve(dir.path());
+    let exp = experiment(dir.path(), &pty, &socket, "");
+    let poses = poses_file(dir.path());
+    let pairs = dir.path().join("pairs");
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        &p(&exp),
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+        "--settle-s",
+        "0",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("8 pairs in"), "{}", text(&out));
+    // each pair: the view and the flange as the arm read it back
+    let first: FlangeRecord =
+        serde_json::from_str(&std::fs::read_to_string(pairs.join("000/flange.json")).unwrap())
+            .unwrap();
+    assert!(first.coords.is_some());
+    assert!(pairs.join("000/rgb.png").is_file() && pairs.join("007/intrinsics.json").is_file());
+
+    let fragment = dir.path().join("hand-eye.toml");
+    let out = hairloop(&[
+        "calibrate",
+        "hand-eye",
+        &p(&pairs),
+        "--board",
+        "9x6",
+        "--square-mm",
+        "15",
+        "--out",
+        &p(&fragment),
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("pair 007: residual"), "{}", text(&out));
+    // never over an existing calibration
+    let again = hairloop(&[
+        "calibrate",
+        "hand-eye",
+        &p(&pairs),
+        "--board",
+        "9x6",
+        "--square-mm",
+        "15",
+        "--out",
+        &p(&fragment),
+    ]);
+    assert!(!again.status.success() && text(&again).contains("never overwritten"));
+
+    // an experiment takes it by `include`, and its camera_to_base is the emulator's truth
+    let name = fragment.file_name().unwrap().to_str().unwrap();
+    let with = experiment(dir.path(), &pty, &socket, "");
+    let body = std::fs::read_to_string(&with).unwrap();
+    std::fs::write(&with, format!("include = [\"{name}\"]\n{body}")).unwrap();
+    let loaded = hairloop::config::load(&with, &[], &Registry::builtin()).unwrap();
+    let (camera_to_base, _) = loaded.settings.trajectory.poses().unwrap();
+    let off = pose(TRUTH).inverse() * camera_to_base;
+    let (mm, deg) = (
+        off.translation.vector.norm() * 1000.0,
+        off.rotation.angle().to_degrees(),
+    );
+    assert!(
+        mm < 1.0 && deg < 0.5,
+        "calibrated camera off by {mm:.3} mm, {deg:.3}°"
+    );
+    let effective: toml::Table = toml::from_str(&loaded.effective_toml).unwrap();
+    assert!(
+        effective["trajectory"].get("camera_to_base").is_some()
+            && !effective.contains_key("include"),
+        "the run's config holds the included values, not the include:\n{}",
+        loaded.effective_toml
+    );
+    eprintln!("calibrated camera off by {mm:.3} mm, {deg:.3}°");
+    // a key set both in the file and in the fragment is refused, naming both
+    std::fs::write(
+        &with,
+        format!(
+            "include = [\"{name}\"]\n{body}\n[trajectory.camera_to_base]\nxyz = [0.0, 0.0, 0.0]\n"
+        ),
+    )
+    .unwrap();
+    let e = hairloop::config::load(&with, &[], &Registry::builtin())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("trajectory.camera_to_base") && e.contains(name),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_pose_outside_the_safety_rules_refuses_the_whole_collection_before_any_motion() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_served, pty, socket) = serve(dir.path());
+    let keep_out = "\n[[safety.keep_out]]\nname = \"camera\"\nmin_m = [0.05, -0.1, 0.0]\nmax_m = [0.08, 0.1, 0.3]\n";
+    let exp = experiment(dir.path(), &pty, &socket, keep_out);
+    let poses = dir.path().join("poses.toml");
+    // the second pose is fine, but the straight move to it crosses the keep-out box
+    std::fs::write(
+        &poses,
+        "[[pose]]\ncoords = [30.0, 0.0, 150.0, -90.0, 0.0, -90.0]\n\
+         [[pose]]\ncoords = [150.0, 0.0, 150.0, -90.0, 0.0, -90.0]\n",
+    )
+    .unwrap();
+    let pairs = dir.path().join("pairs");
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        &p(&exp),
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+    ]);
+    assert!(!out.status.success());
+    let t = text(&out);
+    assert!(
+        t.contains("the move to pose 1")
+            && t.contains("keep-out box `camera`")
+            && t.contains("nothing was moved"),
+        "{t}"
+    );
+    assert!(
+        !pairs.exists(),
+        "nothing is written for a refused collection"
+    );
+    // a person in front of the arm: refused as well
+    let exp = experiment(dir.path(), &pty, &socket, "\n[safety]\nperson = true\n");
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        &p(&exp),
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+    ]);
+    assert!(
+        !out.status.success() && text(&out).contains("person = true"),
+        "{}",
+        text(&out)
+    );
+}
+
+#[test]
+fn calibrate_camera_recovers_rendered_intrinsics_and_names_images_without_the_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = Intrinsics {
+        fx: 520.0,
+        fy: 522.0,
+        cx: 322.0,
+        cy: 236.0,
+        width: 640,
+        height: 480,
+    };
+    let b = Board::new(9, 6, 0.02).unwrap();
+    let mut images = Vec::new();
+    for (i, (rpy, z)) in [
+        ([0.0, 0.0, 0.0], 0.40),
+        ([25.0, 0.0, 10.0], 0.42),
+        ([-25.0, 5.0, -10.0], 0.45),
+        ([0.0, 30.0, 90.0], 0.40),
+        ([5.0, -30.0, -20.0], 0.38),
+        ([20.0, 20.0, 180.0], 0.47),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let r = rpy.map(|d: f64| d.to_radians());
+        let at = Pose::from_parts(
+            Translation3::new(0.0, 0.0, *z),
+            UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+        ) * Pose::from_parts((-b.centre()).into(), UnitQuaternion::identity());
+        let (rgb, _) = b.render(&at, &k);
+        let path = dir.path().join(format!("view-{i}.png"));
+        hairloop::image_io::write_rgb(&path, &rgb).unwrap();
+        images.push(path.to_str().unwrap().to_string());
+    }
+    let blank = dir.path().join("blank.png");
+    hairloop::image_io::write_rgb(&blank, &hairloop_api::Grid::new(640, 480, [90u8; 3])).unwrap();
+    images.push(blank.to_str().unwrap().to_string());
+    let out_file = dir.path().join("camera.json");
+    let mut args = vec![
+        "calibrate",
+        "camera",
+        "--board",
+        "9x6",
+        "--square-mm",
+        "20",
+        "--out",
+    ];
+    args.push(out_file.to_str().unwrap());
+    args.extend(images.iter().map(String::as_str));
+    let out = hairloop(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(
+        text(&out).contains("blank.png not used: no 9×6 chessboard"),
+        "{}",
+        text(&out)
+    );
+    let got: hairloop_calibrate::CameraModel =
+        serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    assert!((got.intrinsics.fx - k.fx).abs() < 0.01 * k.fx, "{got:?}");
+    assert!((got.intrinsics.cy - k.cy).abs() < 3.0, "{got:?}");
+    // an odd-by-odd board's pose is ambiguous: refused as bad usage
+    let out = hairloop(&[
+        "calibrate",
+        "camera",
+        "--board",
+        "9x7",
+        "--square-mm",
+        "20",
+        "--out",
+        "x.json",
+        &images[0],
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("parity"));
+}
