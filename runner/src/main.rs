@@ -187,7 +187,9 @@ enum Command {
 
 #[derive(clap::Args)]
 struct PhotoArgs {
-    #[arg(long, default_value = "color")]
+    /// Hair segmenter: `face-grabcut` (GrabCut seeded from the face the Haar cascade finds),
+    /// `color` (colour thresholds: for images without a face), or a plugin's.
+    #[arg(long, default_value = "face-grabcut")]
     segmenter: String,
     #[arg(long, default_value = "gabor")]
     orientation: String,

@@ -14,6 +14,7 @@ pub mod camera;
 pub mod compare;
 pub mod grid;
 pub mod lab;
+pub mod morphology;
 pub mod observation;
 pub mod options;
 pub mod orientation;

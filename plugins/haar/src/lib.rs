@@ -6,6 +6,12 @@
 //! Cascade files default to those Debian's `opencv-data` installs under
 //! `/usr/share/opencv4/haarcascades`; relative paths resolve against the experiment's folder.
 
+mod hair;
+mod refine;
+
+pub use hair::{FaceGrabCut, FaceGrabCutOptions};
+
+use hairloop_api::nalgebra::Point2;
 use hairloop_api::options::{above, within};
 use hairloop_api::{
     Aligner, Factory, Landmarks, Observation, Plugin, PluginInfo, RgbImage, Similarity,
@@ -108,12 +114,17 @@ impl HaarDetector {
         Ok(HaarDetector { options, face, eye })
     }
 
-    /// The largest face of `rgb` and its eyes. `which` names the frame in errors.
-    pub fn detect(&mut self, rgb: &RgbImage, which: &str) -> Result<FaceEyes, StageError> {
+    /// The largest face of `rgb`: its box (x, y, width, height) and the equalised grey image
+    /// it was found in. `which` names the frame in errors ("the target image").
+    pub fn find_face(
+        &mut self,
+        rgb: &RgbImage,
+        which: &str,
+    ) -> Result<(Rect, Vec<u8>), StageError> {
         let (w, h) = (rgb.width() as i32, rgb.height() as i32);
         if w < 24 || h < 24 {
             return Err(StageError::input(format!(
-                "aligner `haar`: the {which} image is {w}x{h}, too small to find a face in"
+                "{which} is {w}x{h}, too small to find a face in"
             )));
         }
         let gray: Vec<u8> = rgb
@@ -139,30 +150,94 @@ impl HaarDetector {
             .max_by_key(|r| r.width * r.height)
             .ok_or_else(|| {
                 StageError::input(format!(
-                    "aligner `haar`: no face found in the {which} image ({w}x{h}); the face must \
-                     be frontal and at least {min_side} px wide (option min_face_fraction)"
+                    "no face found in {which} ({w}x{h}); the face must be frontal \
+                     and at least {min_side} px wide (option min_face_fraction)"
                 ))
             })?;
-        // Eyes lie in the upper part of the face box: search there only.
+        Ok((face, equalized))
+    }
+
+    /// The largest face of `rgb` and its eyes. `which` names the frame in errors.
+    ///
+    /// The cascades find upright faces only (within about ±10°), so a head that is not found
+    /// upright is looked for again in copies of the image turned by ±12°, ±24° and ±36°,
+    /// nearest first; the eyes found there are turned back.
+    pub fn detect(&mut self, rgb: &RgbImage, which: &str) -> Result<FaceEyes, StageError> {
+        let first = match self.detect_upright(rgb, which) {
+            Ok(found) => return Ok(found),
+            Err(StageError::Input(m)) => m,
+            Err(other) => return Err(other),
+        };
+        let centre = Vec2::new(rgb.width() as f64 / 2.0, rgb.height() as f64 / 2.0);
+        for deg in [12.0, -12.0, 24.0, -24.0, 36.0, -36.0] {
+            let turn = turn_about(centre, f64::to_radians(deg));
+            let turned = rgb.warp(
+                &turn,
+                rgb.width(),
+                rgb.height(),
+                [128, 128, 128],
+                |g, x, y| g.bilinear_rgb(x, y),
+            );
+            if let Ok(found) = self.detect_upright(&turned, which) {
+                let back = turn.inverse();
+                let un = |p: Vec2| back.transform_point(&Point2::from(p)).coords;
+                let (a, b) = (un(found.left_eye), un(found.right_eye));
+                let (left_eye, right_eye) = if a.x <= b.x { (a, b) } else { (b, a) };
+                let corners = [(0, 0), (1, 0), (0, 1), (1, 1)].map(|(i, j)| {
+                    let [x, y, w, h] = found.face;
+                    un(Vec2::new((x + i * w) as f64, (y + j * h) as f64))
+                });
+                let lo = corners.iter().fold(Vec2::repeat(f64::MAX), |m, c| m.inf(c));
+                let hi = corners.iter().fold(Vec2::repeat(f64::MIN), |m, c| m.sup(c));
+                return Ok(FaceEyes {
+                    face: [
+                        lo.x as i32,
+                        lo.y as i32,
+                        (hi.x - lo.x) as i32,
+                        (hi.y - lo.y) as i32,
+                    ],
+                    left_eye,
+                    right_eye,
+                });
+            }
+        }
+        Err(StageError::input(format!(
+            "{first} (also looked for with the image turned by up to ±36°)"
+        )))
+    }
+
+    /// [`HaarDetector::detect`] for an upright face.
+    fn detect_upright(&mut self, rgb: &RgbImage, which: &str) -> Result<FaceEyes, StageError> {
+        let w = rgb.width() as i32;
+        let (face, equalized) =
+            self.find_face(rgb, &format!("the {which} image"))
+                .map_err(|e| match e {
+                    StageError::Input(m) => StageError::input(format!("aligner `haar`: {m}")),
+                    other => other,
+                })?;
+        // Eyes lie in the upper part of the face box: search there only, enlarged so that the
+        // eyes of a small face reach the eye cascade's 20 px window.
         let band_h = (face.height * 6 / 10).max(1);
         let mut band = Vec::with_capacity((face.width * band_h) as usize);
         for y in face.y..face.y + band_h {
             let row = (y * w + face.x) as usize;
             band.extend_from_slice(&equalized[row..row + face.width as usize]);
         }
+        let zoom = (EYE_SEARCH_WIDTH_PX / face.width as f64).max(1.0);
+        let (band, bw, bh) = enlarge(&band, face.width, band_h, zoom)?;
         let eyes = detect(
             &mut self.eye,
             &band,
-            face.width,
-            band_h,
+            bw,
+            bh,
             self.options.scale_factor,
             self.options.eye_min_neighbors,
-            (face.width / 10).max(8),
+            (bw / 10).max(8),
         )?;
         let centre = |r: &Rect| {
             Vec2::new(
-                (face.x + r.x) as f64 + r.width as f64 / 2.0 - 0.5,
-                (face.y + r.y) as f64 + r.height as f64 / 2.0 - 0.5,
+                face.x as f64 + (r.x as f64 + r.width as f64 / 2.0) / zoom - 0.5,
+                face.y as f64 + (r.y as f64 + r.height as f64 / 2.0) / zoom - 0.5,
             )
         };
         let mid = face.x as f64 + face.width as f64 / 2.0;
@@ -191,6 +266,42 @@ impl HaarDetector {
             ))),
         }
     }
+}
+
+/// The eye band of a face narrower than this is enlarged to it before the eye cascade runs.
+const EYE_SEARCH_WIDTH_PX: f64 = 160.0;
+
+/// `gray` (w × h) scaled by `zoom` (bilinear), with its new size.
+fn enlarge(gray: &[u8], w: i32, h: i32, zoom: f64) -> Result<(Vec<u8>, i32, i32), StageError> {
+    if zoom <= 1.0 {
+        return Ok((gray.to_vec(), w, h));
+    }
+    let (nw, nh) = (
+        (w as f64 * zoom).round() as i32,
+        (h as f64 * zoom).round() as i32,
+    );
+    let src = Mat::new_rows_cols_with_data(h, w, gray).map_err(cv("wrap an image"))?;
+    let mut dst = Mat::default();
+    opencv::imgproc::resize(
+        &src,
+        &mut dst,
+        Size::new(nw, nh),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_LINEAR,
+    )
+    .map_err(cv("enlarge the eye band"))?;
+    Ok((
+        dst.data_bytes().map_err(cv("read an image"))?.to_vec(),
+        nw,
+        nh,
+    ))
+}
+
+/// The rotation by `angle` (radians) about `centre`.
+fn turn_about(centre: Vec2, angle: f64) -> Similarity {
+    let r = hairloop_api::nalgebra::Rotation2::new(angle);
+    Similarity::new(centre - r * centre, angle, 1.0)
 }
 
 fn equalize(gray: &[u8], w: i32, h: i32) -> Result<Vec<u8>, StageError> {
@@ -260,15 +371,29 @@ impl Aligner for HaarAligner {
     ) -> Result<Similarity, StageError> {
         let t = self.detector.detect(&target.rgb, "target")?;
         let c = self.detector.detect(&current.rgb, "current")?;
-        similarity_from_pairs(t.left_eye, t.right_eye, c.left_eye, c.right_eye).ok_or_else(|| {
-            StageError::input("aligner `haar`: the two eye centres coincide in one frame")
-        })
+        let eyes = similarity_from_pairs(t.left_eye, t.right_eye, c.left_eye, c.right_eye)
+            .ok_or_else(|| {
+                StageError::input("aligner `haar`: the two eye centres coincide in one frame")
+            })?;
+        Ok(refine::refine(&target.rgb, &current.rgb, t.face, &eyes).unwrap_or(eyes))
     }
 }
 
-/// The plugins of this crate: aligner `haar`.
+/// The plugins of this crate: aligner `haar`, segmenter `face-grabcut`.
 pub fn plugins() -> Vec<Plugin> {
-    vec![Plugin::new(
+    let segmenter = Plugin::new(
+        PluginInfo::new(
+            "face-grabcut",
+            StageKind::Segmenter,
+            "hair of a portrait without a model: GrabCut seeded from the Haar face box",
+            env!("CARGO_PKG_VERSION"),
+        ),
+        Factory::Segmenter,
+        |o: FaceGrabCutOptions, ctx| {
+            Ok(Box::new(FaceGrabCut::new(o, ctx)?) as Box<dyn hairloop_api::Segmenter>)
+        },
+    );
+    let aligner = Plugin::new(
         PluginInfo::new(
             "haar",
             StageKind::Aligner,
@@ -277,5 +402,6 @@ pub fn plugins() -> Vec<Plugin> {
         ),
         Factory::Aligner,
         |o: HaarOptions, ctx| Ok(Box::new(HaarAligner::new(o, ctx)?) as Box<dyn Aligner>),
-    )]
+    );
+    vec![aligner, segmenter]
 }

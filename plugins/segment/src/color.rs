@@ -1,7 +1,7 @@
 //! Segmenter `color`: HSV thresholds, then opening, closing and the largest region, optionally
 //! refined with GrabCut.
 
-use crate::morphology::{close, keep_largest_component, open};
+use hairloop_api::morphology::{close, keep_largest_component, open};
 use hairloop_api::options::{not_above, within};
 use hairloop_api::{Mask, Observation, RgbImage, Segmenter, StageError};
 

@@ -3,7 +3,7 @@
 //! Seeds: deep inside the mask (eroded) is sure hair, far outside (beyond a dilation) is sure
 //! background, the band between is "probably" whatever the thresholds said.
 
-use crate::morphology::dilate;
+use hairloop_api::morphology::dilate;
 use hairloop_api::{Mask, RgbImage, StageError};
 use opencv::core::{Mat, Rect, Vec3b};
 use opencv::imgproc::{grab_cut, GC_BGD, GC_FGD, GC_INIT_WITH_MASK, GC_PR_BGD, GC_PR_FGD};

@@ -8,10 +8,9 @@
 mod color;
 #[cfg(feature = "grabcut")]
 mod grabcut;
-mod morphology;
 
 pub use color::{segment_color, ColorOptions, ColorSegmenter};
-pub use morphology::{close, dilate, keep_largest_component, open};
+pub use hairloop_api::morphology::{close, dilate, keep_largest_component, open};
 
 use hairloop_api::options::odd;
 use hairloop_api::{

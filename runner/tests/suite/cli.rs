@@ -827,3 +827,42 @@ fn photo_commands_work_with_their_defaults_and_usage_errors_exit_2() {
         assert_eq!(code(&o), 2, "{args:?}: {}", stderr(&o));
     }
 }
+
+/// A portrait against a turned, scaled, shifted copy of itself, with the photo commands'
+/// defaults (segmenter `face-grabcut`): aligned by `haar` the difference is small; unaligned
+/// it is large. (`color` picked a patch of the suit, not the hair, and scored 0.88 aligned.)
+#[test]
+fn diff_of_a_portrait_and_its_moved_copy_is_small_once_aligned() {
+    use hairloop_api::nalgebra::Vector2;
+    let tmp = tempfile::tempdir().unwrap();
+    let photo =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../plugins/haar/tests/data/astronaut_face.png");
+    let img = hairloop::image_io::read_rgb(&photo).unwrap();
+    let truth = hairloop_api::Similarity::new(Vector2::new(-18.0, 12.0), 12f64.to_radians(), 1.12);
+    let moved = img.warp(&truth, 256, 256, [200, 200, 200], |g, x, y| {
+        g.bilinear_rgb(x, y)
+    });
+    let copy = tmp.path().join("moved.png");
+    hairloop::image_io::write_rgb(&copy, &moved).unwrap();
+    let score = |aligner: &str| {
+        let o = run(&[
+            "diff",
+            photo.to_str().unwrap(),
+            copy.to_str().unwrap(),
+            "--aligner",
+            aligner,
+            "--out",
+            tmp.path().join("d.png").to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{}", stderr(&o));
+        stdout(&o)
+            .split_whitespace()
+            .next()
+            .unwrap()
+            .parse::<f64>()
+            .unwrap()
+    };
+    let (aligned, unaligned) = (score("haar"), score("none"));
+    assert!(aligned < 0.3, "aligned {aligned}");
+    assert!(unaligned > 0.8, "unaligned {unaligned}");
+}

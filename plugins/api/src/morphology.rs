@@ -1,6 +1,7 @@
-//! Binary morphology with square structuring elements and connected components.
+//! Binary morphology with square structuring elements and connected components (beside
+//! [`Mask::erode`]), for every stage that cleans up a mask.
 
-use hairloop_api::Mask;
+use crate::Mask;
 
 /// Dilation with a `size × size` square: the complement's erosion, with the border counted as
 /// outside the complement so regions can grow up to the frame edge.
