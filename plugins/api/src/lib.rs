@@ -19,6 +19,7 @@ pub mod observation;
 pub mod options;
 pub mod orientation;
 pub mod seed;
+pub mod similarity;
 pub mod stage;
 pub mod strand;
 pub mod trace;

@@ -231,11 +231,6 @@ fn face_grabcut_finds_the_hair_of_the_portrait_and_of_moved_copies() {
         let (mask, _) = seg.segment_rgb(&moved).unwrap();
         let truth = hair_truth(&truth_map);
         let score = iou(&mask, &truth);
-        eprintln!(
-            "face {face:?}: IoU {score:.3}, {} px vs {} px",
-            mask.count(),
-            truth.count()
-        );
         // 0.85 for all three when written
         assert!(score > 0.75, "IoU with the traced hair {score:.3}");
     }

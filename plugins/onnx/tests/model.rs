@@ -168,3 +168,230 @@ fn options_are_checked() {
         }
     }
 }
+
+// ---- segmenter `onnx` and aligner `onnx-landmarks` on model/make_face_models.py's models
+
+use hairloop_api::nalgebra::{Point2, Vector2};
+use hairloop_api::{Aligner, Intrinsics, Observation, RootHint, Segmenter, Similarity};
+use hairloop_onnx::{OnnxLandmarkOptions, OnnxLandmarks, OnnxSegmenter, OnnxSegmenterOptions};
+
+fn observation(rgb: RgbImage) -> Observation {
+    let (w, h) = (rgb.width(), rgb.height());
+    Observation {
+        depth: Grid::new(w, h, 0.0),
+        intrinsics: Intrinsics {
+            fx: 100.0,
+            fy: 100.0,
+            cx: w as f64 / 2.0,
+            cy: h as f64 / 2.0,
+            width: w,
+            height: h,
+        },
+        rgb,
+        landmarks: None,
+        supplied_mask: None,
+        ground_truth: None,
+        root_hint: RootHint::Up,
+    }
+}
+
+/// Dark hair (a cap over the top of a disc) on a light face and background.
+fn portrait() -> (RgbImage, Mask) {
+    let hair = Mask::from_fn(96, 80, |x, y| {
+        let (dx, dy) = (x as f64 - 48.0, y as f64 - 44.0);
+        dx * dx + dy * dy < 30.0 * 30.0 && y < 34
+    });
+    let rgb = Grid::from_fn(96, 80, |x, y| {
+        if hair[(x, y)] {
+            [40 + (x % 3) as u8 * 8, 30, 20]
+        } else {
+            [215, 190, 170]
+        }
+    });
+    (rgb, hair)
+}
+
+fn seg_options() -> OnnxSegmenterOptions {
+    OnnxSegmenterOptions {
+        model: "hair_seg.onnx".into(),
+        input_width: 0,
+        input_height: 0,
+        ..OnnxSegmenterOptions::default()
+    }
+}
+
+fn disagreement(a: &Mask, b: &Mask) -> f64 {
+    let wrong = a
+        .data()
+        .iter()
+        .zip(b.data())
+        .filter(|(a, b)| a != b)
+        .count();
+    wrong as f64 / b.count() as f64
+}
+
+#[test]
+fn onnx_segmenter_reads_the_hair_class_at_the_image_size_and_resized() {
+    let (rgb, hair) = portrait();
+    let obs = observation(rgb);
+    let mut seg = OnnxSegmenter::new(seg_options(), &model_dir()).unwrap();
+    assert_eq!(
+        seg.segment(&obs).unwrap(),
+        hair,
+        "at the image's own size: exact"
+    );
+    let mut resized = OnnxSegmenter::new(
+        OnnxSegmenterOptions {
+            input_width: 48,
+            input_height: 40,
+            ..seg_options()
+        },
+        &model_dir(),
+    )
+    .unwrap();
+    let got = resized.segment(&obs).unwrap();
+    assert!(
+        disagreement(&got, &hair) < 0.08,
+        "{}",
+        disagreement(&got, &hair)
+    );
+    // class 0 is the background: the complement
+    let mut background = OnnxSegmenter::new(
+        OnnxSegmenterOptions {
+            hair_class: 0,
+            ..seg_options()
+        },
+        &model_dir(),
+    )
+    .unwrap();
+    let bg = background.segment(&obs).unwrap();
+    assert!(bg.data().iter().zip(hair.data()).all(|(a, b)| a != b));
+}
+
+#[test]
+fn onnx_segmenter_refuses_a_class_the_model_lacks_and_says_when_it_finds_no_hair() {
+    let (rgb, _) = portrait();
+    let mut seg = OnnxSegmenter::new(
+        OnnxSegmenterOptions {
+            hair_class: 17,
+            ..seg_options()
+        },
+        &model_dir(),
+    )
+    .unwrap();
+    match seg.segment(&observation(rgb)) {
+        Err(StageError::Options { key, message }) => {
+            assert_eq!(key, "hair_class");
+            assert!(message.contains("2 class channel"), "{message}");
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut seg = OnnxSegmenter::new(seg_options(), &model_dir()).unwrap();
+    let e = seg
+        .segment(&observation(Grid::new(32, 32, [230, 230, 230])))
+        .unwrap_err();
+    assert!(e.to_string().contains("no pixel reached"), "{e}");
+    let e = OnnxSegmenter::new(
+        OnnxSegmenterOptions {
+            model: "wrong_input.onnx".into(),
+            ..seg_options()
+        },
+        &model_dir(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("1xCxHxW"), "{e}");
+    let bad: toml::Table = toml::from_str("model = \"m.onnx\"\nscores = \"logits\"").unwrap();
+    let plugins = hairloop_onnx::plugins();
+    match (plugins[1].validate)(&bad) {
+        Err(StageError::Options { key, .. }) => assert_eq!(key, "scores"),
+        other => panic!("{other:?}"),
+    }
+}
+
+const DOTS: [(&str, [u8; 3]); 3] = [
+    ("left_eye", [230, 20, 20]),
+    ("right_eye", [20, 230, 20]),
+    ("nose_tip", [20, 20, 230]),
+];
+
+/// Grey with a red, a green and a blue spot (radius 4) at `at`.
+fn dots(at: [(f64, f64); 3]) -> RgbImage {
+    Grid::from_fn(128, 128, |x, y| {
+        for (k, (cx, cy)) in at.iter().enumerate() {
+            if (x as f64 - cx).powi(2) + (y as f64 - cy).powi(2) < 16.0 {
+                return DOTS[k].1;
+            }
+        }
+        [128, 128, 128]
+    })
+}
+
+fn landmark_options() -> OnnxLandmarkOptions {
+    OnnxLandmarkOptions {
+        model: "dot_landmarks.onnx".into(),
+        points: DOTS.iter().map(|d| d.0.to_string()).collect(),
+        ..OnnxLandmarkOptions::default()
+    }
+}
+
+#[test]
+fn onnx_landmarks_finds_the_points_and_fits_the_similarity_between_frames() {
+    let mut aligner = OnnxLandmarks::new(landmark_options(), &model_dir()).unwrap();
+    let target_at = [(44.0, 50.0), (84.0, 52.0), (64.0, 76.0)];
+    let found = aligner.landmarks(&dots(target_at), "target").unwrap();
+    for (k, (name, _)) in DOTS.iter().enumerate() {
+        let p = found.get(name).unwrap();
+        let err = (p - Vector2::new(target_at[k].0, target_at[k].1)).norm();
+        assert!(err < 1.0, "{name} found {err:.2} px off");
+    }
+    let truth = Similarity::new(Vector2::new(9.0, -6.0), 0.3, 0.9);
+    let moved = target_at.map(|(x, y)| {
+        let q = truth.transform_point(&Point2::new(x, y));
+        (q.x, q.y)
+    });
+    let fit = aligner
+        .align(&observation(dots(target_at)), &observation(dots(moved)))
+        .unwrap();
+    for (x, y) in target_at {
+        let p = Point2::new(x, y);
+        let err = (fit.transform_point(&p) - truth.transform_point(&p)).norm();
+        assert!(err < 1.5, "a point lands {err:.2} px off");
+    }
+    assert!(
+        (fit.scaling() - 0.9).abs() < 0.02,
+        "scale {}",
+        fit.scaling()
+    );
+}
+
+#[test]
+fn onnx_landmarks_refuses_points_that_do_not_match_the_output() {
+    let e = OnnxLandmarks::new(
+        OnnxLandmarkOptions {
+            points: vec!["left_eye".into(), "right_eye".into()],
+            ..landmark_options()
+        },
+        &model_dir(),
+    )
+    .unwrap()
+    .landmarks(&dots([(40.0, 40.0), (80.0, 40.0), (60.0, 70.0)]), "target")
+    .unwrap_err();
+    assert!(e.to_string().contains("names 2 points"), "{e}");
+    let plugins = hairloop_onnx::plugins();
+    let one: toml::Table =
+        toml::from_str("model = \"m.onnx\"\npoints = [\"left_eye\", \"\"]").unwrap();
+    match (plugins[2].validate)(&one) {
+        Err(StageError::Options { key, .. }) => assert_eq!(key, "points"),
+        other => panic!("{other:?}"),
+    }
+    // a model with symbolic sizes needs them given
+    let e = OnnxLandmarks::new(
+        OnnxLandmarkOptions {
+            model: "hair_seg.onnx".into(),
+            ..landmark_options()
+        },
+        &model_dir(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("fixed input size"), "{e}");
+}

@@ -1,0 +1,151 @@
+//! Orientation extractor `onnx`: an ONNX model in HairStep's strand-map format.
+//!
+//! Contract: input 1×3×H×W, RGB in [0, 1] multiplied by the hair mask (then optionally
+//! normalised, `(x − mean) / std` per channel); output 1×2×H×W in [0, 1] encoding the 2D
+//! growth direction: `d = sign · (2·out − 1)` per axis, so the field is directed, θ in [0, 2π).
+//! Which output channel is the x axis and the sign of each axis are options. Confidence is
+//! |d| capped at 1 (a HairStep map has |d| ≈ 1 on hair, ≈ 0 where it saw none).
+//!
+//! The image is resized (bilinear) to the model's input size and the decoded direction resized
+//! back; `input_width = input_height = 0` feeds the image at its own size (for fully
+//! convolutional models), with one optimised plan kept per size.
+
+use crate::network::{image_tensor, Network, Normalise};
+use hairloop_api::options::{above, within, Accepts};
+use hairloop_api::orientation::wrap;
+use hairloop_api::{Grid, Mask, OrientationExtractor, OrientationField, RgbImage, StageError};
+use std::f32::consts::PI;
+use std::path::{Path, PathBuf};
+
+hairloop_api::options! {
+    /// Options of orientation extractor `onnx`.
+    pub struct OnnxOptions {
+        /// path of the .onnx model (required; relative: from the experiment's folder)
+        model: PathBuf = PathBuf::new(), REQUIRED_PATH;
+        /// model input width; 0 with input_height 0 = the image's own size
+        input_width: usize = 512, within(0.0, 8192.0);
+        /// model input height
+        input_height: usize = 512, within(0.0, 8192.0);
+        /// per-channel mean subtracted after masking: (x − mean) / std
+        mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
+        /// per-channel divisor after the mean
+        std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
+        /// output channel holding the x (rightward) component (the other holds y)
+        x_channel: usize = 0, within(0.0, 1.0);
+        /// sign of the decoded x component (-1 if the model's x points left)
+        x_sign: f32 = 1.0, SIGN;
+        /// sign of the decoded y component: 1 = pointing down the image (as rows do), -1 = up
+        y_sign: f32 = 1.0, SIGN;
+    }
+    check_together = |o: &OnnxOptions| {
+        if (o.input_width == 0) != (o.input_height == 0) {
+            return Err(StageError::option(
+                "input_width",
+                "input_width and input_height must both be 0 (image size) or both be set",
+            ));
+        }
+        Ok(())
+    };
+}
+
+pub(crate) const SIGN: Accepts = Accepts::Rule {
+    check: |v| match v.as_float() {
+        Some(x) if x == 1.0 || x == -1.0 => Ok(()),
+        _ => Err(format!("must be 1 or -1, got {v}")),
+    },
+    describe: "1 or -1",
+};
+
+pub(crate) const REQUIRED_PATH: Accepts = Accepts::Rule {
+    check: |v| match v.as_str() {
+        Some(p) if !p.is_empty() => Ok(()),
+        _ => Err("is required: the path of the .onnx model".into()),
+    },
+    describe: "required",
+};
+
+const CONTRACT: &str = "a HairStep-format model takes 1x3xHxW and returns 1x2xHxW";
+
+/// A loaded strand-map model.
+#[derive(Debug)]
+pub struct OnnxExtractor {
+    options: OnnxOptions,
+    net: Network,
+}
+
+impl OnnxExtractor {
+    /// Loads the model; a relative path resolves against `base_dir`. Checks its declared input
+    /// shape, and builds the plan for a fixed input size at once, so a bad model fails here.
+    pub fn new(options: OnnxOptions, base_dir: &Path) -> Result<Self, StageError> {
+        hairloop_api::Options::validate(&options)?;
+        let mut net = Network::load("orientation `onnx`", CONTRACT, &options.model, base_dir)?;
+        if options.input_width > 0 {
+            net.plan((options.input_width, options.input_height))?;
+        }
+        Ok(OnnxExtractor { options, net })
+    }
+
+    /// Runs the model on the masked image and decodes the directed field (see crate docs).
+    pub fn field(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        if !rgb.same_size(mask) {
+            return Err(StageError::input(format!(
+                "orientation `onnx`: image is {}x{} but the mask is {}x{}",
+                rgb.width(),
+                rgb.height(),
+                mask.width(),
+                mask.height()
+            )));
+        }
+        let (w, h) = (rgb.width(), rgb.height());
+        if w == 0 || h == 0 {
+            return Err(StageError::input("orientation `onnx`: the image is empty"));
+        }
+        let (mw, mh) = match (self.options.input_width, self.options.input_height) {
+            (0, 0) => (w, h),
+            size => size,
+        };
+        let normalise = Normalise {
+            mean: self.options.mean,
+            std: self.options.std,
+        };
+        let input = image_tensor(rgb, Some(mask), mw, mh, normalise);
+        let out = self.net.run(input, (mw, mh))?;
+        if out.shape() != [1, 2, mh, mw] {
+            return Err(self.net.shape_error(format!(
+                "returned shape {:?} for a 1x3x{mh}x{mw} input",
+                out.shape()
+            )));
+        }
+        let xc = self.options.x_channel;
+        let decode = |c: usize, sign: f32| {
+            Grid::from_fn(mw, mh, |x, y| sign * (2.0 * out[[0, c, y, x]] - 1.0))
+        };
+        let dx = decode(xc, self.options.x_sign);
+        let dy = decode(1 - xc, self.options.y_sign);
+        let mut field = OrientationField::empty(w, h, true);
+        let (sx, sy) = (mw as f64 / w as f64, mh as f64 / h as f64);
+        for y in 0..h {
+            for x in 0..w {
+                if !mask[(x, y)] {
+                    continue;
+                }
+                // pixel-centre mapping between the two grids
+                let (u, v) = ((x as f64 + 0.5) * sx - 0.5, (y as f64 + 0.5) * sy - 0.5);
+                let (u, v) = (u.clamp(0.0, (mw - 1) as f64), v.clamp(0.0, (mh - 1) as f64));
+                let (vx, vy) = (
+                    dx.bilinear(u, v).unwrap_or(0.0),
+                    dy.bilinear(u, v).unwrap_or(0.0),
+                );
+                field.angle[(x, y)] = wrap(vy.atan2(vx), 2.0 * PI);
+                field.confidence[(x, y)] = (vx * vx + vy * vy).sqrt().min(1.0);
+            }
+        }
+        Ok(field)
+    }
+}
+
+impl OrientationExtractor for OnnxExtractor {
+    fn extract(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        self.field(rgb, mask)
+    }
+}
