@@ -173,6 +173,54 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     ]);
     assert!(!again.status.success() && text(&again).contains("never overwritten"));
 
+    // two pairs cannot fix the transform: refused with the reason, nothing written
+    let few = dir.path().join("few");
+    for k in ["000", "001"] {
+        let to = few.join(k);
+        std::fs::create_dir_all(&to).unwrap();
+        for f in ["rgb.png", "flange.json", "intrinsics.json"] {
+            std::fs::copy(pairs.join(k).join(f), to.join(f)).unwrap();
+        }
+    }
+    let refused = dir.path().join("refused.toml");
+    let out = hairloop(&[
+        "calibrate",
+        "hand-eye",
+        &p(&few),
+        "--board",
+        "9x6",
+        "--square-mm",
+        "15",
+        "--out",
+        &p(&refused),
+    ]);
+    assert!(
+        !out.status.success() && text(&out).contains("2 pair(s)"),
+        "{}",
+        text(&out)
+    );
+    assert!(!refused.exists());
+    // the wrong board: every pair is skipped, each with its reason — a 7×4 patch found inside
+    // the 9×6 board fits no view of a 7×4 board and is caught by the reprojection check
+    let out = hairloop(&[
+        "calibrate",
+        "hand-eye",
+        &p(&pairs),
+        "--board",
+        "7x4",
+        "--square-mm",
+        "15",
+        "--out",
+        &p(&refused),
+    ]);
+    assert!(
+        !out.status.success()
+            && text(&out).contains("pair 000 not used: no 7×4 chessboard")
+            && text(&out).contains("fit a view of the board only to"),
+        "{}",
+        text(&out)
+    );
+
     // an experiment takes it by `include`, and its camera_to_base is the emulator's truth
     let name = fragment.file_name().unwrap().to_str().unwrap();
     let with = experiment(dir.path(), &pty, &socket, "");
