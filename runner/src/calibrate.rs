@@ -9,7 +9,7 @@
 use crate::config::{self, Override};
 use crate::registry::Registry;
 use hairloop_api::{Intrinsics, Options, Phase, Pose, StageContext, Trajectory, Waypoint};
-use hairloop_calibrate::{Board, CameraCalibration, CameraModel, HandEye, Pair};
+use hairloop_calibrate::{CameraCalibration, CameraModel, HandEye, Pair, Target};
 use hairloop_camera::frame;
 use hairloop_mycobot::MyCobotOptions;
 use serde::{Deserialize, Serialize};
@@ -39,7 +39,7 @@ struct CameraFile<'a> {
     #[serde(flatten)]
     model: &'a CameraModel,
     rms_px: f64,
-    board: &'a Board,
+    board: &'a Target,
     views: Vec<ViewFit>,
     skipped: Vec<ViewFit>,
 }
@@ -54,7 +54,7 @@ struct ViewFit {
 }
 
 /// Intrinsics and distortion from `images` of `board`, written to `out` (JSON).
-pub fn camera(images: &[PathBuf], board: &Board, out: &Path) -> Result<CameraOutcome, String> {
+pub fn camera(images: &[PathBuf], board: &Target, out: &Path) -> Result<CameraOutcome, String> {
     let mut size = None;
     let (mut views, mut used, mut skipped) = (Vec::new(), Vec::new(), Vec::new());
     for path in images {
@@ -75,7 +75,7 @@ pub fn camera(images: &[PathBuf], board: &Board, out: &Path) -> Result<CameraOut
             }
             _ => {}
         }
-        match hairloop_calibrate::find_corners(&img, board) {
+        match board.detect(&img) {
             Ok(c) => {
                 views.push(c);
                 used.push(path.clone());
@@ -84,7 +84,7 @@ pub fn camera(images: &[PathBuf], board: &Board, out: &Path) -> Result<CameraOut
         }
     }
     let (w, h) = size.ok_or("no images given")?;
-    let calibration = hairloop_calibrate::calibrate_camera(board, &views, w, h).map_err(|e| {
+    let calibration = hairloop_calibrate::calibrate_camera(&views, w, h).map_err(|e| {
         let mut m = e;
         for (p, why) in &skipped {
             m.push_str(&format!("\n  {}: {why}", p.display()));
@@ -160,7 +160,7 @@ pub struct HandEyeOutcome {
 /// `calibrate camera` file; without it each pair's own `intrinsics.json` (no distortion).
 pub fn hand_eye(
     pairs_dir: &Path,
-    board: &Board,
+    board: &Target,
     camera: Option<&Path>,
     out: &Path,
 ) -> Result<HandEyeOutcome, String> {
@@ -202,8 +202,9 @@ pub fn hand_eye(
                 cam.intrinsics.height
             ));
         }
-        let seen = hairloop_calibrate::find_corners(&img, board)
-            .and_then(|c| hairloop_calibrate::board_pose(board, &c, &cam));
+        let seen = board
+            .detect(&img)
+            .and_then(|c| hairloop_calibrate::board_pose(&c, &cam));
         match seen {
             Ok((_, rms)) if rms > MAX_VIEW_RMS_PX => skipped.push((
                 name,
@@ -240,12 +241,10 @@ pub fn hand_eye(
     let (mean_mm, mean_deg, worst_mm, worst_deg, worst) = result.summary();
     let mut comments = vec![
         format!(
-            "hairloop calibrate hand-eye: eye-to-hand, {} pairs from {}, board {}×{} inner corners of {} mm",
+            "hairloop calibrate hand-eye: eye-to-hand, {} pairs from {}, {}",
             pairs.len(),
             pairs_dir.display(),
-            board.cols,
-            board.rows,
-            board.square_m * 1000.0
+            board.describe()
         ),
         format!(
             "residuals (the board's pose predicted vs seen): mean {mean_mm:.2} mm / {mean_deg:.2}°, \

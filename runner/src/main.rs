@@ -223,17 +223,39 @@ enum SimCommand {
 
 #[derive(clap::Args)]
 struct BoardArgs {
-    /// The chessboard's inner corners, COLSxROWS (counts of different parity, e.g. 9x6).
+    /// A chessboard's inner corners, COLSxROWS (counts of different parity, e.g. 9x6); the
+    /// whole board must be in view.
+    #[arg(long, required_unless_present = "charuco", conflicts_with = "charuco")]
+    board: Option<String>,
+    /// A ChArUco board's squares, SQUARESxSQUARES (e.g. 7x5); any part of it will do.
     #[arg(long)]
-    board: String,
+    charuco: Option<String>,
     /// The side of one square, millimetres.
     #[arg(long)]
     square_mm: f64,
+    /// With --charuco: the side of one marker, millimetres.
+    #[arg(long, requires = "charuco")]
+    marker_mm: Option<f64>,
+    /// With --charuco: the ArUco dictionary it was printed from (OpenCV's names: 4x4_50,
+    /// 5x5_100, 6x6_250, ...).
+    #[arg(long, requires = "charuco", default_value = "4x4_50")]
+    dictionary: String,
 }
 
 impl BoardArgs {
-    fn board(&self) -> Result<hairloop_calibrate::Board, Failure> {
-        hairloop_calibrate::Board::parse(&self.board, self.square_mm).map_err(Failure::usage)
+    fn board(&self) -> Result<hairloop_calibrate::Target, Failure> {
+        use hairloop_calibrate::{Board, Charuco, Target};
+        match (&self.board, &self.charuco) {
+            (Some(size), _) => Board::parse(size, self.square_mm).map(Target::Chessboard),
+            (_, Some(size)) => {
+                let marker = self.marker_mm.ok_or_else(|| {
+                    Failure::usage("--charuco needs --marker-mm (the side of one marker)")
+                })?;
+                Charuco::parse(size, self.square_mm, marker, &self.dictionary).map(Target::Charuco)
+            }
+            (None, None) => Err("--board or --charuco is needed".into()),
+        }
+        .map_err(Failure::usage)
     }
 }
 

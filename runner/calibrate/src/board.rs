@@ -103,58 +103,69 @@ impl Board {
     }
 
     /// The board as a camera with `intrinsics` sees it at `board_in_camera` (p_camera = T ·
-    /// p_board): each pixel the mean of 4×4 rays, so corners land with sub-pixel accuracy.
-    /// Returns the image and the depth (metres along the optical axis, 0 off the board).
+    /// p_board). Returns the image and the depth (metres along the optical axis, 0 off it).
     pub fn render(&self, board_in_camera: &Pose, intrinsics: &Intrinsics) -> (RgbImage, Grid<f32>) {
-        const N: usize = 4;
-        let rot = board_in_camera.rotation.to_rotation_matrix();
-        let normal = rot * Vec3::z();
-        let origin = board_in_camera.translation.vector;
-        let inverse = board_in_camera.inverse();
-        let (w, h) = (intrinsics.width, intrinsics.height);
-        let mut depth = Grid::new(w, h, 0.0f32);
-        let mut rgb = Grid::new(w, h, [0u8; 3]);
-        for y in 0..h {
-            for x in 0..w {
-                let mut sum = 0.0;
-                let mut z_sum = 0.0;
-                let mut hits = 0;
-                for sy in 0..N {
-                    for sx in 0..N {
-                        let u = x as f64 + (sx as f64 + 0.5) / N as f64 - 0.5;
-                        let v = y as f64 + (sy as f64 + 0.5) / N as f64 - 0.5;
-                        let ray = Vec3::new(
-                            (u - intrinsics.cx) / intrinsics.fx,
-                            (v - intrinsics.cy) / intrinsics.fy,
-                            1.0,
-                        );
-                        let along = normal.dot(&ray);
-                        let shade = if along.abs() > 1e-9 {
-                            let t = normal.dot(&origin) / along;
+        render_sheet(|x, y| self.shade(x, y), board_in_camera, intrinsics)
+    }
+}
+
+/// A flat sheet whose grey level at board-frame point (x, y) is `shade` (`None` off it) as a
+/// camera with `intrinsics` sees it at `board_in_camera`: each pixel the mean of 4×4 rays, so
+/// corners land with sub-pixel accuracy. The image and the depth (0 where the sheet does not
+/// cover the whole pixel).
+pub(crate) fn render_sheet(
+    shade: impl Fn(f64, f64) -> Option<f64>,
+    board_in_camera: &Pose,
+    intrinsics: &Intrinsics,
+) -> (RgbImage, Grid<f32>) {
+    const N: usize = 4;
+    let rot = board_in_camera.rotation.to_rotation_matrix();
+    let normal = rot * Vec3::z();
+    let origin = board_in_camera.translation.vector;
+    let inverse = board_in_camera.inverse();
+    let (w, h) = (intrinsics.width, intrinsics.height);
+    let mut depth = Grid::new(w, h, 0.0f32);
+    let mut rgb = Grid::new(w, h, [0u8; 3]);
+    for y in 0..h {
+        for x in 0..w {
+            let mut sum = 0.0;
+            let mut z_sum = 0.0;
+            let mut hits = 0;
+            for sy in 0..N {
+                for sx in 0..N {
+                    let u = x as f64 + (sx as f64 + 0.5) / N as f64 - 0.5;
+                    let v = y as f64 + (sy as f64 + 0.5) / N as f64 - 0.5;
+                    let ray = Vec3::new(
+                        (u - intrinsics.cx) / intrinsics.fx,
+                        (v - intrinsics.cy) / intrinsics.fy,
+                        1.0,
+                    );
+                    let along = normal.dot(&ray);
+                    let seen = (along.abs() > 1e-9)
+                        .then(|| normal.dot(&origin) / along)
+                        .filter(|t| *t > 0.0)
+                        .and_then(|t| {
                             let p = inverse * nalgebra::Point3::from(ray * t);
-                            match (t > 0.0).then(|| self.shade(p.x, p.y)).flatten() {
-                                Some(g) => {
-                                    z_sum += t;
-                                    hits += 1;
-                                    g
-                                }
-                                None => BACKGROUND,
-                            }
-                        } else {
-                            BACKGROUND
-                        };
-                        sum += shade;
-                    }
-                }
-                let g = (sum / (N * N) as f64).round().clamp(0.0, 255.0) as u8;
-                *rgb.get_mut(x, y).expect("in the image") = [g, g, g];
-                if hits == N * N {
-                    *depth.get_mut(x, y).expect("in the image") = (z_sum / hits as f64) as f32;
+                            shade(p.x, p.y).map(|g| (g, t))
+                        });
+                    sum += match seen {
+                        Some((g, t)) => {
+                            z_sum += t;
+                            hits += 1;
+                            g
+                        }
+                        None => BACKGROUND,
+                    };
                 }
             }
+            let g = (sum / (N * N) as f64).round().clamp(0.0, 255.0) as u8;
+            *rgb.get_mut(x, y).expect("in the image") = [g, g, g];
+            if hits == N * N {
+                *depth.get_mut(x, y).expect("in the image") = (z_sum / hits as f64) as f32;
+            }
         }
-        (rgb, depth)
     }
+    (rgb, depth)
 }
 
 #[cfg(test)]

@@ -1,8 +1,8 @@
 //! Intrinsics and lens distortion from views of the board (`cv::calibrateCamera`), and the
 //! board's pose in one view (`cv::solvePnP`).
 
-use crate::board::Board;
 use crate::cv;
+use crate::Detection;
 use hairloop_api::{Intrinsics, Pose};
 use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use opencv::core::{Mat, Point2f, Point3f, Size, TermCriteria, Vector};
@@ -58,9 +58,8 @@ pub struct CameraCalibration {
     pub board_in_camera: Vec<Pose>,
 }
 
-fn object_points(board: &Board) -> Vector<Point3f> {
-    board
-        .corners()
+fn object_points(points: &[hairloop_api::Vec3]) -> Vector<Point3f> {
+    points
         .iter()
         .map(|p| Point3f::new(p.x as f32, p.y as f32, p.z as f32))
         .collect()
@@ -73,11 +72,10 @@ fn image_points(corners: &[[f64; 2]]) -> Vector<Point2f> {
         .collect()
 }
 
-/// Intrinsics and distortion from the corners of `views` (each [`crate::find_corners`]'s)
+/// Intrinsics and distortion from the corners of `views` (each [`crate::Target::detect`]'s)
 /// in images of `width` × `height`.
 pub fn calibrate_camera(
-    board: &Board,
-    views: &[Vec<[f64; 2]>],
+    views: &[Detection],
     width: usize,
     height: usize,
 ) -> Result<CameraCalibration, String> {
@@ -88,8 +86,8 @@ pub fn calibrate_camera(
             views.len()
         ));
     }
-    let objects: Vector<Vector<Point3f>> = views.iter().map(|_| object_points(board)).collect();
-    let images: Vector<Vector<Point2f>> = views.iter().map(|v| image_points(v)).collect();
+    let objects: Vector<Vector<Point3f>> = views.iter().map(|v| object_points(&v.object)).collect();
+    let images: Vector<Vector<Point2f>> = views.iter().map(|v| image_points(&v.image)).collect();
     let mut k = Mat::default();
     let mut d = Mat::default();
     let (mut rvecs, mut tvecs) = (Vector::<Mat>::new(), Vector::<Mat>::new());
@@ -169,13 +167,9 @@ fn check_tilt_spread(poses: &[Pose]) -> Result<(), String> {
 
 /// The board's pose in the camera frame from one view's corners; with the reprojection
 /// error's root mean square in pixels.
-pub fn board_pose(
-    board: &Board,
-    corners: &[[f64; 2]],
-    camera: &CameraModel,
-) -> Result<(Pose, f64), String> {
-    let objects = object_points(board);
-    let images = image_points(corners);
+pub fn board_pose(view: &Detection, camera: &CameraModel) -> Result<(Pose, f64), String> {
+    let objects = object_points(&view.object);
+    let images = image_points(&view.image);
     let (k, d) = (camera.matrix()?, camera.distortion_mat()?);
     let (mut r, mut t) = (Mat::default(), Mat::default());
     let ok = opencv::calib3d::solve_pnp(

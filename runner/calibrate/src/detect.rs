@@ -9,11 +9,7 @@ use opencv::core::{Mat, Point2f, Size, Vector};
 /// Pixel positions of the board's inner corners, row by row; an error says why none were found.
 pub fn find_corners(image: &RgbImage, board: &Board) -> Result<Vec<[f64; 2]>, String> {
     let (w, h) = (image.width(), image.height());
-    let gray: Vec<u8> = image
-        .data()
-        .iter()
-        .map(|p| ((p[0] as u32 * 299 + p[1] as u32 * 587 + p[2] as u32 * 114) / 1000) as u8)
-        .collect();
+    let gray = gray(image);
     let mat =
         Mat::new_rows_cols_with_data(h as i32, w as i32, &gray).map_err(cv("wrap an image"))?;
     let mut found: Vector<Point2f> = Vector::new();
@@ -33,6 +29,15 @@ pub fn find_corners(image: &RgbImage, board: &Board) -> Result<Vec<[f64; 2]>, St
     let mut corners: Vec<[f64; 2]> = found.iter().map(|p| [p.x as f64, p.y as f64]).collect();
     orient(&mut corners, board, |x, y| mean_gray(&gray, w, h, x, y));
     Ok(corners)
+}
+
+/// Grey levels (Rec. 601 luma) of an image, row by row.
+pub(crate) fn gray(image: &RgbImage) -> Vec<u8> {
+    image
+        .data()
+        .iter()
+        .map(|p| ((p[0] as u32 * 299 + p[1] as u32 * 587 + p[2] as u32 * 114) / 1000) as u8)
+        .collect()
 }
 
 /// Puts detected corners in the board frame's order: rows run along +x with the board's z

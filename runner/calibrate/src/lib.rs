@@ -13,15 +13,80 @@
 
 pub mod board;
 pub mod camera;
+pub mod charuco;
 pub mod detect;
 pub mod hand_eye;
 
 pub use board::Board;
 pub use camera::{board_pose, calibrate_camera, CameraCalibration, CameraModel};
+pub use charuco::Charuco;
 pub use detect::find_corners;
 pub use hand_eye::{HandEye, Pair};
 
-use hairloop_api::Pose;
+use hairloop_api::{Pose, RgbImage, Vec3};
+use serde::{Deserialize, Serialize};
+
+/// The corners a view shows: pixel positions and the board-frame points they are.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Detection {
+    pub image: Vec<[f64; 2]>,
+    pub object: Vec<Vec3>,
+}
+
+/// A calibration target: a chessboard (the whole board must be in view) or a ChArUco board
+/// (any part of it will do).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+pub enum Target {
+    Chessboard(Board),
+    Charuco(Charuco),
+}
+
+impl Target {
+    /// The corners `image` shows, or why none were found.
+    pub fn detect(&self, image: &RgbImage) -> Result<Detection, String> {
+        match self {
+            Target::Chessboard(b) => Ok(Detection {
+                image: find_corners(image, b)?,
+                object: b.corners(),
+            }),
+            Target::Charuco(c) => c.detect(image),
+        }
+    }
+
+    /// The target as a camera with `intrinsics` sees it at `board_in_camera`: synthetic views
+    /// for tests and the emulator (image, depth).
+    pub fn render(
+        &self,
+        board_in_camera: &Pose,
+        intrinsics: &hairloop_api::Intrinsics,
+    ) -> Result<(RgbImage, hairloop_api::Grid<f32>), String> {
+        match self {
+            Target::Chessboard(b) => Ok(b.render(board_in_camera, intrinsics)),
+            Target::Charuco(c) => c.render(board_in_camera, intrinsics),
+        }
+    }
+
+    /// "9×6 chessboard of 25 mm squares", for what a calibration says it came from.
+    pub fn describe(&self) -> String {
+        match self {
+            Target::Chessboard(b) => format!(
+                "{}×{} chessboard (inner corners) of {} mm squares",
+                b.cols,
+                b.rows,
+                b.square_m * 1000.0
+            ),
+            Target::Charuco(c) => format!(
+                "{}×{} ChArUco board of {} mm squares, {} mm {} markers",
+                c.squares_x,
+                c.squares_y,
+                c.square_m * 1000.0,
+                c.marker_m * 1000.0,
+                c.dictionary
+            ),
+        }
+    }
+}
 
 fn cv(what: &str) -> impl Fn(opencv::Error) -> String + '_ {
     move |e| format!("OpenCV failed to {what}: {e}")

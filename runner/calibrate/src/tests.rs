@@ -49,15 +49,15 @@ fn views() -> Vec<Pose> {
     .collect()
 }
 
-fn corners_of(pose: &Pose) -> Vec<[f64; 2]> {
+fn corners_of(pose: &Pose) -> Detection {
     let (img, _) = board().render(pose, &camera());
-    find_corners(&img, &board()).unwrap()
+    Target::Chessboard(board()).detect(&img).unwrap()
 }
 
 #[test]
 fn corners_are_found_in_the_board_frames_order_whichever_way_it_is_turned() {
     for pose in views() {
-        let found = corners_of(&pose);
+        let found = corners_of(&pose).image;
         for (k, p) in board().corners().iter().enumerate() {
             let seen = pose * nalgebra::Point3::from(*p);
             let px = camera().project(&seen.coords);
@@ -73,7 +73,7 @@ fn corners_are_found_in_the_board_frames_order_whichever_way_it_is_turned() {
 #[test]
 fn camera_calibration_recovers_the_intrinsics_it_rendered_with() {
     let views: Vec<_> = views().iter().map(corners_of).collect();
-    let cal = calibrate_camera(&board(), &views, 640, 480).unwrap();
+    let cal = calibrate_camera(&views, 640, 480).unwrap();
     let (k, truth) = (cal.model.intrinsics, camera());
     assert!((k.fx - truth.fx).abs() / truth.fx < 0.005, "fx {}", k.fx);
     assert!((k.fy - truth.fy).abs() / truth.fy < 0.005, "fy {}", k.fy);
@@ -101,14 +101,14 @@ fn camera_calibration_recovers_the_intrinsics_it_rendered_with() {
 #[test]
 fn camera_calibration_refuses_too_few_views_and_boards_that_all_face_one_way() {
     let few: Vec<_> = views()[..3].iter().map(corners_of).collect();
-    let e = calibrate_camera(&board(), &few, 640, 480).unwrap_err();
+    let e = calibrate_camera(&few, 640, 480).unwrap_err();
     assert!(e.contains("at least 4"), "{e}");
     let flat: Vec<_> = [0.40, 0.45, 0.5, 0.55, 0.42]
         .iter()
         .enumerate()
         .map(|(i, z)| corners_of(&view([0.0, 0.0, 20.0 * i as f64], [0.0, 0.0, *z])))
         .collect();
-    let e = calibrate_camera(&board(), &flat, 640, 480).unwrap_err();
+    let e = calibrate_camera(&flat, 640, 480).unwrap_err();
     assert!(e.contains("faces the same way"), "{e}");
 }
 
@@ -146,8 +146,7 @@ fn pairs(views: &[Pose]) -> Vec<Pair> {
         .iter()
         .map(|t| {
             let corners = corners_of(t);
-            let (seen, rms) =
-                board_pose(&board(), &corners, &CameraModel::pinhole(camera())).unwrap();
+            let (seen, rms) = board_pose(&corners, &CameraModel::pinhole(camera())).unwrap();
             assert!(rms < 0.3, "reprojection {rms}");
             Pair {
                 flange_in_base: x * t * b.inverse(),
@@ -219,4 +218,108 @@ fn the_fragment_reads_back_as_the_same_transform() {
     let off = x.inverse() * back;
     assert!(off.translation.vector.norm() < 1e-6 && off.rotation.angle() < 1e-6);
     let _ = Vector3::<f64>::zeros();
+}
+
+fn charuco() -> Charuco {
+    Charuco::new(7, 5, 0.03, 0.022, "4x4_50").unwrap()
+}
+
+/// The ChArUco board's centre at `at`, turned by `rpy` degrees.
+fn charuco_view(rpy: [f64; 3], at: [f64; 3]) -> Pose {
+    let c = charuco();
+    let centre = Vector3::new(
+        c.squares_x as f64 * c.square_m / 2.0,
+        c.squares_y as f64 * c.square_m / 2.0,
+        0.0,
+    );
+    let r = UnitQuaternion::from_euler_angles(
+        rpy[0].to_radians(),
+        rpy[1].to_radians(),
+        rpy[2].to_radians(),
+    );
+    Pose::from_parts(Translation3::new(at[0], at[1], at[2]), r)
+        * Pose::from_parts((-centre).into(), UnitQuaternion::identity())
+}
+
+#[test]
+fn charuco_corners_are_found_by_id_and_give_the_pose_they_were_drawn_at() {
+    let target = Target::Charuco(charuco());
+    let pose = charuco_view([20.0, -15.0, 10.0], [0.01, 0.0, 0.45]);
+    let (img, _) = charuco().render(&pose, &camera()).unwrap();
+    let found = target.detect(&img).unwrap();
+    assert_eq!(found.image.len(), 24, "every inner corner of a 7×5 board");
+    for (px, p) in found.image.iter().zip(&found.object) {
+        let seen = camera().project(&(pose * nalgebra::Point3::from(*p)).coords);
+        let err = ((px[0] - seen.x).powi(2) + (px[1] - seen.y).powi(2)).sqrt();
+        assert!(err < 0.3, "a corner is {err:.2} px from where it was drawn");
+    }
+    let (got, rms) = board_pose(&found, &CameraModel::pinhole(camera())).unwrap();
+    let off = pose.inverse() * got;
+    assert!(
+        rms < 0.3 && off.translation.vector.norm() < 0.001,
+        "{rms} {off:?}"
+    );
+    // half the board out of view: the corners that remain still place it
+    let (img, _) = charuco()
+        .render(
+            &charuco_view([0.0, 10.0, 0.0], [0.16, 0.0, 0.40]),
+            &camera(),
+        )
+        .unwrap();
+    let part = target.detect(&img).unwrap();
+    assert!(
+        part.image.len() >= 6 && part.image.len() < 24,
+        "{} corners",
+        part.image.len()
+    );
+}
+
+#[test]
+fn camera_calibration_from_charuco_views() {
+    let target = Target::Charuco(charuco());
+    let views: Vec<Detection> = [
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 0.45]),
+        ([25.0, 0.0, 5.0], [0.02, -0.01, 0.47]),
+        ([-25.0, 5.0, -5.0], [-0.02, 0.01, 0.50]),
+        ([0.0, 30.0, 10.0], [0.03, 0.0, 0.45]),
+        ([5.0, -30.0, -10.0], [-0.03, 0.02, 0.43]),
+        ([20.0, 20.0, 30.0], [0.0, 0.02, 0.55]),
+        ([-20.0, -20.0, 150.0], [0.01, -0.02, 0.52]),
+    ]
+    .iter()
+    .map(|(r, t)| {
+        target
+            .detect(
+                &charuco()
+                    .render(&charuco_view(*r, *t), &camera())
+                    .unwrap()
+                    .0,
+            )
+            .unwrap()
+    })
+    .collect();
+    let cal = calibrate_camera(&views, 640, 480).unwrap();
+    let (k, truth) = (cal.model.intrinsics, camera());
+    assert!((k.fx - truth.fx).abs() / truth.fx < 0.01, "fx {}", k.fx);
+    assert!(
+        (k.cx - truth.cx).abs() < 3.0 && (k.cy - truth.cy).abs() < 3.0,
+        "{k:?}"
+    );
+    assert!(cal.rms_px < 0.3, "rms {}", cal.rms_px);
+}
+
+#[test]
+fn charuco_boards_that_cannot_be_read_are_refused() {
+    assert!(Charuco::new(7, 5, 0.03, 0.03, "4x4_50")
+        .unwrap_err()
+        .contains("smaller"));
+    assert!(Charuco::new(7, 5, 0.03, 0.02, "9x9_5")
+        .unwrap_err()
+        .contains("unknown ArUco dictionary"));
+    assert!(Charuco::new(12, 10, 0.03, 0.02, "4x4_50")
+        .unwrap_err()
+        .contains("60 markers"));
+    let blank = hairloop_api::Grid::new(640, 480, [120u8; 3]);
+    let e = Target::Charuco(charuco()).detect(&blank).unwrap_err();
+    assert!(e.contains("no ChArUco corners"), "{e}");
 }

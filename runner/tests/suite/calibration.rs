@@ -38,15 +38,18 @@ impl Drop for Served {
     }
 }
 
-/// A serving emulator with the board mounted; its pty and socket.
-fn serve(dir: &Path) -> (Served, String, PathBuf) {
+const CHESSBOARD: [&str; 4] = ["--board", "9x6", "--square-mm", "15"];
+const CHARUCO: [&str; 6] = ["--charuco", "9x7", "--square-mm", "16", "--marker-mm", "12"];
+
+/// A serving emulator with a board (`target`: its flags) mounted; its pty and socket.
+fn serve(dir: &Path, target: &[&str]) -> (Served, String, PathBuf) {
     let socket = dir.join("sim.sock");
     let csv = |v: [f64; 6]| v.map(|x| x.to_string()).join(",");
     let mut child = Command::new(EMULATOR)
         .args(["serve", "--time-scale", "200", "--socket"])
         .arg(&socket)
         .args(["--camera-to-base", &csv(TRUTH)])
-        .args(["--board", "9x6", "--square-mm", "15"])
+        .args(target)
         .args(["--board-in-flange", &csv(IN_FLANGE)])
         .stdout(Stdio::piped())
         .spawn()
@@ -77,7 +80,7 @@ fn experiment(dir: &Path, pty: &str, socket: &Path, extra: &str) -> PathBuf {
 /// The flange poses that show the board at views tilted about different axes: the chain
 /// `flange = camera_to_base · board_in_camera · board_in_flange⁻¹` solved with the truth, as
 /// an operator jogging the arm would find them; written as the arm's coordinates.
-fn poses_file(dir: &Path) -> PathBuf {
+fn poses_file(dir: &Path, centre: nalgebra::Vector3<f64>) -> PathBuf {
     let views = [
         ([0.0, 0.0, 0.0], [0.0, 0.0, 0.36]),
         ([20.0, 0.0, 5.0], [0.01, -0.01, 0.37]),
@@ -88,7 +91,6 @@ fn poses_file(dir: &Path) -> PathBuf {
         ([-15.0, -15.0, -20.0], [0.005, -0.01, 0.39]),
         ([10.0, -20.0, 30.0], [-0.005, 0.0, 0.36]),
     ];
-    let centre = board().centre();
     let mut text = String::from("# flange poses (mm, degrees) that show the board to the camera\n");
     for (rpy, at) in views {
         let r = rpy.map(|d: f64| d.to_radians());
@@ -120,9 +122,9 @@ fn text(o: &Output) -> String {
 #[test]
 fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_includes_it() {
     let dir = tempfile::tempdir().unwrap();
-    let (_served, pty, socket) = serve(dir.path());
+    let (_served, pty, socket) = serve(dir.path(), &CHESSBOARD);
     let exp = experiment(dir.path(), &pty, &socket, "");
-    let poses = poses_file(dir.path());
+    let poses = poses_file(dir.path(), board().centre());
     let pairs = dir.path().join("pairs");
     let p = |p: &Path| p.to_str().unwrap().to_string();
     let out = hairloop(&[
@@ -265,7 +267,7 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
 #[test]
 fn a_pose_outside_the_safety_rules_refuses_the_whole_collection_before_any_motion() {
     let dir = tempfile::tempdir().unwrap();
-    let (_served, pty, socket) = serve(dir.path());
+    let (_served, pty, socket) = serve(dir.path(), &CHESSBOARD);
     let keep_out = "\n[[safety.keep_out]]\nname = \"camera\"\nmin_m = [0.05, -0.1, 0.0]\nmax_m = [0.08, 0.1, 0.3]\n";
     let exp = experiment(dir.path(), &pty, &socket, keep_out);
     let poses = dir.path().join("poses.toml");
@@ -391,4 +393,145 @@ fn calibrate_camera_recovers_rendered_intrinsics_and_names_images_without_the_bo
     ]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out));
     assert!(text(&out).contains("parity"));
+}
+
+#[test]
+fn calibrate_camera_takes_charuco_views_even_of_part_of_the_board() {
+    let dir = tempfile::tempdir().unwrap();
+    let k = Intrinsics {
+        fx: 600.0,
+        fy: 600.0,
+        cx: 320.0,
+        cy: 240.0,
+        width: 640,
+        height: 480,
+    };
+    let board = hairloop_calibrate::Charuco::new(7, 5, 0.03, 0.022, "4x4_50").unwrap();
+    let centre = nalgebra::Vector3::new(0.105, 0.075, 0.0);
+    let mut images = Vec::new();
+    for (i, (rpy, at)) in [
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 0.45]),
+        ([25.0, 0.0, 5.0], [0.02, -0.01, 0.47]),
+        ([-25.0, 5.0, -5.0], [-0.02, 0.01, 0.50]),
+        ([0.0, 30.0, 10.0], [0.03, 0.0, 0.45]),
+        ([5.0, -30.0, -10.0], [-0.03, 0.02, 0.43]),
+        ([20.0, 20.0, 30.0], [0.0, 0.02, 0.55]),
+        // a third of the board beyond the image's edge
+        ([-10.0, 15.0, 0.0], [0.15, 0.0, 0.42]),
+    ]
+    .iter()
+    .enumerate()
+    {
+        let r = rpy.map(|d: f64| d.to_radians());
+        let pose = Pose::from_parts(
+            Translation3::new(at[0], at[1], at[2]),
+            UnitQuaternion::from_euler_angles(r[0], r[1], r[2]),
+        ) * Pose::from_parts((-centre).into(), UnitQuaternion::identity());
+        let (rgb, _) = board.render(&pose, &k).unwrap();
+        let path = dir.path().join(format!("view-{i}.png"));
+        hairloop::image_io::write_rgb(&path, &rgb).unwrap();
+        images.push(path.to_str().unwrap().to_string());
+    }
+    let out_file = dir.path().join("camera.json");
+    let mut args = vec![
+        "calibrate",
+        "camera",
+        "--charuco",
+        "7x5",
+        "--square-mm",
+        "30",
+        "--marker-mm",
+        "22",
+        "--out",
+    ];
+    args.push(out_file.to_str().unwrap());
+    args.extend(images.iter().map(String::as_str));
+    let out = hairloop(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("7 views"), "{}", text(&out));
+    let got: hairloop_calibrate::CameraModel =
+        serde_json::from_str(&std::fs::read_to_string(&out_file).unwrap()).unwrap();
+    assert!((got.intrinsics.fx - k.fx).abs() < 0.01 * k.fx, "{got:?}");
+    // a ChArUco board needs its marker size; a chessboard and a ChArUco board at once is one too many
+    let out = hairloop(&[
+        "calibrate",
+        "camera",
+        "--charuco",
+        "7x5",
+        "--square-mm",
+        "30",
+        "--out",
+        "x.json",
+        &images[0],
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+    assert!(text(&out).contains("--marker-mm"), "{}", text(&out));
+    let out = hairloop(&[
+        "calibrate",
+        "camera",
+        "--board",
+        "9x6",
+        "--charuco",
+        "7x5",
+        "--square-mm",
+        "30",
+        "--out",
+        "x.json",
+        &images[0],
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
+}
+
+/// The camera pose a fragment gives, against the emulator's truth: (mm, degrees).
+fn error_of(fragment: &Path) -> (f64, f64) {
+    let table: toml::Table = toml::from_str(&std::fs::read_to_string(fragment).unwrap()).unwrap();
+    let t = &table["trajectory"]["camera_to_base"];
+    let v = |k: &str| -> [f64; 3] {
+        let a = t[k].as_array().unwrap();
+        [0, 1, 2].map(|i| a[i].as_float().unwrap())
+    };
+    let got = hairloop_calibrate::pose_from_xyz_rpy(v("xyz"), v("rpy"));
+    let off = pose(TRUTH).inverse() * got;
+    (
+        off.translation.vector.norm() * 1000.0,
+        off.rotation.angle().to_degrees(),
+    )
+}
+
+#[test]
+fn charuco_pairs_give_back_the_emulators_camera_pose_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_served, pty, socket) = serve(dir.path(), &CHARUCO);
+    let exp = experiment(dir.path(), &pty, &socket, "");
+    let poses = poses_file(dir.path(), nalgebra::Vector3::new(0.072, 0.056, 0.0));
+    let pairs = dir.path().join("pairs");
+    let p = |p: &Path| p.to_str().unwrap().to_string();
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        &p(&exp),
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+        "--settle-s",
+        "0",
+    ]);
+    assert!(out.status.success(), "{}", text(&out));
+    let fragment = dir.path().join("hand-eye.toml");
+    let mut args = vec!["calibrate", "hand-eye"];
+    let pairs_arg = p(&pairs);
+    args.push(&pairs_arg);
+    args.extend(CHARUCO);
+    let fragment_arg = p(&fragment);
+    args.extend(["--out", &fragment_arg]);
+    let out = hairloop(&args);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("ChArUco board"), "{}", text(&out));
+    let (mm, deg) = error_of(&fragment);
+    eprintln!("calibrated camera (ChArUco) off by {mm:.3} mm, {deg:.3}°");
+    assert!(
+        mm < 1.0 && deg < 0.5,
+        "calibrated camera off by {mm:.3} mm, {deg:.3}°"
+    );
 }

@@ -12,7 +12,8 @@ use std::time::Duration;
 pub const USAGE: &str = "usage:
   mycobot-sim-emulator serve --socket PATH [--link PATH] [--experiment FILE] [--set KEY=VALUE]...
                              [--seed N] [--time-scale X] [--camera-to-base X,Y,Z,ROLL,PITCH,YAW]
-                             [--board COLSxROWS --square-mm S --board-in-flange X,Y,Z,ROLL,PITCH,YAW]
+                             [--board COLSxROWS | --charuco SQUARESxSQUARES --marker-mm M [--dictionary D]]
+                             [--square-mm S --board-in-flange X,Y,Z,ROLL,PITCH,YAW]
   mycobot-sim-emulator reset --socket PATH --seed N
   mycobot-sim-emulator capture --socket PATH --out DIR
   mycobot-sim-emulator target --socket PATH --out DIR [--seed N]
@@ -32,6 +33,9 @@ motions it receives; serves until killed.
   --board, --square-mm, --board-in-flange
                      a chessboard (inner corners, square in mm) mounted on the flange at this
                      pose (metres, degrees): `board` requests render it as the camera sees it
+  --charuco, --marker-mm, --dictionary
+                     a ChArUco board (squares, marker in mm, ArUco dictionary, default 4x4_50)
+                     instead of the chessboard
 reset, capture, target, board: send that request to a serving emulator and wait for its answer.";
 
 /// Runs the command line `args` (without the program name).
@@ -114,14 +118,30 @@ fn serve(flags: &Flags, socket: &Path) -> Result<ExitCode, String> {
             .map_err(|_| format!("--seed: `{s}` is not a seed"))?,
         None => 0,
     };
-    let board = match flags.get("--board") {
+    let number = |flag: &str| -> Result<f64, String> {
+        flags
+            .one(flag)?
+            .parse()
+            .map_err(|_| format!("{flag}: not a number"))
+    };
+    let target = match (flags.get("--board"), flags.get("--charuco")) {
+        (Some(_), Some(_)) => return Err("give --board or --charuco, not both".into()),
+        (Some(size), None) => Some(hairloop_calibrate::Target::Chessboard(
+            hairloop_calibrate::Board::parse(size, number("--square-mm")?)?,
+        )),
+        (None, Some(size)) => Some(hairloop_calibrate::Target::Charuco(
+            hairloop_calibrate::Charuco::parse(
+                size,
+                number("--square-mm")?,
+                number("--marker-mm")?,
+                flags.get("--dictionary").unwrap_or("4x4_50"),
+            )?,
+        )),
+        (None, None) => None,
+    };
+    let board = match target {
         None => None,
-        Some(size) => {
-            let square: f64 = flags
-                .one("--square-mm")?
-                .parse()
-                .map_err(|_| "--square-mm: not a number".to_string())?;
-            let board = hairloop_calibrate::Board::parse(size, square)?;
+        Some(board) => {
             let in_flange =
                 pose_flag(flags, "--board-in-flange")?.ok_or("--board needs --board-in-flange")?;
             Some(crate::MountedBoard { board, in_flange })

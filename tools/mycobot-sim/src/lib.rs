@@ -25,7 +25,8 @@
 //! - `target DIR [SEED]` — the experiment's target style, rendered the same way (by the
 //!   mannequin of world seed SEED, as world `sim` renders a trial's target; default: the
 //!   current one);
-//! - `board DIR` — (with a calibration board configured: `--board`) a view of the chessboard
+//! - `board DIR` — (with a calibration board configured: `--board` or `--charuco`) a view of
+//!   the chessboard
 //!   mounted on the flange, where the arm's coordinates and the configured hand–eye chain
 //!   put it, as a frame in DIR (rgb, depth, intrinsics of world `sim`'s camera): what
 //!   `hairloop calibrate collect` takes its views with. Motions before it comb nothing.
@@ -95,7 +96,7 @@ impl Default for HandEye {
 /// A chessboard on the flange, for calibration runs against the emulator.
 #[derive(Clone, Debug)]
 pub struct MountedBoard {
-    pub board: hairloop_calibrate::Board,
+    pub board: hairloop_calibrate::Target,
     /// p_flange = T · p_board.
     pub in_flange: Pose,
 }
@@ -169,7 +170,7 @@ impl Shared {
                 let flange = coords_to_pose(&self.emulator.snapshot().coords);
                 let in_camera = self.hand_eye.camera_to_base.inverse() * flange * mounted.in_flange;
                 let intrinsics = m.world.intrinsics();
-                let (rgb, depth) = mounted.board.render(&in_camera, &intrinsics);
+                let (rgb, depth) = mounted.board.render(&in_camera, &intrinsics)?;
                 let obs = hairloop_api::Observation {
                     rgb,
                     depth,
