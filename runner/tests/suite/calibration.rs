@@ -119,27 +119,50 @@ fn text(o: &Output) -> String {
     )
 }
 
-#[test]
-fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_includes_it() {
-    let dir = tempfile::tempdir().unwrap();
-    let (_served, pty, socket) = serve(dir.path(), &CHESSBOARD);
-    let exp = experiment(dir.path(), &pty, &socket, "");
-    let poses = poses_file(dir.path(), board().centre());
-    let pairs = dir.path().join("pairs");
-    let p = |p: &Path| p.to_str().unwrap().to_string();
+fn path(p: &Path) -> String {
+    p.to_str().unwrap().to_string()
+}
+
+/// A served emulator with `target` on its flange, `calibrate collect` run against it into
+/// `dir/pairs`: the emulator (kept alive), its pty and socket, and the pairs folder.
+fn collected(
+    dir: &Path,
+    target: &[&str],
+    centre: nalgebra::Vector3<f64>,
+) -> (Served, String, PathBuf, PathBuf) {
+    let (served, pty, socket) = serve(dir, target);
+    let exp = experiment(dir, &pty, &socket, "");
+    let poses = poses_file(dir, centre);
+    let pairs = dir.join("pairs");
     let out = hairloop(&[
         "calibrate",
         "collect",
-        &p(&exp),
+        &path(&exp),
         "--poses",
-        &p(&poses),
+        &path(&poses),
         "--out",
-        &p(&pairs),
+        &path(&pairs),
         "--settle-s",
         "0",
     ]);
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("8 pairs in"), "{}", text(&out));
+    (served, pty, socket, pairs)
+}
+
+/// `calibrate hand-eye PAIRS <target> --out OUT`.
+fn hand_eye(pairs: &Path, target: &[&str], out: &Path) -> Output {
+    let (pairs, out) = (path(pairs), path(out));
+    let mut args = vec!["calibrate", "hand-eye", pairs.as_str()];
+    args.extend(target);
+    args.extend(["--out", out.as_str()]);
+    hairloop(&args)
+}
+
+#[test]
+fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_includes_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_served, pty, socket, pairs) = collected(dir.path(), &CHESSBOARD, board().centre());
     // each pair: the view and the flange as the arm read it back
     let first: FlangeRecord =
         serde_json::from_str(&std::fs::read_to_string(pairs.join("000/flange.json")).unwrap())
@@ -148,31 +171,11 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     assert!(pairs.join("000/rgb.png").is_file() && pairs.join("007/intrinsics.json").is_file());
 
     let fragment = dir.path().join("hand-eye.toml");
-    let out = hairloop(&[
-        "calibrate",
-        "hand-eye",
-        &p(&pairs),
-        "--board",
-        "9x6",
-        "--square-mm",
-        "15",
-        "--out",
-        &p(&fragment),
-    ]);
+    let out = hand_eye(&pairs, &CHESSBOARD, &fragment);
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("pair 007: residual"), "{}", text(&out));
     // never over an existing calibration
-    let again = hairloop(&[
-        "calibrate",
-        "hand-eye",
-        &p(&pairs),
-        "--board",
-        "9x6",
-        "--square-mm",
-        "15",
-        "--out",
-        &p(&fragment),
-    ]);
+    let again = hand_eye(&pairs, &CHESSBOARD, &fragment);
     assert!(!again.status.success() && text(&again).contains("never overwritten"));
 
     // two pairs cannot fix the transform: refused with the reason, nothing written
@@ -185,17 +188,7 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
         }
     }
     let refused = dir.path().join("refused.toml");
-    let out = hairloop(&[
-        "calibrate",
-        "hand-eye",
-        &p(&few),
-        "--board",
-        "9x6",
-        "--square-mm",
-        "15",
-        "--out",
-        &p(&refused),
-    ]);
+    let out = hand_eye(&few, &CHESSBOARD, &refused);
     assert!(
         !out.status.success() && text(&out).contains("2 pair(s)"),
         "{}",
@@ -204,17 +197,7 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     assert!(!refused.exists());
     // the wrong board: every pair is skipped, each with its reason — a 7×4 patch found inside
     // the 9×6 board fits no view of a 7×4 board and is caught by the reprojection check
-    let out = hairloop(&[
-        "calibrate",
-        "hand-eye",
-        &p(&pairs),
-        "--board",
-        "7x4",
-        "--square-mm",
-        "15",
-        "--out",
-        &p(&refused),
-    ]);
+    let out = hand_eye(&pairs, &["--board", "7x4", "--square-mm", "15"], &refused);
     assert!(
         !out.status.success()
             && text(&out).contains("pair 000 not used: no 7×4 chessboard")
@@ -501,31 +484,10 @@ fn error_of(fragment: &Path) -> (f64, f64) {
 #[test]
 fn charuco_pairs_give_back_the_emulators_camera_pose_too() {
     let dir = tempfile::tempdir().unwrap();
-    let (_served, pty, socket) = serve(dir.path(), &CHARUCO);
-    let exp = experiment(dir.path(), &pty, &socket, "");
-    let poses = poses_file(dir.path(), nalgebra::Vector3::new(0.072, 0.056, 0.0));
-    let pairs = dir.path().join("pairs");
-    let p = |p: &Path| p.to_str().unwrap().to_string();
-    let out = hairloop(&[
-        "calibrate",
-        "collect",
-        &p(&exp),
-        "--poses",
-        &p(&poses),
-        "--out",
-        &p(&pairs),
-        "--settle-s",
-        "0",
-    ]);
-    assert!(out.status.success(), "{}", text(&out));
+    let centre = nalgebra::Vector3::new(0.072, 0.056, 0.0);
+    let (_served, _, _, pairs) = collected(dir.path(), &CHARUCO, centre);
     let fragment = dir.path().join("hand-eye.toml");
-    let mut args = vec!["calibrate", "hand-eye"];
-    let pairs_arg = p(&pairs);
-    args.push(&pairs_arg);
-    args.extend(CHARUCO);
-    let fragment_arg = p(&fragment);
-    args.extend(["--out", &fragment_arg]);
-    let out = hairloop(&args);
+    let out = hand_eye(&pairs, &CHARUCO, &fragment);
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("ChArUco board"), "{}", text(&out));
     let (mm, deg) = error_of(&fragment);
