@@ -6,8 +6,7 @@
 //! in the base frame as the arm read it back (`xyz_m`, `rpy_deg` as `[trajectory]` writes
 //! transforms, and the arm's own `coords`).
 
-use crate::config::{self, Override};
-use crate::registry::Registry;
+use crate::config::Experiment;
 use hairloop_api::{Intrinsics, Options, Phase, Pose, StageContext, Trajectory, Waypoint};
 use hairloop_calibrate::{CameraCalibration, CameraModel, HandEye, Pair, Target};
 use hairloop_camera::frame;
@@ -307,10 +306,8 @@ struct PoseEntry {
     coords: [f64; 6],
 }
 
-/// What `calibrate collect` is given.
+/// What `calibrate collect` is given besides the experiment.
 pub struct CollectOptions {
-    pub experiment: PathBuf,
-    pub overrides: Vec<Override>,
     pub poses: PathBuf,
     pub out: PathBuf,
     /// Wait after the arm reports a pose reached before the view is taken.
@@ -323,19 +320,18 @@ pub struct CollectOptions {
 /// experiment's world, writing one pair into `opts.out`. `progress` hears of each pair. On
 /// any error or interrupt the arm is sent STOP; the pairs written stay.
 pub fn collect(
+    exp: &Experiment,
     opts: &CollectOptions,
-    registry: &Registry,
     cancel: Arc<AtomicBool>,
     progress: &mut dyn FnMut(usize, usize, &FlangeRecord),
 ) -> Result<usize, String> {
-    let exp =
-        config::load(&opts.experiment, &opts.overrides, registry).map_err(|e| e.to_string())?;
+    let file = exp.source_path();
     let arm_spec = &exp.file.arm;
     if arm_spec.kind != "mycobot" {
         return Err(format!(
             "{}: calibrate collect drives a real arm and reads its pose back: [arm] kind must \
              be `mycobot`, not `{}`",
-            opts.experiment.display(),
+            file.display(),
             arm_spec.kind
         ));
     }
@@ -344,7 +340,7 @@ pub fn collect(
         return Err(format!(
             "{}: [safety] person = true: calibration carries a board, not a comb, in large \
              moves; no one may sit in front of the arm while it runs",
-            opts.experiment.display()
+            file.display()
         ));
     }
     let text = std::fs::read_to_string(&opts.poses)
@@ -391,7 +387,8 @@ pub fn collect(
         cancel: cancel.clone(),
         world_state: None,
     };
-    let mut world = registry
+    let mut world = exp
+        .registry
         .world(&exp.file.world.kind, &exp.file.world.options, &ctx)
         .map_err(|e| format!("[world]: {e}"))?;
     let mut arm_opts: MyCobotOptions =

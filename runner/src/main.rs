@@ -391,15 +391,15 @@ fn calibrate(command: CalibrateCommand, registry: &Registry) -> Result<(), Failu
                     "--settle-s must be between 0 and 60 seconds",
                 ));
             }
+            let exp = config::load(&experiment, &parse_overrides(&set)?, registry)
+                .map_err(|e| Failure::usage(e.to_string()))?;
             let opts = cal::CollectOptions {
-                experiment,
-                overrides: parse_overrides(&set)?,
                 poses,
                 out: dir.clone(),
                 settle: std::time::Duration::from_secs_f64(settle_s),
             };
             let cancel = hairloop::signals::install();
-            let n = cal::collect(&opts, registry, cancel, &mut |i, n, r| {
+            let n = cal::collect(&exp, &opts, cancel, &mut |i, n, r| {
                 let _ = writeln!(
                     std::io::stderr(),
                     "pose {}/{n}: flange at {:.1}, {:.1}, {:.1} mm",

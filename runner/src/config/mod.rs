@@ -86,6 +86,11 @@ impl Experiment {
         checker.into_error()
     }
 
+    /// The experiment file it was loaded from.
+    pub fn source_path(&self) -> &Path {
+        &self.source.path
+    }
+
     /// The experiment file's text as read (before overrides).
     pub fn source_text(&self) -> &str {
         &self.source.text

@@ -300,6 +300,17 @@ fn a_pose_outside_the_safety_rules_refuses_the_whole_collection_before_any_motio
         "{}",
         text(&out)
     );
+    // an experiment file that does not load is a usage error, as for `check`
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        "no/such.toml",
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out));
 }
 
 #[test]
