@@ -32,6 +32,8 @@ hairloop_api::options! {
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
         /// per-channel divisor after the mean
         std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
+        /// threads tract's matrix products use (0 = every core; the results do not depend on it): 1 suits runs whose trials already fill the cores, 0 a single trial or a photo
+        threads: usize = 1, within(0.0, 1024.0);
         /// the name of each output point in order (left_eye, right_eye, left_brow, right_brow, nose_tip, mouth_left, mouth_right; "" = unused); required
         points: Vec<String> = Vec::new(), POINTS;
         /// "normalized" (fractions of the input's size) or "pixels" (of the model's input)
@@ -131,7 +133,7 @@ impl OnnxLandmarks {
                 std: o.std,
             },
         );
-        let out = self.net.run(input, (mw, mh))?;
+        let out = self.net.run(input, (mw, mh), self.options.threads)?;
         let k = self.options.points.len();
         let shape = out.shape().to_vec();
         if !(shape == [1, k, 2] || shape == [1, 2 * k]) {

@@ -5,7 +5,8 @@
 use hairloop_api::{Grid, Mask, RgbImage, StageError};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex};
+use tract_linalg::multithread::Executor;
 use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
@@ -132,14 +133,19 @@ impl Network {
         Ok(plan)
     }
 
-    /// Runs the model on `input` (1×3×h×w); the output as f32, every value finite.
+    /// Runs the model on `input` (1×3×h×w) with `threads` threads (0 = every core); the output
+    /// as f32, every value finite.
     pub fn run(
         &mut self,
         input: Tensor,
         (w, h): (usize, usize),
+        threads: usize,
     ) -> Result<tract_ndarray::ArrayD<f32>, StageError> {
         let plan = self.plan((w, h))?;
-        let outputs = plan.run(tvec!(input.into())).map_err(|e| {
+        let outputs = tract_linalg::multithread::multithread_tract_scope(executor(threads), || {
+            plan.run(tvec!(input.into()))
+        })
+        .map_err(|e| {
             StageError::runtime(format!(
                 "{}: running {} failed: {e:#}",
                 self.stage,
@@ -159,6 +165,26 @@ impl Network {
         }
         Ok(out)
     }
+}
+
+/// One rayon pool per thread count, shared by every network of the process (trials running at
+/// once share it too, rather than each starting its own).
+fn executor(threads: usize) -> Executor {
+    static POOLS: Mutex<Vec<(usize, Executor)>> = Mutex::new(Vec::new());
+    let n = match threads {
+        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+        n => n,
+    };
+    if n <= 1 {
+        return Executor::SingleThread;
+    }
+    let mut pools = POOLS.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some((_, e)) = pools.iter().find(|(k, _)| *k == n) {
+        return e.clone();
+    }
+    let e = Executor::multithread_with_name(n, "hairloop-onnx");
+    pools.push((n, e.clone()));
+    e
 }
 
 /// Per-channel normalisation `(x − mean) / std` of RGB in [0, 1].

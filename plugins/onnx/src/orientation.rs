@@ -30,6 +30,8 @@ hairloop_api::options! {
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
         /// per-channel divisor after the mean
         std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
+        /// threads tract's matrix products use (0 = every core; the results do not depend on it): 1 suits runs whose trials already fill the cores, 0 a single trial or a photo
+        threads: usize = 1, within(0.0, 1024.0);
         /// output channel holding the x (rightward) component (the other holds y)
         x_channel: usize = 0, within(0.0, 1.0);
         /// sign of the decoded x component (-1 if the model's x points left)
@@ -109,7 +111,7 @@ impl OnnxExtractor {
             std: self.options.std,
         };
         let input = image_tensor(rgb, Some(mask), mw, mh, normalise);
-        let out = self.net.run(input, (mw, mh))?;
+        let out = self.net.run(input, (mw, mh), self.options.threads)?;
         if out.shape() != [1, 2, mh, mw] {
             return Err(self.net.shape_error(format!(
                 "returned shape {:?} for a 1x3x{mh}x{mw} input",

@@ -27,6 +27,8 @@ hairloop_api::options! {
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
         /// per-channel divisor after the mean
         std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
+        /// threads tract's matrix products use (0 = every core; the results do not depend on it): 1 suits runs whose trials already fill the cores, 0 a single trial or a photo
+        threads: usize = 1, within(0.0, 1024.0);
         /// output channel of the hair class (face-parsing networks: e.g. 17 of 19 in CelebAMask-HQ's labels; MediaPipe's hair model: 1)
         hair_class: usize = 1, within(0.0, 1000.0);
         /// what the output holds: "softmax" (logits over the classes), "sigmoid" (logits of hair alone), "probability"
@@ -97,7 +99,7 @@ impl OnnxSegmenter {
                 std: o.std,
             },
         );
-        let out = self.net.run(input, (mw, mh))?;
+        let out = self.net.run(input, (mw, mh), self.options.threads)?;
         let shape = out.shape().to_vec();
         if shape.len() != 4 || shape[0] != 1 || shape[2] != mh || shape[3] != mw {
             return Err(self.net.shape_error(format!(
