@@ -3,7 +3,8 @@
 
     python3 onnx_reference.py make MODEL          writes the bench network (below) to MODEL
     python3 onnx_reference.py run MODEL IN OUT    times onnxruntime on IN, writes its output to
-                                                  OUT, prints {"best_s": ..., "median_s": ...}
+                                                  OUT, prints {"best_s": ..., "median_s": ...,
+                                                  "library": the wheel's libonnxruntime}
 
 The network has HairStep's strand-map layout (the published `Model`: a plain U-Net) with
 random weights, seeded, so its cost is the real one and its output is comparable between
@@ -109,7 +110,10 @@ def run(path, inp, out):
         times.append(time.perf_counter() - start)
     y.astype("<f4").tofile(out)
     times.sort()
-    print(json.dumps({"best_s": times[0], "median_s": times[2], "threads": options.intra_op_num_threads}))
+    # the wheel's own C library, so hairloop's engine "onnxruntime" can run the very same one
+    capi = os.path.join(os.path.dirname(ort.__file__), "capi")
+    library = next(os.path.join(capi, f) for f in sorted(os.listdir(capi)) if f.startswith("libonnxruntime.so"))
+    print(json.dumps({"best_s": times[0], "median_s": times[2], "threads": options.intra_op_num_threads, "library": library}))
 
 
 if __name__ == "__main__":

@@ -4,5 +4,11 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 HAIRLOOP_SETUP_TESTS=1 . scripts/setup.sh
 cargo fmt --all -- --check
-cargo clippy --workspace --all-targets --locked -- -D warnings
+# Clippy's lints run inside the test build: clippy-driver compiles the workspace's own crates, as
+# `cargo clippy` runs it (these two variables are how cargo-clippy hands it over), so the
+# workspace is compiled once instead of checked and then built. Warnings are errors.
+clippy_driver=$(command -v clippy-driver) || { echo "error: clippy-driver not found (rustup component add clippy)" >&2; exit 1; }
+export RUSTC_WORKSPACE_WRAPPER="$clippy_driver"
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+cargo test --workspace --all-targets --locked --no-run
 cargo test --workspace --locked

@@ -1,6 +1,8 @@
-//! Orientation `onnx` (tract) against onnxruntime's CPU session on a network with HairStep's
+//! Orientation `onnx` against onnxruntime's CPU session (Python) on a network with HairStep's
 //! strand-map layout at 512×512 (`bench/onnx_reference.py` makes it, with seeded random
-//! weights, and times onnxruntime on every core); prints both times, their ratio, and how far
+//! weights, and times onnxruntime on every core): the extractor with engine "tract" (one thread
+//! and every core) and with engine "onnxruntime" (the wheel's own library, every core, the
+//! whole extractor: input tensor, run, decoding); prints the times, their ratios, and how far
 //! the decoded directions agree per pixel.
 //!
 //!     pip install onnx onnxruntime numpy
@@ -35,6 +37,12 @@ fn python(args: &[&str]) -> String {
         );
     }
     String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn json_string(line: &str, key: &str) -> String {
+    let at = line.find(&format!("\"{key}\": \"")).expect(key) + key.len() + 5;
+    let end = line[at..].find('"').expect(key);
+    line[at..at + end].to_string()
 }
 
 fn json_number(line: &str, key: &str) -> f64 {
@@ -97,24 +105,30 @@ fn main() {
         json_number(&reference, "median_s"),
     );
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let extractor = |threads: usize| {
+    let extractor = |engine: &str, threads: usize| {
         OnnxExtractor::new(
             OnnxOptions {
                 model: model.clone(),
                 threads,
+                engine: engine.into(),
+                onnxruntime_library: json_string(&reference, "library").into(),
                 ..OnnxOptions::default()
             },
             Path::new("."),
         )
         .expect("load the bench model")
     };
-    let mut one = extractor(1);
-    let mut all = extractor(0); // every core
+    let mut one = extractor("tract", 1);
+    let mut all = extractor("tract", 0); // every core
+    let mut ort = extractor("onnxruntime", 0);
     let (one_best, one_median) = time(|| {
         one.field(&rgb, &mask).unwrap();
     });
     let (all_best, all_median) = time(|| {
         all.field(&rgb, &mask).unwrap();
+    });
+    let (engine_best, engine_median) = time(|| {
+        ort.field(&rgb, &mask).unwrap();
     });
     // agreement: the reference's output decoded as the extractor decodes it
     let field = all.field(&rgb, &mask).unwrap();
@@ -128,6 +142,19 @@ fn main() {
         .chunks_exact(4)
         .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
         .collect();
+    let ort_field = ort.field(&rgb, &mask).unwrap();
+    let mut engine_worst = 0.0f32;
+    for (i, (&a, &b)) in field
+        .angle
+        .data()
+        .iter()
+        .zip(ort_field.angle.data())
+        .enumerate()
+    {
+        if field.confidence.data()[i] >= 0.05 {
+            engine_worst = engine_worst.max(angular_distance(a, b, true).to_degrees());
+        }
+    }
     let mut errors: Vec<f32> = Vec::new();
     for y in 0..SIZE {
         for x in 0..SIZE {
@@ -150,10 +177,17 @@ fn main() {
     println!("onnxruntime, {cores} threads: {ort_best:.3} s ({ort_median:.3})");
     println!("tract, 1 thread:             {one_best:.3} s ({one_median:.3})");
     println!("tract, {cores} threads:             {all_best:.3} s ({all_median:.3})");
+    println!("engine onnxruntime, {cores} threads: {engine_best:.3} s ({engine_median:.3})");
     println!(
         "tract ({cores} threads) / onnxruntime: {:.2}x (best), {:.2}x (median)",
         all_best / ort_best,
         all_median / ort_median
+    );
+    println!(
+        "engine onnxruntime / onnxruntime: {:.2}x (best), {:.2}x (median); its directions \
+         within {engine_worst:.4} deg of tract's",
+        engine_best / ort_best,
+        engine_median / ort_median
     );
     println!(
         "direction agreement over {} pixels with |d| >= 0.05: {:.3}% within 0.1 deg, 99.9th \

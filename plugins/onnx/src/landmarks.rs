@@ -12,7 +12,7 @@
 //! whole image needs the crop done before it (a capture script writing `landmarks.json`, and
 //! aligner `landmarks`).
 
-use crate::network::{image_tensor, Network, Normalise};
+use crate::network::{image_tensor, Engine, Network, Normalise};
 use crate::orientation::REQUIRED_PATH;
 use hairloop_api::options::{above, within, Accepts};
 use hairloop_api::similarity::{fit_similarity, rms_residual};
@@ -96,6 +96,9 @@ impl OnnxLandmarks {
             CONTRACT,
             &options.model,
             base_dir,
+            &Engine::Tract {
+                threads: options.threads,
+            },
         )?;
         let size = match (options.input_width, options.input_height) {
             (0, 0) => net.declared_size().ok_or_else(|| {
@@ -109,7 +112,7 @@ impl OnnxLandmarks {
             })?,
             size => size,
         };
-        net.plan(size)?;
+        net.prepare(size)?;
         Ok(OnnxLandmarks { options, net, size })
     }
 
@@ -133,7 +136,7 @@ impl OnnxLandmarks {
                 std: o.std,
             },
         );
-        let out = self.net.run(input, (mw, mh), self.options.threads)?;
+        let out = self.net.run(input, (mw, mh))?;
         let k = self.options.points.len();
         let shape = out.shape().to_vec();
         if !(shape == [1, k, 2] || shape == [1, 2 * k]) {

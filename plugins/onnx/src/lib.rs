@@ -1,10 +1,12 @@
-//! The ONNX stages, run with tract: orientation extractor `onnx` (HairStep's strand-map
+//! The ONNX stages, run with tract (orientation `onnx` also with ONNX Runtime, its library
+//! loaded at run time: `onnxruntime.rs`): orientation extractor `onnx` (HairStep's strand-map
 //! format), segmenter `onnx` (a hair or face-parsing network's per-class scores) and aligner
 //! `onnx-landmarks` (a landmark network's points, fitted by a similarity). Each module states
 //! its model contract; `network.rs` is what they share.
 
 mod landmarks;
 mod network;
+mod onnxruntime;
 mod orientation;
 mod segment;
 
@@ -24,7 +26,7 @@ pub fn plugins() -> Vec<Plugin> {
             PluginInfo::new(
                 "onnx",
                 StageKind::Orientation,
-                "HairStep-format ONNX strand-map model (tract): directed field in [0, 2π)",
+                "HairStep-format ONNX strand-map model (tract, or ONNX Runtime): directed field in [0, 2π)",
                 version,
             ),
             Factory::Orientation,

@@ -1,7 +1,8 @@
-//! What the three `onnx` stages share: a model loaded with tract, its input checked to be
-//! 1×3×H×W, one optimised plan kept per input size, an image turned into the input tensor,
-//! and the output checked for its rank and for NaN.
+//! What the three `onnx` stages share: a model loaded with tract (which also checks its input
+//! to be 1×3×H×W), run by tract (one optimised plan kept per input size) or by ONNX Runtime
+//! (`onnxruntime.rs`), an image turned into the input tensor, and the output checked for NaN.
 
+use crate::onnxruntime::OrtSession;
 use hairloop_api::{Grid, Mask, RgbImage, StageError};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -12,6 +13,15 @@ use tract_onnx::tract_hir::infer::Factoid;
 
 type Plan = Arc<TypedRunnableModel>;
 
+/// The runtime that runs a model.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Engine {
+    /// tract, built in; `threads` for its matrix products
+    Tract { threads: usize },
+    /// ONNX Runtime's CPU session, its library loaded from this path; `threads` intra-op
+    OnnxRuntime { library: PathBuf, threads: usize },
+}
+
 /// A loaded model and its optimised plans by input size. `stage` names it in errors
 /// (e.g. "orientation `onnx`"), `contract` says what it must take and return.
 pub struct Network {
@@ -20,6 +30,9 @@ pub struct Network {
     contract: &'static str,
     model: InferenceModel,
     plans: HashMap<(usize, usize), Plan>,
+    threads: usize,
+    /// set when ONNX Runtime runs the model (tract then only parsed it, for the checks)
+    ort: Option<OrtSession>,
 }
 
 impl std::fmt::Debug for Network {
@@ -29,13 +42,14 @@ impl std::fmt::Debug for Network {
 }
 
 impl Network {
-    /// Loads `model` (relative: from `base_dir`); checks one input and one output and the
-    /// input's declared rank, batch and channels.
+    /// Loads `model` (relative: from `base_dir`) for `engine`; checks one input and one output
+    /// and the input's declared rank, batch and channels.
     pub fn load(
         stage: &'static str,
         contract: &'static str,
         model: &Path,
         base_dir: &Path,
+        engine: &Engine,
     ) -> Result<Network, StageError> {
         let path = base_dir.join(model);
         if !path.is_file() {
@@ -50,12 +64,14 @@ impl Network {
                 format!("cannot load {} as an ONNX model: {e}", path.display()),
             )
         })?;
-        let net = Network {
+        let mut net = Network {
             path,
             stage,
             contract,
             model: loaded,
             plans: HashMap::new(),
+            threads: 1,
+            ort: None,
         };
         if net.model.inputs.len() != 1 || net.model.outputs.len() != 1 {
             let (i, o) = (net.model.inputs.len(), net.model.outputs.len());
@@ -75,6 +91,12 @@ impl Network {
                         "declares input axis {axis} = {got}, expected {want}"
                     )));
                 }
+            }
+        }
+        match engine {
+            Engine::Tract { threads } => net.threads = *threads,
+            Engine::OnnxRuntime { library, threads } => {
+                net.ort = Some(OrtSession::load(&net.path, library, *threads)?);
             }
         }
         Ok(net)
@@ -112,8 +134,16 @@ impl Network {
         ))
     }
 
-    /// Builds (once) the plan for a 1×3×h×w input, so a model that cannot take it fails early.
-    pub fn plan(&mut self, (w, h): (usize, usize)) -> Result<Plan, StageError> {
+    /// Makes the model ready for a 1×3×h×w input, so a model that cannot take it fails early
+    /// (tract: builds its plan; ONNX Runtime checked the model when it loaded it).
+    pub fn prepare(&mut self, size: (usize, usize)) -> Result<(), StageError> {
+        if self.ort.is_none() {
+            self.plan(size)?;
+        }
+        Ok(())
+    }
+
+    fn plan(&mut self, (w, h): (usize, usize)) -> Result<Plan, StageError> {
         if let Some(p) = self.plans.get(&(w, h)) {
             return Ok(Arc::clone(p));
         }
@@ -133,29 +163,37 @@ impl Network {
         Ok(plan)
     }
 
-    /// Runs the model on `input` (1×3×h×w) with `threads` threads (0 = every core); the output
-    /// as f32, every value finite.
+    /// Runs the model on `input` (1×3×h×w); the output as f32, every value finite.
     pub fn run(
         &mut self,
         input: Tensor,
         (w, h): (usize, usize),
-        threads: usize,
     ) -> Result<tract_ndarray::ArrayD<f32>, StageError> {
-        let plan = self.plan((w, h))?;
-        let outputs = tract_linalg::multithread::multithread_tract_scope(executor(threads), || {
-            plan.run(tvec!(input.into()))
-        })
-        .map_err(|e| {
-            StageError::runtime(format!(
-                "{}: running {} failed: {e:#}",
-                self.stage,
-                self.path.display()
-            ))
-        })?;
-        let out = outputs[0]
-            .to_plain_array_view::<f32>()
-            .map_err(|e| self.shape_error(format!("returned a non-f32 output ({e})")))?
-            .to_owned();
+        let (stage, path) = (self.stage, self.path.display().to_string());
+        let failed =
+            |e: String| StageError::runtime(format!("{stage}: running {path} failed: {e}"));
+        let out = if let Some(session) = self.ort.as_mut() {
+            let view = input
+                .to_plain_array_view::<f32>()
+                .map_err(|e| failed(e.to_string()))?;
+            let values = view
+                .as_slice()
+                .ok_or_else(|| failed("the input tensor is not contiguous".into()))?;
+            let (dims, values) = session.run(values, [1, 3, h, w]).map_err(failed)?;
+            tract_ndarray::ArrayD::from_shape_vec(dims, values)
+                .map_err(|e| failed(format!("its output does not match its shape ({e})")))?
+        } else {
+            let plan = self.plan((w, h))?;
+            let executor = executor(self.threads);
+            let outputs = tract_linalg::multithread::multithread_tract_scope(executor, || {
+                plan.run(tvec!(input.into()))
+            })
+            .map_err(|e| failed(format!("{e:#}")))?;
+            outputs[0]
+                .to_plain_array_view::<f32>()
+                .map_err(|e| self.shape_error(format!("returned a non-f32 output ({e})")))?
+                .to_owned()
+        };
         if out.iter().any(|v| !v.is_finite()) {
             return Err(StageError::input(format!(
                 "{}: model {} returned NaN or infinite values",

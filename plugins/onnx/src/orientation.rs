@@ -9,8 +9,14 @@
 //! The image is resized (bilinear) to the model's input size and the decoded direction resized
 //! back; `input_width = input_height = 0` feeds the image at its own size (for fully
 //! convolutional models), with one optimised plan kept per size.
+//!
+//! `engine` picks what runs the model: tract (built in; the field does not depend on `threads`)
+//! or ONNX Runtime (`engine = "onnxruntime"`, its C library from the PyPI wheel named by
+//! `onnxruntime_library` or `ORT_DYLIB_PATH`): 3–4× faster on this project's machine, the
+//! directions within about 0.001° of tract's.
 
-use crate::network::{image_tensor, Network, Normalise};
+use crate::network::{image_tensor, Engine, Network, Normalise};
+use crate::onnxruntime;
 use hairloop_api::options::{above, within, Accepts};
 use hairloop_api::orientation::wrap;
 use hairloop_api::{Grid, Mask, OrientationExtractor, OrientationField, RgbImage, StageError};
@@ -30,8 +36,12 @@ hairloop_api::options! {
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
         /// per-channel divisor after the mean
         std: [f32; 3] = [1.0; 3], above(0.0, 1e6);
-        /// threads tract's matrix products use (0 = every core; the results do not depend on it): 1 suits runs whose trials already fill the cores, 0 a single trial or a photo
+        /// threads the engine uses (0 = every core; with tract the results do not depend on it): 1 suits runs whose trials already fill the cores, 0 a single trial or a photo
         threads: usize = 1, within(0.0, 1024.0);
+        /// what runs the model: "tract" (built in) or "onnxruntime" (ONNX Runtime's CPU library, loaded at run time: several times faster; directions agree with tract's within about 0.001 degrees, not bit for bit)
+        engine: String = "tract".into(), ENGINE;
+        /// ONNX Runtime's shared library for engine "onnxruntime" (after `pip install onnxruntime`: the libonnxruntime.so.* in the package's capi folder; relative: from the experiment's folder); empty = the ORT_DYLIB_PATH environment variable
+        onnxruntime_library: PathBuf = PathBuf::new();
         /// output channel holding the x (rightward) component (the other holds y)
         x_channel: usize = 0, within(0.0, 1.0);
         /// sign of the decoded x component (-1 if the model's x points left)
@@ -58,6 +68,28 @@ pub(crate) const SIGN: Accepts = Accepts::Rule {
     describe: "1 or -1",
 };
 
+const ENGINE: Accepts = Accepts::Rule {
+    check: |v| match v.as_str() {
+        Some("tract" | "onnxruntime") => Ok(()),
+        _ => Err(format!("must be \"tract\" or \"onnxruntime\", got {v}")),
+    },
+    describe: "\"tract\" or \"onnxruntime\"",
+};
+
+impl OnnxOptions {
+    /// The engine these options choose; a relative library path resolves against `base_dir`.
+    fn engine(&self, base_dir: &Path) -> Result<Engine, StageError> {
+        let threads = self.threads;
+        Ok(match self.engine.as_str() {
+            "onnxruntime" => Engine::OnnxRuntime {
+                library: base_dir.join(onnxruntime::library_path(&self.onnxruntime_library)?),
+                threads,
+            },
+            _ => Engine::Tract { threads },
+        })
+    }
+}
+
 pub(crate) const REQUIRED_PATH: Accepts = Accepts::Rule {
     check: |v| match v.as_str() {
         Some(p) if !p.is_empty() => Ok(()),
@@ -80,9 +112,15 @@ impl OnnxExtractor {
     /// shape, and builds the plan for a fixed input size at once, so a bad model fails here.
     pub fn new(options: OnnxOptions, base_dir: &Path) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&options)?;
-        let mut net = Network::load("orientation `onnx`", CONTRACT, &options.model, base_dir)?;
+        let mut net = Network::load(
+            "orientation `onnx`",
+            CONTRACT,
+            &options.model,
+            base_dir,
+            &options.engine(base_dir)?,
+        )?;
         if options.input_width > 0 {
-            net.plan((options.input_width, options.input_height))?;
+            net.prepare((options.input_width, options.input_height))?;
         }
         Ok(OnnxExtractor { options, net })
     }
@@ -111,7 +149,7 @@ impl OnnxExtractor {
             std: self.options.std,
         };
         let input = image_tensor(rgb, Some(mask), mw, mh, normalise);
-        let out = self.net.run(input, (mw, mh), self.options.threads)?;
+        let out = self.net.run(input, (mw, mh))?;
         if out.shape() != [1, 2, mh, mw] {
             return Err(self.net.shape_error(format!(
                 "returned shape {:?} for a 1x3x{mh}x{mw} input",

@@ -7,7 +7,7 @@
 //! channel (`"sigmoid"`, one-channel hair logits), or the channel itself (`"probability"`).
 //! It is resized back to the image (bilinear) and thresholded.
 
-use crate::network::{image_tensor, resample, Network, Normalise};
+use crate::network::{image_tensor, resample, Engine, Network, Normalise};
 use crate::orientation::REQUIRED_PATH;
 use hairloop_api::morphology::close;
 use hairloop_api::options::{above, odd, within, Accepts};
@@ -71,9 +71,17 @@ pub struct OnnxSegmenter {
 impl OnnxSegmenter {
     pub fn new(options: OnnxSegmenterOptions, base_dir: &Path) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&options)?;
-        let mut net = Network::load("segmenter `onnx`", CONTRACT, &options.model, base_dir)?;
+        let mut net = Network::load(
+            "segmenter `onnx`",
+            CONTRACT,
+            &options.model,
+            base_dir,
+            &Engine::Tract {
+                threads: options.threads,
+            },
+        )?;
         if options.input_width > 0 {
-            net.plan((options.input_width, options.input_height))?;
+            net.prepare((options.input_width, options.input_height))?;
         }
         Ok(OnnxSegmenter { options, net })
     }
@@ -99,7 +107,7 @@ impl OnnxSegmenter {
                 std: o.std,
             },
         );
-        let out = self.net.run(input, (mw, mh), self.options.threads)?;
+        let out = self.net.run(input, (mw, mh))?;
         let shape = out.shape().to_vec();
         if shape.len() != 4 || shape[0] != 1 || shape[2] != mh || shape[3] != mw {
             return Err(self.net.shape_error(format!(

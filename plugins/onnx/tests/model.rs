@@ -395,3 +395,108 @@ fn onnx_landmarks_refuses_points_that_do_not_match_the_output() {
     .unwrap_err();
     assert!(e.to_string().contains("fixed input size"), "{e}");
 }
+
+/// ONNX Runtime's library for engine "onnxruntime": `ORT_DYLIB_PATH`, which scripts/test.sh
+/// sets after installing the PyPI wheel (scripts/setup.sh).
+fn onnxruntime_library() -> PathBuf {
+    let path = std::env::var_os("ORT_DYLIB_PATH").map(PathBuf::from);
+    match path {
+        Some(p) if p.is_file() => p,
+        _ => panic!(
+            "ORT_DYLIB_PATH does not name ONNX Runtime's library: run the tests through \
+             scripts/test.sh, which installs it (pip install onnxruntime) and sets it"
+        ),
+    }
+}
+
+/// One test, in this order: a process loads one ONNX Runtime library, so the refusals of a
+/// missing or broken library must come before the first good load.
+#[test]
+fn onnxruntime_engine_refuses_a_bad_library_then_gives_tracts_field() {
+    let with = |engine: &str, library: &str| OnnxOptions {
+        engine: engine.into(),
+        onnxruntime_library: library.into(),
+        ..options("strands.onnx")
+    };
+    let err = OnnxExtractor::new(
+        with("onnxruntime", "/nonexistent/libonnxruntime.so"),
+        &model_dir(),
+    )
+    .unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("onnxruntime_library") && text.contains("/nonexistent/libonnxruntime.so"),
+        "{text}"
+    );
+    // a file that is not the library: refused with the loader's reason, no panic
+    let not_a_library = model_dir().join("strands.onnx");
+    let err = OnnxExtractor::new(
+        with("onnxruntime", not_a_library.to_str().unwrap()),
+        &model_dir(),
+    )
+    .unwrap_err();
+    assert!(
+        err.to_string().contains("cannot load ONNX Runtime"),
+        "{err}"
+    );
+    let err = OnnxExtractor::new(with("openvino", ""), &model_dir()).unwrap_err();
+    assert!(
+        err.to_string().contains("\"tract\" or \"onnxruntime\""),
+        "{err}"
+    );
+    onnxruntime_gives_tracts_field_on_the_strand_network();
+}
+
+/// The strand network through both engines: the same field.
+fn onnxruntime_gives_tracts_field_on_the_strand_network() {
+    // the network paper-table1 runs, on a strand texture at its input size
+    let model = model_dir().join("strand_net/strand_net.onnx");
+    let engine = |engine: &str, threads: usize| OnnxOptions {
+        model: model.clone(),
+        engine: engine.into(),
+        onnxruntime_library: onnxruntime_library(),
+        threads,
+        ..OnnxOptions::default()
+    };
+    let rgb = Grid::from_fn(512, 512, |x, y| {
+        let phi = 0.5 + 0.003 * x as f32 + 0.001 * y as f32; // slowly turning strands
+        let across = -(x as f32) * phi.sin() + y as f32 * phi.cos();
+        let v = 110.0 + 70.0 * (2.0 * PI * across / 5.0).sin();
+        [v as u8, (v * 0.75) as u8, (v * 0.5) as u8]
+    });
+    let mask = Mask::from_fn(512, 512, |x, y| {
+        (100..420).contains(&x) && (60..400).contains(&y)
+    });
+    let tract = OnnxExtractor::new(engine("tract", 1), &model_dir())
+        .unwrap()
+        .field(&rgb, &mask)
+        .unwrap();
+    for threads in [1, 2] {
+        let mut ort = OnnxExtractor::new(engine("onnxruntime", threads), &model_dir()).unwrap();
+        let field = ort.field(&rgb, &mask).unwrap();
+        assert!(field.directed);
+        let (mut compared, mut worst, mut worst_confidence) = (0, 0.0f32, 0.0f32);
+        for y in 0..512 {
+            for x in 0..512 {
+                let (c, c_tract) = (field.confidence[(x, y)], tract.confidence[(x, y)]);
+                worst_confidence = worst_confidence.max((c - c_tract).abs());
+                if !mask[(x, y)] {
+                    assert_eq!(c, 0.0, "outside the mask at ({x},{y})");
+                } else if c_tract > 0.05 {
+                    let d = angular_distance(field.angle[(x, y)], tract.angle[(x, y)], true);
+                    worst = worst.max(d.to_degrees());
+                    compared += 1;
+                }
+            }
+        }
+        assert!(compared > 50_000, "{compared} pixels with a direction");
+        assert!(
+            worst < 0.1,
+            "{threads} thread(s): directions differ by up to {worst}°"
+        );
+        assert!(
+            worst_confidence < 1e-3,
+            "confidence differs by {worst_confidence}"
+        );
+    }
+}

@@ -2,8 +2,8 @@
 //! `largest-first`) loaded from its cdylib gives the same run as the same code registered built-in, data crosses the ABI intact
 //! for every loadable stage kind, and each way a library can be wrong is a clear error.
 //!
-//! The libraries are built once per test binary with `cargo build` into this build's own
-//! target folder (cargo has released its lock by the time tests run).
+//! The libraries are the runner's dev-dependencies, so `cargo test` builds them beside this
+//! test binary.
 
 use hairloop::config::{self, Location};
 use hairloop::dynamic;
@@ -23,48 +23,39 @@ const CRATES: [&str; 5] = [
     "hairloop-test-plugin-no-entry",
 ];
 
-/// The folder the plugin libraries are built into: this test binary's profile folder.
+/// The folder the plugin libraries are in: this test binary's own `deps` folder, where `cargo
+/// test` built them (they are the runner's dev-dependencies, built with the tests' features;
+/// a separate `cargo build` of them would resolve other features and rebuild their
+/// dependencies, minutes on a 2-core machine).
 fn built_plugins() -> &'static Path {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
     DIR.get_or_init(|| {
         let exe = std::env::current_exe().unwrap();
-        // <target>/<profile>/deps/<test binary>
-        let profile_dir = exe.parent().unwrap().parent().unwrap().to_path_buf();
-        let target_dir = profile_dir.parent().unwrap();
-        let profile = profile_dir.file_name().unwrap().to_str().unwrap();
-        let mut cmd = Command::new(env!("CARGO"));
-        cmd.arg("build")
-            .arg("--quiet")
-            .arg("--locked")
-            .arg("--target-dir")
-            .arg(target_dir)
-            .current_dir(env!("CARGO_MANIFEST_DIR"));
-        match profile {
-            "debug" => {}
-            "release" => {
-                cmd.arg("--release");
-            }
-            other => {
-                cmd.args(["--profile", other]);
-            }
-        }
+        let deps = exe.parent().unwrap().to_path_buf(); // <target>/<profile>/deps/<test binary>
         for c in CRATES {
-            cmd.args(["-p", c]);
+            let file = deps.join(library_name(c));
+            assert!(
+                file.is_file(),
+                "{} is missing: `cargo test` builds it (a dev-dependency of the runner)",
+                file.display()
+            );
         }
-        let status = cmd.status().expect("cargo runs");
-        assert!(status.success(), "building the plugin libraries failed");
-        profile_dir
+        deps
     })
 }
 
-/// The library file of a crate (`hairloop-test-plugin-misbehave` → `libhairloop_test_plugin_misbehave.so`).
-fn lib(krate: &str) -> PathBuf {
-    built_plugins().join(format!(
+fn library_name(krate: &str) -> String {
+    format!(
         "{}{}{}",
         std::env::consts::DLL_PREFIX,
         krate.replace('-', "_"),
         std::env::consts::DLL_SUFFIX
-    ))
+    )
+}
+
+/// The library file of a crate (`hairloop-test-plugin-misbehave` → `libhairloop_test_plugin_misbehave.so`).
+fn lib(krate: &str) -> PathBuf {
+    built_plugins().join(library_name(krate))
 }
 
 fn example() -> PathBuf {

@@ -96,86 +96,95 @@ fn journaled_iterations(journal: &Path) -> usize {
 
 #[test]
 fn every_catchable_signal_stops_the_arm_and_keeps_the_journal() {
-    // a closed terminal can send SIGHUP twice: the second must not cut the stop short
-    for signals in [&["INT"][..], &["TERM"], &["HUP", "HUP"], &["QUIT"]] {
-        let name = signals.join("+");
-        // real time: a stroke takes seconds, so the signal arrives during a motion
-        let mut emulator = Emulator::spawn(EmulatorConfig {
-            time_scale: 1.0,
-            ..Default::default()
-        })
+    // a closed terminal can send SIGHUP twice: the second must not cut the stop short. Each
+    // case has its own emulator and run, in real time (mostly waiting), so they run at once.
+    let cases: [&[&str]; 4] = [&["INT"], &["TERM"], &["HUP", "HUP"], &["QUIT"]];
+    std::thread::scope(|scope| {
+        for signals in cases {
+            scope.spawn(move || signal_stops_the_arm(signals));
+        }
+    });
+}
+
+/// One case of the test above: `signals` sent during a motion after a finished iteration.
+fn signal_stops_the_arm(signals: &[&str]) {
+    let name = signals.join("+");
+    // real time: a stroke takes seconds, so the signal arrives during a motion
+    let mut emulator = Emulator::spawn(EmulatorConfig {
+        time_scale: 1.0,
+        ..Default::default()
+    })
+    .unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let file = experiment(tmp.path(), &emulator.path().display().to_string(), 1, 3);
+    let out = tmp.path().join("out");
+    let hairloop = || Command::new(env!("CARGO_BIN_EXE_hairloop"));
+    let child = hairloop()
+        .args(["run", file.to_str().unwrap(), "--quiet", "--out"])
+        .arg(&out)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
         .unwrap();
-        let tmp = tempfile::tempdir().unwrap();
-        let file = experiment(tmp.path(), &emulator.path().display().to_string(), 1, 3);
-        let out = tmp.path().join("out");
-        let hairloop = || Command::new(env!("CARGO_BIN_EXE_hairloop"));
-        let child = hairloop()
-            .args(["run", file.to_str().unwrap(), "--quiet", "--out"])
-            .arg(&out)
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        // wait for a finished iteration in the journal and the arm moving again
-        let start = Instant::now();
-        let journal = loop {
-            let journal = std::fs::read_dir(out.join("serial"))
-                .ok()
-                .and_then(|mut d| d.next())
-                .map(|e| e.unwrap().path().join("journal.jsonl"));
-            if let Some(j) = journal.filter(|j| journaled_iterations(j) >= 1) {
-                if emulator.snapshot().moving {
-                    break j;
-                }
+    // wait for a finished iteration in the journal and the arm moving again
+    let start = Instant::now();
+    let journal = loop {
+        let journal = std::fs::read_dir(out.join("serial"))
+            .ok()
+            .and_then(|mut d| d.next())
+            .map(|e| e.unwrap().path().join("journal.jsonl"));
+        if let Some(j) = journal.filter(|j| journaled_iterations(j) >= 1) {
+            if emulator.snapshot().moving {
+                break j;
             }
-            assert!(
-                start.elapsed() < Duration::from_secs(180),
-                "SIG{name}: no motion after a finished iteration"
-            );
-            std::thread::sleep(Duration::from_millis(10));
-        };
-        for signal in signals {
-            let sent = Command::new("kill")
-                .args(["-s", signal, &child.id().to_string()])
-                .status()
-                .unwrap();
-            assert!(sent.success());
-            std::thread::sleep(Duration::from_millis(5));
         }
-        let o = child.wait_with_output().unwrap();
-        std::thread::sleep(Duration::from_millis(100));
-        let s = emulator.snapshot();
-        let stderr = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(1), "SIG{name}: {stderr}");
-        assert!(s.stops >= 1, "SIG{name}: no STOP reached the robot");
-        assert_eq!(s.moves_after_stop, 0, "SIG{name}: moved after STOP");
-        assert!(!s.moving, "SIG{name}: still moving");
         assert!(
-            stderr.contains("interrupted; the arm was stopped") && stderr.contains("--resume"),
-            "SIG{name}: {stderr}"
+            start.elapsed() < Duration::from_secs(180),
+            "SIG{name}: no motion after a finished iteration"
         );
-        let kept = journaled_iterations(&journal);
-        assert!(kept >= 1, "SIG{name}: the finished iterations are kept");
-        if signals == ["TERM"] {
-            // and the advice works: the run completes from where it stopped
-            let run_dir = journal.parent().unwrap();
-            let o = hairloop()
-                .args(["run", file.to_str().unwrap(), "--quiet", "--resume"])
-                .arg(run_dir)
-                .output()
-                .unwrap();
-            assert_eq!(
-                o.status.code(),
-                Some(0),
-                "{}",
-                String::from_utf8_lossy(&o.stderr)
-            );
-            assert_eq!(
-                journaled_iterations(&journal),
-                4,
-                "iterations 0 to 2 and the final"
-            );
-        }
-        emulator.shutdown();
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    for signal in signals {
+        let sent = Command::new("kill")
+            .args(["-s", signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(sent.success());
+        std::thread::sleep(Duration::from_millis(5));
     }
+    let o = child.wait_with_output().unwrap();
+    std::thread::sleep(Duration::from_millis(100));
+    let s = emulator.snapshot();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "SIG{name}: {stderr}");
+    assert!(s.stops >= 1, "SIG{name}: no STOP reached the robot");
+    assert_eq!(s.moves_after_stop, 0, "SIG{name}: moved after STOP");
+    assert!(!s.moving, "SIG{name}: still moving");
+    assert!(
+        stderr.contains("interrupted; the arm was stopped") && stderr.contains("--resume"),
+        "SIG{name}: {stderr}"
+    );
+    let kept = journaled_iterations(&journal);
+    assert!(kept >= 1, "SIG{name}: the finished iterations are kept");
+    if signals == ["TERM"] {
+        // and the advice works: the run completes from where it stopped
+        let run_dir = journal.parent().unwrap();
+        let o = hairloop()
+            .args(["run", file.to_str().unwrap(), "--quiet", "--resume"])
+            .arg(run_dir)
+            .output()
+            .unwrap();
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        assert_eq!(
+            journaled_iterations(&journal),
+            4,
+            "iterations 0 to 2 and the final"
+        );
+    }
+    emulator.shutdown();
 }
