@@ -353,12 +353,16 @@ pub fn similarity_from_pairs(a0: Vec2, a1: Vec2, b0: Vec2, b1: Vec2) -> Option<S
 #[derive(Debug)]
 pub struct HaarAligner {
     detector: HaarDetector,
+    /// The last target seen, its face and eyes and what the refinement reads of it: a run's
+    /// target is the same image every iteration, so it is detected and blurred once.
+    target: Option<(RgbImage, FaceEyes, refine::Blurred)>,
 }
 
 impl HaarAligner {
     pub fn new(options: HaarOptions, ctx: &StageContext) -> Result<Self, StageError> {
         Ok(HaarAligner {
             detector: HaarDetector::new(options, &ctx.base_dir)?,
+            target: None,
         })
     }
 }
@@ -369,13 +373,22 @@ impl Aligner for HaarAligner {
         target: &Observation,
         current: &Observation,
     ) -> Result<Similarity, StageError> {
-        let t = self.detector.detect(&target.rgb, "target")?;
+        let (_, t, t_blurred) = match self.target.take() {
+            Some(known) if known.0 == target.rgb => self.target.insert(known),
+            _ => {
+                let t = self.detector.detect(&target.rgb, "target")?;
+                let blurred = refine::Blurred::of(&target.rgb);
+                self.target.insert((target.rgb.clone(), t, blurred))
+            }
+        };
+        let (t, t_blurred) = (*t, &*t_blurred);
         let c = self.detector.detect(&current.rgb, "current")?;
         let eyes = similarity_from_pairs(t.left_eye, t.right_eye, c.left_eye, c.right_eye)
             .ok_or_else(|| {
                 StageError::input("aligner `haar`: the two eye centres coincide in one frame")
             })?;
-        Ok(refine::refine(&target.rgb, &current.rgb, t.face, &eyes).unwrap_or(eyes))
+        let refined = refine::refine(t_blurred, &refine::Blurred::of(&current.rgb), t.face, &eyes);
+        Ok(refined.unwrap_or(eyes))
     }
 }
 

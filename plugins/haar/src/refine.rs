@@ -34,6 +34,20 @@ fn gray_blurred(rgb: &RgbImage, sigma: f64) -> Grid<f32> {
     pass(&pass(&g, 1, 0), 0, 1)
 }
 
+/// The blur levels the refinement matches at, coarse then fine (px).
+const SIGMAS: [f64; 2] = [3.0, 1.5];
+
+/// An image's grey levels at each of [`SIGMAS`]: what the refinement reads of a frame, made once
+/// per frame (the aligner keeps the target's, which does not change between iterations).
+#[derive(Debug)]
+pub struct Blurred([Grid<f32>; 2]);
+
+impl Blurred {
+    pub fn of(rgb: &RgbImage) -> Blurred {
+        Blurred(SIGMAS.map(|sigma| gray_blurred(rgb, sigma)))
+    }
+}
+
 /// The similarity's parameters (a, b, tx, ty).
 fn params(s: &Similarity) -> Vector4<f64> {
     let (scale, angle) = (s.scaling(), s.isometry.rotation.angle());
@@ -50,27 +64,25 @@ fn similarity(p: &Vector4<f64>) -> Similarity {
 /// (x, y, w, h); `None` when the match does not hold (too little of the face in view, or no
 /// better than `start`).
 pub fn refine(
-    target: &RgbImage,
-    current: &RgbImage,
+    target: &Blurred,
+    current: &Blurred,
     face: [i32; 4],
     start: &Similarity,
 ) -> Option<Similarity> {
+    let (tw, th) = (target.0[0].width() as f64, target.0[0].height() as f64);
     let [fx, fy, fw, fh] = face.map(|v| v as f64);
     // below the brows: the lower 70 % of the box, its outer tenth on each side left out
     let (x0, y0) = ((fx + fw * 0.1).round(), (fy + fh * 0.3).round());
     let region: Vec<(f64, f64)> = (0..(fh * 0.7) as usize)
         .flat_map(|j| (0..(fw * 0.8) as usize).map(move |i| (x0 + i as f64, y0 + j as f64)))
-        .filter(|&(x, y)| {
-            x >= 0.0 && y >= 0.0 && x < target.width() as f64 && y < target.height() as f64
-        })
+        .filter(|&(x, y)| x >= 0.0 && y >= 0.0 && x < tw && y < th)
         .collect();
     if region.len() < 400 {
         return None;
     }
     let mut p = params(start);
     let mut best_cost = f64::INFINITY;
-    for sigma in [3.0, 1.5] {
-        let (t_img, c_img) = (gray_blurred(target, sigma), gray_blurred(current, sigma));
+    for (level, (t_img, c_img)) in target.0.iter().zip(&current.0).enumerate() {
         let grad = |g: &Grid<f32>, x: f64, y: f64| -> Option<(f64, f64)> {
             Some((
                 (g.bilinear(x + 1.0, y)? - g.bilinear(x - 1.0, y)?) as f64 / 2.0,
@@ -87,7 +99,7 @@ pub fn refine(
             let mut samples = Vec::with_capacity(region.len());
             for (k, &(x, y)) in region.iter().enumerate() {
                 let q = s.transform_point(&Point2::new(x, y));
-                if let (Some(v), Some(g)) = (c_img.bilinear(q.x, q.y), grad(&c_img, q.x, q.y)) {
+                if let (Some(v), Some(g)) = (c_img.bilinear(q.x, q.y), grad(c_img, q.x, q.y)) {
                     samples.push((k, x, y, v as f64, g));
                 }
             }
@@ -108,7 +120,7 @@ pub fn refine(
             cost /= samples.len() as f64;
             let step = h.try_inverse()? * g;
             p -= step;
-            if sigma == 1.5 {
+            if level == SIGMAS.len() - 1 {
                 best_cost = best_cost.min(cost);
             }
             if step[2].abs() < 1e-3

@@ -278,4 +278,17 @@ fn haar_recovers_rotation_and_scale_of_transformed_copies() {
         let angle = fit.isometry.rotation.angle().to_degrees();
         assert!((angle - deg).abs() < 0.5, "angle {angle:.2}° for {deg}°");
     }
+    // the aligner keeps the target's detection between calls: it fits as a fresh one does
+    let truth = Similarity::new(Vector2::new(10.0, 5.0), f64::to_radians(10.0), 0.9);
+    let current = target.warp(&truth, 256, 256, [200, 200, 200], |g, x, y| {
+        g.bilinear_rgb(x, y)
+    });
+    let kept = aligner
+        .align(&observation(target.clone()), &observation(current.clone()))
+        .unwrap();
+    let mut fresh = HaarAligner::new(HaarOptions::default(), &StageContext::detached(0)).unwrap();
+    let first = fresh
+        .align(&observation(target.clone()), &observation(current))
+        .unwrap();
+    assert_eq!(kept, first);
 }
