@@ -5,7 +5,9 @@ use crate::config::{Override, Seg};
 use crate::image_io;
 use crate::registry::Registry;
 use crate::render;
-use hairloop_api::{Mask, Observation, OrientationField, Segmenter, StageContext, StageError};
+use hairloop_api::{
+    Mask, Observation, OrientationExtractor, OrientationField, Segmenter, StageContext, StageError,
+};
 use hairloop_perceive::{perceive, PerceptionStages, Target};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -78,27 +80,53 @@ impl PhotoStages<'_> {
         Ok(())
     }
 
+    /// The three stages, as `perceive` takes them.
     fn build(&self) -> Result<PerceptionStages, String> {
-        let ctx = StageContext::detached(0);
-        let opts = |stage: &str| self.options.get(stage).cloned().unwrap_or_default();
-        let named = |stage: &str, e: StageError| match e {
-            StageError::Options { key, message } => format!("`--set {stage}.{key}`: {message}"),
-            other => format!("{stage}: {other}"),
-        };
         Ok(PerceptionStages {
-            segmenter: self
-                .registry
-                .segmenter(self.segmenter, &opts("segmenter"), &ctx)
-                .map_err(|e| named("segmenter", e))?,
+            segmenter: self.segmenter()?,
             aligner: self
                 .registry
-                .aligner(self.aligner, &opts("aligner"), &ctx)
-                .map_err(|e| named("aligner", e))?,
-            orientation: self
-                .registry
-                .orientation(self.orientation, &opts("orientation"), &ctx)
-                .map_err(|e| named("orientation", e))?,
+                .aligner(self.aligner, &self.options_of("aligner"), &Self::context())
+                .map_err(|e| Self::named("aligner", e))?,
+            orientation: self.orientation()?,
         })
+    }
+
+    // One stage at a time, so a command builds only what it uses (a segmenter's or an
+    // aligner's cascades or model are not loaded when a mask file replaces them).
+    fn segmenter(&self) -> Result<Box<dyn Segmenter>, String> {
+        self.registry
+            .segmenter(
+                self.segmenter,
+                &self.options_of("segmenter"),
+                &Self::context(),
+            )
+            .map_err(|e| Self::named("segmenter", e))
+    }
+
+    fn orientation(&self) -> Result<Box<dyn OrientationExtractor>, String> {
+        self.registry
+            .orientation(
+                self.orientation,
+                &self.options_of("orientation"),
+                &Self::context(),
+            )
+            .map_err(|e| Self::named("orientation", e))
+    }
+
+    fn context() -> StageContext {
+        StageContext::detached(0)
+    }
+
+    fn options_of(&self, stage: &str) -> toml::Table {
+        self.options.get(stage).cloned().unwrap_or_default()
+    }
+
+    fn named(stage: &str, e: StageError) -> String {
+        match e {
+            StageError::Options { key, message } => format!("`--set {stage}.{key}`: {message}"),
+            other => format!("{stage}: {other}"),
+        }
     }
 }
 
@@ -130,19 +158,18 @@ pub fn orient(
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let obs = load_photo(image)?;
-    let mut built = stages.build()?;
     let mask = match mask {
         Some(m) => FileMask(image_io::read_mask(m)?)
             .segment(&obs)
             .map_err(|e| e.to_string())?,
-        None => built
-            .segmenter
+        None => stages
+            .segmenter()?
             .segment(&obs)
             .map_err(|e| format!("segmenter: {e}"))?,
     }
     .erode(erosion);
-    let field = built
-        .orientation
+    let field = stages
+        .orientation()?
         .extract(&obs.rgb, &mask)
         .map_err(|e| format!("orientation: {e}"))?;
     image_io::write_rgb(out, &render::orientation_picture(&field))?;
@@ -166,7 +193,7 @@ pub fn diff(
     let mut built = stages.build()?;
     let mut target_segmenter: Box<dyn Segmenter> = match masks.1 {
         Some(m) => Box::new(FileMask(image_io::read_mask(m)?)),
-        None => stages.build()?.segmenter,
+        None => stages.segmenter()?,
     };
     if let Some(m) = masks.0 {
         built.segmenter = Box::new(FileMask(image_io::read_mask(m)?));
