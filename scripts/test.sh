@@ -10,5 +10,6 @@ cargo fmt --all -- --check
 clippy_driver=$(command -v clippy-driver) || { echo "error: clippy-driver not found (rustup component add clippy)" >&2; exit 1; }
 export RUSTC_WORKSPACE_WRAPPER="$clippy_driver"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
-cargo test --workspace --all-targets --locked --no-run
+# --timings: target/cargo-timings/ shows what the build spends its time on
+cargo test --workspace --all-targets --locked --no-run --timings
 cargo test --workspace --locked

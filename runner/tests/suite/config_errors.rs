@@ -191,7 +191,6 @@ fn documented_overrides() -> Vec<String> {
 
 #[test]
 fn every_documented_override_works_on_the_shipped_files() {
-    let registry = Registry::builtin();
     let examples = documented_overrides();
     for wanted in [
         "method[0].selector.eps=0.4",
@@ -204,39 +203,50 @@ fn every_documented_override_works_on_the_shipped_files() {
         );
     }
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments");
-    for entry in std::fs::read_dir(dir).unwrap() {
-        let file = entry.unwrap().path();
-        if file.extension().is_none_or(|e| e != "toml") {
+    let files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|f| f.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    // one thread per file: every stage of every file is built once per example
+    std::thread::scope(|scope| {
+        for file in &files {
+            let examples = &examples;
+            scope.spawn(move || every_override_on(file, examples));
+        }
+    });
+}
+
+/// Each documented override, one at a time, on one shipped experiment file, as `check` takes it.
+fn every_override_on(file: &Path, examples: &[String]) {
+    let registry = Registry::builtin();
+    // the READMEs' `world.` examples are world `sim`'s options
+    let text = std::fs::read_to_string(file).unwrap();
+    let table: toml::Table = toml::from_str(&text).unwrap();
+    let kind = |stage: &str| {
+        table
+            .get(stage)
+            .and_then(|w| w.get("kind"))
+            .and_then(|k| k.as_str())
+            .unwrap_or("sim")
+            .to_string()
+    };
+    // a file naming a serial device is checked against the emulator
+    let emulator = (kind("arm") == "mycobot").then(|| {
+        hairloop_mycobot::Emulator::spawn(hairloop_mycobot::EmulatorConfig::default()).unwrap()
+    });
+    let port = emulator
+        .as_ref()
+        .map(|e| Override::parse(&format!("arm.port={}", e.path().display())).unwrap());
+    for example in examples {
+        if kind("world") != "sim" && example.starts_with("world.") {
             continue;
         }
-        // the READMEs' `world.` examples are world `sim`'s options
-        let text = std::fs::read_to_string(&file).unwrap();
-        let table: toml::Table = toml::from_str(&text).unwrap();
-        let kind = |stage: &str| {
-            table
-                .get(stage)
-                .and_then(|w| w.get("kind"))
-                .and_then(|k| k.as_str())
-                .unwrap_or("sim")
-                .to_string()
-        };
-        // a file naming a serial device is checked against the emulator
-        let emulator = (kind("arm") == "mycobot").then(|| {
-            hairloop_mycobot::Emulator::spawn(hairloop_mycobot::EmulatorConfig::default()).unwrap()
-        });
-        let port = emulator
-            .as_ref()
-            .map(|e| Override::parse(&format!("arm.port={}", e.path().display())).unwrap());
-        for example in &examples {
-            if kind("world") != "sim" && example.starts_with("world.") {
-                continue;
-            }
-            let o = Override::parse(example).unwrap();
-            // as `check` takes it: the stages are built too
-            let overrides: Vec<Override> = port.iter().cloned().chain([o]).collect();
-            run::prepare(&file, &overrides, &registry)
-                .unwrap_or_else(|e| panic!("--set {example} on {}: {e}", file.display()));
-        }
+        let o = Override::parse(example).unwrap();
+        // as `check` takes it: the stages are built too
+        let overrides: Vec<Override> = port.iter().cloned().chain([o]).collect();
+        run::prepare(file, &overrides, &registry)
+            .unwrap_or_else(|e| panic!("--set {example} on {}: {e}", file.display()));
     }
 }
 
