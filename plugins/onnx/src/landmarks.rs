@@ -12,7 +12,7 @@
 //! whole image needs the crop done before it (a capture script writing `landmarks.json`, and
 //! aligner `landmarks`).
 
-use crate::network::{image_tensor, Engine, Network, Normalise};
+use crate::network::{image_tensor, Network, Normalise};
 use crate::orientation::REQUIRED_PATH;
 use hairloop_api::options::{above, within, Accepts};
 use hairloop_api::similarity::{fit_similarity, rms_residual};
@@ -91,14 +91,12 @@ pub struct OnnxLandmarks {
 impl OnnxLandmarks {
     pub fn new(options: OnnxLandmarkOptions, base_dir: &Path) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&options)?;
-        let mut net = Network::load(
+        let mut net = Network::load_tract(
             "aligner `onnx-landmarks`",
             CONTRACT,
             &options.model,
             base_dir,
-            &Engine::Tract {
-                threads: options.threads,
-            },
+            options.threads,
         )?;
         let size = match (options.input_width, options.input_height) {
             (0, 0) => net.declared_size().ok_or_else(|| {

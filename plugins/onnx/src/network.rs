@@ -5,6 +5,7 @@
 use crate::onnxruntime::OrtSession;
 use hairloop_api::{Grid, Mask, RgbImage, StageError};
 use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tract_linalg::multithread::Executor;
@@ -12,6 +13,7 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
 type Plan = Arc<TypedRunnableModel>;
+type PlansByDigestAndSize = HashMap<(u64, usize, usize), Plan>;
 
 /// The runtime that runs a model.
 #[derive(Clone, Debug, PartialEq)]
@@ -22,17 +24,26 @@ pub enum Engine {
     OnnxRuntime { library: PathBuf, threads: usize },
 }
 
-/// A loaded model and its optimised plans by input size. `stage` names it in errors
-/// (e.g. "orientation `onnx`"), `contract` says what it must take and return.
+/// A loaded model and what runs it. `stage` names it in errors (e.g. "orientation `onnx`"),
+/// `contract` says what it must take and return.
 pub struct Network {
     pub path: PathBuf,
     stage: &'static str,
     contract: &'static str,
+    /// tract's parse of the model: its checks, and tract's plans, are made from it
     model: InferenceModel,
-    plans: HashMap<(usize, usize), Plan>,
-    threads: usize,
-    /// set when ONNX Runtime runs the model (tract then only parsed it, for the checks)
-    ort: Option<OrtSession>,
+    /// the model file's content hash: tract's plans are kept per process by it and input size
+    digest: u64,
+    runner: Runner,
+}
+
+/// Which engine runs the model, with its state.
+enum Runner {
+    /// `threads` for the matrix products
+    Tract {
+        threads: usize,
+    },
+    OnnxRuntime(OrtSession),
 }
 
 impl std::fmt::Debug for Network {
@@ -42,6 +53,17 @@ impl std::fmt::Debug for Network {
 }
 
 impl Network {
+    /// [`Network::load`] for tract, the engine of the stages without an `engine` option.
+    pub fn load_tract(
+        stage: &'static str,
+        contract: &'static str,
+        model: &Path,
+        base_dir: &Path,
+        threads: usize,
+    ) -> Result<Network, StageError> {
+        Network::load(stage, contract, model, base_dir, &Engine::Tract { threads })
+    }
+
     /// Loads `model` (relative: from `base_dir`) for `engine`; checks one input and one output
     /// and the input's declared rank, batch and channels.
     pub fn load(
@@ -58,6 +80,15 @@ impl Network {
                 format!("model file {} does not exist", path.display()),
             ));
         }
+        let digest = std::fs::read(&path)
+            .map(|bytes| {
+                let mut hasher = std::hash::DefaultHasher::new();
+                bytes.hash(&mut hasher);
+                hasher.finish()
+            })
+            .map_err(|e| {
+                StageError::option("model", format!("cannot read {}: {e}", path.display()))
+            })?;
         let loaded = tract_onnx::onnx().model_for_path(&path).map_err(|e| {
             StageError::option(
                 "model",
@@ -69,9 +100,8 @@ impl Network {
             stage,
             contract,
             model: loaded,
-            plans: HashMap::new(),
-            threads: 1,
-            ort: None,
+            digest,
+            runner: Runner::Tract { threads: 1 },
         };
         if net.model.inputs.len() != 1 || net.model.outputs.len() != 1 {
             let (i, o) = (net.model.inputs.len(), net.model.outputs.len());
@@ -93,12 +123,12 @@ impl Network {
                 }
             }
         }
-        match engine {
-            Engine::Tract { threads } => net.threads = *threads,
+        net.runner = match engine {
+            Engine::Tract { threads } => Runner::Tract { threads: *threads },
             Engine::OnnxRuntime { library, threads } => {
-                net.ort = Some(OrtSession::load(&net.path, library, *threads)?);
+                Runner::OnnxRuntime(OrtSession::load(&net.path, library, *threads)?)
             }
-        }
+        };
         Ok(net)
     }
 
@@ -137,30 +167,11 @@ impl Network {
     /// Makes the model ready for a 1×3×h×w input, so a model that cannot take it fails early
     /// (tract: builds its plan; ONNX Runtime checked the model when it loaded it).
     pub fn prepare(&mut self, size: (usize, usize)) -> Result<(), StageError> {
-        if self.ort.is_none() {
-            self.plan(size)?;
+        if let Runner::Tract { .. } = self.runner {
+            let made = tract_plan(&self.model, self.digest, size);
+            made.map_err(|e| self.shape_error(e))?;
         }
         Ok(())
-    }
-
-    fn plan(&mut self, (w, h): (usize, usize)) -> Result<Plan, StageError> {
-        if let Some(p) = self.plans.get(&(w, h)) {
-            return Ok(Arc::clone(p));
-        }
-        let fact = f32::fact([1, 3, h, w]);
-        let plan = self
-            .model
-            .clone()
-            .with_input_fact(0, fact.into())
-            .and_then(|m| m.into_optimized())
-            .and_then(|m| m.into_runnable())
-            .map_err(|e| {
-                self.shape_error(format!(
-                    "cannot be prepared for a 1x3x{h}x{w} input ({e:#})"
-                ))
-            })?;
-        self.plans.insert((w, h), Arc::clone(&plan));
-        Ok(plan)
     }
 
     /// Runs the model on `input` (1×3×h×w); the output as f32, every value finite.
@@ -172,27 +183,31 @@ impl Network {
         let (stage, path) = (self.stage, self.path.display().to_string());
         let failed =
             |e: String| StageError::runtime(format!("{stage}: running {path} failed: {e}"));
-        let out = if let Some(session) = self.ort.as_mut() {
-            let view = input
-                .to_plain_array_view::<f32>()
-                .map_err(|e| failed(e.to_string()))?;
-            let values = view
-                .as_slice()
-                .ok_or_else(|| failed("the input tensor is not contiguous".into()))?;
-            let (dims, values) = session.run(values, [1, 3, h, w]).map_err(failed)?;
-            tract_ndarray::ArrayD::from_shape_vec(dims, values)
-                .map_err(|e| failed(format!("its output does not match its shape ({e})")))?
-        } else {
-            let plan = self.plan((w, h))?;
-            let executor = executor(self.threads);
-            let outputs = tract_linalg::multithread::multithread_tract_scope(executor, || {
-                plan.run(tvec!(input.into()))
-            })
-            .map_err(|e| failed(format!("{e:#}")))?;
-            outputs[0]
-                .to_plain_array_view::<f32>()
-                .map_err(|e| self.shape_error(format!("returned a non-f32 output ({e})")))?
-                .to_owned()
+        let out = match &mut self.runner {
+            Runner::OnnxRuntime(session) => {
+                let view = input
+                    .to_plain_array_view::<f32>()
+                    .map_err(|e| failed(e.to_string()))?;
+                let values = view
+                    .as_slice()
+                    .ok_or_else(|| failed("the input tensor is not contiguous".into()))?;
+                let (dims, values) = session.run(values, [1, 3, h, w]).map_err(failed)?;
+                tract_ndarray::ArrayD::from_shape_vec(dims, values)
+                    .map_err(|e| failed(format!("its output does not match its shape ({e})")))?
+            }
+            Runner::Tract { threads } => {
+                let executor = executor(*threads);
+                let plan = tract_plan(&self.model, self.digest, (w, h));
+                let plan = plan.map_err(|e| self.shape_error(e))?;
+                let outputs = tract_linalg::multithread::multithread_tract_scope(executor, || {
+                    plan.run(tvec!(input.into()))
+                })
+                .map_err(|e| failed(format!("{e:#}")))?;
+                outputs[0]
+                    .to_plain_array_view::<f32>()
+                    .map_err(|e| self.shape_error(format!("returned a non-f32 output ({e})")))?
+                    .to_owned()
+            }
         };
         if out.iter().any(|v| !v.is_finite()) {
             return Err(StageError::input(format!(
@@ -203,6 +218,28 @@ impl Network {
         }
         Ok(out)
     }
+}
+
+/// tract's plan of `model` (whose file hashes to `digest`) for a 1×3×h×w input, made on first
+/// use and kept for the process: every trial of a run builds its own stages, and optimising a
+/// plan took about half a second of each trial's first frame. The error says why the model
+/// cannot take that input.
+fn tract_plan(model: &InferenceModel, digest: u64, (w, h): (usize, usize)) -> Result<Plan, String> {
+    static PLANS: Mutex<Option<PlansByDigestAndSize>> = Mutex::new(None);
+    // held while a plan is made, so trials starting together make it once
+    let mut plans = PLANS.lock().unwrap_or_else(|p| p.into_inner());
+    let plans = plans.get_or_insert_with(HashMap::new);
+    if let Some(p) = plans.get(&(digest, w, h)) {
+        return Ok(Arc::clone(p));
+    }
+    let plan = model
+        .clone()
+        .with_input_fact(0, f32::fact([1, 3, h, w]).into())
+        .and_then(|m| m.into_optimized())
+        .and_then(|m| m.into_runnable())
+        .map_err(|e| format!("cannot be prepared for a 1x3x{h}x{w} input ({e:#})"))?;
+    plans.insert((digest, w, h), Arc::clone(&plan));
+    Ok(plan)
 }
 
 /// One rayon pool per thread count, shared by every network of the process (trials running at

@@ -7,7 +7,7 @@
 //! channel (`"sigmoid"`, one-channel hair logits), or the channel itself (`"probability"`).
 //! It is resized back to the image (bilinear) and thresholded.
 
-use crate::network::{image_tensor, resample, Engine, Network, Normalise};
+use crate::network::{image_tensor, resample, Network, Normalise};
 use crate::orientation::REQUIRED_PATH;
 use hairloop_api::morphology::close;
 use hairloop_api::options::{above, odd, within, Accepts};
@@ -71,14 +71,12 @@ pub struct OnnxSegmenter {
 impl OnnxSegmenter {
     pub fn new(options: OnnxSegmenterOptions, base_dir: &Path) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&options)?;
-        let mut net = Network::load(
+        let mut net = Network::load_tract(
             "segmenter `onnx`",
             CONTRACT,
             &options.model,
             base_dir,
-            &Engine::Tract {
-                threads: options.threads,
-            },
+            options.threads,
         )?;
         if options.input_width > 0 {
             net.prepare((options.input_width, options.input_height))?;

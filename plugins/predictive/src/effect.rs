@@ -479,11 +479,15 @@ mod tests {
                 path,
                 ..Stroke::default()
             };
-            let reach = rng.gen_range(0.5..20.0);
-            let tail = if rng.gen_bool(0.5) {
-                rng.gen_range(0.0..30.0)
-            } else {
-                0.0
+            // every tenth case at the committed fit's reach and tail (48 and 180 px)
+            let reach = match case % 10 {
+                0 => 48.0,
+                _ => rng.gen_range(0.5..20.0),
+            };
+            let tail = match case % 10 {
+                0 => 180.0,
+                _ if rng.gen_bool(0.5) => rng.gen_range(0.0..30.0),
+                _ => 0.0,
             };
             let painted = painted(&stroke, w, h, reach, tail);
             assert_eq!(
