@@ -5,7 +5,6 @@
 use crate::onnxruntime::OrtSession;
 use hairloop_api::{Grid, Mask, RgbImage, StageError};
 use std::collections::HashMap;
-use std::hash::{Hash, Hasher};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 use tract_linalg::multithread::Executor;
@@ -13,7 +12,6 @@ use tract_onnx::prelude::*;
 use tract_onnx::tract_hir::infer::Factoid;
 
 type Plan = Arc<TypedRunnableModel>;
-type PlansByDigestAndSize = HashMap<(u64, usize, usize), Plan>;
 
 /// The runtime that runs a model.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,15 +30,14 @@ pub struct Network {
     contract: &'static str,
     /// tract's parse of the model: its checks, and tract's plans, are made from it
     model: InferenceModel,
-    /// the model file's content hash: tract's plans are kept per process by it and input size
-    digest: u64,
     runner: Runner,
 }
 
 /// Which engine runs the model, with its state.
 enum Runner {
-    /// `threads` for the matrix products
+    /// optimised plans by input size (width, height); `threads` for the matrix products
     Tract {
+        plans: HashMap<(usize, usize), Plan>,
         threads: usize,
     },
     OnnxRuntime(OrtSession),
@@ -80,15 +77,6 @@ impl Network {
                 format!("model file {} does not exist", path.display()),
             ));
         }
-        let digest = std::fs::read(&path)
-            .map(|bytes| {
-                let mut hasher = std::hash::DefaultHasher::new();
-                bytes.hash(&mut hasher);
-                hasher.finish()
-            })
-            .map_err(|e| {
-                StageError::option("model", format!("cannot read {}: {e}", path.display()))
-            })?;
         let loaded = tract_onnx::onnx().model_for_path(&path).map_err(|e| {
             StageError::option(
                 "model",
@@ -100,8 +88,10 @@ impl Network {
             stage,
             contract,
             model: loaded,
-            digest,
-            runner: Runner::Tract { threads: 1 },
+            runner: Runner::Tract {
+                plans: HashMap::new(),
+                threads: 1,
+            },
         };
         if net.model.inputs.len() != 1 || net.model.outputs.len() != 1 {
             let (i, o) = (net.model.inputs.len(), net.model.outputs.len());
@@ -124,7 +114,10 @@ impl Network {
             }
         }
         net.runner = match engine {
-            Engine::Tract { threads } => Runner::Tract { threads: *threads },
+            Engine::Tract { threads } => Runner::Tract {
+                plans: HashMap::new(),
+                threads: *threads,
+            },
             Engine::OnnxRuntime { library, threads } => {
                 Runner::OnnxRuntime(OrtSession::load(&net.path, library, *threads)?)
             }
@@ -167,8 +160,8 @@ impl Network {
     /// Makes the model ready for a 1×3×h×w input, so a model that cannot take it fails early
     /// (tract: builds its plan; ONNX Runtime checked the model when it loaded it).
     pub fn prepare(&mut self, size: (usize, usize)) -> Result<(), StageError> {
-        if let Runner::Tract { .. } = self.runner {
-            let made = tract_plan(&self.model, self.digest, size);
+        if let Runner::Tract { plans, .. } = &mut self.runner {
+            let made = tract_plan(&self.model, plans, size);
             made.map_err(|e| self.shape_error(e))?;
         }
         Ok(())
@@ -195,9 +188,9 @@ impl Network {
                 tract_ndarray::ArrayD::from_shape_vec(dims, values)
                     .map_err(|e| failed(format!("its output does not match its shape ({e})")))?
             }
-            Runner::Tract { threads } => {
+            Runner::Tract { plans, threads } => {
                 let executor = executor(*threads);
-                let plan = tract_plan(&self.model, self.digest, (w, h));
+                let plan = tract_plan(&self.model, plans, (w, h));
                 let plan = plan.map_err(|e| self.shape_error(e))?;
                 let outputs = tract_linalg::multithread::multithread_tract_scope(executor, || {
                     plan.run(tvec!(input.into()))
@@ -220,16 +213,15 @@ impl Network {
     }
 }
 
-/// tract's plan of `model` (whose file hashes to `digest`) for a 1×3×h×w input, made on first
-/// use and kept for the process: every trial of a run builds its own stages, and optimising a
-/// plan took about half a second of each trial's first frame. The error says why the model
+/// tract's plan of `model` for a 1×3×h×w input, made on first use and kept in `plans` (for
+/// strand_net at 512² making one takes 25–40 ms, once per trial); the error says why the model
 /// cannot take that input.
-fn tract_plan(model: &InferenceModel, digest: u64, (w, h): (usize, usize)) -> Result<Plan, String> {
-    static PLANS: Mutex<Option<PlansByDigestAndSize>> = Mutex::new(None);
-    // held while a plan is made, so trials starting together make it once
-    let mut plans = PLANS.lock().unwrap_or_else(|p| p.into_inner());
-    let plans = plans.get_or_insert_with(HashMap::new);
-    if let Some(p) = plans.get(&(digest, w, h)) {
+fn tract_plan(
+    model: &InferenceModel,
+    plans: &mut HashMap<(usize, usize), Plan>,
+    (w, h): (usize, usize),
+) -> Result<Plan, String> {
+    if let Some(p) = plans.get(&(w, h)) {
         return Ok(Arc::clone(p));
     }
     let plan = model
@@ -238,7 +230,7 @@ fn tract_plan(model: &InferenceModel, digest: u64, (w, h): (usize, usize)) -> Re
         .and_then(|m| m.into_optimized())
         .and_then(|m| m.into_runnable())
         .map_err(|e| format!("cannot be prepared for a 1x3x{h}x{w} input ({e:#})"))?;
-    plans.insert((digest, w, h), Arc::clone(&plan));
+    plans.insert((w, h), Arc::clone(&plan));
     Ok(plan)
 }
 

@@ -153,31 +153,6 @@ fn wrong_output_shape_and_nan_are_errors() {
 }
 
 #[test]
-fn a_plan_is_kept_for_the_models_content_not_its_path() {
-    // tract's plans are kept per process; a file rewritten with another model must not get
-    // the first one's plan, and a copy of a model must give the same field
-    let dir = std::env::temp_dir().join(format!("hairloop-onnx-plans-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let copy = |from: &str, to: &str| std::fs::copy(model_dir().join(from), dir.join(to)).unwrap();
-    let (img, mask) = (stripes(24, 1.0), Mask::new(24, 24, true));
-    let field = |name: &str| {
-        OnnxExtractor::new(options(name), &dir)
-            .unwrap()
-            .field(&img, &mask)
-    };
-    copy("strands.onnx", "m.onnx");
-    let first = field("m.onnx").unwrap();
-    copy("strands.onnx", "same.onnx");
-    assert_eq!(field("same.onnx").unwrap(), first);
-    copy("nan_output.onnx", "m.onnx");
-    match field("m.onnx") {
-        Err(StageError::Input(m)) => assert!(m.contains("NaN"), "{m}"),
-        other => panic!("the rewritten file ran the first model's plan: {other:?}"),
-    }
-    std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
 fn options_are_checked() {
     let p = hairloop_onnx::plugins();
     for (text, key) in [
