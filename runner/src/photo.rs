@@ -80,10 +80,11 @@ impl PhotoStages<'_> {
         Ok(())
     }
 
-    /// The three stages, as `perceive` takes them.
-    fn build(&self) -> Result<PerceptionStages, String> {
+    /// The three stages, as `perceive` takes them, with `segmenter` for the current image (a
+    /// mask file's or the named segmenter).
+    fn build(&self, segmenter: Box<dyn Segmenter>) -> Result<PerceptionStages, String> {
         Ok(PerceptionStages {
-            segmenter: self.segmenter()?,
+            segmenter,
             aligner: self
                 .registry
                 .aligner(self.aligner, &self.options_of("aligner"), &Self::context())
@@ -190,14 +191,14 @@ pub fn diff(
 ) -> Result<f64, String> {
     let cur = load_photo(current)?;
     let tgt = load_photo(target)?;
-    let mut built = stages.build()?;
-    let mut target_segmenter: Box<dyn Segmenter> = match masks.1 {
-        Some(m) => Box::new(FileMask(image_io::read_mask(m)?)),
-        None => stages.segmenter()?,
+    let segmenter_or_file = |mask: Option<&Path>| -> Result<Box<dyn Segmenter>, String> {
+        match mask {
+            Some(m) => Ok(Box::new(FileMask(image_io::read_mask(m)?))),
+            None => stages.segmenter(),
+        }
     };
-    if let Some(m) = masks.0 {
-        built.segmenter = Box::new(FileMask(image_io::read_mask(m)?));
-    }
+    let mut built = stages.build(segmenter_or_file(masks.0)?)?;
+    let mut target_segmenter = segmenter_or_file(masks.1)?;
     let mut target = Target::new(tgt, target_segmenter.as_mut())
         .map_err(|e| format!("segmenter (target): {e}"))?;
     let seen = perceive(&cur, &mut target, &mut built, cfg).map_err(|e| e.to_string())?;
