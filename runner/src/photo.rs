@@ -105,6 +105,14 @@ impl PhotoStages<'_> {
             .map_err(|e| Self::named("segmenter", e))
     }
 
+    /// A mask file's segmenter when `mask` names one, else the named segmenter.
+    fn segmenter_or_file(&self, mask: Option<&Path>) -> Result<Box<dyn Segmenter>, String> {
+        match mask {
+            Some(m) => Ok(Box::new(FileMask(image_io::read_mask(m)?))),
+            None => self.segmenter(),
+        }
+    }
+
     fn orientation(&self) -> Result<Box<dyn OrientationExtractor>, String> {
         self.registry
             .orientation(
@@ -159,16 +167,13 @@ pub fn orient(
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let obs = load_photo(image)?;
-    let mask = match mask {
-        Some(m) => FileMask(image_io::read_mask(m)?)
-            .segment(&obs)
-            .map_err(|e| e.to_string())?,
-        None => stages
-            .segmenter()?
-            .segment(&obs)
-            .map_err(|e| format!("segmenter: {e}"))?,
-    }
-    .erode(erosion);
+    // a mask file's error names the mask already
+    let from = if mask.is_some() { "" } else { "segmenter: " };
+    let mask = stages
+        .segmenter_or_file(mask)?
+        .segment(&obs)
+        .map_err(|e| format!("{from}{e}"))?
+        .erode(erosion);
     let field = stages
         .orientation()?
         .extract(&obs.rgb, &mask)
@@ -191,14 +196,8 @@ pub fn diff(
 ) -> Result<f64, String> {
     let cur = load_photo(current)?;
     let tgt = load_photo(target)?;
-    let segmenter_or_file = |mask: Option<&Path>| -> Result<Box<dyn Segmenter>, String> {
-        match mask {
-            Some(m) => Ok(Box::new(FileMask(image_io::read_mask(m)?))),
-            None => stages.segmenter(),
-        }
-    };
-    let mut built = stages.build(segmenter_or_file(masks.0)?)?;
-    let mut target_segmenter = segmenter_or_file(masks.1)?;
+    let mut built = stages.build(stages.segmenter_or_file(masks.0)?)?;
+    let mut target_segmenter = stages.segmenter_or_file(masks.1)?;
     let mut target = Target::new(tgt, target_segmenter.as_mut())
         .map_err(|e| format!("segmenter (target): {e}"))?;
     let seen = perceive(&cur, &mut target, &mut built, cfg).map_err(|e| e.to_string())?;

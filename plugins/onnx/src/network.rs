@@ -83,6 +83,7 @@ impl Network {
                 format!("cannot load {} as an ONNX model: {e}", path.display()),
             )
         })?;
+        // checked with tract's parse first; the engine's runner is set after the checks
         let mut net = Network {
             path,
             stage,
@@ -189,9 +190,10 @@ impl Network {
                     .map_err(|e| failed(format!("its output does not match its shape ({e})")))?
             }
             Runner::Tract { plans, threads } => {
-                let executor = executor(*threads);
+                let threads = *threads;
                 let plan = tract_plan(&self.model, plans, (w, h));
                 let plan = plan.map_err(|e| self.shape_error(e))?;
+                let executor = executor(threads);
                 let outputs = tract_linalg::multithread::multithread_tract_scope(executor, || {
                     plan.run(tvec!(input.into()))
                 })

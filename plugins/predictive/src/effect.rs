@@ -458,8 +458,11 @@ mod tests {
     fn the_footprint_is_exactly_the_painted_one_on_the_listed_pixels() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let (w, h) = (90, 70);
         for case in 0..60 {
+            // every tenth case (one without the looping drift below) at the committed fit's
+            // reach and tail, 48 and 180 px, on a frame large enough to hold the footprint's edge
+            let fit_sized = case % 10 == 1;
+            let (w, h) = if fit_sized { (240, 200) } else { (90, 70) };
             // wandering paths with 2 px steps, some looping back, some leaving the frame
             let mut p = Vec2::new(rng.gen_range(-10.0..100.0), rng.gen_range(-10.0..80.0));
             let mut angle: f64 = rng.gen_range(0.0..std::f64::consts::TAU);
@@ -479,15 +482,15 @@ mod tests {
                 path,
                 ..Stroke::default()
             };
-            // every tenth case at the committed fit's reach and tail (48 and 180 px)
-            let reach = match case % 10 {
-                0 => 48.0,
-                _ => rng.gen_range(0.5..20.0),
+            let reach = if fit_sized {
+                48.0
+            } else {
+                rng.gen_range(0.5..20.0)
             };
-            let tail = match case % 10 {
-                0 => 180.0,
-                _ if rng.gen_bool(0.5) => rng.gen_range(0.0..30.0),
-                _ => 0.0,
+            let tail = match fit_sized {
+                true => 180.0,
+                false if rng.gen_bool(0.5) => rng.gen_range(0.0..30.0),
+                false => 0.0,
             };
             let painted = painted(&stroke, w, h, reach, tail);
             assert_eq!(
