@@ -21,13 +21,6 @@ use std::time::Instant;
 const SIZE: usize = 512;
 const REPEAT: usize = 7;
 
-fn json_number(line: &str, key: &str) -> f64 {
-    let at = line.find(&format!("\"{key}\":")).expect(key) + key.len() + 3;
-    let rest = line[at..].trim_start();
-    let end = rest.find([',', '}']).unwrap_or(rest.len());
-    rest[..end].trim().parse().expect(key)
-}
-
 fn main() {
     let dir = std::env::temp_dir().join(format!("hairloop-orient-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
@@ -66,7 +59,9 @@ fn main() {
             script.display(),
             String::from_utf8_lossy(&out.stderr)
         );
-        let reference = json_number(&String::from_utf8_lossy(&out.stdout), "best_s");
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+            .expect("the reference script prints one JSON object");
+        let reference = report["best_s"].as_f64().expect("best_s");
         let mut times: Vec<f64> = (0..REPEAT)
             .map(|_| {
                 let start = Instant::now();
