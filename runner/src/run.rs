@@ -104,10 +104,7 @@ fn worker_threads(exp: &Experiment, jobs: usize) -> (usize, Option<String>) {
             .then(|| format!("{stage} owns one device: its trials run one at a time"));
         return (1, note);
     }
-    let configured = match exp.file.experiment.threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    };
+    let configured = hairloop_api::parallel::threads(exp.file.experiment.threads);
     (configured.min(jobs).max(1), None)
 }
 

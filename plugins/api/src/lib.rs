@@ -18,6 +18,7 @@ pub mod morphology;
 pub mod observation;
 pub mod options;
 pub mod orientation;
+pub mod parallel;
 pub mod seed;
 pub mod similarity;
 pub mod stage;

@@ -136,10 +136,7 @@ impl GaborBank {
     }
 
     fn threads(&self) -> usize {
-        match self.options.threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            n => n,
-        }
+        hairloop_api::parallel::threads(self.options.threads)
     }
 
     /// The orientation field of an RGB image over `mask` (see the crate docs).
@@ -295,35 +292,14 @@ impl GaborBank {
         }
         let basis = &self.decomposition.basis;
         let pairs = basis.len().div_ceil(2);
-        let threads = self.threads().min(pairs).max(1);
-        let mut results: Vec<Option<Vec<Complex32>>> = vec![None; pairs];
-        std::thread::scope(|s| {
-            let handles: Vec<_> = (0..threads)
-                .map(|t| {
-                    s.spawn(move || {
-                        let mut work = Work::default();
-                        (t..pairs)
-                            .step_by(threads)
-                            .map(|p| {
-                                let spec = kernel_pair_spectrum(
-                                    fft,
-                                    &basis[2 * p],
-                                    basis.get(2 * p + 1),
-                                    &mut work,
-                                );
-                                (p, spec)
-                            })
-                            .collect::<Vec<_>>()
-                    })
-                })
-                .collect();
-            for h in handles {
-                for (p, spec) in h.join().expect("kernel spectrum worker panicked") {
-                    results[p] = Some(spec);
-                }
-            }
-        });
-        let spectra = Arc::new(results.into_iter().map(|s| s.unwrap_or_default()).collect());
+        let pair_numbers: Vec<usize> = (0..pairs).collect();
+        let results = hairloop_api::parallel::map_with(
+            &pair_numbers,
+            self.threads(),
+            Work::default,
+            |work, &p| kernel_pair_spectrum(fft, &basis[2 * p], basis.get(2 * p + 1), work),
+        );
+        let spectra = Arc::new(results);
         if let Ok(mut cache) = spectra_cache().lock() {
             if cache.len() >= CACHED_SIZES {
                 cache.clear();

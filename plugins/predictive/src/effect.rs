@@ -13,6 +13,7 @@ use hairloop_api::options::within;
 use hairloop_api::orientation::{angular_distance, wrap};
 use hairloop_api::{Stroke, Vec2};
 use std::f32::consts::{PI, TAU};
+use std::ops::Range;
 
 hairloop_api::options! {
     /// The stroke-effect model's parameters (defaults: the committed fit).
@@ -164,16 +165,9 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
     if samples.is_empty() || width == 0 || height == 0 {
         return Vec::new();
     }
-    // consecutive samples are at most this far apart, so the distance from a pixel to sample
-    // k + j is at least its distance to sample k less j steps: far samples are skipped
-    let step = samples
-        .windows(2)
-        .map(|w| (w[1].0 - w[0].0).norm())
-        .fold(0.0, f64::max)
-        * (1.0 + 1e-9)
-        + 1e-12;
-    let (mut lo, mut hi) = (samples[0].0, samples[0].0);
-    for (p, ..) in &samples {
+    let samples = Samples::new(samples);
+    let (mut lo, mut hi) = (samples.samples[0].0, samples.samples[0].0);
+    for (p, ..) in &samples.samples {
         lo = lo.inf(p);
         hi = hi.sup(p);
     }
@@ -186,10 +180,14 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
     }
     let mut found: Vec<(usize, Touch)> = Vec::new();
     for y in first_row as usize..=last_row as usize {
+        // the previous pixel's nearest sample: near this one's, so a tight first bar
+        let mut near = None;
         for &i in pixels.row(y, first_col as usize, last_col as usize) {
             let q = Vec2::new((i as usize % width) as f64, y as f64);
-            if let Some((first, k, d)) = nearest_sample(&samples, q, r, step) {
-                let (_, heading, beyond) = samples[k];
+            let nearest = samples.nearest(q, r, near);
+            near = nearest.map(|(_, k, _)| k);
+            if let Some((first, k, d)) = nearest {
+                let (_, heading, beyond) = samples.samples[k];
                 found.push((
                     first,
                     Touch {
@@ -202,46 +200,161 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
             }
         }
     }
-    found.sort_unstable_by_key(|(first, t)| (*first, t.pixel));
-    found.into_iter().map(|(_, t)| t).collect()
+    // in the order of the first sample, row-major among equals: a counting sort, `found`
+    // being row-major already
+    let mut start = vec![0; samples.samples.len() + 1];
+    for (first, _) in &found {
+        start[first + 1] += 1;
+    }
+    for k in 1..start.len() {
+        start[k] += start[k - 1];
+    }
+    let mut touches: Vec<Touch> = found.iter().map(|f| f.1).collect();
+    for (first, touch) in found {
+        touches[start[first]] = touch;
+        start[first] += 1;
+    }
+    touches
 }
 
-/// For pixel `q`: the first sample within `r` and the nearest one (the first of those whose
-/// distance, as f32, is least) with that distance; `None` when no sample is within `r`.
-/// `step` bounds the distance between consecutive samples.
-fn nearest_sample(
-    samples: &[(Vec2, f32, f64)],
-    q: Vec2,
-    r: f64,
-    step: f64,
-) -> Option<(usize, usize, f32)> {
-    let mut found: Option<(usize, usize, f32, f64)> = None;
-    let mut k = 0;
-    while k < samples.len() {
-        let p = samples[k].0;
-        let d = ((q.x - p.x).powi(2) + (q.y - p.y).powi(2)).sqrt();
-        // the distance a later sample must come under to matter
-        let bar = match &mut found {
-            None if d <= r => {
-                found = Some((k, k, d as f32, d));
-                d
-            }
-            None => r,
-            Some(best) => {
-                if (d as f32) < best.2 {
-                    (best.1, best.2, best.3) = (k, d as f32, d);
-                }
-                best.3
-            }
+/// Samples are searched in runs of `RUN` consecutive ones and groups of `GROUP` runs, each in
+/// a circle holding all of its samples: a pixel's search looks only inside the circles that
+/// come near enough.
+const RUN: usize = 8;
+const GROUP: usize = 8;
+
+/// Circles around consecutive chunks of points.
+struct Circles {
+    centre: Vec<Vec2>,
+    radius: Vec<f64>,
+}
+
+impl Circles {
+    fn of(points: &[Vec2], chunk: usize) -> Circles {
+        let mut circles = Circles {
+            centre: Vec::new(),
+            radius: Vec::new(),
         };
-        // samples closer than `gap / step` steps on are farther than the bar (the margin
-        // covers the rounding of d)
-        let gap = d - bar - 1e-9 * (1.0 + d);
-        // (a positive float's cast truncates: its floor)
-        let skip = if gap > 0.0 { (gap / step) as usize } else { 0 };
-        k = k.saturating_add(skip.max(1));
+        for chunk in points.chunks(chunk) {
+            let (mut lo, mut hi) = (chunk[0], chunk[0]);
+            for p in chunk {
+                lo = lo.inf(p);
+                hi = hi.sup(p);
+            }
+            let c = (lo + hi) / 2.0;
+            let radius = chunk.iter().map(|p| (p - c).norm()).fold(0.0, f64::max);
+            circles.centre.push(c);
+            // widened so that rounding never puts a point outside its circle
+            circles.radius.push(radius * (1.0 + 1e-9) + 1e-9);
+        }
+        circles
     }
-    found.map(|(first, k, d, _)| (first, k, d))
+
+    fn len(&self) -> usize {
+        self.radius.len()
+    }
+
+    /// Whether circle `j` may hold a point within `bar` of `q`.
+    fn may_hold(&self, j: usize, q: Vec2, bar: f64) -> bool {
+        let within = bar + self.radius[j];
+        (q - self.centre[j]).norm_squared() <= within * within * (1.0 + 1e-9) + 1e-9
+    }
+
+    /// The circle among `among` whose centre is nearest to `q`.
+    fn nearest(&self, among: Range<usize>, q: Vec2) -> usize {
+        let start = among.start;
+        among
+            .map(|j| (j, (q - self.centre[j]).norm_squared()))
+            .fold((start, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a })
+            .0
+    }
+}
+
+/// A path's samples with their runs' and groups' circles.
+struct Samples {
+    samples: Vec<(Vec2, f32, f64)>,
+    runs: Circles,
+    groups: Circles,
+}
+
+impl Samples {
+    fn new(samples: Vec<(Vec2, f32, f64)>) -> Samples {
+        let points: Vec<Vec2> = samples.iter().map(|s| s.0).collect();
+        let runs = Circles::of(&points, RUN);
+        let groups = Circles::of(&points, RUN * GROUP);
+        Samples {
+            samples,
+            runs,
+            groups,
+        }
+    }
+
+    /// The squared distance from `q` to sample `k` (its square root is the distance).
+    fn squared_distance(&self, k: usize, q: Vec2) -> f64 {
+        let p = self.samples[k].0;
+        (q.x - p.x).powi(2) + (q.y - p.y).powi(2)
+    }
+
+    fn of_run(&self, j: usize) -> Range<usize> {
+        j * RUN..((j + 1) * RUN).min(self.samples.len())
+    }
+
+    fn runs_of_group(&self, g: usize) -> Range<usize> {
+        g * GROUP..((g + 1) * GROUP).min(self.runs.len())
+    }
+
+    /// The runs that may hold a sample within `bar` of `q`, in order.
+    fn runs_near(&self, q: Vec2, bar: f64) -> impl Iterator<Item = usize> + '_ {
+        (0..self.groups.len())
+            .filter(move |&g| self.groups.may_hold(g, q, bar))
+            .flat_map(move |g| self.runs_of_group(g))
+            .filter(move |&j| self.runs.may_hold(j, q, bar))
+    }
+
+    /// For pixel `q`: the first sample within `r` and the nearest one (the first of those
+    /// whose distance, as f32, is least) with that distance; `None` when no sample is within
+    /// `r`. `near` is a sample near `q` (e.g. the previous pixel's nearest), if known.
+    ///
+    /// Square roots are taken only where they may decide: the rounded square root is
+    /// monotonic, so a sample farther in square is never nearer.
+    fn nearest(&self, q: Vec2, r: f64, near: Option<usize>) -> Option<(usize, usize, f32)> {
+        let within_r = |k: usize| {
+            let d2 = self.squared_distance(k, q);
+            d2 <= r * r * (1.0 + 1e-9) + 1e-9 && d2.sqrt() <= r
+        };
+        let first = self
+            .runs_near(q, r)
+            .find_map(|j| self.of_run(j).find(|&k| within_r(k)))?;
+        // a bar the nearest sample is under
+        let near = near.unwrap_or_else(|| {
+            // the nearest in the nearest run of the nearest group
+            let g = self.groups.nearest(0..self.groups.len(), q);
+            let j = self.runs.nearest(self.runs_of_group(g), q);
+            let d2 = |k: &usize| self.squared_distance(*k, q);
+            self.of_run(j)
+                .min_by(|a, b| d2(a).total_cmp(&d2(b)))
+                .unwrap_or(first)
+        });
+        let bar = self
+            .squared_distance(near, q)
+            .min(self.squared_distance(first, q))
+            .sqrt();
+        // samples as near as the nearest in f32 are within a relative 2⁻²³ of it
+        let mut best: Option<(usize, f32, f64)> = None;
+        for j in self.runs_near(q, bar * (1.0 + 1e-6) + 1e-9) {
+            for k in self.of_run(j) {
+                let d2 = self.squared_distance(k, q);
+                if best.is_some_and(|(.., b2)| d2 >= b2) {
+                    continue;
+                }
+                let d = d2.sqrt() as f32;
+                if best.is_none_or(|(_, b, _)| d < b) {
+                    best = Some((k, d, d2));
+                }
+            }
+        }
+        best.map(|(k, d, _)| (first, k, d))
+    }
 }
 
 /// Points along the path about every pixel, with the heading there and the distance past the

@@ -16,7 +16,7 @@ pub mod effect;
 pub mod pool;
 
 use effect::{EffectParams, Pixels, Touch};
-use hairloop_api::options::group;
+use hairloop_api::options::{group, within};
 use hairloop_api::{
     Capabilities, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
     Strand, StrandSelector, Stroke, StrokeLab, Vec2,
@@ -30,6 +30,8 @@ hairloop_api::options! {
         candidates: PoolOptions = PoolOptions::default(), group::<PoolOptions>();
         /// the stroke-effect model (defaults: the committed fit, plugins/predictive/model/)
         effect: EffectParams = EffectParams::default(), group::<EffectParams>();
+        /// threads working out the candidates' footprints; 0 = all cores (the choice is the same)
+        threads: usize = 0, within(0.0, 256.0);
     }
 }
 
@@ -95,6 +97,9 @@ pub trait Judge {
     ) -> Result<f64, StageError>;
     /// Candidate `candidate` (`stroke`, for `selection`) was chosen.
     fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke);
+    /// The candidates of this step, numbered by their place, before any is judged: a judge
+    /// may work out what it will need all at once.
+    fn prepare(&mut self, _candidates: &[(Selection, Stroke)]) {}
 }
 
 /// The model's prediction of the change of the perceived score, on a field turned (and hair
@@ -108,17 +113,19 @@ pub struct Prediction<'a> {
     /// Scored pixels where only the current hair is (the mismatch rule's maximum).
     mismatched: Vec<bool>,
     scored_px: f64,
-    /// The pixels a stroke's turning can matter at (scored ones) and those hair can leave
-    /// (mismatched ones): footprints visit only these.
-    turnable: Pixels,
-    leavable: Pixels,
+    footprints: Footprints,
     /// Each candidate's footprint, once worked out; and each combed root's strand's.
     touches: Vec<Option<Vec<Touch>>>,
     lays: Vec<(Vec2, Vec<Touch>)>,
+    threads: usize,
 }
 
 impl<'a> Prediction<'a> {
-    pub fn new(input: &'a SelectionInput<'a>, params: EffectParams) -> Prediction<'a> {
+    pub fn new(
+        input: &'a SelectionInput<'a>,
+        params: EffectParams,
+        threads: usize,
+    ) -> Prediction<'a> {
         let hair = &input.hair;
         let values = hair.difference.values.data();
         let target_mask = hair.target.mask.data();
@@ -134,17 +141,23 @@ impl<'a> Prediction<'a> {
             hair.difference.values.width(),
             hair.difference.values.height(),
         );
+        let footprints = Footprints {
+            turnable: Pixels::of(&scored, w, h),
+            leavable: Pixels::of(&mismatched, w, h),
+            reach: params.reach_px(),
+            tail_reach: params.tail_reach_px(),
+        };
         Prediction {
             input,
             params,
+            footprints,
             current: hair.current.field.angle.data().to_vec(),
-            turnable: Pixels::of(&scored, w, h),
-            leavable: Pixels::of(&mismatched, w, h),
             scored,
             mismatched,
             scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
             touches: Vec::new(),
             lays: Vec::new(),
+            threads: hairloop_api::parallel::threads(threads),
         }
     }
 
@@ -153,10 +166,9 @@ impl<'a> Prediction<'a> {
         if self.touches.len() <= candidate {
             self.touches.resize(candidate + 1, None);
         }
-        let p = &self.params;
-        self.touches[candidate].get_or_insert_with(|| {
-            effect::footprint(stroke, &self.turnable, p.reach_px(), p.tail_reach_px())
-        });
+        if self.touches[candidate].is_none() {
+            self.touches[candidate] = Some(self.footprints.of_stroke(stroke));
+        }
     }
 
     /// Where in `lays` the pixels are that hair can leave where the strand a comb engaging at
@@ -164,25 +176,74 @@ impl<'a> Prediction<'a> {
     fn find_lay(&mut self, root: Vec2) -> usize {
         let known = self.lays.iter().position(|(r, _)| *r == root);
         known.unwrap_or_else(|| {
-            let lay = match combed_strand(self.input, root) {
-                Some(s) if self.params.vacate > 0.0 => effect::footprint(
-                    &Stroke {
-                        path: s.points,
-                        ..Stroke::default()
-                    },
-                    &self.leavable,
-                    self.params.reach_px(),
-                    0.0,
-                ),
-                _ => Vec::new(),
-            };
+            let lay = self.footprints.of_lay(self.combed_path(root).as_ref());
             self.lays.push((root, lay));
             self.lays.len() - 1
+        })
+    }
+
+    /// The path of the strand a comb engaging at `root` combs, when its lay can matter.
+    fn combed_path(&self, root: Vec2) -> Option<Stroke> {
+        let strand = combed_strand(self.input, root).filter(|_| self.params.vacate > 0.0)?;
+        Some(Stroke {
+            path: strand.points,
+            ..Stroke::default()
+        })
+    }
+}
+
+/// How footprints are worked out: the pixels a stroke's turning can matter at (scored ones)
+/// and those hair can leave (mismatched ones), which footprints visit only, and the model's
+/// reach.
+struct Footprints {
+    turnable: Pixels,
+    leavable: Pixels,
+    reach: f64,
+    tail_reach: f64,
+}
+
+impl Footprints {
+    /// The pixels a candidate's stroke turns.
+    fn of_stroke(&self, stroke: &Stroke) -> Vec<Touch> {
+        effect::footprint(stroke, &self.turnable, self.reach, self.tail_reach)
+    }
+
+    /// The pixels hair can leave where a combed strand lay (none without one).
+    fn of_lay(&self, combed: Option<&Stroke>) -> Vec<Touch> {
+        combed.map_or_else(Vec::new, |s| {
+            effect::footprint(s, &self.leavable, self.reach, 0.0)
         })
     }
 }
 
 impl Judge for Prediction<'_> {
+    /// Every candidate's footprint and every combed strand's lay, on all the threads: they are
+    /// most of a step's work, and each is its own.
+    fn prepare(&mut self, candidates: &[(Selection, Stroke)]) {
+        let mut roots: Vec<Vec2> = Vec::new();
+        for (selection, _) in candidates {
+            if !roots.contains(&selection.root) {
+                roots.push(selection.root);
+            }
+        }
+        let combed: Vec<Option<Stroke>> = roots.iter().map(|&r| self.combed_path(r)).collect();
+        // one list of jobs, candidates' strokes then strands' lays (`None`: no stroke), sharing
+        // the threads
+        let jobs: Vec<(Option<&Stroke>, Option<&Stroke>)> = candidates
+            .iter()
+            .map(|(_, stroke)| (Some(stroke), None))
+            .chain(combed.iter().map(|c| (None, c.as_ref())))
+            .collect();
+        let footprints = &self.footprints;
+        let mut done = hairloop_api::parallel::map(&jobs, self.threads, |job| match job {
+            (Some(stroke), _) => footprints.of_stroke(stroke),
+            (None, lay) => footprints.of_lay(*lay),
+        });
+        let lays = done.split_off(candidates.len());
+        self.touches = done.into_iter().map(Some).collect();
+        self.lays = roots.into_iter().zip(lays).collect();
+    }
+
     fn after(
         &mut self,
         _: &[Stroke],
@@ -287,6 +348,7 @@ pub fn choose(
         .into_iter()
         .filter_map(|s| lab.stroke(&s).map(|stroke| (s, stroke)))
         .collect();
+    judge.prepare(&built);
     // candidates neither chosen nor refused by the checks
     let mut open: Vec<usize> = (0..built.len()).collect();
     let mut chosen: Vec<Stroke> = Vec::new();
@@ -323,7 +385,7 @@ impl StrandSelector for Predictive {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
         let lab = lab(input, "predictive")?;
         let pool = selections(pool::candidates(input, &self.options.candidates));
-        let mut judge = Prediction::new(input, self.options.effect.clone());
+        let mut judge = Prediction::new(input, self.options.effect.clone(), self.options.threads);
         choose(input, &lab, pool, &mut judge)
     }
 }
@@ -503,6 +565,17 @@ mod tests {
             (chosen[0].root.y - chosen[1].root.y).abs() > 8.0,
             "the second stroke combs other hair than the first"
         );
+        // footprints worked out on one thread or several (all cores by default): the same choice
+        for threads in [1, 3] {
+            let mut options = selector.options.clone();
+            options.threads = threads;
+            let again = Predictive { options }.select(&input).unwrap();
+            assert_eq!(
+                format!("{again:?}"),
+                format!("{chosen:?}"),
+                "{threads} threads"
+            );
+        }
         // the committed model's first choice too
         let mut committed = Predictive {
             options: PredictiveOptions::default(),
@@ -512,7 +585,7 @@ mod tests {
         let d = stroke.path.last().unwrap() - stroke.path[0];
         assert!(d.x.abs() > 3.0 * d.y.abs() && in_block(stroke.path[stroke.path.len() / 2]));
         // the model's prediction for the choice is a reduction; hanging hair combed down is not
-        let mut judge = Prediction::new(&input, PredictiveOptions::default().effect);
+        let mut judge = Prediction::new(&input, PredictiveOptions::default().effect, 1);
         assert!(judge.after(&[], 0, &first[0], &stroke).unwrap() < 0.0);
         let down = Selection {
             root: Vec2::new(85.0, 20.0),
