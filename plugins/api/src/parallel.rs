@@ -9,7 +9,8 @@ pub fn threads(threads: usize) -> usize {
 }
 
 /// `f` of each item, in order, worked out on up to `threads` threads (items dealt round-robin,
-/// so that neighbouring items of similar cost spread evenly). A panic in `f` is re-raised.
+/// so that neighbouring items of similar cost spread evenly; 0 counts as 1: [`threads`] turns
+/// an option's 0 into all cores). A panic in `f` is re-raised.
 pub fn map<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     map_with(items, threads, || (), |_, item| f(item))
 }
@@ -24,8 +25,8 @@ pub fn map_with<T: Sync, R: Send, S>(
 ) -> Vec<R> {
     let threads = threads.min(items.len()).max(1);
     if threads == 1 {
-        let mut s = scratch();
-        return items.iter().map(|item| f(&mut s, item)).collect();
+        let mut work = scratch();
+        return items.iter().map(|item| f(&mut work, item)).collect();
     }
     let (f, scratch) = (&f, &scratch);
     let mut results: Vec<Option<R>> = (0..items.len()).map(|_| None).collect();
@@ -33,10 +34,10 @@ pub fn map_with<T: Sync, R: Send, S>(
         let workers: Vec<_> = (0..threads)
             .map(|t| {
                 s.spawn(move || {
-                    let mut s = scratch();
+                    let mut work = scratch();
                     (t..items.len())
                         .step_by(threads)
-                        .map(|i| (i, f(&mut s, &items[i])))
+                        .map(|i| (i, f(&mut work, &items[i])))
                         .collect::<Vec<_>>()
                 })
             })

@@ -45,7 +45,7 @@ pub struct Fitted {
 }
 
 /// One pixel near a stroke: where it lies relative to the comb's path.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Touch {
     /// Row-major pixel index.
     pub pixel: u32,
@@ -209,7 +209,7 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
     for k in 1..start.len() {
         start[k] += start[k - 1];
     }
-    let mut touches: Vec<Touch> = found.iter().map(|f| f.1).collect();
+    let mut touches = vec![Touch::default(); found.len()];
     for (first, touch) in found {
         touches[start[first]] = touch;
         start[first] += 1;
@@ -217,10 +217,11 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
     touches
 }
 
-/// Samples are searched in runs of `RUN` consecutive ones and groups of `GROUP` runs, each in
-/// a circle holding all of its samples: a pixel's search looks only inside the circles that
-/// come near enough.
+// Samples are searched in runs of consecutive ones and groups of runs, each in a circle holding
+// all of its samples: a pixel's search looks only inside the circles that come near enough.
+/// Samples in a run.
 const RUN: usize = 8;
+/// Runs in a group.
 const GROUP: usize = 8;
 
 /// Circles around consecutive chunks of points.
@@ -335,25 +336,25 @@ impl Samples {
                 .min_by(|a, b| d2(a).total_cmp(&d2(b)))
                 .unwrap_or(first)
         });
-        let bar = self
-            .squared_distance(near, q)
-            .min(self.squared_distance(first, q))
-            .sqrt();
+        let first_d2 = self.squared_distance(first, q);
+        let bar = self.squared_distance(near, q).min(first_d2).sqrt();
+        // the nearest so far: `first`, and only later samples can beat it (earlier ones are out
+        // of reach, and one of those must not win a tie in f32 with a sample within reach)
+        let (mut best, mut best_d, mut best_d2) = (first, first_d2.sqrt() as f32, first_d2);
         // samples as near as the nearest in f32 are within a relative 2⁻²³ of it
-        let mut best: Option<(usize, f32, f64)> = None;
         for j in self.runs_near(q, bar * (1.0 + 1e-6) + 1e-9) {
-            for k in self.of_run(j) {
+            for k in self.of_run(j).filter(|&k| k > first) {
                 let d2 = self.squared_distance(k, q);
-                if best.is_some_and(|(.., b2)| d2 >= b2) {
+                if d2 >= best_d2 {
                     continue;
                 }
                 let d = d2.sqrt() as f32;
-                if best.is_none_or(|(_, b, _)| d < b) {
-                    best = Some((k, d, d2));
+                if d < best_d {
+                    (best, best_d, best_d2) = (k, d, d2);
                 }
             }
         }
-        best.map(|(k, d, _)| (first, k, d))
+        Some((first, best, best_d))
     }
 }
 
@@ -565,6 +566,27 @@ mod tests {
             }
         }
         touches
+    }
+
+    #[test]
+    fn a_sample_out_of_reach_never_wins_a_tie_in_f32_with_one_within() {
+        // pixel (0, 0): the first sample is 2 + 1e-8 away (out of reach, 2.0 in f32), the
+        // path's end exactly 2.0 (within): the touch is the end's
+        let stroke = Stroke {
+            path: vec![
+                Vec2::new(2.0 + 1e-8, 0.0),
+                Vec2::new(4.0, 4.0),
+                Vec2::new(0.0, 2.0),
+            ],
+            ..Stroke::default()
+        };
+        let touches = footprint(&stroke, &Pixels::all(8, 8), 2.0, 0.0);
+        assert_eq!(touches, painted(&stroke, 8, 8, 2.0, 0.0));
+        let origin = touches
+            .iter()
+            .find(|t| t.pixel == 0)
+            .expect("(0, 0) is within reach");
+        assert!((origin.heading - (-2.0f32).atan2(-4.0).rem_euclid(TAU)).abs() < 1e-6);
     }
 
     #[test]

@@ -30,7 +30,7 @@ hairloop_api::options! {
         candidates: PoolOptions = PoolOptions::default(), group::<PoolOptions>();
         /// the stroke-effect model (defaults: the committed fit, plugins/predictive/model/)
         effect: EffectParams = EffectParams::default(), group::<EffectParams>();
-        /// threads working out the candidates' footprints; 0 = all cores (the choice is the same)
+        /// threads working out the candidates' footprints; 0 = all cores, shared with the trials running at once (the choice is the same)
         threads: usize = 0, within(0.0, 256.0);
     }
 }
@@ -184,7 +184,10 @@ impl<'a> Prediction<'a> {
 
     /// The path of the strand a comb engaging at `root` combs, when its lay can matter.
     fn combed_path(&self, root: Vec2) -> Option<Stroke> {
-        let strand = combed_strand(self.input, root).filter(|_| self.params.vacate > 0.0)?;
+        if self.params.vacate <= 0.0 {
+            return None;
+        }
+        let strand = combed_strand(self.input, root)?;
         Some(Stroke {
             path: strand.points,
             ..Stroke::default()
@@ -227,17 +230,20 @@ impl Judge for Prediction<'_> {
             }
         }
         let combed: Vec<Option<Stroke>> = roots.iter().map(|&r| self.combed_path(r)).collect();
-        // one list of jobs, candidates' strokes then strands' lays (`None`: no stroke), sharing
-        // the threads
-        let jobs: Vec<(Option<&Stroke>, Option<&Stroke>)> = candidates
+        // one list of jobs, candidates' strokes then strands' lays, sharing the threads
+        enum Job<'s> {
+            Stroke(&'s Stroke),
+            Lay(Option<&'s Stroke>),
+        }
+        let jobs: Vec<Job> = candidates
             .iter()
-            .map(|(_, stroke)| (Some(stroke), None))
-            .chain(combed.iter().map(|c| (None, c.as_ref())))
+            .map(|(_, stroke)| Job::Stroke(stroke))
+            .chain(combed.iter().map(|c| Job::Lay(c.as_ref())))
             .collect();
         let footprints = &self.footprints;
         let mut done = hairloop_api::parallel::map(&jobs, self.threads, |job| match job {
-            (Some(stroke), _) => footprints.of_stroke(stroke),
-            (None, lay) => footprints.of_lay(*lay),
+            Job::Stroke(stroke) => footprints.of_stroke(stroke),
+            Job::Lay(combed) => footprints.of_lay(*combed),
         });
         let lays = done.split_off(candidates.len());
         self.touches = done.into_iter().map(Some).collect();
@@ -348,7 +354,9 @@ pub fn choose(
         .into_iter()
         .filter_map(|s| lab.stroke(&s).map(|stroke| (s, stroke)))
         .collect();
-    judge.prepare(&built);
+    if input.count > 0 {
+        judge.prepare(&built);
+    }
     // candidates neither chosen nor refused by the checks
     let mut open: Vec<usize> = (0..built.len()).collect();
     let mut chosen: Vec<Stroke> = Vec::new();

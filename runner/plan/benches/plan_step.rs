@@ -92,6 +92,9 @@ fn bench_frame(close: usize, erosion: usize) {
             options: Default::default(),
         };
         measure("predictive", &frame, &mut predictive, &cfg);
+        // the same on one thread: the footprints' cost without the cores sharing it
+        predictive.options.threads = 1;
+        measure("predictive/1", &frame, &mut predictive, &cfg);
     }
     // the experiments' setting: both fields averaged before tracing
     let cfg = PlanningConfig {
