@@ -39,13 +39,6 @@ fn time(mut f: impl FnMut()) -> (f64, f64) {
     (t.iter().cloned().fold(f64::INFINITY, f64::min), median(t))
 }
 
-fn json_number(line: &str, key: &str) -> Option<f64> {
-    let at = line.find(&format!("\"{key}\":"))? + key.len() + 3;
-    let rest = line[at..].trim_start();
-    let end = rest.find([',', '}']).unwrap_or(rest.len());
-    rest[..end].trim().parse().ok()
-}
-
 fn main() {
     let hair = synthetic_hair(SIZE, SIZE, 2024);
     let gray = hair.rgb.to_gray();
@@ -95,7 +88,9 @@ fn main() {
         let reference = match reference {
             Ok(out) if out.status.success() => {
                 let line = String::from_utf8_lossy(&out.stdout).to_string();
-                let best = json_number(&line, "best_s").expect("reference timing");
+                let report: serde_json::Value =
+                    serde_json::from_str(&line).expect("the reference prints one JSON line");
+                let best = report["best_s"].as_f64().expect("reference timing");
                 let raw = std::fs::read(&output).expect("reference bins");
                 let bins: Vec<u16> = raw
                     .chunks_exact(2)

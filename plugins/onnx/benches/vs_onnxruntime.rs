@@ -39,17 +39,11 @@ fn python(args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-fn json_string(line: &str, key: &str) -> String {
-    let at = line.find(&format!("\"{key}\": \"")).expect(key) + key.len() + 5;
-    let end = line[at..].find('"').expect(key);
-    line[at..at + end].to_string()
-}
-
-fn json_number(line: &str, key: &str) -> f64 {
-    let at = line.find(&format!("\"{key}\":")).expect(key) + key.len() + 3;
-    let rest = line[at..].trim_start();
-    let end = rest.find([',', '}']).unwrap_or(rest.len());
-    rest[..end].trim().parse().expect(key)
+/// Field `key` of the reference script's JSON line `report`.
+fn field<'a>(report: &'a serde_json::Value, key: &str) -> &'a serde_json::Value {
+    report
+        .get(key)
+        .unwrap_or_else(|| panic!("the reference's report has no {key}: {report}"))
 }
 
 /// Hair-like texture: strands along a slowly turning direction, with noise.
@@ -100,10 +94,10 @@ fn main() {
         input_path.to_str().unwrap(),
         output_path.to_str().unwrap(),
     ]);
-    let (ort_best, ort_median) = (
-        json_number(&reference, "best_s"),
-        json_number(&reference, "median_s"),
-    );
+    let reference: serde_json::Value =
+        serde_json::from_str(&reference).expect("the reference prints one JSON line");
+    let seconds = |key| field(&reference, key).as_f64().expect("seconds");
+    let (ort_best, ort_median) = (seconds("best_s"), seconds("median_s"));
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let extractor = |engine: &str, threads: usize| {
         OnnxExtractor::new(
@@ -111,7 +105,10 @@ fn main() {
                 model: model.clone(),
                 threads,
                 engine: engine.into(),
-                onnxruntime_library: json_string(&reference, "library").into(),
+                onnxruntime_library: field(&reference, "library")
+                    .as_str()
+                    .expect("a path")
+                    .into(),
                 ..OnnxOptions::default()
             },
             Path::new("."),
