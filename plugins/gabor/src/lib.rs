@@ -22,7 +22,7 @@ pub mod naive;
 pub mod synthetic;
 
 use argmax::{padded, Evaluator, PixelResult};
-use bank::{decompose, BankParams, Decomposition};
+use bank::{decompose, BankParams, Decomposition, Kernel};
 use fft2::{kernel_pair_spectrum, smooth_size, Fft2, Work};
 use hairloop_api::options::{odd, within};
 use hairloop_api::{
@@ -290,16 +290,13 @@ impl GaborBank {
         {
             return s;
         }
-        let basis = &self.decomposition.basis;
-        let pairs = basis.len().div_ceil(2);
-        let pair_numbers: Vec<usize> = (0..pairs).collect();
-        let results = hairloop_api::parallel::map_with(
-            &pair_numbers,
+        let pairs: Vec<&[Kernel]> = self.decomposition.basis.chunks(2).collect();
+        let spectra = Arc::new(hairloop_api::parallel::map_with(
+            &pairs,
             self.threads(),
             Work::default,
-            |work, &p| kernel_pair_spectrum(fft, &basis[2 * p], basis.get(2 * p + 1), work),
-        );
-        let spectra = Arc::new(results);
+            |work, pair| kernel_pair_spectrum(fft, &pair[0], pair.get(1), work),
+        ));
         if let Ok(mut cache) = spectra_cache().lock() {
             if cache.len() >= CACHED_SIZES {
                 cache.clear();

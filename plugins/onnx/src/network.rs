@@ -240,10 +240,7 @@ fn tract_plan(
 /// once share it too, rather than each starting its own).
 fn executor(threads: usize) -> Executor {
     static POOLS: Mutex<Vec<(usize, Executor)>> = Mutex::new(Vec::new());
-    let n = match threads {
-        0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-        n => n,
-    };
+    let n = hairloop_api::parallel::threads(threads);
     if n <= 1 {
         return Executor::SingleThread;
     }

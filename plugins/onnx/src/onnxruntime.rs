@@ -89,10 +89,7 @@ impl OrtSession {
     /// Loads `model` with the library at `library`, `threads` intra-op threads (0 = every core).
     pub fn load(model: &Path, library: &Path, threads: usize) -> Result<OrtSession, StageError> {
         let env = environment(library)?;
-        let threads = match threads {
-            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
-            n => n,
-        };
+        let threads = hairloop_api::parallel::threads(threads);
         let fail = |e: String| {
             StageError::option(
                 "model",

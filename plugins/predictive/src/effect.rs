@@ -166,11 +166,7 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
         return Vec::new();
     }
     let samples = Samples::new(samples);
-    let (mut lo, mut hi) = (samples.samples[0].0, samples.samples[0].0);
-    for (p, ..) in &samples.samples {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
-    }
+    let (lo, hi) = bounds(&samples.points);
     let first_row = (lo.y - r).ceil().max(0.0);
     let last_row = (hi.y + r).floor().min((height - 1) as f64);
     let first_col = (lo.x - r).ceil().max(0.0);
@@ -187,7 +183,7 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
             let nearest = samples.nearest(q, r, near);
             near = nearest.map(|(_, k, _)| k);
             if let Some((first, k, d)) = nearest {
-                let (_, heading, beyond) = samples.samples[k];
+                let (_, heading, beyond) = samples.list[k];
                 found.push((
                     first,
                     Touch {
@@ -202,7 +198,7 @@ pub fn footprint(stroke: &Stroke, pixels: &Pixels, reach: f64, tail_reach: f64) 
     }
     // in the order of the first sample, row-major among equals: a counting sort, `found`
     // being row-major already
-    let mut start = vec![0; samples.samples.len() + 1];
+    let mut start = vec![0; samples.list.len() + 1];
     for (first, _) in &found {
         start[first + 1] += 1;
     }
@@ -237,11 +233,7 @@ impl Circles {
             radius: Vec::new(),
         };
         for chunk in points.chunks(chunk) {
-            let (mut lo, mut hi) = (chunk[0], chunk[0]);
-            for p in chunk {
-                lo = lo.inf(p);
-                hi = hi.sup(p);
-            }
+            let (lo, hi) = bounds(chunk);
             let c = (lo + hi) / 2.0;
             let radius = chunk.iter().map(|p| (p - c).norm()).fold(0.0, f64::max);
             circles.centre.push(c);
@@ -271,45 +263,53 @@ impl Circles {
     }
 }
 
-/// A path's samples with their runs' and groups' circles.
+/// The smallest and largest coordinates of non-empty `points`.
+fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
+    points[1..]
+        .iter()
+        .fold((points[0], points[0]), |(lo, hi), p| (lo.inf(p), hi.sup(p)))
+}
+
+/// A path's samples (point, heading, distance past the end) with their runs' and groups'
+/// circles.
 struct Samples {
-    samples: Vec<(Vec2, f32, f64)>,
+    list: Vec<(Vec2, f32, f64)>,
+    points: Vec<Vec2>,
     runs: Circles,
     groups: Circles,
 }
 
 impl Samples {
-    fn new(samples: Vec<(Vec2, f32, f64)>) -> Samples {
-        let points: Vec<Vec2> = samples.iter().map(|s| s.0).collect();
-        let runs = Circles::of(&points, RUN);
-        let groups = Circles::of(&points, RUN * GROUP);
+    fn new(list: Vec<(Vec2, f32, f64)>) -> Samples {
+        let points: Vec<Vec2> = list.iter().map(|s| s.0).collect();
         Samples {
-            samples,
-            runs,
-            groups,
+            runs: Circles::of(&points, RUN),
+            groups: Circles::of(&points, RUN * GROUP),
+            list,
+            points,
         }
     }
 
     /// The squared distance from `q` to sample `k` (its square root is the distance).
     fn squared_distance(&self, k: usize, q: Vec2) -> f64 {
-        let p = self.samples[k].0;
+        let p = self.points[k];
         (q.x - p.x).powi(2) + (q.y - p.y).powi(2)
     }
 
     fn of_run(&self, j: usize) -> Range<usize> {
-        j * RUN..((j + 1) * RUN).min(self.samples.len())
+        j * RUN..((j + 1) * RUN).min(self.points.len())
     }
 
     fn runs_of_group(&self, g: usize) -> Range<usize> {
         g * GROUP..((g + 1) * GROUP).min(self.runs.len())
     }
 
-    /// The runs that may hold a sample within `bar` of `q`, in order.
-    fn runs_near(&self, q: Vec2, bar: f64) -> impl Iterator<Item = usize> + '_ {
-        (0..self.groups.len())
+    /// The runs from run `from` on that may hold a sample within `bar` of `q`, in order.
+    fn runs_near(&self, q: Vec2, bar: f64, from: usize) -> impl Iterator<Item = usize> + '_ {
+        (from / GROUP..self.groups.len())
             .filter(move |&g| self.groups.may_hold(g, q, bar))
             .flat_map(move |g| self.runs_of_group(g))
-            .filter(move |&j| self.runs.may_hold(j, q, bar))
+            .filter(move |&j| j >= from && self.runs.may_hold(j, q, bar))
     }
 
     /// For pixel `q`: the first sample within `r` and the nearest one (the first of those
@@ -324,7 +324,7 @@ impl Samples {
             d2 <= r * r * (1.0 + 1e-9) + 1e-9 && d2.sqrt() <= r
         };
         let first = self
-            .runs_near(q, r)
+            .runs_near(q, r, 0)
             .find_map(|j| self.of_run(j).find(|&k| within_r(k)))?;
         // a bar the nearest sample is under
         let near = near.unwrap_or_else(|| {
@@ -342,7 +342,7 @@ impl Samples {
         // of reach, and one of those must not win a tie in f32 with a sample within reach)
         let (mut best, mut best_d, mut best_d2) = (first, first_d2.sqrt() as f32, first_d2);
         // samples as near as the nearest in f32 are within a relative 2⁻²³ of it
-        for j in self.runs_near(q, bar * (1.0 + 1e-6) + 1e-9) {
+        for j in self.runs_near(q, bar * (1.0 + 1e-6) + 1e-9, first / RUN) {
             for k in self.of_run(j).filter(|&k| k > first) {
                 let d2 = self.squared_distance(k, q);
                 if d2 >= best_d2 {
