@@ -15,6 +15,7 @@ pub mod output;
 pub mod render;
 pub mod script;
 pub mod style;
+pub mod variety;
 pub mod world;
 
 use hairloop_api::{Capabilities, Factory, Options, Plugin, PluginInfo, StageError, StageKind};

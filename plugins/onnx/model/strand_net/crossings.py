@@ -3,6 +3,7 @@
 
     cargo run --release -p hairloop-sim --example orientation_data -- combed 60 DATA/combed
     python3 plugins/onnx/model/strand_net/crossings.py DATA/combed [MODEL.onnx]
+    python3 plugins/onnx/model/strand_net/crossings.py DATA/loop-held-out [MODEL.onnx]
 
 For every frame, over the pipeline's eroded hair pixels (closed 9, eroded 15, where the truth
 has hair), the mean undirected error of the network's field (the model next to this file unless
@@ -10,7 +11,7 @@ given) against: the renderer's truth; the truth smoothed at sigma 2 px (doubled-
 the dominant flow); and of the smoothed truth against the truth itself; and the directed
 error (root -> tip flips counted) (the structure finer than
 a smooth field). Pixels whose truth axis has a coherence below 0.9 over 7 x 7 are "crossing"
-(strands of different direction within a few pixels). Grouped by the frame's stroke count.
+(strands of different direction within a few pixels). Grouped by the frame's stroke count (scripted combing) or its loop's iterations so far\n(`loop_orientation_data`).
 Needs the training script's environment and scipy:
     pip install "jax[cpu]" onnx onnxruntime numpy scipy
 """
@@ -38,7 +39,9 @@ def main():
     session = onnxruntime.InferenceSession(model)
     rows = []
     for i, f in enumerate(meta["frames"]):
-        strokes = int(f["what"].split("combed ")[1].split()[0])
+        # scripted frames count strokes, a loop's frames iterations
+        kind = "combed " if "combed " in f["what"] else "looped "
+        strokes = int(f["what"].split(kind)[1].split()[0])
         m_in = train.pipeline_mask(mask[i], 9, 15)
         x = (rgb[i].astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
         d = 2.0 * session.run(None, {"image": x})[0][0] - 1.0
@@ -62,8 +65,13 @@ def main():
             np.degrees(flipped.mean()),
         ])
     r = np.array(rows)
-    print("strokes   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere  directed")
-    for name, sel in [("0", r[:, 0] == 0), ("1-10", (r[:, 0] > 0) & (r[:, 0] <= 10)), ("11-150", r[:, 0] > 10)]:
+    looped = "looped " in meta["frames"][0]["what"]
+    groups = [("1-5", (r[:, 0] > 0) & (r[:, 0] <= 5)), ("6-15", (r[:, 0] > 5) & (r[:, 0] <= 15)), ("16-30", r[:, 0] > 15)]
+    if not looped:
+        groups = [("0", r[:, 0] == 0), ("1-10", (r[:, 0] > 0) & (r[:, 0] <= 10)), ("11-150", r[:, 0] > 10)]
+    print("iterations" if looped else "strokes", end="")
+    print("   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere  directed")
+    for name, sel in groups:
         if sel.any():
             v = np.nanmean(r[sel], axis=0)
             print(f"{name:9s} {sel.sum():6d}  {v[1]:5.1f}  {v[2]:17.1f}  {v[3]:23.1f}  {v[4]:10.0f}%  {v[5]:11.1f}  {v[6]:9.1f}  {v[7]:8.1f}")

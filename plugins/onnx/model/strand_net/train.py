@@ -2,9 +2,17 @@
 """Trains strand_net.onnx: a small U-Net in HairStep's strand-map format, on simulator renders.
 
     pip install "jax[cpu]" onnx onnxruntime numpy
-    cargo run --release -p hairloop-sim --example orientation_data -- train 1000 DATA/train
+    cargo run --release -p hairloop-sim --example orientation_data -- train 500 DATA/train
     cargo run --release -p hairloop-sim --example orientation_data -- held-out 60 DATA/held-out
+    cargo run --release -p hairloop --example loop_orientation_data -- held-out 24 DATA/loop-held-out
+    cargo run --release -p hairloop --example loop_orientation_data -- train 150 DATA/train-loop  (optional)
     python3 train.py DATA            (writes strand_net.onnx and held_out.json next to this file)
+    python3 train.py --evaluate MODEL.onnx DATA/SPLIT     (a network's errors on one split)
+
+STRAND_NET_TRAIN names the training folders, comma-separated (default `train`, the committed
+network's; frames are drawn uniformly over all of them: `train,train-loop` adds the loop's
+states, measured and not kept, see README.md), STRAND_NET_STEPS the steps (3000),
+STRAND_NET_OUT where the two files go.
 
 Contract (the `onnx` extractor's): input `image` 1x3xHxW, RGB in [0, 1] multiplied by the hair
 mask the pipeline gives the extractor (segmented, closed, eroded); output `strand_map` 1x2xHxW in
@@ -82,15 +90,19 @@ def pipeline_mask(mask, close_px, erode_px):
     return erode(close(mask.astype(bool), close_px), erode_px)
 
 
-def batch(data, rng, boxes):
-    """BATCH crops centred on hair; the pipeline's mask is computed on the crop plus a margin
-    wider than the closing and erosion reach (hair never touches the frame's border)."""
-    _, rgb, mask, angle = data
-    n, h, w = mask.shape
+def batch(sets, rng):
+    """BATCH crops centred on hair, frames drawn uniformly over all training sets (each a
+    (data, boxes) pair); the pipeline's mask is computed on the crop plus a margin wider than
+    the closing and erosion reach (hair never touches the frame's border)."""
+    counts = np.array([d[2].shape[0] for d, _ in sets])
     margin = 16
     xs, ts, ws = [], [], []
     while len(xs) < BATCH:
-        i = rng.integers(n)
+        i = rng.integers(counts.sum())
+        s = int(np.searchsorted(np.cumsum(counts), i, side="right"))
+        i -= counts[:s].sum()
+        (_, rgb, mask, angle), boxes = sets[s]
+        n, h, w = mask.shape
         x_lo, y_lo, x_hi, y_hi = boxes[i]
         cy, cx = rng.integers(y_lo, y_hi), rng.integers(x_lo, x_hi)
         y0 = int(np.clip(cy - CROP // 2, margin, h - CROP - margin))
@@ -197,12 +209,13 @@ def step(params, opt, x, t, w, lr):
 predict = jax.jit(forward)
 
 
-def frame_errors(params, rgb, mask, angle):
+def frame_errors(params, rgb, mask, angle, run=None):
     """Mean undirected and directed error (degrees) over the pipeline's eroded hair pixels
     (closed 9, eroded 15, where the ground truth has hair)."""
     m_in = pipeline_mask(mask, 9, 15)
     x = (rgb.astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
-    d = 2.0 * np.asarray(predict(params, jnp.asarray(x)))[0] - 1.0
+    out = run(x) if run else np.asarray(predict(params, jnp.asarray(x)))
+    d = 2.0 * out[0] - 1.0
     sel = m_in & (mask > 0)
     phi = np.arctan2(d[1], d[0])[sel]
     err = np.abs(np.angle(np.exp(1j * (phi - angle[sel]))))
@@ -210,11 +223,12 @@ def frame_errors(params, rgb, mask, angle):
     return np.degrees(undirected.mean()), np.degrees(err.mean()), int(sel.sum())
 
 
-def evaluate(params, data):
+def evaluate(params, data, run=None):
+    """Per-frame errors of the trained network, or of `run` (an input -> strand map function)."""
     meta, rgb, mask, angle = data
     rows = []
     for i, f in enumerate(meta["frames"]):
-        u, d, n = frame_errors(params, rgb[i], mask[i], angle[i])
+        u, d, n = frame_errors(params, rgb[i], mask[i], angle[i], run)
         rows.append({"what": f["what"], "layout_seed": f["layout_seed"], "undirected_deg": float(u), "directed_deg": float(d), "pixels": n})
     return rows
 
@@ -281,45 +295,69 @@ def check_export(params, path, data):
     return diff
 
 
+def summarise(rows):
+    return {
+        "mean_undirected_deg": float(np.mean([r["undirected_deg"] for r in rows])),
+        "mean_directed_deg": float(np.mean([r["directed_deg"] for r in rows])),
+    }
+
+
+def evaluate_onnx(model, folder):
+    """`train.py --evaluate MODEL.onnx DIR`: a committed network's errors on a split."""
+    import onnxruntime
+
+    session = onnxruntime.InferenceSession(model)
+    rows = evaluate(None, load(folder), lambda x: session.run(None, {"image": x})[0])
+    print(json.dumps(summarise(rows), indent=1))
+
+
 def main():
+    if sys.argv[1] == "--evaluate":
+        return evaluate_onnx(sys.argv[2], sys.argv[3])
     folder = sys.argv[1]
-    train = load(os.path.join(folder, "train"))
+    out = os.environ.get("STRAND_NET_OUT", HERE)
+    names = os.environ.get("STRAND_NET_TRAIN", "train").split(",")
+    sets = [(d, hair_boxes(d[2])) for d in (load(os.path.join(folder, n)) for n in names)]
     held = load(os.path.join(folder, "held-out"))
+    loop_held = load(os.path.join(folder, "loop-held-out"))
     rng = np.random.default_rng(0)
     params = init(jax.random.PRNGKey(0))
     n_weights = sum(int(np.prod(w.shape)) + int(b.shape[0]) for w, b in params.values())
-    print(f"{n_weights} weights; {train[0]['count']} training frames, {held[0]['count']} held out", flush=True)
+    frames = {n: d[0]["count"] for n, (d, _) in zip(names, sets)}
+    print(f"{n_weights} weights; training frames {frames}, {held[0]['count']} + {loop_held[0]['count']} held out", flush=True)
     zeros = jax.tree.map(jnp.zeros_like, params)
     opt = (zeros, zeros, jnp.zeros(()))
-    boxes = hair_boxes(train[2])
     start, recent = time.time(), []
     for k in range(STEPS):
         lr = LR_MIN + 0.5 * (LR_MAX - LR_MIN) * (1 + np.cos(np.pi * k / STEPS))
-        params, opt, loss = step(params, opt, *batch(train, rng, boxes), lr)
+        params, opt, loss = step(params, opt, *batch(sets, rng), lr)
         recent.append(float(loss))
         if (k + 1) % 100 == 0 or k < 3:
             print(f"step {k + 1}/{STEPS} loss {np.mean(recent):.4f} ({time.time() - start:.0f} s)", flush=True)
             recent = []
-    onnx_path = os.path.join(HERE, "strand_net.onnx")
+    os.makedirs(out, exist_ok=True)
+    onnx_path = os.path.join(out, "strand_net.onnx")
     export(params, onnx_path)
     diff = check_export(params, onnx_path, held)
     rows = evaluate(params, held)
+    loop_rows = evaluate(params, loop_held)
     summary = {
         "weights": n_weights,
         "steps": STEPS,
-        "training_frames": train[0]["count"],
+        "training_frames": frames,
         "training_seconds": round(time.time() - start),
         "onnx_max_abs_diff": diff,
-        "held_out_mean_undirected_deg": float(np.mean([r["undirected_deg"] for r in rows])),
-        "held_out_mean_directed_deg": float(np.mean([r["directed_deg"] for r in rows])),
+        **{f"held_out_{k}": v for k, v in summarise(rows).items()},
+        **{f"loop_held_out_{k}": v for k, v in summarise(loop_rows).items()},
         "frames": rows,
+        "loop_frames": loop_rows,
     }
     by_style = {}
     for r in rows:
         by_style.setdefault(r["what"].split()[1], []).append(r["undirected_deg"])
     summary["held_out_by_initial_style_undirected_deg"] = {s: float(np.mean(v)) for s, v in by_style.items()}
-    json.dump(summary, open(os.path.join(HERE, "held_out.json"), "w"), indent=1)
-    print(json.dumps({k: v for k, v in summary.items() if k != "frames"}, indent=1))
+    json.dump(summary, open(os.path.join(out, "held_out.json"), "w"), indent=1)
+    print(json.dumps({k: v for k, v in summary.items() if not k.endswith("frames")}, indent=1))
 
 
 if __name__ == "__main__":

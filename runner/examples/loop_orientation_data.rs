@@ -1,0 +1,278 @@
+//! Training and held-out frames for the strand-map network (`plugins/onnx/model/strand_net/`)
+//! from the states a closed loop leaves: each loop is one trial of paper-table1's pipeline
+//! (segmenter `sim` closed 9, landmarks, trace smoothing 3, arm `sim`) on its own mannequin and
+//! look (`hairloop_sim::variety`, the same draws as the simulator's `orientation_data`, with a
+//! target on another head), a selector drawn from root-centric, random, random-at-root,
+//! random-in-region and predictive, and perception drawn from the world's true orientation, the
+//! Gabor bank (paper-table1-gabor's) and strand_net (paper-table1's); a few of its iterations'
+//! captures are kept with their ground truth. Scripted combing (`orientation_data combed`) does
+//! not leave what a loop leaves: a quarter of the loop's hair is crossing strands from its first
+//! iterations, and 5–8 % of strand_net's pixels have the wrong root → tip sign there
+//! (`plugins/onnx/model/strand_net/README.md`).
+//!
+//!     cargo run --release -p hairloop --example loop_orientation_data -- SPLIT LOOPS DIR
+//!
+//! SPLIT is `train` (training styles, layout seeds ≥ 1000 for both heads) or `held-out`
+//! (held-out styles, layout seeds 3–999). Writes the files `orientation_data` writes:
+//! `DIR/rgb.u8`, `DIR/mask.u8`, `DIR/angle.f32` and `DIR/meta.json`.
+
+use hairloop::config;
+use hairloop::registry::Registry;
+use hairloop::trial::{run_trial, TrialEnv, TrialJob};
+use hairloop_api::{
+    Capabilities, Factory, GroundTruth, Observation, Plugin, PluginInfo, StageError, StageKind,
+    World,
+};
+use hairloop_sim::{variety, SimWorld, WorldOptions};
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+use std::any::Any;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
+use std::sync::{Arc, Mutex};
+
+/// Captures kept per loop (drawn among its iterations ≥ 1).
+const KEPT: usize = 4;
+
+/// A capture: its rgb and the truth, in the order the loop made them.
+type Captures = Arc<Mutex<Vec<(hairloop_api::RgbImage, GroundTruth)>>>;
+
+/// World `sim` that keeps every capture it gives.
+struct Recorded {
+    world: SimWorld,
+    captures: Captures,
+}
+
+impl World for Recorded {
+    fn capture(&mut self) -> Result<Observation, StageError> {
+        let obs = self.world.capture()?;
+        if let Some(truth) = &obs.ground_truth {
+            let kept = (obs.rgb.clone(), truth.clone());
+            self.captures.lock().unwrap().push(kept);
+        }
+        Ok(obs)
+    }
+    fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError> {
+        self.world.target(name)
+    }
+    fn target_names(&self) -> Vec<String> {
+        self.world.target_names()
+    }
+    fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
+        self.world.shared_state()
+    }
+}
+
+/// The built-in plugins and world `sim-recorded`, keeping its captures in `captures`.
+fn recording_registry(captures: &Captures) -> Registry {
+    let mut registry = Registry::builtin();
+    let shared = captures.clone();
+    registry
+        .add(
+            Plugin::new(
+                PluginInfo::new(
+                    "sim-recorded",
+                    StageKind::World,
+                    "world `sim`, its captures kept",
+                    "0",
+                ),
+                Factory::World,
+                move |o: WorldOptions, ctx| {
+                    Ok(Box::new(Recorded {
+                        world: SimWorld::new(o, ctx.seed)?,
+                        captures: shared.clone(),
+                    }) as Box<dyn World>)
+                },
+            )
+            .with_capabilities(Capabilities::scene(Capabilities::SIM_SCENE)),
+        )
+        .expect("a name no built-in plugin has");
+    registry
+}
+
+/// One loop's setting, drawn before any loop runs (so the data do not depend on the threads).
+struct Loop {
+    world: WorldOptions,
+    selector: &'static str,
+    perception: &'static str,
+    iterations: u32,
+    seed: u64,
+    kept: Vec<usize>,
+}
+
+fn draw(rng: &mut ChaCha8Rng, held_out: bool) -> Loop {
+    let mut world = variety::world(rng, held_out);
+    let seeds = if held_out {
+        3..1000
+    } else {
+        variety::layout_seeds(false)
+    };
+    world.hair.layout_seed = rng.gen_range(seeds.clone());
+    variety::another_head(rng, &mut world, seeds, 0.15);
+    let selector = [
+        "root-centric",
+        "root-centric",
+        "random",
+        "random-at-root",
+        "random-in-region",
+        "predictive",
+    ][rng.gen_range(0..6)];
+    let perception = ["truth", "truth", "gabor", "strand_net"][rng.gen_range(0..4)];
+    let iterations = rng.gen_range(6..=30);
+    let mut kept: Vec<usize> = (1..=iterations as usize).collect();
+    kept.shuffle(rng);
+    kept.truncate(KEPT);
+    kept.sort_unstable();
+    Loop {
+        world,
+        selector,
+        perception,
+        iterations,
+        seed: rng.gen_range(0..u64::MAX / 2),
+        kept,
+    }
+}
+
+/// The experiment of one loop: paper-table1's file with this loop's world, selector and
+/// perception.
+fn experiment(root: &Path, l: &Loop, registry: &Registry) -> config::Experiment {
+    let read = |name: &str| -> toml::Table {
+        let path = root.join("experiments").join(name);
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        toml::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"))
+    };
+    let mut file = read("paper-table1.toml");
+    let gabor = read("paper-table1-gabor.toml");
+    let mut world = toml::Table::try_from(&l.world).expect("world options as TOML");
+    world.insert("kind".into(), "sim-recorded".into());
+    file.insert("world".into(), world.into());
+    let section = |file: &toml::Table, name: &str| -> toml::Table {
+        file[name].as_table().cloned().expect("a section")
+    };
+    let mut experiment = section(&file, "experiment");
+    experiment.insert("trials".into(), 1.into());
+    experiment.insert("iterations".into(), (l.iterations as i64).into());
+    experiment.insert("seed".into(), ((l.seed % (1 << 62)) as i64).into());
+    file.insert("experiment".into(), experiment.into());
+    match l.perception {
+        "gabor" => {
+            file.insert("orientation".into(), gabor["orientation"].clone());
+        }
+        "truth" => {
+            let mut perception = section(&file, "perception");
+            perception.insert("truth_orientation".into(), true.into());
+            file.insert("perception".into(), perception.into());
+        }
+        _ => {}
+    }
+    file.remove("report");
+    let mut method = toml::Table::new();
+    method.insert("name".into(), l.selector.into());
+    method.insert("selector".into(), l.selector.into());
+    file.insert("method".into(), vec![toml::Value::from(method)].into());
+    let text = toml::to_string(&file).expect("the experiment as TOML");
+    let path = root.join("experiments/paper-table1.toml");
+    config::load_str(&path, &text, &[], registry).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The loop's kept captures.
+fn run_loop(root: &Path, l: &Loop) -> Vec<(hairloop_api::RgbImage, GroundTruth)> {
+    let captures: Captures = Arc::new(Mutex::new(Vec::new()));
+    let registry = recording_registry(&captures);
+    let exp = experiment(root, l, &registry);
+    let env = TrialEnv {
+        experiment: &exp,
+        registry: &registry,
+        run_dir: None,
+        cancel: Arc::new(AtomicBool::new(false)),
+        session: hairloop::supervise::Session::new(&exp.settings.safety, None),
+    };
+    let job = TrialJob {
+        method: 0,
+        trial: 0,
+        from: 0,
+    };
+    // a trial that ends early (e.g. a selector finding nothing to comb) keeps what it captured
+    if let Err(e) = run_trial(&env, &job, &mut |_| Ok(())) {
+        eprintln!("{e}");
+    }
+    let all = std::mem::take(&mut *captures.lock().unwrap());
+    // capture k is the state after k iterations' strokes (capture 0: before any)
+    l.kept.iter().filter_map(|&k| all.get(k).cloned()).collect()
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let usage = "usage: loop_orientation_data train|held-out LOOPS DIR";
+    let (split, loops, dir) = match args.as_slice() {
+        [s, n, d] if ["train", "held-out"].contains(&s.as_str()) => (
+            s.clone(),
+            n.parse::<usize>().expect(usage),
+            PathBuf::from(d),
+        ),
+        _ => panic!("{usage}"),
+    };
+    let held_out = split == "held-out";
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    // streams of their own: no loop repeats a frame of `orientation_data`'s splits
+    let mut rng = ChaCha8Rng::seed_from_u64(if held_out { 12 } else { 11 });
+    let settings: Vec<Loop> = (0..loops).map(|_| draw(&mut rng, held_out)).collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let frames: Vec<_> = settings
+        .par_iter()
+        .map(|l| {
+            let kept = run_loop(&root, l);
+            let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            eprintln!(
+                "{split} {n}/{loops}: {} → {}, {} with {} perception, {} iterations",
+                l.world.initial, l.world.target, l.selector, l.perception, l.iterations
+            );
+            kept
+        })
+        .collect();
+    std::fs::create_dir_all(&dir).expect("create DIR");
+    let open = |name: &str| std::io::BufWriter::new(std::fs::File::create(dir.join(name)).unwrap());
+    let (mut rgb_out, mut mask_out, mut angle_out) =
+        (open("rgb.u8"), open("mask.u8"), open("angle.f32"));
+    let (mut meta, mut size) = (Vec::new(), (0, 0));
+    for (l, kept) in settings.iter().zip(&frames) {
+        for (k, (rgb, truth)) in l.kept.iter().zip(kept) {
+            size = (rgb.width(), rgb.height());
+            for p in rgb.data() {
+                rgb_out.write_all(p).unwrap();
+            }
+            let mask: Vec<u8> = truth.hair_mask.data().iter().map(|&m| m as u8).collect();
+            mask_out.write_all(&mask).unwrap();
+            for (a, &m) in truth.orientation.angle.data().iter().zip(&mask) {
+                let a = if m == 1 { *a } else { 0.0 };
+                angle_out.write_all(&a.to_le_bytes()).unwrap();
+            }
+            meta.push(serde_json::json!({
+                "seed": l.seed,
+                "layout_seed": l.world.hair.layout_seed,
+                "strands": l.world.hair.strands,
+                "what": format!(
+                    "initial {} looped {k} of {} iterations towards {} on {} ({}, {} perception)",
+                    l.world.initial,
+                    l.iterations,
+                    l.world.target,
+                    if l.world.target_view.same_head { "its own head" } else { "another head" },
+                    l.selector,
+                    l.perception
+                ),
+            }));
+        }
+    }
+    let meta = serde_json::json!({
+        "split": format!("loop-{split}"), "count": meta.len(), "width": size.0, "height": size.1,
+        "frames": meta,
+    });
+    std::fs::write(
+        dir.join("meta.json"),
+        serde_json::to_string_pretty(&meta).unwrap(),
+    )
+    .unwrap();
+}
