@@ -9,7 +9,9 @@
 //! | `random-at-root` (the literal reading) | uniformly in the aligned target mask | the root of a current strand through a region, as `root-centric` engages |
 //!
 //! Every strand is traced both ways on the aligned target field, as `root-centric`'s are; the
-//! planner turns a selection into a stroke the same way for all of them.
+//! planner turns a selection into a stroke the same way for all of them. Where there is nothing
+//! to seed or engage — no target hair inside the regions, no current strand through them — a
+//! selector selects nothing and the loop goes on, as `root-centric` does without a region.
 
 use hairloop_api::options::within;
 use hairloop_api::{
@@ -111,12 +113,14 @@ impl StrandSelector for RandomSelector {
             .filter(|&i| hair[i] && in_region(i))
             .collect();
         if pixels.is_empty() {
-            return Err(StageError::input(match self.variant {
-                Variant::InRegion => {
-                    format!("{name} selector: no target hair in the significant-difference regions")
-                }
-                _ => format!("{name} selector: the aligned target mask has no hair pixel"),
-            }));
+            if self.variant == Variant::InRegion && hair.iter().any(|&h| h) {
+                // what differs lies where the target has no hair: no target strand to seed
+                // there, so nothing to comb (as root-centric with no region), not a failed trial
+                return Ok(Vec::new());
+            }
+            return Err(StageError::input(format!(
+                "{name} selector: the aligned target mask has no hair pixel"
+            )));
         }
         let roots = match self.variant {
             Variant::AtRoot => current_roots(input),
@@ -315,12 +319,18 @@ mod tests {
         let anywhere = select(Variant::Anywhere, &mask, &regions, &ignored, 20, 5).unwrap();
         assert_ne!(anywhere, selections);
 
-        // regions with no target hair in them: nothing to seed, and the error says so
+        // regions with no target hair in them (all that differs is hair the target has not):
+        // nothing to seed, so nothing to comb; the trial goes on
         let off_hair: Mask = Grid::from_fn(W, H, |x, _| x < 30);
-        match select(Variant::InRegion, &mask, &off_hair, &ignored, 1, 0) {
+        assert!(select(Variant::InRegion, &mask, &off_hair, &ignored, 1, 0)
+            .unwrap()
+            .is_empty());
+        // but no target hair at all is still an input error
+        let none: Mask = Grid::new(W, H, false);
+        match select(Variant::InRegion, &none, &off_hair, &ignored, 1, 0) {
             Err(StageError::Input(m)) => {
                 assert!(
-                    m.contains("random-in-region") && m.contains("regions"),
+                    m.contains("random-in-region") && m.contains("target mask"),
                     "{m}"
                 )
             }
