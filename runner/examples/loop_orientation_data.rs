@@ -2,19 +2,20 @@
 //! from the states a closed loop leaves: each loop is one trial of paper-table1's pipeline
 //! (segmenter `sim` closed 9, landmarks, trace smoothing 3, arm `sim`) on its own mannequin and
 //! look (`hairloop_sim::variety`, the same draws as the simulator's `orientation_data`, with a
-//! target on another head), a selector drawn from root-centric, random, random-at-root,
+//! target on another head, 15 % on its own), a selector drawn from root-centric, random, random-at-root,
 //! random-in-region and predictive, and perception drawn from the world's true orientation, the
 //! Gabor bank (paper-table1-gabor's) and strand_net (paper-table1's); a few of its iterations'
 //! captures are kept with their ground truth. Scripted combing (`orientation_data combed`) does
 //! not leave what a loop leaves: a quarter of the loop's hair is crossing strands from its first
-//! iterations, and 5–8 % of strand_net's pixels have the wrong root → tip sign there
+//! iterations, and 5–7 % of strand_net's pixels have the wrong root → tip sign there
 //! (`plugins/onnx/model/strand_net/README.md`).
 //!
 //!     cargo run --release -p hairloop --example loop_orientation_data -- SPLIT LOOPS DIR
 //!
 //! SPLIT is `train` (training styles, layout seeds ≥ 1000 for both heads) or `held-out`
-//! (held-out styles, layout seeds 3–999). Writes the files `orientation_data` writes:
-//! `DIR/rgb.u8`, `DIR/mask.u8`, `DIR/angle.f32` and `DIR/meta.json`.
+//! (held-out styles, layout seeds 3–999). Writes the files `orientation_data` writes
+//! (`hairloop_sim::variety::FrameWriter`); a loop whose trial fails keeps the captures it made
+//! and is listed in `meta.json`'s `failed_loops`.
 
 use hairloop::config;
 use hairloop::registry::Registry;
@@ -29,7 +30,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use std::any::Any;
-use std::io::Write;
+use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
@@ -37,22 +38,35 @@ use std::sync::{Arc, Mutex};
 /// Captures kept per loop (drawn among its iterations ≥ 1).
 const KEPT: usize = 4;
 
-/// A capture: its rgb and the truth, in the order the loop made them.
-type Captures = Arc<Mutex<Vec<(hairloop_api::RgbImage, GroundTruth)>>>;
+/// Kept captures: (index, rgb, the truth without its target), index k being the state after k
+/// iterations' strokes (capture 0: before any).
+type Captures = Arc<Mutex<Vec<(usize, hairloop_api::RgbImage, GroundTruth)>>>;
 
-/// World `sim` that keeps every capture it gives.
+/// World `sim` that keeps the captures whose index is in `kept`.
 struct Recorded {
     world: SimWorld,
+    kept: BTreeSet<usize>,
+    made: usize,
     captures: Captures,
 }
 
 impl World for Recorded {
     fn capture(&mut self) -> Result<Observation, StageError> {
         let obs = self.world.capture()?;
-        if let Some(truth) = &obs.ground_truth {
-            let kept = (obs.rgb.clone(), truth.clone());
+        if self.kept.contains(&self.made) {
+            let truth = obs
+                .ground_truth
+                .as_ref()
+                .expect("world `sim` gives ground truth");
+            let truth = GroundTruth {
+                hair_mask: truth.hair_mask.clone(),
+                orientation: truth.orientation.clone(),
+                target: None,
+            };
+            let kept = (self.made, obs.rgb.clone(), truth);
             self.captures.lock().unwrap().push(kept);
         }
+        self.made += 1;
         Ok(obs)
     }
     fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError> {
@@ -66,10 +80,11 @@ impl World for Recorded {
     }
 }
 
-/// The built-in plugins and world `sim-recorded`, keeping its captures in `captures`.
-fn recording_registry(captures: &Captures) -> Registry {
+/// The built-in plugins and world `sim-recorded`, keeping the captures `kept` in `captures`.
+fn recording_registry(captures: &Captures, kept: &[usize]) -> Registry {
     let mut registry = Registry::builtin();
     let shared = captures.clone();
+    let kept: BTreeSet<usize> = kept.iter().copied().collect();
     registry
         .add(
             Plugin::new(
@@ -83,6 +98,8 @@ fn recording_registry(captures: &Captures) -> Registry {
                 move |o: WorldOptions, ctx| {
                     Ok(Box::new(Recorded {
                         world: SimWorld::new(o, ctx.seed)?,
+                        kept: kept.clone(),
+                        made: 0,
                         captures: shared.clone(),
                     }) as Box<dyn World>)
                 },
@@ -99,6 +116,7 @@ struct Loop {
     selector: &'static str,
     perception: &'static str,
     iterations: u32,
+    /// The experiment's seed (the world's is derived from it, as for any trial 0).
     seed: u64,
     kept: Vec<usize>,
 }
@@ -106,7 +124,7 @@ struct Loop {
 fn draw(rng: &mut ChaCha8Rng, held_out: bool) -> Loop {
     let mut world = variety::world(rng, held_out);
     let seeds = if held_out {
-        3..1000
+        variety::HELD_OUT_HEADS
     } else {
         variety::layout_seeds(false)
     };
@@ -131,7 +149,8 @@ fn draw(rng: &mut ChaCha8Rng, held_out: bool) -> Loop {
         selector,
         perception,
         iterations,
-        seed: rng.gen_range(0..u64::MAX / 2),
+        // below 2^62: a TOML integer
+        seed: rng.gen_range(0..u64::MAX / 2) % (1 << 62),
         kept,
     }
 }
@@ -155,7 +174,7 @@ fn experiment(root: &Path, l: &Loop, registry: &Registry) -> config::Experiment 
     let mut experiment = section(&file, "experiment");
     experiment.insert("trials".into(), 1.into());
     experiment.insert("iterations".into(), (l.iterations as i64).into());
-    experiment.insert("seed".into(), ((l.seed % (1 << 62)) as i64).into());
+    experiment.insert("seed".into(), (l.seed as i64).into());
     file.insert("experiment".into(), experiment.into());
     match l.perception {
         "gabor" => {
@@ -178,10 +197,15 @@ fn experiment(root: &Path, l: &Loop, registry: &Registry) -> config::Experiment 
     config::load_str(&path, &text, &[], registry).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// The loop's kept captures.
-fn run_loop(root: &Path, l: &Loop) -> Vec<(hairloop_api::RgbImage, GroundTruth)> {
+/// What one loop left: its kept captures, and its trial's error if it failed.
+struct Outcome {
+    captures: Vec<(usize, hairloop_api::RgbImage, GroundTruth)>,
+    error: Option<String>,
+}
+
+fn run_loop(root: &Path, l: &Loop) -> Outcome {
     let captures: Captures = Arc::new(Mutex::new(Vec::new()));
-    let registry = recording_registry(&captures);
+    let registry = recording_registry(&captures, &l.kept);
     let exp = experiment(root, l, &registry);
     let env = TrialEnv {
         experiment: &exp,
@@ -195,13 +219,12 @@ fn run_loop(root: &Path, l: &Loop) -> Vec<(hairloop_api::RgbImage, GroundTruth)>
         trial: 0,
         from: 0,
     };
-    // a trial that ends early (e.g. a selector finding nothing to comb) keeps what it captured
-    if let Err(e) = run_trial(&env, &job, &mut |_| Ok(())) {
-        eprintln!("{e}");
+    let error = run_trial(&env, &job, &mut |_| Ok(())).err();
+    let captures = std::mem::take(&mut *captures.lock().unwrap());
+    Outcome {
+        captures,
+        error: error.map(|e| e.to_string()),
     }
-    let all = std::mem::take(&mut *captures.lock().unwrap());
-    // capture k is the state after k iterations' strokes (capture 0: before any)
-    l.kept.iter().filter_map(|&k| all.get(k).cloned()).collect()
 }
 
 fn main() {
@@ -221,58 +244,48 @@ fn main() {
     let mut rng = ChaCha8Rng::seed_from_u64(if held_out { 12 } else { 11 });
     let settings: Vec<Loop> = (0..loops).map(|_| draw(&mut rng, held_out)).collect();
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let frames: Vec<_> = settings
+    let outcomes: Vec<Outcome> = settings
         .par_iter()
         .map(|l| {
-            let kept = run_loop(&root, l);
+            let outcome = run_loop(&root, l);
             let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
             eprintln!(
                 "{split} {n}/{loops}: {} → {}, {} with {} perception, {} iterations",
                 l.world.initial, l.world.target, l.selector, l.perception, l.iterations
             );
-            kept
+            outcome
         })
         .collect();
-    std::fs::create_dir_all(&dir).expect("create DIR");
-    let open = |name: &str| std::io::BufWriter::new(std::fs::File::create(dir.join(name)).unwrap());
-    let (mut rgb_out, mut mask_out, mut angle_out) =
-        (open("rgb.u8"), open("mask.u8"), open("angle.f32"));
-    let (mut meta, mut size) = (Vec::new(), (0, 0));
-    for (l, kept) in settings.iter().zip(&frames) {
-        for (k, (rgb, truth)) in l.kept.iter().zip(kept) {
-            size = (rgb.width(), rgb.height());
-            for p in rgb.data() {
-                rgb_out.write_all(p).unwrap();
-            }
-            let mask: Vec<u8> = truth.hair_mask.data().iter().map(|&m| m as u8).collect();
-            mask_out.write_all(&mask).unwrap();
-            for (a, &m) in truth.orientation.angle.data().iter().zip(&mask) {
-                let a = if m == 1 { *a } else { 0.0 };
-                angle_out.write_all(&a.to_le_bytes()).unwrap();
-            }
-            meta.push(serde_json::json!({
-                "seed": l.seed,
+    let mut out = variety::FrameWriter::create(&dir).expect("create DIR and its files");
+    let mut failed = Vec::new();
+    for (i, (l, outcome)) in settings.iter().zip(&outcomes).enumerate() {
+        if let Some(e) = &outcome.error {
+            eprintln!("loop {i} (experiment seed {}) ended early: {e}", l.seed);
+            failed.push(serde_json::json!({ "loop": i, "experiment_seed": l.seed, "error": e }));
+        }
+        for (k, rgb, truth) in &outcome.captures {
+            let head = if l.world.target_view.same_head {
+                "its own head"
+            } else {
+                "another head"
+            };
+            let meta = serde_json::json!({
+                "loop": i,
+                "experiment_seed": l.seed,
                 "layout_seed": l.world.hair.layout_seed,
                 "strands": l.world.hair.strands,
                 "what": format!(
-                    "initial {} looped {k} of {} iterations towards {} on {} ({}, {} perception)",
-                    l.world.initial,
-                    l.iterations,
-                    l.world.target,
-                    if l.world.target_view.same_head { "its own head" } else { "another head" },
-                    l.selector,
-                    l.perception
+                    "initial {} looped {k} of {} iterations towards {} on {head} ({}, {} perception)",
+                    l.world.initial, l.iterations, l.world.target, l.selector, l.perception
                 ),
-            }));
+            });
+            out.push(rgb, truth, meta).expect("write a frame");
         }
     }
-    let meta = serde_json::json!({
-        "split": format!("loop-{split}"), "count": meta.len(), "width": size.0, "height": size.1,
-        "frames": meta,
-    });
-    std::fs::write(
-        dir.join("meta.json"),
-        serde_json::to_string_pretty(&meta).unwrap(),
+    eprintln!("{} of {loops} loops ended early", failed.len());
+    out.finish(
+        &format!("loop-{split}"),
+        serde_json::json!({ "failed_loops": failed }),
     )
-    .unwrap();
+    .expect("write meta.json");
 }

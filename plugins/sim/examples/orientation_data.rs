@@ -27,7 +27,6 @@ use hairloop_sim::{script, variety, SimArm, SimWorld, Style, WorldOptions};
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use std::io::Write;
 use std::path::PathBuf;
 
 /// A frame's world and its number of strokes. `combed` (implies `held_out`) draws the loop-like
@@ -42,8 +41,8 @@ fn options(rng: &mut ChaCha8Rng, held_out: bool, combed: bool) -> (WorldOptions,
     if !combed {
         return (o, strokes);
     }
-    o.hair.layout_seed = rng.gen_range(3..1000);
-    variety::another_head(rng, &mut o, 3..1000, 0.4);
+    o.hair.layout_seed = rng.gen_range(variety::HELD_OUT_HEADS);
+    variety::another_head(rng, &mut o, variety::HELD_OUT_HEADS, 0.4);
     let strokes = if rng.gen_bool(0.25) {
         0
     } else {
@@ -65,18 +64,13 @@ fn main() {
     };
     let combed = split == "combed";
     let held_out = combed || split == "held-out";
-    std::fs::create_dir_all(&dir).expect("create DIR");
-    let open = |name: &str| std::io::BufWriter::new(std::fs::File::create(dir.join(name)).unwrap());
-    let (mut rgb_out, mut mask_out, mut angle_out) =
-        (open("rgb.u8"), open("mask.u8"), open("angle.f32"));
+    let mut out = variety::FrameWriter::create(&dir).expect("create DIR and its files");
     // a stream per split, so no frame repeats across them
     let mut rng = ChaCha8Rng::seed_from_u64(match split.as_str() {
         "train" => 1,
         "held-out" => 2,
         _ => 3,
     });
-    let mut frames = Vec::new();
-    let (mut width, mut height) = (0, 0);
     for i in 0..count {
         let (o, strokes) = options(&mut rng, held_out, combed);
         let mut note = format!(
@@ -119,30 +113,15 @@ fn main() {
         }
         let obs = world.capture().expect("capture");
         let truth = obs.ground_truth.expect("the simulator gives ground truth");
-        (width, height) = (obs.rgb.width(), obs.rgb.height());
-        for p in obs.rgb.data() {
-            rgb_out.write_all(p).unwrap();
-        }
-        let mask: Vec<u8> = truth.hair_mask.data().iter().map(|&m| m as u8).collect();
-        mask_out.write_all(&mask).unwrap();
-        for (a, &m) in truth.orientation.angle.data().iter().zip(&mask) {
-            let a = if m == 1 { *a } else { 0.0 };
-            angle_out.write_all(&a.to_le_bytes()).unwrap();
-        }
-        frames.push(serde_json::json!({
+        let meta = serde_json::json!({
             "seed": seed,
             "layout_seed": o.hair.layout_seed,
             "strands": o.hair.strands,
             "what": note,
-        }));
+        });
+        out.push(&obs.rgb, &truth, meta).expect("write a frame");
         eprintln!("{split} {}/{count}: {note}", i + 1);
     }
-    let meta = serde_json::json!({
-        "split": split, "count": count, "width": width, "height": height, "frames": frames,
-    });
-    std::fs::write(
-        dir.join("meta.json"),
-        serde_json::to_string_pretty(&meta).unwrap(),
-    )
-    .unwrap();
+    out.finish(&split, serde_json::json!({}))
+        .expect("write meta.json");
 }

@@ -7,9 +7,17 @@
 //! `part-7-3`, `swept-right`, `natural` and `part-5-5`.
 
 use crate::WorldOptions;
+use hairloop_api::{GroundTruth, RgbImage};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+/// The layout seeds of the held-out heads once the frame's hair and its target are both
+/// drawn: 1 is the experiments' mannequin and 2 its default target head, so neither is held out.
+pub const HELD_OUT_HEADS: Range<u64> = 3..1000;
 
 /// A training style: natural, swept-left, or a parting away from the held-out 62–78 %.
 pub fn train_style(rng: &mut ChaCha8Rng) -> String {
@@ -29,7 +37,9 @@ pub fn held_out_style(rng: &mut ChaCha8Rng) -> String {
     ["part-7-3", "swept-right", "natural", "part-5-5"][rng.gen_range(0..4)].into()
 }
 
-/// The layout seeds of a split's heads.
+/// The layout seeds a split's [`world`] draws from. The held-out range starts at 1 (so the
+/// first draws of `orientation_data`'s splits stay what they were); recipes that draw a target
+/// head too redraw the mannequin's from [`HELD_OUT_HEADS`].
 pub fn layout_seeds(held_out: bool) -> Range<u64> {
     if held_out {
         1..1000
@@ -107,4 +117,69 @@ pub fn another_head(rng: &mut ChaCha8Rng, o: &mut WorldOptions, seeds: Range<u64
     t.length_min = rng.gen_range(0.035..0.08);
     t.length_max = t.length_min + rng.gen_range(0.02..0.06);
     t.hairline = rng.gen_range(-0.02..0.06);
+}
+
+/// The frames of a data split, written as the training script reads them: `DIR/rgb.u8`
+/// (N×H×W×3), `DIR/mask.u8` (N×H×W, 1 = hair), `DIR/angle.f32` (N×H×W, little-endian, the root →
+/// tip direction in image axes, 0 off the hair) and, on [`finish`](Self::finish),
+/// `DIR/meta.json` (the split, the size and each frame's description).
+pub struct FrameWriter {
+    dir: PathBuf,
+    rgb: BufWriter<File>,
+    mask: BufWriter<File>,
+    angle: BufWriter<File>,
+    size: (usize, usize),
+    frames: Vec<serde_json::Value>,
+}
+
+impl FrameWriter {
+    pub fn create(dir: &Path) -> std::io::Result<Self> {
+        std::fs::create_dir_all(dir)?;
+        let open = |name: &str| File::create(dir.join(name)).map(BufWriter::new);
+        Ok(FrameWriter {
+            dir: dir.to_path_buf(),
+            rgb: open("rgb.u8")?,
+            mask: open("mask.u8")?,
+            angle: open("angle.f32")?,
+            size: (0, 0),
+            frames: Vec::new(),
+        })
+    }
+
+    /// One frame: its image, the truth's hair mask and directed orientation, and `meta`.
+    pub fn push(
+        &mut self,
+        rgb: &RgbImage,
+        truth: &GroundTruth,
+        meta: serde_json::Value,
+    ) -> std::io::Result<()> {
+        self.size = (rgb.width(), rgb.height());
+        for p in rgb.data() {
+            self.rgb.write_all(p)?;
+        }
+        let mask: Vec<u8> = truth.hair_mask.data().iter().map(|&m| m as u8).collect();
+        self.mask.write_all(&mask)?;
+        for (a, &m) in truth.orientation.angle.data().iter().zip(&mask) {
+            let a = if m == 1 { *a } else { 0.0 };
+            self.angle.write_all(&a.to_le_bytes())?;
+        }
+        self.frames.push(meta);
+        Ok(())
+    }
+
+    /// Flushes the frames and writes `meta.json` with `extra`'s fields beside them.
+    pub fn finish(mut self, split: &str, extra: serde_json::Value) -> std::io::Result<()> {
+        self.rgb.flush()?;
+        self.mask.flush()?;
+        self.angle.flush()?;
+        let mut meta = serde_json::json!({
+            "split": split, "count": self.frames.len(), "width": self.size.0,
+            "height": self.size.1, "frames": self.frames,
+        });
+        if let (Some(m), serde_json::Value::Object(e)) = (meta.as_object_mut(), extra) {
+            m.extend(e);
+        }
+        let text = serde_json::to_string_pretty(&meta).map_err(std::io::Error::other)?;
+        std::fs::write(self.dir.join("meta.json"), text)
+    }
 }

@@ -11,7 +11,9 @@ given) against: the renderer's truth; the truth smoothed at sigma 2 px (doubled-
 the dominant flow); and of the smoothed truth against the truth itself; and the directed
 error (root -> tip flips counted) (the structure finer than
 a smooth field). Pixels whose truth axis has a coherence below 0.9 over 7 x 7 are "crossing"
-(strands of different direction within a few pixels). Grouped by the frame's stroke count (scripted combing) or its loop's iterations so far\n(`loop_orientation_data`).
+(strands of different direction within a few pixels). Grouped by the frame's stroke count (scripted combing) or its loop's iterations so far
+(`loop_orientation_data`); the last column is the share of pixels whose direction is off by
+more than 90 degrees (root -> tip flipped).
 Needs the training script's environment and scipy:
     pip install "jax[cpu]" onnx onnxruntime numpy scipy
 """
@@ -63,6 +65,7 @@ def main():
             err[crossing].mean() if crossing.any() else np.nan,
             err[~crossing].mean(),
             np.degrees(flipped.mean()),
+            100.0 * (flipped > np.pi / 2).mean(),
         ])
     r = np.array(rows)
     looped = "looped " in meta["frames"][0]["what"]
@@ -70,11 +73,11 @@ def main():
     if not looped:
         groups = [("0", r[:, 0] == 0), ("1-10", (r[:, 0] > 0) & (r[:, 0] <= 10)), ("11-150", r[:, 0] > 10)]
     print("iterations" if looped else "strokes", end="")
-    print("   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere  directed")
+    print("   frames  error  vs smoothed truth  smoothed truth vs truth  crossing px  error there  elsewhere  directed  flipped px")
     for name, sel in groups:
         if sel.any():
             v = np.nanmean(r[sel], axis=0)
-            print(f"{name:9s} {sel.sum():6d}  {v[1]:5.1f}  {v[2]:17.1f}  {v[3]:23.1f}  {v[4]:10.0f}%  {v[5]:11.1f}  {v[6]:9.1f}  {v[7]:8.1f}")
+            print(f"{name:9s} {sel.sum():6d}  {v[1]:5.1f}  {v[2]:17.1f}  {v[3]:23.1f}  {v[4]:10.0f}%  {v[5]:11.1f}  {v[6]:9.1f}  {v[7]:8.1f}  {v[8]:9.1f}%")
 
 
 if __name__ == "__main__":

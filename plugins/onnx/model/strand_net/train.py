@@ -7,7 +7,7 @@
     cargo run --release -p hairloop --example loop_orientation_data -- held-out 24 DATA/loop-held-out
     cargo run --release -p hairloop --example loop_orientation_data -- train 150 DATA/train-loop  (optional)
     python3 train.py DATA            (writes strand_net.onnx and held_out.json next to this file)
-    python3 train.py --evaluate MODEL.onnx DATA/SPLIT     (a network's errors on one split)
+    python3 train.py --evaluate MODEL.onnx DATA/SPLIT [EVERY]   (a network's errors on a split)
 
 STRAND_NET_TRAIN names the training folders, comma-separated (default `train`, the committed
 network's; frames are drawn uniformly over all of them: `train,train-loop` adds the loop's
@@ -302,21 +302,26 @@ def summarise(rows):
     }
 
 
-def evaluate_onnx(model, folder):
-    """`train.py --evaluate MODEL.onnx DIR`: a committed network's errors on a split."""
+def evaluate_onnx(model, folder, every=1):
+    """`train.py --evaluate MODEL.onnx DIR [EVERY]`: a network's errors on a split (on every
+    EVERY-th frame of it)."""
     import onnxruntime
 
+    meta, rgb, mask, angle = load(folder)
+    picked = range(0, meta["count"], every)
+    meta = {**meta, "frames": [meta["frames"][i] for i in picked]}
+    data = (meta, rgb[picked.start::every], mask[picked.start::every], angle[picked.start::every])
     session = onnxruntime.InferenceSession(model)
-    rows = evaluate(None, load(folder), lambda x: session.run(None, {"image": x})[0])
+    rows = evaluate(None, data, lambda x: session.run(None, {"image": x})[0])
     print(json.dumps(summarise(rows), indent=1))
 
 
 def main():
     if sys.argv[1] == "--evaluate":
-        return evaluate_onnx(sys.argv[2], sys.argv[3])
+        return evaluate_onnx(sys.argv[2], sys.argv[3], int(sys.argv[4]) if len(sys.argv) > 4 else 1)
     folder = sys.argv[1]
     out = os.environ.get("STRAND_NET_OUT", HERE)
-    names = os.environ.get("STRAND_NET_TRAIN", "train").split(",")
+    names = [n.strip() for n in os.environ.get("STRAND_NET_TRAIN", "train").split(",")]
     sets = [(d, hair_boxes(d[2])) for d in (load(os.path.join(folder, n)) for n in names)]
     held = load(os.path.join(folder, "held-out"))
     loop_held = load(os.path.join(folder, "loop-held-out"))
@@ -344,7 +349,8 @@ def main():
     summary = {
         "weights": n_weights,
         "steps": STEPS,
-        "training_frames": frames,
+        "training_frames": sum(frames.values()),
+        "training_sets": frames,
         "training_seconds": round(time.time() - start),
         "onnx_max_abs_diff": diff,
         **{f"held_out_{k}": v for k, v in summarise(rows).items()},
