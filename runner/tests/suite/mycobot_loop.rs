@@ -97,7 +97,7 @@ fn journaled_iterations(journal: &Path) -> usize {
 #[test]
 fn every_catchable_signal_stops_the_arm_and_keeps_the_journal() {
     // a closed terminal can send SIGHUP twice: the second must not cut the stop short. Each
-    // case has its own emulator and run, in real time (mostly waiting), so they run at once.
+    // case has its own emulator and run, near real time (mostly waiting), so they run at once.
     let cases: [&[&str]; 4] = [&["INT"], &["TERM"], &["HUP", "HUP"], &["QUIT"]];
     std::thread::scope(|scope| {
         for signals in cases {
@@ -109,9 +109,10 @@ fn every_catchable_signal_stops_the_arm_and_keeps_the_journal() {
 /// One case of the test above: `signals` sent during a motion after a finished iteration.
 fn signal_stops_the_arm(signals: &[&str]) {
     let name = signals.join("+");
-    // real time: a stroke takes seconds, so the signal arrives during a motion
+    // 4 × real time: a stroke's moves still take about a second each, so the signal (sent
+    // within ~20 ms of seeing the arm move) arrives during a motion
     let mut emulator = Emulator::spawn(EmulatorConfig {
-        time_scale: 1.0,
+        time_scale: 4.0,
         ..Default::default()
     })
     .unwrap();
@@ -158,6 +159,10 @@ fn signal_stops_the_arm(signals: &[&str]) {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "SIG{name}: {stderr}");
     assert!(s.stops >= 1, "SIG{name}: no STOP reached the robot");
+    assert!(
+        s.moves_completed < s.moves_received,
+        "SIG{name}: the signal came between motions, not during one"
+    );
     assert_eq!(s.moves_after_stop, 0, "SIG{name}: moved after STOP");
     assert!(!s.moving, "SIG{name}: still moving");
     assert!(
