@@ -118,12 +118,17 @@ impl Charuco {
     }
 
     fn board(&self) -> Result<Ptr<CharucoBoard>, String> {
+        self.board_of(&self.dictionary()?)
+    }
+
+    /// The board on a dictionary already loaded.
+    fn board_of(&self, dictionary: &Ptr<Dictionary>) -> Result<Ptr<CharucoBoard>, String> {
         CharucoBoard::create(
             self.squares_x as i32,
             self.squares_y as i32,
             self.square_m as f32,
             self.marker_m as f32,
-            &self.dictionary()?,
+            dictionary,
         )
         .map_err(cv("make the ChArUco board"))
     }
@@ -159,7 +164,7 @@ impl Charuco {
         if ids.is_empty() {
             return Err(none());
         }
-        let board = self.board()?;
+        let board = self.board_of(&dictionary)?;
         let (mut corners, mut corner_ids) = (Mat::default(), Mat::default());
         opencv::aruco::interpolate_corners_charuco_def(
             &marker_corners,

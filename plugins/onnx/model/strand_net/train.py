@@ -317,6 +317,8 @@ def evaluate_onnx(model, folder, every=1):
 
 
 def main():
+    if len(sys.argv) < 2 or (sys.argv[1] == "--evaluate" and len(sys.argv) < 4):
+        sys.exit("usage: train.py DATA | train.py --evaluate MODEL.onnx DATA/SPLIT [EVERY]")
     if sys.argv[1] == "--evaluate":
         return evaluate_onnx(sys.argv[2], sys.argv[3], int(sys.argv[4]) if len(sys.argv) > 4 else 1)
     folder = sys.argv[1]
