@@ -1,7 +1,9 @@
 //! Orientation accuracy and speed on simulator renders: the Gabor bank (paper-table1's
 //! parameters) and the committed strand-map network (`plugins/onnx/model/strand_net/`), each
 //! against the simulator's ground truth over all eroded hair pixels (the mask perception gives
-//! the extractor on paper-table1: the `sim` segmenter's mask closed by 9 px, eroded 15 × 15).
+//! the extractor on paper-table1: the `sim` segmenter's mask closed by 9 px, eroded 15 × 15), the
+//! network on the whole frame and on the window around the hair as paper-table1 runs it (the
+//! same field, so the same error; the time differs).
 //!
 //! `cargo bench -p hairloop --bench orientation_accuracy`
 //!
@@ -66,14 +68,23 @@ fn frames() -> Vec<(String, Observation)> {
 
 fn main() {
     let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
-    let net = OnnxExtractor::new(
-        OnnxOptions {
+    let strand_net = |crop_margin: usize| {
+        let options = OnnxOptions {
             model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
             ..OnnxOptions::default()
-        },
-        root,
-    )
-    .expect("strand_net.onnx");
+        };
+        // paper-table1's: the frame's own size, the window around the hair
+        let options = match crop_margin {
+            0 => options,
+            _ => OnnxOptions {
+                input_width: 0,
+                input_height: 0,
+                crop_margin,
+                ..options
+            },
+        };
+        OnnxExtractor::new(options, root).expect("strand_net.onnx")
+    };
     let gabor = GaborExtractor::new(GaborOptions {
         kernel_size: 17,
         sigma: 2.0,
@@ -84,7 +95,11 @@ fn main() {
     .expect("gabor");
     let mut tallies = [
         Tally::new("gabor (paper-table1-gabor)", Box::new(gabor)),
-        Tally::new("onnx strand_net", Box::new(net)),
+        Tally::new("onnx strand_net, whole frame", Box::new(strand_net(0))),
+        Tally::new(
+            "onnx strand_net, window (paper-table1)",
+            Box::new(strand_net(48)),
+        ),
     ];
     let names: Vec<&str> = tallies.iter().map(|t| t.name).collect();
     println!("| frame | {} |", names.join(" | "));
@@ -123,7 +138,7 @@ fn main() {
     println!();
     for t in &tallies {
         println!(
-            "{}: mean {:.2}°, worst frame {:.2}° (undirected){}; {:.0} ms per 512² frame",
+            "{}: mean {:.2}°, worst frame {:.2}° (undirected){}; {:.0} ms per 512² frame (the first aside)",
             t.name,
             mean(&t.undirected),
             max(&t.undirected),

@@ -8,7 +8,11 @@
 //!
 //! The image is resized (bilinear) to the model's input size and the decoded direction resized
 //! back; `input_width = input_height = 0` feeds the image at its own size (for fully
-//! convolutional models), with one optimised plan kept per size.
+//! convolutional models), with one optimised plan kept per size. Then `crop_margin` runs the
+//! model only on the window around the mask (its corners on multiples of `crop_multiple`, so a
+//! run sees few sizes): a margin of at least the model's receptive radius gives the same field on
+//! the mask as the whole image (bit for bit with tract, which sums every pixel alike), at a
+//! cost that follows the hair's area rather than the frame's.
 //!
 //! `engine` picks what runs the model: tract (built in; the field does not depend on `threads`)
 //! or ONNX Runtime (`engine = "onnxruntime"`, its C library from the PyPI wheel named by
@@ -32,6 +36,10 @@ hairloop_api::options! {
         input_width: usize = 512, within(0.0, 8192.0);
         /// model input height
         input_height: usize = 512, within(0.0, 8192.0);
+        /// px of context around the mask's bounding box when the model runs on that window of the image instead of all of it (input_width = input_height = 0 only); 0 = the whole image. With a fully convolutional model and a margin at least its receptive field's radius, the field on the mask is the whole image's
+        crop_margin: usize = 0, within(0.0, 8192.0);
+        /// the window's corners lie on multiples of this many px (a model that halves its input k times needs a multiple of 2^k), so its size takes few values and its strides line up with the whole image's
+        crop_multiple: usize = 32, within(1.0, 4096.0);
         /// per-channel mean subtracted after masking: (x − mean) / std
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
         /// per-channel divisor after the mean
@@ -54,6 +62,12 @@ hairloop_api::options! {
             return Err(StageError::option(
                 "input_width",
                 "input_width and input_height must both be 0 (image size) or both be set",
+            ));
+        }
+        if o.crop_margin > 0 && o.input_width > 0 {
+            return Err(StageError::option(
+                "crop_margin",
+                "a crop window runs the model at the image's own scale: set input_width = input_height = 0 with it",
             ));
         }
         Ok(())
@@ -140,6 +154,46 @@ impl OnnxExtractor {
         if w == 0 || h == 0 {
             return Err(StageError::input("orientation `onnx`: the image is empty"));
         }
+        let Some((x0, y0, x1, y1)) = self.window(mask) else {
+            return self.field_of(rgb, mask);
+        };
+        let (cw, ch) = (x1 - x0, y1 - y0);
+        let window = self.field_of(
+            &Grid::from_fn(cw, ch, |x, y| rgb[(x0 + x, y0 + y)]),
+            &Grid::from_fn(cw, ch, |x, y| mask[(x0 + x, y0 + y)]),
+        )?;
+        let mut field = OrientationField::empty(w, h, true);
+        for y in 0..ch {
+            for x in 0..cw {
+                field.angle[(x0 + x, y0 + y)] = window.angle[(x, y)];
+                field.confidence[(x0 + x, y0 + y)] = window.confidence[(x, y)];
+            }
+        }
+        Ok(field)
+    }
+
+    /// The window [x0, x1) × [y0, y1) the model runs on (`crop_margin`), `None` for the whole
+    /// image (no margin, an empty mask, or a window that would cover the image anyway).
+    fn window(&self, mask: &Mask) -> Option<(usize, usize, usize, usize)> {
+        let (margin, m) = (self.options.crop_margin, self.options.crop_multiple);
+        if margin == 0 {
+            return None;
+        }
+        let (x0, y0, x1, y1) = mask.bounding_box()?;
+        let start = |v: usize| v.saturating_sub(margin) / m * m;
+        let end = |v: usize, size: usize| ((v + margin).div_ceil(m) * m).min(size);
+        let window = (
+            start(x0),
+            start(y0),
+            end(x1, mask.width()),
+            end(y1, mask.height()),
+        );
+        (window != (0, 0, mask.width(), mask.height())).then_some(window)
+    }
+
+    /// The field of the whole of `rgb` (the model's input size, or the image's own).
+    fn field_of(&mut self, rgb: &RgbImage, mask: &Mask) -> Result<OrientationField, StageError> {
+        let (w, h) = (rgb.width(), rgb.height());
         let (mw, mh) = match (self.options.input_width, self.options.input_height) {
             (0, 0) => (w, h),
             size => size,

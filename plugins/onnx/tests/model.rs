@@ -160,6 +160,8 @@ fn options_are_checked() {
         ("model = \"m.onnx\"\ny_sign = 0.5", "y_sign"),
         ("model = \"m.onnx\"\nstd = [1.0, 0.0, 1.0]", "std.1"),
         ("model = \"m.onnx\"\ninput_width = 0", "input_width"),
+        ("model = \"m.onnx\"\ncrop_margin = 48", "crop_margin"),
+        ("model = \"m.onnx\"\ncrop_multiple = 0", "crop_multiple"),
     ] {
         let t: toml::Table = toml::from_str(text).unwrap();
         match (p[0].validate)(&t) {

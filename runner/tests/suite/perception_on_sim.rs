@@ -308,3 +308,54 @@ selector = "random"
         "another head's hair: {mismatch}"
     );
 }
+
+/// strand_net's receptive field reaches 38 px from a pixel (two 3x3 convolutions at each of
+/// the four scales 1, 2, 4, 8 on the way down, one on the way up, the stride-2 and upsampling
+/// offsets): with `crop_margin = 48`, as the experiments set it, the network runs on the window
+/// around the hair and the field on the mask is the whole frame's, bit for bit; with 8 px it is
+/// not (so the window is really what ran).
+#[test]
+fn strand_net_on_a_window_around_the_hair_gives_the_whole_frames_field() {
+    let on_window = |margin: usize| {
+        let options = OnnxOptions {
+            model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
+            input_width: 0,
+            input_height: 0,
+            crop_margin: margin,
+            ..OnnxOptions::default()
+        };
+        OnnxExtractor::new(
+            options,
+            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")),
+        )
+        .unwrap()
+    };
+    let (mut whole, mut wide, mut narrow) = (strand_net(), on_window(48), on_window(8));
+    let frames = [
+        world("initial = \"natural\"").capture().unwrap(),
+        world("target = \"part-7-3\"").target(None).unwrap(),
+    ];
+    for obs in frames {
+        let mask = pipeline_mask(&obs.ground_truth.as_ref().unwrap().hair_mask);
+        let (x0, y0, x1, y1) = mask.bounding_box().unwrap();
+        assert!(
+            x1 - x0 + 2 * 48 < 512 && y1 - y0 + 2 * 48 < 512,
+            "the window is smaller"
+        );
+        let full = whole.extract(&obs.rgb, &mask).unwrap();
+        let differing = |field: &hairloop_api::OrientationField| {
+            (0..mask.len())
+                .filter(|&i| mask.data()[i])
+                .filter(|&i| {
+                    field.angle.data()[i].to_bits() != full.angle.data()[i].to_bits()
+                        || field.confidence.data()[i].to_bits()
+                            != full.confidence.data()[i].to_bits()
+                })
+                .count()
+        };
+        assert_eq!(differing(&wide.extract(&obs.rgb, &mask).unwrap()), 0);
+        assert!(differing(&narrow.extract(&obs.rgb, &mask).unwrap()) > 100);
+        let off_mask = wide.extract(&obs.rgb, &mask).unwrap();
+        assert!((0..mask.len()).all(|i| mask.data()[i] || off_mask.confidence.data()[i] == 0.0));
+    }
+}
