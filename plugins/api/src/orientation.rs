@@ -156,17 +156,27 @@ fn convolve_1d(
 ) -> Vec<f32> {
     let r = (kernel.len() / 2) as i64;
     let mut out = vec![0.0f32; w * h];
+    // tap by tap over whole rows, so the compiler vectorises along x; each output still adds
+    // its taps in kernel order and skips those off the grid, so the sums are the same bits as
+    // one pixel at a time
     for y in y0..y1 {
-        for x in x0..x1 {
-            let mut acc = 0.0f32;
-            for (k, g) in kernel.iter().enumerate() {
-                let o = k as i64 - r;
-                let (sx, sy) = (x as i64 + o * dx, y as i64 + o * dy);
-                if sx >= 0 && sy >= 0 && (sx as usize) < w && (sy as usize) < h {
-                    acc += g * src[sy as usize * w + sx as usize];
-                }
+        let row = &mut out[y * w + x0..y * w + x1];
+        for (k, &g) in kernel.iter().enumerate() {
+            let o = k as i64 - r;
+            let (sy, first, last) = (
+                y as i64 + o * dy,
+                (x0 as i64).max(-o * dx),
+                (x1 as i64).min(w as i64 - o * dx),
+            );
+            if sy < 0 || sy >= h as i64 || first >= last {
+                continue;
             }
-            out[y * w + x] = acc;
+            let from = (sy * w as i64 + first + o * dx) as usize;
+            let taps = &src[from..from + (last - first) as usize];
+            let dst = &mut row[(first - x0 as i64) as usize..(last - x0 as i64) as usize];
+            for (acc, &v) in dst.iter_mut().zip(taps) {
+                *acc += g * v;
+            }
         }
     }
     out
@@ -276,6 +286,55 @@ impl DifferenceMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `convolve_1d` as it reads: one pixel at a time, its taps in kernel order.
+    fn convolve_pixelwise(
+        src: &[f32],
+        (w, h): (usize, usize),
+        kernel: &[f32],
+        (x0, y0, x1, y1): (usize, usize, usize, usize),
+        (dx, dy): (i64, i64),
+    ) -> Vec<f32> {
+        let r = (kernel.len() / 2) as i64;
+        let mut out = vec![0.0f32; w * h];
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let mut acc = 0.0f32;
+                for (k, g) in kernel.iter().enumerate() {
+                    let (sx, sy) = (
+                        x as i64 + (k as i64 - r) * dx,
+                        y as i64 + (k as i64 - r) * dy,
+                    );
+                    if sx >= 0 && sy >= 0 && (sx as usize) < w && (sy as usize) < h {
+                        acc += g * src[sy as usize * w + sx as usize];
+                    }
+                }
+                out[y * w + x] = acc;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn row_wise_convolution_gives_the_pixelwise_sums_bit_for_bit() {
+        let (w, h) = (37, 23);
+        // values of every sign and scale, and zeros (the sign of a zero sum must not change)
+        let src: Vec<f32> = (0..w * h)
+            .map(|i| match i % 7 {
+                0 => 0.0,
+                k => ((i * 7919) % 1000) as f32 / 997.0 * if k % 2 == 0 { -1.0 } else { 3.0 },
+            })
+            .collect();
+        let kernel = gaussian_kernel(3.0);
+        for window in [(0, 0, w, h), (2, 3, 30, 20), (10, 0, 11, h)] {
+            for direction in [(1, 0), (0, 1)] {
+                let fast = convolve_1d(&src, w, h, &kernel, window, direction);
+                let slow = convolve_pixelwise(&src, (w, h), &kernel, window, direction);
+                let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&fast), bits(&slow), "{window:?} {direction:?}");
+            }
+        }
+    }
 
     fn field(w: usize, h: usize, a: f32, directed: bool) -> OrientationField {
         OrientationField {
