@@ -68,20 +68,14 @@ fn frames() -> Vec<(String, Observation)> {
 
 fn main() {
     let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
+    // at the frame's own size; `crop_margin` 0 = the whole frame, 48 = paper-table1's window
     let strand_net = |crop_margin: usize| {
         let options = OnnxOptions {
             model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
+            input_width: 0,
+            input_height: 0,
+            crop_margin,
             ..OnnxOptions::default()
-        };
-        // paper-table1's: the frame's own size, the window around the hair
-        let options = match crop_margin {
-            0 => options,
-            _ => OnnxOptions {
-                input_width: 0,
-                input_height: 0,
-                crop_margin,
-                ..options
-            },
         };
         OnnxExtractor::new(options, root).expect("strand_net.onnx")
     };
@@ -112,6 +106,9 @@ fn main() {
         });
         let mut cells = Vec::new();
         for t in tallies.iter_mut() {
+            // timed the second time on the frame: tract makes its plan for a new input size
+            // (a window's) on first use, once per size in a run
+            t.extractor.extract(&obs.rgb, &mask).expect("extract");
             let start = Instant::now();
             let field = t.extractor.extract(&obs.rgb, &mask).expect("extract");
             t.seconds.push(start.elapsed().as_secs_f64());
@@ -138,7 +135,7 @@ fn main() {
     println!();
     for t in &tallies {
         println!(
-            "{}: mean {:.2}°, worst frame {:.2}° (undirected){}; {:.0} ms per 512² frame (the first aside)",
+            "{}: mean {:.2}°, worst frame {:.2}° (undirected){}; {:.0} ms per 512² frame",
             t.name,
             mean(&t.undirected),
             max(&t.undirected),
@@ -147,7 +144,7 @@ fn main() {
             } else {
                 format!("; directed mean {:.2}°", mean(&t.directed))
             },
-            1000.0 * mean(&t.seconds[1..]),
+            1000.0 * mean(&t.seconds),
         );
     }
 }

@@ -287,7 +287,8 @@ impl DifferenceMap {
 mod tests {
     use super::*;
 
-    /// `convolve_1d` as it reads: one pixel at a time, its taps in kernel order.
+    /// `convolve_1d` as it was before the row-wise rewrite: one pixel at a time, its taps in
+    /// kernel order.
     fn convolve_pixelwise(
         src: &[f32],
         (w, h): (usize, usize),

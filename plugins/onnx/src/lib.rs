@@ -11,7 +11,7 @@ mod orientation;
 mod segment;
 
 pub use landmarks::{OnnxLandmarkOptions, OnnxLandmarks};
-pub use orientation::{OnnxExtractor, OnnxOptions};
+pub use orientation::{crop_window, OnnxExtractor, OnnxOptions};
 pub use segment::{OnnxSegmenter, OnnxSegmenterOptions};
 
 use hairloop_api::{

@@ -216,8 +216,9 @@ impl Network {
 }
 
 /// tract's plan of `model` for a 1×3×h×w input, made on first use and kept in `plans` (for
-/// strand_net at 512² making one takes 25–40 ms, once per trial); the error says why the model
-/// cannot take that input.
+/// strand_net at 512² making one takes 25–40 ms, once per trial and input size: with
+/// `crop_margin` once per window size a trial meets); the error says why the model cannot take
+/// that input.
 fn tract_plan(
     model: &InferenceModel,
     plans: &mut HashMap<(usize, usize), Plan>,

@@ -38,7 +38,7 @@ hairloop_api::options! {
         input_height: usize = 512, within(0.0, 8192.0);
         /// px of context around the mask's bounding box when the model runs on that window of the image instead of all of it (input_width = input_height = 0 only); 0 = the whole image. With a fully convolutional model and a margin at least its receptive field's radius, the field on the mask is the whole image's
         crop_margin: usize = 0, within(0.0, 8192.0);
-        /// the window's corners lie on multiples of this many px (a model that halves its input k times needs a multiple of 2^k), so its size takes few values and its strides line up with the whole image's
+        /// the window's corners lie on multiples of this many px (a model that halves its input k times needs a multiple of 2^k), so its size takes few values and its strides line up with the whole image's; at the image's right and bottom edges the window ends with the image, so the image's own size must suit the model, as without a window
         crop_multiple: usize = 32, within(1.0, 4096.0);
         /// per-channel mean subtracted after masking: (x − mean) / std
         mean: [f32; 3] = [0.0; 3], within(-1e6, 1e6);
@@ -154,41 +154,23 @@ impl OnnxExtractor {
         if w == 0 || h == 0 {
             return Err(StageError::input("orientation `onnx`: the image is empty"));
         }
-        let Some((x0, y0, x1, y1)) = self.window(mask) else {
+        let (margin, multiple) = (self.options.crop_margin, self.options.crop_multiple);
+        let Some((x0, y0, x1, y1)) = crop_window(mask, margin, multiple) else {
             return self.field_of(rgb, mask);
         };
         let (cw, ch) = (x1 - x0, y1 - y0);
-        let window = self.field_of(
+        let inside = self.field_of(
             &Grid::from_fn(cw, ch, |x, y| rgb[(x0 + x, y0 + y)]),
             &Grid::from_fn(cw, ch, |x, y| mask[(x0 + x, y0 + y)]),
         )?;
         let mut field = OrientationField::empty(w, h, true);
         for y in 0..ch {
-            for x in 0..cw {
-                field.angle[(x0 + x, y0 + y)] = window.angle[(x, y)];
-                field.confidence[(x0 + x, y0 + y)] = window.confidence[(x, y)];
-            }
+            let row = (y0 + y) * w + x0..(y0 + y) * w + x1;
+            let from = y * cw..(y + 1) * cw;
+            field.angle.data_mut()[row.clone()].copy_from_slice(&inside.angle.data()[from.clone()]);
+            field.confidence.data_mut()[row].copy_from_slice(&inside.confidence.data()[from]);
         }
         Ok(field)
-    }
-
-    /// The window [x0, x1) × [y0, y1) the model runs on (`crop_margin`), `None` for the whole
-    /// image (no margin, an empty mask, or a window that would cover the image anyway).
-    fn window(&self, mask: &Mask) -> Option<(usize, usize, usize, usize)> {
-        let (margin, m) = (self.options.crop_margin, self.options.crop_multiple);
-        if margin == 0 {
-            return None;
-        }
-        let (x0, y0, x1, y1) = mask.bounding_box()?;
-        let start = |v: usize| v.saturating_sub(margin) / m * m;
-        let end = |v: usize, size: usize| ((v + margin).div_ceil(m) * m).min(size);
-        let window = (
-            start(x0),
-            start(y0),
-            end(x1, mask.width()),
-            end(y1, mask.height()),
-        );
-        (window != (0, 0, mask.width(), mask.height())).then_some(window)
     }
 
     /// The field of the whole of `rgb` (the model's input size, or the image's own).
@@ -236,6 +218,30 @@ impl OnnxExtractor {
         }
         Ok(field)
     }
+}
+
+/// The window [x0, x1) × [y0, y1) that `crop_margin` runs a model on: the mask's bounding box
+/// grown by `margin`, its corners rounded out to multiples of `multiple` (clipped at the image's
+/// edges, where the window keeps the image's remainder); `None` for the whole image (no margin,
+/// an empty mask, or a window that would cover the image anyway).
+pub fn crop_window(
+    mask: &Mask,
+    margin: usize,
+    multiple: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    if margin == 0 {
+        return None;
+    }
+    let (x0, y0, x1, y1) = mask.bounding_box()?;
+    let start = |v: usize| v.saturating_sub(margin) / multiple * multiple;
+    let end = |v: usize, size: usize| ((v + margin).div_ceil(multiple) * multiple).min(size);
+    let window = (
+        start(x0),
+        start(y0),
+        end(x1, mask.width()),
+        end(y1, mask.height()),
+    );
+    (window != (0, 0, mask.width(), mask.height())).then_some(window)
 }
 
 impl OrientationExtractor for OnnxExtractor {

@@ -502,3 +502,31 @@ fn onnxruntime_gives_tracts_field_on_the_strand_network() {
         );
     }
 }
+
+#[test]
+fn the_crop_window_grows_the_masks_box_by_the_margin_to_multiples_within_the_image() {
+    use hairloop_onnx::crop_window;
+    let mask_of = |w: usize, h: usize, x0: usize, y0: usize, x1: usize, y1: usize| {
+        Mask::from_fn(w, h, |x, y| (x0..x1).contains(&x) && (y0..y1).contains(&y))
+    };
+    // in the middle: [100, 200) x [150, 180) grown by 48, rounded out to 32
+    let mask = mask_of(512, 512, 100, 150, 200, 180);
+    assert_eq!(crop_window(&mask, 48, 32), Some((32, 96, 256, 256)));
+    // at the edges the window stops at the image, keeping its remainder (520 = 16 * 32 + 8)
+    let mask = mask_of(520, 376, 400, 0, 520, 10);
+    assert_eq!(crop_window(&mask, 48, 32), Some((352, 0, 520, 64)));
+    // every mask pixel keeps at least the margin inside the window, except at the image edges
+    let (x0, y0, x1, y1) = crop_window(&mask_of(512, 512, 101, 149, 203, 181), 40, 8).unwrap();
+    assert!(x0 + 40 <= 101 && y0 + 40 <= 149 && 203 + 40 <= x1 && 181 + 40 <= y1);
+    assert!([x0, y0, x1, y1].iter().all(|v| v % 8 == 0));
+    // the whole image, an empty mask, no margin: no window
+    assert_eq!(
+        crop_window(&mask_of(512, 512, 10, 10, 500, 500), 48, 32),
+        None
+    );
+    assert_eq!(crop_window(&mask_of(64, 64, 0, 0, 0, 0), 48, 32), None);
+    assert_eq!(
+        crop_window(&mask_of(512, 512, 100, 150, 200, 180), 0, 32),
+        None
+    );
+}

@@ -274,6 +274,8 @@ fn bounds(points: &[Vec2]) -> (Vec2, Vec2) {
 /// circles.
 struct Samples {
     list: Vec<(Vec2, f32, f64)>,
+    /// the points of `list` again, contiguous: the nearest-sample scans, the hot loop of a
+    /// footprint, read only them
     points: Vec<Vec2>,
     runs: Circles,
     groups: Circles,

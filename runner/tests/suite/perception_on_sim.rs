@@ -104,11 +104,16 @@ fn pipeline_mask(truth: &Mask) -> Mask {
     hairloop_segment::close(truth, 9).erode(15)
 }
 
-/// The committed strand-map network, as `experiments/paper-table1.toml` configures it.
+/// The committed strand-map network on the whole frame (paper-table1 runs it on the window
+/// around the hair, `crop_margin`: the same field on the mask, tested below).
 fn strand_net() -> OnnxExtractor {
+    strand_net_with(OnnxOptions::default())
+}
+
+fn strand_net_with(options: OnnxOptions) -> OnnxExtractor {
     let options = OnnxOptions {
         model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
-        ..OnnxOptions::default()
+        ..options
     };
     OnnxExtractor::new(
         options,
@@ -309,26 +314,20 @@ selector = "random"
     );
 }
 
-/// strand_net's receptive field reaches 38 px from a pixel (two 3x3 convolutions at each of
-/// the four scales 1, 2, 4, 8 on the way down, one on the way up, the stride-2 and upsampling
-/// offsets): with `crop_margin = 48`, as the experiments set it, the network runs on the window
-/// around the hair and the field on the mask is the whole frame's, bit for bit; with 8 px it is
-/// not (so the window is really what ran).
+/// strand_net's receptive field reaches 38 px up and left of a pixel and 31 px down and right
+/// (3 × 3 convolutions and stride-2 steps down to 1/8 scale, nearest upsampling back, the 3 × 3
+/// head; plugins/onnx/model/strand_net/README.md): with `crop_margin = 48`, as the experiments
+/// set it, the network runs on the window around the hair and the field on the mask is the
+/// whole frame's, bit for bit; with 8 px it is not (so the window is really what ran).
 #[test]
 fn strand_net_on_a_window_around_the_hair_gives_the_whole_frames_field() {
-    let on_window = |margin: usize| {
-        let options = OnnxOptions {
-            model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
+    let on_window = |crop_margin: usize| {
+        strand_net_with(OnnxOptions {
             input_width: 0,
             input_height: 0,
-            crop_margin: margin,
+            crop_margin,
             ..OnnxOptions::default()
-        };
-        OnnxExtractor::new(
-            options,
-            std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/..")),
-        )
-        .unwrap()
+        })
     };
     let (mut whole, mut wide, mut narrow) = (strand_net(), on_window(48), on_window(8));
     let frames = [
@@ -337,11 +336,8 @@ fn strand_net_on_a_window_around_the_hair_gives_the_whole_frames_field() {
     ];
     for obs in frames {
         let mask = pipeline_mask(&obs.ground_truth.as_ref().unwrap().hair_mask);
-        let (x0, y0, x1, y1) = mask.bounding_box().unwrap();
-        assert!(
-            x1 - x0 + 2 * 48 < 512 && y1 - y0 + 2 * 48 < 512,
-            "the window is smaller"
-        );
+        let window = hairloop_onnx::crop_window(&mask, 48, 32);
+        assert!(window.is_some(), "the window is not the whole frame");
         let full = whole.extract(&obs.rgb, &mask).unwrap();
         let differing = |field: &hairloop_api::OrientationField| {
             (0..mask.len())
@@ -353,9 +349,9 @@ fn strand_net_on_a_window_around_the_hair_gives_the_whole_frames_field() {
                 })
                 .count()
         };
-        assert_eq!(differing(&wide.extract(&obs.rgb, &mask).unwrap()), 0);
+        let windowed = wide.extract(&obs.rgb, &mask).unwrap();
+        assert_eq!(differing(&windowed), 0);
+        assert!((0..mask.len()).all(|i| mask.data()[i] || windowed.confidence.data()[i] == 0.0));
         assert!(differing(&narrow.extract(&obs.rgb, &mask).unwrap()) > 100);
-        let off_mask = wide.extract(&obs.rgb, &mask).unwrap();
-        assert!((0..mask.len()).all(|i| mask.data()[i] || off_mask.confidence.data()[i] == 0.0));
     }
 }
