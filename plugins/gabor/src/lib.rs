@@ -5,7 +5,8 @@
 //! Speed comes from two facts (see `bank` and `fft2`): the responses to all N kernels are
 //! linear combinations of a few angular-harmonic basis responses (a Gabor kernel is smooth in
 //! θ), and those basis responses are computed with FFTs over the hair mask's bounding box only,
-//! two per complex transform. The argmax over the N orientations then runs on mask pixels.
+//! cut into tiles of 128² FFTs (overlap-save; tiles without hair skipped), two kernels per
+//! complex transform. The argmax over the N orientations then runs on mask pixels, tile by tile.
 //!
 //! Confidence, in [0, 1], is the response-weighted orientation coherence — one minus the
 //! circular variance of the orientations θ_i weighted by (|R_i| − min |R|) — times the pixel's
@@ -191,6 +192,15 @@ impl GaborBank {
 
     /// One pass of the bank: argmax kernel, coherence and contrast at every mask pixel.
     pub fn respond(&self, gray: &Grid<f32>, mask: &Mask) -> BankResponse {
+        self.respond_in_tiles(gray, mask, tile_fft_side(self.options.kernel_size / 2))
+    }
+
+    /// [`GaborBank::respond`] over the mask's bounding box cut into tiles, each filtered by
+    /// FFTs of at most `side` × `side` (overlap-save: a tile's window is the tile and `r` px
+    /// around it, so its inner part is exact). A tile's buffers stay in the cache and no buffer
+    /// grows with the frame, which is what a cold process pays for (fresh pages); tiles without
+    /// mask pixels are skipped.
+    fn respond_in_tiles(&self, gray: &Grid<f32>, mask: &Mask, side: usize) -> BankResponse {
         let (w, h) = (gray.width(), gray.height());
         let mut out = BankResponse {
             bin: Grid::new(w, h, 0),
@@ -200,72 +210,96 @@ impl GaborBank {
         let Some((x0, y0, x1, y1)) = mask.bounding_box() else {
             return out;
         };
-        let (bw, bh) = (x1 - x0, y1 - y0);
         let r = self.options.kernel_size / 2;
-        let (fw, fh) = (smooth_size(bw + 2 * r), smooth_size(bh + 2 * r));
+        let fft_side = |extent: usize| smooth_size((extent + 2 * r).min(side));
+        let (fw, fh) = (fft_side(x1 - x0), fft_side(y1 - y0));
+        let (tw, th) = (fw - 2 * r, fh - 2 * r);
+        let tiles: Vec<(usize, usize, usize, usize)> = (y0..y1)
+            .step_by(th)
+            .flat_map(|ty| (x0..x1).step_by(tw).map(move |tx| (tx, ty)))
+            .map(|(tx, ty)| (tx, ty, tw.min(x1 - tx), th.min(y1 - ty)))
+            .filter(|&(tx, ty, cols, rows)| {
+                (ty..ty + rows).any(|y| mask.data()[y * w + tx..y * w + tx + cols].contains(&true))
+            })
+            .collect();
         let fft = Fft2::new(fw, fh);
-
-        // The window around the box, with OpenCV's default border (reflect-101) off the image.
-        let mut data = vec![Complex32::new(0.0, 0.0); fw * fh];
-        for wy in 0..bh + 2 * r {
-            let sy = reflect101(y0 as i64 - r as i64 + wy as i64, h);
-            for wx in 0..bw + 2 * r {
-                let sx = reflect101(x0 as i64 - r as i64 + wx as i64, w);
-                data[wy * fw + wx].re = gray[(sx, sy)];
-            }
-        }
-        let mut work = Work::default();
-        let mut spectrum = vec![Complex32::new(0.0, 0.0); fw * fh];
-        fft.forward(&mut data, &mut spectrum, &mut work);
-        drop(data);
-
         let kernels = self.kernel_spectra(&fft);
         let filters = self.decomposition.basis.len();
-        let plane = bw * bh;
-        let mut planes = vec![0.0f32; filters * plane];
-        let threads = self.threads().min(kernels.len()).max(1);
+        let evaluator = Evaluator::new(
+            self.options.orientations,
+            filters,
+            &self.decomposition.weights,
+        );
         let scale = 1.0 / (fw * fh) as f32;
-        {
-            // Pair p fills planes 2p and 2p + 1; workers take pairs round-robin.
-            let mut chunks: Vec<(usize, &mut [f32])> =
-                planes.chunks_mut(2 * plane).enumerate().collect();
-            let mut groups: Vec<Vec<(usize, &mut [f32])>> =
-                (0..threads).map(|_| Vec::new()).collect();
-            for (k, c) in chunks.drain(..).enumerate() {
-                groups[k % threads].push(c);
-            }
-            let spectrum = &spectrum;
-            let kernels = &kernels;
-            let fft = &fft;
-            std::thread::scope(|s| {
-                for group in groups {
-                    s.spawn(move || {
-                        let mut work = Work::default();
-                        let mut product = vec![Complex32::new(0.0, 0.0); fw * fh];
-                        let mut filtered = vec![Complex32::new(0.0, 0.0); fw * fh];
-                        for (pair, chunk) in group {
-                            for ((p, a), b) in product.iter_mut().zip(spectrum).zip(&kernels[pair])
-                            {
-                                *p = a * b;
-                            }
-                            fft.inverse(&mut product, &mut filtered, &mut work);
-                            let (re, im) = chunk.split_at_mut(plane.min(chunk.len()));
-                            for y in 0..bh {
-                                let row = &filtered[(y + r) * fw + r..(y + r) * fw + r + bw];
-                                for (x, v) in row.iter().enumerate() {
-                                    re[y * bw + x] = v.re * scale;
-                                    if !im.is_empty() {
-                                        im[y * bw + x] = v.im * scale;
-                                    }
-                                }
+        let results = hairloop_api::parallel::map_with(
+            &tiles,
+            self.threads(),
+            || TileWork::new(fw * fh, filters, tw * th, padded(tw)),
+            |work, &(tx, ty, cols, rows)| {
+                // the tile's window, with OpenCV's default border (reflect-101) off the image
+                let columns: Vec<usize> = (0..fw)
+                    .map(|wx| reflect101(tx as i64 - r as i64 + wx as i64, w))
+                    .collect();
+                for (wy, row) in work.window.chunks_exact_mut(fw).enumerate() {
+                    let sy = reflect101(ty as i64 - r as i64 + wy as i64, h);
+                    let src = &gray.data()[sy * w..(sy + 1) * w];
+                    for (v, &sx) in row.iter_mut().zip(&columns) {
+                        *v = Complex32::new(src[sx], 0.0);
+                    }
+                }
+                fft.forward(&mut work.window, &mut work.spectrum, &mut work.fft);
+                // pair p fills planes 2p and 2p + 1 (tile rows of `cols`, `tw` apart)
+                for (pair, kernel) in kernels.iter().enumerate() {
+                    for ((p, a), b) in work.product.iter_mut().zip(&work.spectrum).zip(kernel) {
+                        *p = a * b;
+                    }
+                    fft.inverse(&mut work.product, &mut work.filtered, &mut work.fft);
+                    let plane = tw * th;
+                    let (re, im) = work.planes[2 * pair * plane..].split_at_mut(plane);
+                    for y in 0..rows {
+                        let row = &work.filtered[(y + r) * fw + r..][..cols];
+                        for (x, v) in row.iter().enumerate() {
+                            re[y * tw + x] = v.re * scale;
+                            if 2 * pair + 1 < filters {
+                                im[y * tw + x] = v.im * scale;
                             }
                         }
-                    });
+                    }
                 }
-            });
+                // the argmax over each row's mask span
+                let mut found = vec![PixelResult::default(); cols * rows];
+                let stride = padded(tw);
+                for y in 0..rows {
+                    let mrow = &mask.data()[(ty + y) * w + tx..][..cols];
+                    let (Some(first), Some(last)) =
+                        (mrow.iter().position(|&m| m), mrow.iter().rposition(|&m| m))
+                    else {
+                        continue;
+                    };
+                    let len = last + 1 - first;
+                    for j in 0..filters {
+                        let src = &work.planes[j * tw * th + y * tw + first..][..len];
+                        work.segment[j * stride..j * stride + len].copy_from_slice(src);
+                    }
+                    let dst = &mut found[y * cols + first..][..len];
+                    evaluator.run(&work.segment, stride, len, dst);
+                }
+                found
+            },
+        );
+        for (&(tx, ty, cols, rows), found) in tiles.iter().zip(results) {
+            for y in 0..rows {
+                for x in 0..cols {
+                    let (gx, gy) = (tx + x, ty + y);
+                    if mask[(gx, gy)] {
+                        let r = found[y * cols + x];
+                        out.bin[(gx, gy)] = r.bin;
+                        out.coherence[(gx, gy)] = r.coherence;
+                        out.contrast[(gx, gy)] = r.contrast;
+                    }
+                }
+            }
         }
-
-        self.argmax(&planes, mask, (x0, y0, bw, bh), &mut out);
         out
     }
 
@@ -305,62 +339,40 @@ impl GaborBank {
         }
         spectra
     }
+}
 
-    /// Per-pixel argmax over the bank from the filtered planes of the box (x0, y0, bw, bh).
-    fn argmax(
-        &self,
-        planes: &[f32],
-        mask: &Mask,
-        (x0, y0, bw, bh): (usize, usize, usize, usize),
-        out: &mut BankResponse,
-    ) {
-        let filters = self.decomposition.basis.len();
-        let plane = bw * bh;
-        let w = mask.width();
-        let evaluator = Evaluator::new(
-            self.options.orientations,
-            filters,
-            &self.decomposition.weights,
-        );
-        // Rows of the box, split into one band per worker.
-        let threads = self.threads().min(bh).max(1);
-        let band = bh.div_ceil(threads);
-        let mut results = vec![PixelResult::default(); plane];
-        std::thread::scope(|s| {
-            for (t, chunk) in results.chunks_mut(band * bw).enumerate() {
-                let evaluator = &evaluator;
-                s.spawn(move || {
-                    let stride = padded(bw);
-                    let mut seg = vec![0.0f32; filters * stride];
-                    for ly in 0..chunk.len() / bw {
-                        let y = t * band + ly;
-                        let mrow = &mask.data()[(y0 + y) * w + x0..(y0 + y) * w + x0 + bw];
-                        let (Some(first), Some(last)) =
-                            (mrow.iter().position(|&m| m), mrow.iter().rposition(|&m| m))
-                        else {
-                            continue;
-                        };
-                        // this row's mask span of every plane, side by side
-                        let len = last + 1 - first;
-                        for j in 0..filters {
-                            let src = &planes[j * plane + y * bw + first..][..len];
-                            seg[j * stride..j * stride + len].copy_from_slice(src);
-                        }
-                        evaluator.run(&seg, stride, len, &mut chunk[ly * bw + first..][..len]);
-                    }
-                });
-            }
-        });
-        for y in 0..bh {
-            for x in 0..bw {
-                let (gx, gy) = (x0 + x, y0 + y);
-                if mask[(gx, gy)] {
-                    let r = results[y * bw + x];
-                    out.bin[(gx, gy)] = r.bin;
-                    out.coherence[(gx, gy)] = r.coherence;
-                    out.contrast[(gx, gy)] = r.contrast;
-                }
-            }
+/// The FFT side of a tile for kernels of radius `r`: 128 (the tile's 112 × 112 inner part, with
+/// its buffers, stays in a core's cache) unless the kernel is so large that the overlap would
+/// dominate; then four kernel widths.
+fn tile_fft_side(r: usize) -> usize {
+    smooth_size((8 * r).max(128))
+}
+
+/// One worker's buffers for a tile.
+struct TileWork {
+    window: Vec<Complex32>,
+    spectrum: Vec<Complex32>,
+    product: Vec<Complex32>,
+    filtered: Vec<Complex32>,
+    fft: Work,
+    /// the basis responses over the tile, plane by plane
+    planes: Vec<f32>,
+    /// one row's mask span of every plane, side by side, as the evaluator reads them
+    segment: Vec<f32>,
+}
+
+impl TileWork {
+    fn new(points: usize, filters: usize, tile: usize, stride: usize) -> Self {
+        let zero = Complex32::new(0.0, 0.0);
+        TileWork {
+            window: vec![zero; points],
+            spectrum: vec![zero; points],
+            product: vec![zero; points],
+            filtered: vec![zero; points],
+            fft: Work::default(),
+            // an odd count of filters leaves the last pair's imaginary plane unused
+            planes: vec![0.0; (filters + 1) * tile],
+            segment: vec![0.0; filters * stride],
         }
     }
 }

@@ -12,7 +12,8 @@ fn options(orientations: usize) -> GaborOptions {
 
 /// Share of mask pixels whose fast bin is within one bin of the straightforward bank's.
 fn agreement(n: usize, tolerance: f64) -> f64 {
-    let hair = synthetic_hair(72, 64, 3);
+    // 2 × 2 tiles of 112 px
+    let hair = synthetic_hair(150, 140, 3);
     let gray = hair.rgb.to_gray();
     let o = GaborOptions {
         tolerance,
@@ -211,4 +212,32 @@ fn reflect101_matches_opencv() {
     let got: Vec<usize> = (-3..8).map(|i| reflect101(i, 5)).collect();
     assert_eq!(got, [3, 2, 1, 0, 1, 2, 3, 4, 3, 2, 1]);
     assert_eq!(reflect101(-4, 1), 0);
+}
+
+#[test]
+fn tiles_give_the_field_of_one_window_over_the_whole_box() {
+    // 300 × 260 of hair: 3 × 3 tiles of 112 px inner part, the last ones cut short
+    let hair = synthetic_hair(300, 260, 11);
+    let gray = hair.rgb.to_gray();
+    for n in [32, 180] {
+        let bank = GaborBank::new(options(n)).unwrap();
+        let tiled = bank.respond_in_tiles(&gray, &hair.mask, 128);
+        let whole = bank.respond_in_tiles(&gray, &hair.mask, 1024);
+        let (mut same, mut worst) = (0, 0.0f32);
+        for i in 0..hair.mask.len() {
+            if hair.mask.data()[i] {
+                same += (tiled.bin.data()[i] == whole.bin.data()[i]) as usize;
+                worst = worst.max((tiled.coherence.data()[i] - whole.coherence.data()[i]).abs());
+            } else {
+                assert_eq!(tiled.bin.data()[i], 0);
+                assert_eq!(tiled.contrast.data()[i], 0.0);
+            }
+        }
+        let share = same as f64 / hair.mask.count() as f64;
+        assert!(
+            share >= 0.999,
+            "{n} orientations: {share} of the bins equal"
+        );
+        assert!(worst < 1e-3, "{n} orientations: coherence off by {worst}");
+    }
 }
