@@ -103,27 +103,20 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
         return direct();
     }
     let two_pi = 2.0 * std::f64::consts::PI;
-    // A_m and B_m for m < N/2 (the Nyquist term, if any, is never kept).
+    // A_m and B_m for m < N/2 (the Nyquist term, if any, is never kept), harmonic by harmonic
+    // until the kept energy suffices (at 180 orientations M = 8 of 89: computing them all was
+    // 7 % of a cold `hairloop orient`).
     let max_m = (n - 1) / 2;
-    let mut a = vec![vec![0.0; taps]; max_m + 1];
-    let mut b = vec![vec![0.0; taps]; max_m + 1];
-    for (i, kernel) in kernels.iter().enumerate() {
-        for m in 0..=max_m {
+    let harmonic = |m: usize| {
+        let (mut a, mut b) = (vec![0.0; taps], vec![0.0; taps]);
+        for (i, kernel) in kernels.iter().enumerate() {
             let (s, c) = (two_pi * (m * i) as f64 / n as f64).sin_cos();
             for (t, v) in kernel.values.iter().enumerate() {
-                a[m][t] += v * c / n as f64;
-                b[m][t] += v * s / n as f64;
+                a[t] += v * c / n as f64;
+                b[t] += v * s / n as f64;
             }
         }
-    }
-    // Parseval along i: Σ_i |g_i|² = N (|A_0|² + 2 Σ_m (|A_m|² + |B_m|²)) (+ Nyquist).
-    let energy_of = |m: usize| -> f64 {
-        let e: f64 = a[m].iter().chain(&b[m]).map(|v| v * v).sum();
-        if m == 0 {
-            e
-        } else {
-            2.0 * e
-        }
+        (a, b)
     };
     let total: f64 = kernels
         .iter()
@@ -131,14 +124,26 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
         .map(|v| v * v)
         .sum::<f64>()
         / n as f64;
+    let (mut a, mut b) = (Vec::new(), Vec::new());
     let mut kept = 0.0;
     let mut harmonics = max_m;
     for m in 0..=max_m {
-        kept += energy_of(m);
+        let (am, bm) = harmonic(m);
+        // Parseval along i: Σ_i |g_i|² = N (|A_0|² + 2 Σ_m (|A_m|² + |B_m|²)) (+ Nyquist).
+        let e: f64 = am.iter().chain(&bm).map(|v| v * v).sum();
+        kept += if m == 0 { e } else { 2.0 * e };
+        a.push(am);
+        b.push(bm);
         if total - kept <= tolerance * total {
             harmonics = m.max(1);
             break;
         }
+    }
+    if a.len() <= harmonics {
+        // the energy was reached at m = 0: one harmonic is kept all the same
+        let (am, bm) = harmonic(harmonics);
+        a.push(am);
+        b.push(bm);
     }
     let filters = 2 * harmonics + 1;
     if filters >= n {
@@ -158,7 +163,18 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
             values: b[m].clone(),
         });
     }
-    let mut weights = Vec::with_capacity(n * filters);
+    Decomposition {
+        basis,
+        weights: harmonic_weights(n, harmonics),
+        harmonics,
+    }
+}
+
+/// The weights of the harmonic basis (A_0, A_1, B_1, …, A_M, B_M) for each of the N kernels,
+/// `weights[i * (2M + 1) + j]`: 1, then 2 cos(2π m i / N), 2 sin(2π m i / N) for m = 1..M.
+pub fn harmonic_weights(n: usize, harmonics: usize) -> Vec<f32> {
+    let two_pi = 2.0 * std::f64::consts::PI;
+    let mut weights = Vec::with_capacity(n * (2 * harmonics + 1));
     for i in 0..n {
         weights.push(1.0);
         for m in 1..=harmonics {
@@ -167,11 +183,7 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
             weights.push((2.0 * s) as f32);
         }
     }
-    Decomposition {
-        basis,
-        weights,
-        harmonics,
-    }
+    weights
 }
 
 #[cfg(test)]

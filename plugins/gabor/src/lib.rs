@@ -225,11 +225,7 @@ impl GaborBank {
         let fft = Fft2::new(fw, fh);
         let kernels = self.kernel_spectra(&fft);
         let filters = self.decomposition.basis.len();
-        let evaluator = Evaluator::new(
-            self.options.orientations,
-            filters,
-            &self.decomposition.weights,
-        );
+        let evaluator = Evaluator::new(self.options.orientations, self.decomposition.harmonics);
         let scale = 1.0 / (fw * fh) as f32;
         let results = hairloop_api::parallel::map_with(
             &tiles,
