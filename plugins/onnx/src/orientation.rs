@@ -154,6 +154,10 @@ impl OnnxExtractor {
         if w == 0 || h == 0 {
             return Err(StageError::input("orientation `onnx`: the image is empty"));
         }
+        if mask.bounding_box().is_none() {
+            // no hair, no field: not worth a network run (perception then says what is wrong)
+            return Ok(OrientationField::empty(w, h, true));
+        }
         let (margin, multiple) = (self.options.crop_margin, self.options.crop_multiple);
         let Some((x0, y0, x1, y1)) = crop_window(mask, margin, multiple) else {
             return self.field_of(rgb, mask);

@@ -144,6 +144,9 @@ fn wrong_output_shape_and_nan_are_errors() {
         Err(StageError::Input(m)) => assert!(m.contains("[1, 3, 16, 16]"), "{m}"),
         other => panic!("{other:?}"),
     }
+    // an empty mask is not run through the network at all: an empty field, no error
+    let none = wrong.field(&img, &Mask::new(16, 16, false)).unwrap();
+    assert!(none.confidence.data().iter().all(|&c| c == 0.0));
     let mut nan = OnnxExtractor::new(options("nan_output.onnx"), &model_dir()).unwrap();
     match nan.field(&img, &mask) {
         // the model's doing, not the machine's: an input error, which resuming would repeat

@@ -118,7 +118,7 @@ pub fn perceive(
     check_size("segmenter", &current_hair, &current.rgb)?;
     let current_mask = current_hair.erode(cfg.erosion as usize);
     let (current_field, truth_target_field) = if cfg.truth_orientation {
-        let (current_field, target_field) = truth_fields(current)?;
+        let (current_field, target_field) = truth_fields(current, cfg.truth_directed)?;
         (current_field, Some(target_field))
     } else {
         let field = stages.orientation.extract(&current.rgb, &current_mask)?;
@@ -192,8 +192,12 @@ pub fn perceive(
 }
 
 /// The world's true orientation of the current hair and of the target style in the current
-/// frame, undirected as the paper's metric is (`perception.truth_orientation`).
-fn truth_fields(current: &Observation) -> Result<(OrientationField, OrientationField), StageError> {
+/// frame (`perception.truth_orientation`): undirected, as the Gabor bank's field is, unless
+/// `directed` (`perception.truth_directed`), as a strand map is.
+fn truth_fields(
+    current: &Observation,
+    directed: bool,
+) -> Result<(OrientationField, OrientationField), StageError> {
     let refused = |what: &str| {
         StageError::input(format!(
             "perception.truth_orientation: the world gives no {what} (world `sim` does)"
@@ -207,7 +211,11 @@ fn truth_fields(current: &Observation) -> Result<(OrientationField, OrientationF
         .target
         .as_ref()
         .ok_or_else(|| refused("target ground truth"))?;
-    Ok((gt.orientation.undirected(), target.orientation.undirected()))
+    Ok(if directed {
+        (gt.orientation.clone(), target.orientation.clone())
+    } else {
+        (gt.orientation.undirected(), target.orientation.undirected())
+    })
 }
 
 /// `hint` (in the target's frame) carried into the current frame by `alignment`: a root map is

@@ -294,6 +294,22 @@ selector = "random"
         assert_eq!(r.score, r.gt_view_score.unwrap());
         assert_eq!(r.orientation_error_deg, Some(0.0), "the truth has no error");
     }
+    // the same, directed (a strand map's scale): still the ground truth in view, and never
+    // below the undirected score of the same state (a flip counts up to π instead of π/2)
+    let directed = records(&[
+        "perception.truth_orientation=true",
+        "perception.truth_directed=true",
+    ]);
+    for d in &directed {
+        assert_eq!(d.score, d.gt_view_score.unwrap());
+        assert_eq!(d.orientation_error_deg, Some(0.0));
+    }
+    assert!(
+        directed[0].score > truth[0].score,
+        "iteration 0, one state: directed {} vs undirected {}",
+        directed[0].score,
+        truth[0].score
+    );
     let gabor = records(&[]);
     assert!((gabor[0].score - truth[0].score).abs() > 0.05);
     // the Gabor field's error is what separates its score from the truth's (the default bank,
