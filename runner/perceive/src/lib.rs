@@ -20,9 +20,9 @@ hairloop_api::options! {
         erosion: u32 = 15, odd(1, 255);
         /// current-hair pixels where the aligned target has no hair: `"max"` scores them the maximum distance (π/2 undirected, π directed), `"ignore"` leaves them out of the mean. Pixels where the target has hair but the erosion removed it are never scored: the target is neither known nor absent there
         mismatch: MismatchRule = MismatchRule::default();
-        /// `true`: both orientation maps come from the world's ground truth (undirected unless `truth_directed`; world `sim` only) instead of the orientation extractor — perfect orientation perception, to tell the planner's share of a result from the extractor's; masks and alignment stay as perceived, gaps between strands inside them take the neighbouring strands' orientation, so the score then equals `gt_view_score`
+        /// `true`: both orientation maps come from the world's ground truth (undirected; `truth_directed` keeps the direction; world `sim` only) instead of the orientation extractor — perfect orientation perception, to tell the planner's share of a result from the extractor's; masks and alignment stay as perceived, gaps between strands inside them take the neighbouring strands' orientation, so the score then equals `gt_view_score`
         truth_orientation: bool = false;
-        /// with `truth_orientation`: keep the truth's root → tip direction (differences in [0, π], the scale of a directed extractor such as strand_net) instead of folding it to an undirected axis ([0, π/2], the Gabor bank's)
+        /// `true`: perfect orientation perception as `truth_orientation` gives it, with the truth's root → tip direction kept (differences in [0, π], the scale of a directed extractor such as strand_net, where `truth_orientation` alone folds it to an axis: [0, π/2], the Gabor bank's)
         truth_directed: bool = false;
         /// fewest pixels, as a fraction of the image, a score may be the mean over: an iteration whose scored region is smaller (an image too small for the erosion, no hair found in it or in the target) stops the run with an error naming the cause; nothing is ever scored 0 for want of pixels
         min_scored_fraction: f64 = 0.01, within(0.0, 1.0);

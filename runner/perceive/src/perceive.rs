@@ -117,7 +117,7 @@ pub fn perceive(
     let current_hair = stages.segmenter.segment(current)?;
     check_size("segmenter", &current_hair, &current.rgb)?;
     let current_mask = current_hair.erode(cfg.erosion as usize);
-    let (current_field, truth_target_field) = if cfg.truth_orientation {
+    let (current_field, truth_target_field) = if cfg.truth_orientation || cfg.truth_directed {
         let (current_field, target_field) = truth_fields(current, cfg.truth_directed)?;
         (current_field, Some(target_field))
     } else {
@@ -198,9 +198,14 @@ fn truth_fields(
     current: &Observation,
     directed: bool,
 ) -> Result<(OrientationField, OrientationField), StageError> {
+    let key = if directed {
+        "truth_directed"
+    } else {
+        "truth_orientation"
+    };
     let refused = |what: &str| {
         StageError::input(format!(
-            "perception.truth_orientation: the world gives no {what} (world `sim` does)"
+            "perception.{key}: the world gives no {what} (world `sim` does)"
         ))
     };
     let gt = current
@@ -274,15 +279,24 @@ mod tests {
                 .unwrap();
         let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
         let mut obs = hairloop_api::World::capture(&mut world).unwrap();
-        let (current, target) = truth_fields(&obs).unwrap();
+        let (current, target) = truth_fields(&obs, false).unwrap();
         assert!(!current.directed && !target.directed);
         assert!(current.angle.same_size(&obs.rgb));
+        // directed: the world's root -> tip angles themselves; undirected: their axes
+        let (directed, _) = truth_fields(&obs, true).unwrap();
+        let truth = &obs.ground_truth.as_ref().unwrap().orientation;
+        assert!(directed.directed);
+        assert_eq!(directed.angle.data(), truth.angle.data());
+        assert_eq!(current.angle.data(), truth.undirected().angle.data());
+        assert!(truth.angle.data().iter().any(|&a| a > std::f32::consts::PI));
         obs.ground_truth.as_mut().unwrap().target = None;
         let message = |e: StageError| e.to_string();
-        let e = message(truth_fields(&obs).unwrap_err());
+        let e = message(truth_fields(&obs, false).unwrap_err());
         assert!(e.contains("perception.truth_orientation") && e.contains("target ground truth"));
+        let e = message(truth_fields(&obs, true).unwrap_err());
+        assert!(e.contains("perception.truth_directed"), "{e}");
         obs.ground_truth = None;
-        let e = message(truth_fields(&obs).unwrap_err());
+        let e = message(truth_fields(&obs, false).unwrap_err());
         assert!(
             e.contains("perception.truth_orientation") && e.contains("no ground truth"),
             "{e}"

@@ -155,14 +155,6 @@ impl Checker<'_> {
         section("output", f.output.problems());
         section("report", f.report.problems());
         section("plugins", f.plugins.problems());
-        if f.perception.truth_directed && !f.perception.truth_orientation {
-            self.report(
-                KeyPath::root().key("perception").key("truth_directed"),
-                "keeps the direction of the true orientation, which only \
-                 `perception.truth_orientation = true` uses: set both, or neither"
-                    .into(),
-            );
-        }
         if f.methods.is_empty() {
             self.report(
                 KeyPath::root(),

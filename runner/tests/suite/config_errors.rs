@@ -161,18 +161,11 @@ fn several_problems_are_reported_together() {
             "experiment.trials=0",
             "experiment.iterations=0",
             "perception.erosion=4",
-            // the direction of a truth that is not used
-            "perception.truth_directed=true",
         ]),
         &registry,
     )
     .unwrap_err();
-    assert_eq!(err.problems.len(), 4, "{err}");
-    assert!(
-        err.to_string()
-            .contains("`perception.truth_directed`: keeps the direction"),
-        "{err}"
-    );
+    assert_eq!(err.problems.len(), 3, "{err}");
 }
 
 /// Every `--set KEY=VALUE` the READMEs show, in the order written.

@@ -296,10 +296,7 @@ selector = "random"
     }
     // the same, directed (a strand map's scale): still the ground truth in view, and never
     // below the undirected score of the same state (a flip counts up to π instead of π/2)
-    let directed = records(&[
-        "perception.truth_orientation=true",
-        "perception.truth_directed=true",
-    ]);
+    let directed = records(&["perception.truth_directed=true"]);
     for d in &directed {
         assert_eq!(d.score, d.gt_view_score.unwrap());
         assert_eq!(d.orientation_error_deg, Some(0.0));
