@@ -67,16 +67,14 @@ pub fn kernel_angle(i: usize, orientations: usize) -> f64 {
 pub struct Decomposition {
     /// Kernels to filter the image with.
     pub basis: Vec<Kernel>,
-    /// `weights[i * basis.len() + j]`: response to bank kernel i = Σ_j weight · basis response j.
-    /// Empty when the basis is the bank itself (weights = identity).
-    pub weights: Vec<f32>,
-    /// Number of harmonics M kept (0 when the bank itself is used).
+    /// Number of harmonics M kept (0 when the bank itself is used); the response to bank
+    /// kernel i is then Σ_j [`harmonic_weights`] · basis response j.
     pub harmonics: usize,
 }
 
 impl Decomposition {
     pub fn is_direct(&self) -> bool {
-        self.weights.is_empty()
+        self.harmonics == 0
     }
 }
 
@@ -96,7 +94,6 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
     let taps = p.kernel_size * p.kernel_size;
     let direct = || Decomposition {
         basis: kernels.clone(),
-        weights: Vec::new(),
         harmonics: 0,
     };
     if tolerance <= 0.0 || n < 4 {
@@ -163,11 +160,7 @@ pub fn decompose(p: &BankParams, tolerance: f64) -> Decomposition {
             values: b[m].clone(),
         });
     }
-    Decomposition {
-        basis,
-        weights: harmonic_weights(n, harmonics),
-        harmonics,
-    }
+    Decomposition { basis, harmonics }
 }
 
 /// The weights of the harmonic basis (A_0, A_1, B_1, …, A_M, B_M) for each of the N kernels,
@@ -222,12 +215,13 @@ mod tests {
             assert!(!d.is_direct(), "n = {n}");
             assert!(2 * d.harmonics + 1 < n);
             let f = d.basis.len();
+            let weights = harmonic_weights(n, d.harmonics);
             for (i, kernel) in bank(&p).iter().enumerate() {
                 let mut err = 0.0;
                 let mut norm = 0.0;
                 for t in 0..kernel.values.len() {
                     let approx: f64 = (0..f)
-                        .map(|j| d.weights[i * f + j] as f64 * d.basis[j].values[t])
+                        .map(|j| weights[i * f + j] as f64 * d.basis[j].values[t])
                         .sum();
                     err += (approx - kernel.values[t]).powi(2);
                     norm += kernel.values[t].powi(2);

@@ -106,6 +106,8 @@ const CACHED_SIZES: usize = 4;
 pub struct GaborBank {
     options: GaborOptions,
     decomposition: Decomposition,
+    /// The argmax over the N orientations from the decomposition's planes.
+    evaluator: Evaluator,
 }
 
 impl std::fmt::Debug for GaborBank {
@@ -121,9 +123,11 @@ impl GaborBank {
     pub fn new(options: GaborOptions) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&options)?;
         let decomposition = decompose(&options.bank_params(), options.tolerance);
+        let evaluator = Evaluator::new(options.orientations, decomposition.harmonics);
         Ok(GaborBank {
             options,
             decomposition,
+            evaluator,
         })
     }
 
@@ -225,7 +229,7 @@ impl GaborBank {
         let fft = Fft2::new(fw, fh);
         let kernels = self.kernel_spectra(&fft);
         let filters = self.decomposition.basis.len();
-        let evaluator = Evaluator::new(self.options.orientations, self.decomposition.harmonics);
+        let evaluator = &self.evaluator;
         let scale = 1.0 / (fw * fh) as f32;
         let results = hairloop_api::parallel::map_with(
             &tiles,
