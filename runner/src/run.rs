@@ -449,7 +449,7 @@ fn execute(
                         }
                         None => {
                             if journal_error.is_none() {
-                                match journal.append(&Entry::Iteration(r.clone())) {
+                                match journal.append(&Entry::Iteration(Box::new(r.clone()))) {
                                     Ok(()) => {
                                         bar.inc(1);
                                         bar.set_message(format!(

@@ -301,6 +301,7 @@ fn run_iterations(
             score: seen.difference.score,
             gt_score: truth.gt_score,
             gt_view_score: truth.gt_view_score,
+            gt_region_score: truth.gt_region_score,
             gt_hair_mismatch: truth.hair_mismatch,
             orientation_error_deg: truth.orientation_error_deg,
             orientation_axis_error_deg: truth.axis_error_deg,

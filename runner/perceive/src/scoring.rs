@@ -4,7 +4,8 @@
 use crate::perceive::Perceived;
 use crate::PerceptionConfig;
 use hairloop_api::{
-    DifferenceMap, GroundTruth, Mask, Observation, OrientationField, StageError, TargetTruth,
+    morphology, DifferenceMap, GroundTruth, Mask, Observation, OrientationField, StageError,
+    TargetTruth,
 };
 
 /// The current-mask pixels a difference is scored at. Where the target has hair but the
@@ -83,11 +84,23 @@ pub(crate) fn check_scored(
 /// The `sim` segmenter's closing by 9 px leaves gaps up to 8 px wide, within 3 sigma.
 pub const GAP_FILL_SIGMA: f64 = 3.0;
 
+/// The closing (a square, px) that turns the world's strand masks into hair regions for
+/// `gt_region_score`: the renders' gaps between strands are up to 8 px wide, as the `sim`
+/// segmenter's `close = 9` of the experiments assumes.
+pub const REGION_CLOSE: usize = 9;
+
 /// What the simulator's ground truth says about one iteration, beside the perceived score.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct TruthScores {
     /// The remaining difference over the world's own hair masks (no alignment, no perception).
     pub gt_score: Option<f64>,
+    /// The same over the world's hair *regions*: both strand masks closed by
+    /// [`REGION_CLOSE`] (the gaps between strands filled, as a region segmenter — the paper's
+    /// — sees hair) and the true fields filled there. Against another head, `gt_score` counts
+    /// every current strand pixel that falls between the other head's strands as the mismatch
+    /// maximum (most of its floor); this one counts hair only where the other head's hair
+    /// region is not: the style, not the strands' registration.
+    pub gt_region_score: Option<f64>,
     /// The difference over the masks perception used: the score perfect orientation
     /// perception would give.
     pub gt_view_score: Option<f64>,
@@ -129,6 +142,7 @@ pub fn ground_truth_scores(
     let (a, b) = compared_truth(gt, target, directed);
     let mut scores = TruthScores {
         gt_score: gt_score(gt, directed, cfg),
+        gt_region_score: gt_region_score(gt, directed, cfg),
         hair_mismatch: hair_mismatch(&gt.hair_mask, &target.hair_mask),
         ..TruthScores::default()
     };
@@ -157,6 +171,20 @@ pub fn gt_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> 
     let (a, b) = compared_truth(truth, target, directed);
     let map = DifferenceMap::compute(&a, &truth.hair_mask, &b, &target.hair_mask, cfg.mismatch);
     Some(map.score)
+}
+
+/// `gt_region_score` of [`ground_truth_scores`]: the ground truth over both heads' hair
+/// regions (strand masks closed, fields filled), not eroded. `None` without the target's truth.
+pub fn gt_region_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
+    let target = truth.target.as_ref()?;
+    let (a, b) = compared_truth(truth, target, directed);
+    let current = morphology::close(&truth.hair_mask, REGION_CLOSE);
+    let wanted = morphology::close(&target.hair_mask, REGION_CLOSE);
+    let (a, b) = (
+        a.filled(&current, GAP_FILL_SIGMA),
+        b.filled(&wanted, GAP_FILL_SIGMA),
+    );
+    Some(DifferenceMap::compute(&a, &current, &b, &wanted, cfg.mismatch).score)
 }
 
 /// Both truths' fields on the scale perception compared on.
@@ -209,5 +237,64 @@ mod tests {
             "no hair: no share"
         );
         assert_eq!(hair_mismatch(&a, &Mask::new(2, 2, false)), None);
+    }
+
+    /// Strands 2 px wide every 6 px over columns `columns`, offset by `phase` px, all at
+    /// `angle`; orientation (confidence 1) on the strands only, as the world's truth.
+    fn strands(
+        columns: std::ops::Range<usize>,
+        phase: usize,
+        angle: f32,
+    ) -> (Mask, OrientationField) {
+        let (w, h) = (60, 40);
+        let mask = Mask::from_fn(w, h, |x, y| {
+            columns.contains(&x) && (5..35).contains(&y) && (x + 6 - phase) % 6 < 2
+        });
+        let field = OrientationField {
+            angle: hairloop_api::Grid::from_fn(w, h, |x, y| if mask[(x, y)] { angle } else { 0.0 }),
+            confidence: mask.map(|&m| m as u8 as f32),
+            directed: true,
+        };
+        (mask, field)
+    }
+
+    fn truth(current: (Mask, OrientationField), target: (Mask, OrientationField)) -> GroundTruth {
+        GroundTruth {
+            hair_mask: current.0,
+            orientation: current.1,
+            target: Some(TargetTruth {
+                hair_mask: target.0,
+                orientation: target.1,
+            }),
+        }
+    }
+
+    #[test]
+    fn the_region_score_sees_the_style_where_the_strand_score_sees_the_strands_registration() {
+        let cfg = PerceptionConfig::default();
+        let down = std::f32::consts::FRAC_PI_2;
+        // the same style, the strands of the two heads between each other (the target's
+        // region a little wider, so that all the current hair is inside it)
+        let interleaved = truth(strands(12..48, 0, down), strands(8..52, 3, down));
+        let strand_level = gt_score(&interleaved, true, &cfg).unwrap();
+        let region = gt_region_score(&interleaved, true, &cfg).unwrap();
+        assert!(
+            (strand_level - std::f64::consts::PI).abs() < 1e-6,
+            "every current strand pixel lies between the target's strands: {strand_level}"
+        );
+        assert!(region < 0.05, "one hair region, one direction: {region}");
+        // another style over the same region: the region score sees it
+        let across = truth(strands(12..48, 0, down), strands(8..52, 3, 0.0));
+        let region = gt_region_score(&across, true, &cfg).unwrap();
+        assert!((region - down as f64).abs() < 0.05, "{region}");
+        // hair where the other head's region is not counts the maximum there
+        let (mask, field) = strands(12..48, 0, down);
+        let shorter = Mask::from_fn(mask.width(), mask.height(), |x, y| mask[(x, y)] && y < 20);
+        let outside = truth((mask, field.clone()), (shorter, field));
+        let region = gt_region_score(&outside, true, &cfg).unwrap();
+        assert!(
+            region > 1.0 && region < 2.2,
+            "about half the hair has no target: {region}"
+        );
     }
 }

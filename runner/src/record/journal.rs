@@ -22,7 +22,8 @@ pub enum Entry {
         experiment: String,
         config_hash: String,
     },
-    Iteration(IterationRecord),
+    /// Boxed: a record is several times the header's size.
+    Iteration(Box<IterationRecord>),
 }
 
 pub struct Journal {
@@ -158,7 +159,7 @@ pub fn load(path: &Path, expected: &Expected<'_>) -> Result<Verified, JournalErr
                     format!("a second header (of experiment `{experiment}`): two journals joined"),
                 ))
             }
-            Entry::Iteration(r) => r,
+            Entry::Iteration(r) => *r,
         };
         if !expected.methods.contains(&r.method)
             || r.trial >= expected.trials
@@ -337,7 +338,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut j = Journal::create(&journal_of(&dir), "x", "h").unwrap();
         for r in records {
-            j.append(&Entry::Iteration(r.clone())).unwrap();
+            j.append(&Entry::Iteration(Box::new(r.clone()))).unwrap();
         }
         drop(j);
         let mut f = OpenOptions::new()
@@ -372,7 +373,8 @@ mod tests {
                 v.warnings[0].contains(":3: the last line is incomplete"),
                 "{v:?}"
             );
-            j.append(&Entry::Iteration(rec(0, 1, 0.4))).unwrap();
+            j.append(&Entry::Iteration(Box::new(rec(0, 1, 0.4))))
+                .unwrap();
             let again = load(&journal_of(&dir), &expected(&m)).unwrap();
             assert_eq!(again.records, vec![rec(0, 0, 0.5), rec(0, 1, 0.4)]);
             assert!(again.warnings.is_empty(), "{:?}", again.warnings);

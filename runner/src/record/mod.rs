@@ -52,6 +52,10 @@ pub struct IterationRecord {
     /// orientation perception adds; `gt_view_score − gt_score` what the masks' view changes.
     #[serde(default)]
     pub gt_view_score: Option<f64>,
+    /// The ground truth over both heads' hair regions (strand masks closed, fields filled):
+    /// the style without the strands' pixel registration between two heads.
+    #[serde(default)]
+    pub gt_region_score: Option<f64>,
     /// The world's current and target hair masks: the share of their union where only one
     /// has hair (1 − IoU), what the orientation metric cannot see.
     #[serde(default)]

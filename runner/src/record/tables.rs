@@ -44,6 +44,7 @@ pub fn iterations(records: &[IterationRecord]) -> PolarsResult<DataFrame> {
         col("score", r, |x| x.score),
         col("gt_score", r, |x| x.gt_score),
         col("gt_view_score", r, |x| x.gt_view_score),
+        col("gt_region_score", r, |x| x.gt_region_score),
         col("gt_hair_mismatch", r, |x| x.gt_hair_mismatch),
         col("orientation_error_deg", r, |x| x.orientation_error_deg),
         col("orientation_axis_error_deg", r, |x| {
@@ -82,6 +83,8 @@ pub struct TrialRow {
     pub initial_gt_score: Option<f64>,
     pub final_gt_score: Option<f64>,
     pub final_gt_view_score: Option<f64>,
+    /// The ground truth over both heads' hair regions at the end (`gt_region_score`).
+    pub final_gt_region_score: Option<f64>,
     /// The world's hair masks at the end: 1 − IoU of the current hair with the target's.
     pub final_gt_hair_mismatch: Option<f64>,
     /// How fast: the first iteration whose difference is at most `reach` × the trial's
@@ -128,6 +131,7 @@ pub fn trial_rows(sorted: &[IterationRecord], reach: f64) -> Vec<TrialRow> {
                 initial_gt_score: first.gt_score,
                 final_gt_score: last.gt_score,
                 final_gt_view_score: last.gt_view_score,
+                final_gt_region_score: last.gt_region_score,
                 final_gt_hair_mismatch: last.gt_hair_mismatch,
                 iterations_to_reach: iterations_to_reach(
                     &rs.iter().map(|r| r.score).collect::<Vec<_>>(),
@@ -160,6 +164,7 @@ pub fn trials(rows: &[TrialRow]) -> PolarsResult<DataFrame> {
         col("initial_gt_score", rows, |x| x.initial_gt_score),
         col("final_gt_score", rows, |x| x.final_gt_score),
         col("final_gt_view_score", rows, |x| x.final_gt_view_score),
+        col("final_gt_region_score", rows, |x| x.final_gt_region_score),
         col("final_gt_hair_mismatch", rows, |x| x.final_gt_hair_mismatch),
         col("iterations_to_reach", rows, |x| x.iterations_to_reach),
         col("reach_goal", rows, |x| x.reach_goal),
@@ -256,6 +261,8 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         gt: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the ground truth over the perceived masks (`gt_view_score`).
         gt_view: Option<(f64, f64, stats::MannWhitney)>,
+        /// And by the ground truth over both heads' hair regions (`gt_region_score`).
+        gt_region: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the mean over iterations (the convergence curve's area).
         curve: Option<(f64, f64, stats::MannWhitney)>,
         /// And by the hair masks' mismatch at the end (1 − IoU, ground truth).
@@ -294,6 +301,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
                 test: stats::mann_whitney(&a, &b),
                 gt: optional(m, base, |r| r.final_gt_score),
                 gt_view: optional(m, base, |r| r.final_gt_view_score),
+                gt_region: optional(m, base, |r| r.final_gt_region_score),
                 curve: optional(m, base, |r| Some(r.mean_over_iterations)),
                 hair_mismatch: optional(m, base, |r| r.final_gt_hair_mismatch),
                 reach: optional(m, base, |r| Some(r.iterations_to_reach as f64)),
@@ -323,7 +331,7 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
         [&'static str; 4],
         fn(&C) -> Option<(f64, f64, stats::MannWhitney)>,
     );
-    let metrics: [Metric; 6] = [
+    let metrics: [Metric; 7] = [
         (
             [
                 "gt_final_mean",
@@ -341,6 +349,15 @@ pub fn comparison(rows: &[TrialRow], with: &CompareWith) -> PolarsResult<DataFra
                 "gt_view_p_value",
             ],
             |x| x.gt_view,
+        ),
+        (
+            [
+                "gt_region_final_mean",
+                "gt_region_baseline_final_mean",
+                "gt_region_reduction_pct",
+                "gt_region_p_value",
+            ],
+            |x| x.gt_region,
         ),
         (
             [

@@ -75,6 +75,7 @@ pub fn comparisons(methods: &[Labelled<'_>], baseline: &Labelled<'_>) -> Vec<Com
                 gt_view: by(&a.gt_view_finals, &b.gt_view_finals),
                 curve: by(&a.curve_means, &b.curve_means),
                 hair_mismatch: by(&a.hair_mismatch_finals, &b.hair_mismatch_finals),
+                gt_region: by(&a.gt_region_finals, &b.gt_region_finals),
                 // counts to different goals, or capped at different lengths, do not compare
                 reach: same_reach.then(|| by(&a.reach, &b.reach)).flatten(),
                 gt_view_reach: same_reach

@@ -55,6 +55,9 @@ pub struct Method {
     /// (`[report] reach`), perceived and on `gt_view`; `None` for runs written before
     /// those columns existed (and the ground truth's without one).
     pub hair_mismatch_finals: Option<Vec<f64>>,
+    /// Every trial's final ground truth over both heads' hair regions (`gt_region_score`);
+    /// `None` for runs written before the column existed.
+    pub gt_region_finals: Option<Vec<f64>>,
     pub reach: Option<Vec<f64>>,
     pub gt_view_reach: Option<Vec<f64>>,
     /// What those iteration counts depend on: the run's `[report] reach` (the trials table's
@@ -98,6 +101,8 @@ pub struct Comparison {
     /// The same for the final hair-mask mismatch, and the iterations to reach (perceived, on
     /// `gt_view`); `None` also for runs written before those columns existed.
     pub hair_mismatch: Option<(f64, f64)>,
+    /// The same for the ground truth over both heads' hair regions.
+    pub gt_region: Option<(f64, f64)>,
     pub reach: Option<(f64, f64)>,
     pub gt_view_reach: Option<(f64, f64)>,
 }
@@ -202,6 +207,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         let trial_gt_view = trial_optional("final_gt_view_score");
         let trial_curve = trial_optional("mean_over_iterations");
         let trial_mismatch = trial_optional("final_gt_hair_mismatch");
+        let trial_region = trial_optional("final_gt_region_score");
         // counts, stored as u32: as f64 for the statistics
         let trial_count = |name: &str| -> Vec<Option<f64>> {
             let column = trials.column(name).ok().and_then(|c| c.u32().ok().cloned());
@@ -272,6 +278,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     gt_view_finals: of_method(name, &trial_gt_view),
                     curve_means: of_method(name, &trial_curve),
                     hair_mismatch_finals: of_method(name, &trial_mismatch),
+                    gt_region_finals: of_method(name, &trial_region),
                     reach: of_method(name, &trial_reach),
                     gt_view_reach: of_method(name, &trial_gt_view_reach),
                     reach_rule: of_method(name, &trial_goal)
@@ -321,8 +328,12 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             );
             red.into_iter().zip(p).map(|(r, p)| r.zip(p)).collect()
         };
-        let (mismatch, reach, gt_view_reach) =
-            (pair("hair_mismatch"), pair("reach"), pair("gt_view_reach"));
+        let (mismatch, region, reach, gt_view_reach) = (
+            pair("hair_mismatch"),
+            pair("gt_region"),
+            pair("reach"),
+            pair("gt_view_reach"),
+        );
         Ok((0..method.len())
             .map(|i| Comparison {
                 method: method[i].clone(),
@@ -337,6 +348,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 gt_view: gt_view_red[i].zip(gt_view_p[i]),
                 curve: curve_red[i].zip(curve_p[i]),
                 hair_mismatch: mismatch[i],
+                gt_region: region[i],
                 reach: reach[i],
                 gt_view_reach: gt_view_reach[i],
             })

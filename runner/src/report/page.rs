@@ -133,7 +133,11 @@ fn beside_explain(runs: &[Run]) -> String {
          Hair-mask mismatch: the share of the union of the current and the target hair (the \
          world's masks) where only one has hair, 1 − IoU, at the end — hair left where the \
          target has none or missing where it has some, which the eroded orientation metric \
-         cannot see."
+         cannot see. Ground truth over the hair regions: the final difference by the true \
+         angles over both heads' hair regions (their strand masks closed by 9 px, the gaps \
+         between strands filled; not eroded): where the full ground truth counts every current \
+         strand pixel between another head's strands as maximally different, this counts hair \
+         only outside that head's hair region — the style, not the strands' registration."
     )
 }
 
@@ -147,6 +151,7 @@ fn beside_table(comparisons: &[Comparison]) -> Table {
             "iterations to reach",
             "iterations to reach, true angles over the perceived masks",
             "hair-mask mismatch (1 − IoU), ground truth",
+            "ground truth over the hair regions",
         ],
         rows: comparisons
             .iter()
@@ -158,6 +163,7 @@ fn beside_table(comparisons: &[Comparison]) -> Table {
                     reduction_and_p(c.reach),
                     reduction_and_p(c.gt_view_reach),
                     reduction_and_p(c.hair_mismatch),
+                    reduction_and_p(c.gt_region),
                 ]
             })
             .collect(),

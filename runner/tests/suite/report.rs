@@ -338,6 +338,35 @@ fn comparison_table_agrees_with_the_stored_trials() {
         mismatch_p,
         hairloop::stats::mann_whitney(&ha, &hb).unwrap().p
     );
+
+    // the ground truth over the hair regions: every iteration has one, the trials' final is
+    // the last iteration's, it is not the strand-level ground truth (the masks differ), and it
+    // is compared like the others
+    let (ra, rb) = (
+        of("root-centric", "final_gt_region_score"),
+        of("random", "final_gt_region_score"),
+    );
+    let (ga, gb) = (
+        of("root-centric", "final_gt_score"),
+        of("random", "final_gt_score"),
+    );
+    for (region, strands) in ra.iter().zip(&ga).chain(rb.iter().zip(&gb)) {
+        assert!(
+            *region > 0.0 && *region < std::f64::consts::PI && region != strands,
+            "{region} vs {strands}"
+        );
+    }
+    for i in 0..t_method.len() {
+        let every = scores_of(&t_method[i], &t_trial[i], "gt_region_score");
+        let last: f64 = column(&trials, "final_gt_region_score")[i].parse().unwrap();
+        assert_eq!(every.last(), Some(&last));
+    }
+    let region_p: f64 = column(&comparison, "gt_region_p_value")[0].parse().unwrap();
+    assert_eq!(region_p, hairloop::stats::mann_whitney(&ra, &rb).unwrap().p);
+    assert!(
+        markdown.contains("ground truth over the hair regions"),
+        "{markdown}"
+    );
 }
 
 #[test]
