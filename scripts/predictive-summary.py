@@ -10,7 +10,8 @@ difference, the area under the convergence curve (the mean over iterations 0..N)
 iterations a method needs to reach root-centric's final value of the same trial (N + 1 when it
 never does). Trials of one (seed, trial) share their initial head and target, so differences are
 paired: the mean paired difference with a 95 % bootstrap CI (10 000 resamples of the pairs, seed 0)
-and Wilcoxon's signed-rank test. Also the median planning time per iteration. Writes the table
+and Wilcoxon's signed-rank test. Where every run has it, the same of the ground truth over the hair regions (`gt_region_score`).
+Also the median planning time per iteration. Writes the table
 between <!-- predictive:begin --> and <!-- predictive:end --> in README.md (or the file given).
 """
 
@@ -38,6 +39,8 @@ def load(sweep):
         curves[key] = {
             "score": np.array([float(r["score"]) for r in rs]),
             "gt": np.array([float(r["gt_score"]) for r in rs]),
+            # runs written before the column existed have none
+            "region": np.array([float(r.get("gt_region_score") or "nan") for r in rs]),
             "plan_ms": np.array([float(r["t_plan_ms"]) for r in rs[:-1]]),
         }
     return curves
@@ -102,8 +105,21 @@ def main():
                 cells.append(f"{red:.1f} %; [{lo:.3f}, {hi:.3f}]; p = {fmt_p(p)}")
             lines.append(f"| {m} | {measure} | " + " | ".join(cells) + " |")
     lines.append("")
+    sides = [("score", "perceived"), ("gt", "ground truth")]
+    if all(not np.isnan(c["region"][-1]) for c in curves.values()):
+        sides.append(("region", "ground truth over the hair regions"))
     for m in methods:
-        for side, label in (("score", "perceived"), ("gt", "ground truth")):
+        if len(sides) == 3:
+            keep = [k for k in pairs if (m, *k) in curves]
+            a = [curves[(m, *k)]["region"][-1] for k in keep]
+            b = [curves[(BASELINE, *k)]["region"][-1] for k in keep]
+            d, lo, hi, p = paired(a, b)
+            lines.append(
+                f"- {m}, final ground truth over the hair regions (`gt_region_score`), pooled: "
+                f"{np.mean(a):.3f} vs {np.mean(b):.3f}, {100 * (1 - np.mean(a) / np.mean(b)):.1f} %; "
+                f"[{lo:.3f}, {hi:.3f}]; p = {fmt_p(p)}"
+            )
+        for side, label in sides:
             per = []
             for point in points:
                 keep = [k for k in pairs if k[0] == point and (m, *k) in curves]
@@ -119,11 +135,12 @@ def main():
     for f in sorted(sweep.glob("runs/*/tables/trials.csv")):
         with f.open() as fh:
             for r in csv.DictReader(fh):
-                cols = ("final_score", "final_gt_view_score", "final_gt_score", "final_gt_hair_mismatch")
-                finals.setdefault(r["method"], []).append([float(r[c]) for c in cols])
+                cols = ("final_score", "final_gt_view_score", "final_gt_score",
+                        "final_gt_region_score", "final_gt_hair_mismatch")
+                finals.setdefault(r["method"], []).append([float(r.get(c) or "nan") for c in cols])
     lines.append("")
-    lines.append("| method | final perceived | final `gt_view` | final ground truth | final hair mismatch (1 − IoU) |")
-    lines.append("|---|---|---|---|---|")
+    lines.append("| method | final perceived | final `gt_view` | final ground truth | final ground truth over the hair regions | final hair mismatch (1 − IoU) |")
+    lines.append("|---|---|---|---|---|---|")
     for m in [BASELINE] + methods:
         means = np.mean(finals[m], axis=0)
         lines.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in means) + " |")
