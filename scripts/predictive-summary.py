@@ -10,8 +10,8 @@ difference, the area under the convergence curve (the mean over iterations 0..N)
 iterations a method needs to reach root-centric's final value of the same trial (N + 1 when it
 never does). Trials of one (seed, trial) share their initial head and target, so differences are
 paired: the mean paired difference with a 95 % bootstrap CI (10 000 resamples of the pairs, seed 0)
-and Wilcoxon's signed-rank test. Where every run has it, the same of the ground truth over the hair regions (`gt_region_score`).
-Also the median planning time per iteration. Writes the table
+and Wilcoxon's signed-rank test. Where every run has it, the final ground truth over the hair regions (`gt_region_score`), pooled
+and per seed. Also the median planning time per iteration. Writes the table
 between <!-- predictive:begin --> and <!-- predictive:end --> in README.md (or the file given).
 """
 
@@ -138,11 +138,18 @@ def main():
                 cols = ("final_score", "final_gt_view_score", "final_gt_score",
                         "final_gt_region_score", "final_gt_hair_mismatch")
                 finals.setdefault(r["method"], []).append([float(r.get(c) or "nan") for c in cols])
+    # the hair regions' column only where every run has it (sweeps written before it have none)
+    region = all(not np.isnan(row[3]) for rows in finals.values() for row in rows)
+    header = ["final perceived", "final `gt_view`", "final ground truth"]
+    header += ["final ground truth over the hair regions"] if region else []
+    header += ["final hair mismatch (1 − IoU)"]
     lines.append("")
-    lines.append("| method | final perceived | final `gt_view` | final ground truth | final ground truth over the hair regions | final hair mismatch (1 − IoU) |")
-    lines.append("|---|---|---|---|---|---|")
+    lines.append("| method | " + " | ".join(header) + " |")
+    lines.append("|---" * (len(header) + 1) + "|")
     for m in [BASELINE] + methods:
-        means = np.mean(finals[m], axis=0)
+        means = list(np.mean(finals[m], axis=0))
+        if not region:
+            del means[3]
         lines.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in means) + " |")
     times = {
         m: np.median(np.concatenate([c["plan_ms"] for (mm, _, _), c in curves.items() if mm == m]))

@@ -8,7 +8,7 @@ mod perceive;
 mod scoring;
 
 pub use perceive::{perceive, Perceived, PerceptionStages, Target};
-pub use scoring::{ground_truth_scores, gt_score, TruthScores, GAP_FILL_SIGMA};
+pub use scoring::{ground_truth_scores, gt_score, TruthScores, GAP_FILL_SIGMA, REGION_CLOSE};
 
 use hairloop_api::options::{odd, within};
 use hairloop_api::MismatchRule;

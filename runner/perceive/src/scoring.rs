@@ -98,8 +98,8 @@ pub struct TruthScores {
     /// [`REGION_CLOSE`] (the gaps between strands filled, as a region segmenter — the paper's
     /// — sees hair) and the true fields filled there. Against another head, `gt_score` counts
     /// every current strand pixel that falls between the other head's strands as the mismatch
-    /// maximum (most of its floor); this one counts hair only where the other head's hair
-    /// region is not: the style, not the strands' registration.
+    /// maximum (most of its floor); this one counts the mismatch maximum only where the other
+    /// head's hair region is not: the style, not the strands' registration.
     pub gt_region_score: Option<f64>,
     /// The difference over the masks perception used: the score perfect orientation
     /// perception would give.
@@ -174,7 +174,8 @@ pub fn gt_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> 
 }
 
 /// `gt_region_score` of [`ground_truth_scores`]: the ground truth over both heads' hair
-/// regions (strand masks closed, fields filled), not eroded. `None` without the target's truth.
+/// regions (strand masks closed, fields filled), not eroded. `None` without the target's truth
+/// or without current hair.
 pub fn gt_region_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
     let target = truth.target.as_ref()?;
     let (a, b) = compared_truth(truth, target, directed);
@@ -184,7 +185,9 @@ pub fn gt_region_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConf
         a.filled(&current, GAP_FILL_SIGMA),
         b.filled(&wanted, GAP_FILL_SIGMA),
     );
+    // no pixel to score (no current hair) is no score, not a NaN in the tables
     Some(DifferenceMap::compute(&a, &current, &b, &wanted, cfg.mismatch).score)
+        .filter(|s| s.is_finite())
 }
 
 /// Both truths' fields on the scale perception compared on.

@@ -134,10 +134,12 @@ fn beside_explain(runs: &[Run]) -> String {
          world's masks) where only one has hair, 1 − IoU, at the end — hair left where the \
          target has none or missing where it has some, which the eroded orientation metric \
          cannot see. Ground truth over the hair regions: the final difference by the true \
-         angles over both heads' hair regions (their strand masks closed by 9 px, the gaps \
-         between strands filled; not eroded): where the full ground truth counts every current \
-         strand pixel between another head's strands as maximally different, this counts hair \
-         only outside that head's hair region — the style, not the strands' registration."
+         angles over both heads' hair regions (their strand masks closed by {close} px, the \
+         gaps between strands filled; not eroded): where the full ground truth counts every \
+         current strand pixel between another head's strands as maximally different, this \
+         counts the maximum only outside that head's hair region — the style, not the \
+         strands' registration.",
+        close = hairloop_perceive::REGION_CLOSE
     )
 }
 
