@@ -105,11 +105,12 @@ def main():
                 cells.append(f"{red:.1f} %; [{lo:.3f}, {hi:.3f}]; p = {fmt_p(p)}")
             lines.append(f"| {m} | {measure} | " + " | ".join(cells) + " |")
     lines.append("")
+    # the hair regions' ground truth only where every run has it (sweeps written before it have none)
+    region = all(not np.isnan(c["region"][-1]) for c in curves.values())
     sides = [("score", "perceived"), ("gt", "ground truth")]
-    if all(not np.isnan(c["region"][-1]) for c in curves.values()):
-        sides.append(("region", "ground truth over the hair regions"))
+    sides += [("region", "ground truth over the hair regions")] if region else []
     for m in methods:
-        if len(sides) == 3:
+        if region:
             keep = [k for k in pairs if (m, *k) in curves]
             a = [curves[(m, *k)]["region"][-1] for k in keep]
             b = [curves[(BASELINE, *k)]["region"][-1] for k in keep]
@@ -135,11 +136,10 @@ def main():
     for f in sorted(sweep.glob("runs/*/tables/trials.csv")):
         with f.open() as fh:
             for r in csv.DictReader(fh):
-                cols = ("final_score", "final_gt_view_score", "final_gt_score",
-                        "final_gt_region_score", "final_gt_hair_mismatch")
-                finals.setdefault(r["method"], []).append([float(r.get(c) or "nan") for c in cols])
-    # the hair regions' column only where every run has it (sweeps written before it have none)
-    region = all(not np.isnan(row[3]) for rows in finals.values() for row in rows)
+                cols = ["final_score", "final_gt_view_score", "final_gt_score"]
+                cols += ["final_gt_region_score"] if region else []
+                cols += ["final_gt_hair_mismatch"]
+                finals.setdefault(r["method"], []).append([float(r[c]) for c in cols])
     header = ["final perceived", "final `gt_view`", "final ground truth"]
     header += ["final ground truth over the hair regions"] if region else []
     header += ["final hair mismatch (1 − IoU)"]
@@ -147,9 +147,7 @@ def main():
     lines.append("| method | " + " | ".join(header) + " |")
     lines.append("|---" * (len(header) + 1) + "|")
     for m in [BASELINE] + methods:
-        means = list(np.mean(finals[m], axis=0))
-        if not region:
-            del means[3]
+        means = np.mean(finals[m], axis=0)
         lines.append(f"| {m} | " + " | ".join(f"{v:.3f}" for v in means) + " |")
     times = {
         m: np.median(np.concatenate([c["plan_ms"] for (mm, _, _), c in curves.items() if mm == m]))

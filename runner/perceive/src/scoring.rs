@@ -140,9 +140,10 @@ pub fn ground_truth_scores(
     };
     let directed = seen.difference.directed;
     let (a, b) = compared_truth(gt, target, directed);
+    // the truths on the compared scale, made once for every score below
     let mut scores = TruthScores {
-        gt_score: gt_score(gt, directed, cfg),
-        gt_region_score: gt_region_score(gt, directed, cfg),
+        gt_score: Some(strand_score(gt, target, &a, &b, cfg)),
+        gt_region_score: region_score(gt, target, &a, &b, cfg),
         hair_mismatch: hair_mismatch(&gt.hair_mask, &target.hair_mask),
         ..TruthScores::default()
     };
@@ -169,16 +170,31 @@ pub fn ground_truth_scores(
 pub fn gt_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
     let target = truth.target.as_ref()?;
     let (a, b) = compared_truth(truth, target, directed);
-    let map = DifferenceMap::compute(&a, &truth.hair_mask, &b, &target.hair_mask, cfg.mismatch);
-    Some(map.score)
+    Some(strand_score(truth, target, &a, &b, cfg))
 }
 
-/// `gt_region_score` of [`ground_truth_scores`]: the ground truth over both heads' hair
-/// regions (strand masks closed, fields filled), not eroded. `None` without the target's truth
-/// or without current hair.
-pub fn gt_region_score(truth: &GroundTruth, directed: bool, cfg: &PerceptionConfig) -> Option<f64> {
-    let target = truth.target.as_ref()?;
-    let (a, b) = compared_truth(truth, target, directed);
+/// The difference of the compared truths `a` (current) and `b` (target) over the world's own
+/// strand masks.
+fn strand_score(
+    truth: &GroundTruth,
+    target: &TargetTruth,
+    a: &OrientationField,
+    b: &OrientationField,
+    cfg: &PerceptionConfig,
+) -> f64 {
+    DifferenceMap::compute(a, &truth.hair_mask, b, &target.hair_mask, cfg.mismatch).score
+}
+
+/// `gt_region_score` of [`ground_truth_scores`]: the difference of the compared truths `a` and
+/// `b` over both strand masks closed into regions, the fields filled there (not eroded). `None`
+/// without current hair.
+fn region_score(
+    truth: &GroundTruth,
+    target: &TargetTruth,
+    a: &OrientationField,
+    b: &OrientationField,
+    cfg: &PerceptionConfig,
+) -> Option<f64> {
     let current = morphology::close(&truth.hair_mask, REGION_CLOSE);
     let wanted = morphology::close(&target.hair_mask, REGION_CLOSE);
     let (a, b) = (
@@ -261,6 +277,13 @@ mod tests {
         (mask, field)
     }
 
+    /// `gt_region_score` of a truth, directed.
+    fn gt_region_score(truth: &GroundTruth, cfg: &PerceptionConfig) -> Option<f64> {
+        let target = truth.target.as_ref()?;
+        let (a, b) = compared_truth(truth, target, true);
+        region_score(truth, target, &a, &b, cfg)
+    }
+
     fn truth(current: (Mask, OrientationField), target: (Mask, OrientationField)) -> GroundTruth {
         GroundTruth {
             hair_mask: current.0,
@@ -280,7 +303,7 @@ mod tests {
         // region a little wider, so that all the current hair is inside it)
         let interleaved = truth(strands(12..48, 0, down), strands(8..52, 3, down));
         let strand_level = gt_score(&interleaved, true, &cfg).unwrap();
-        let region = gt_region_score(&interleaved, true, &cfg).unwrap();
+        let region = gt_region_score(&interleaved, &cfg).unwrap();
         assert!(
             (strand_level - std::f64::consts::PI).abs() < 1e-6,
             "every current strand pixel lies between the target's strands: {strand_level}"
@@ -288,13 +311,13 @@ mod tests {
         assert!(region < 0.05, "one hair region, one direction: {region}");
         // another style over the same region: the region score sees it
         let across = truth(strands(12..48, 0, down), strands(8..52, 3, 0.0));
-        let region = gt_region_score(&across, true, &cfg).unwrap();
+        let region = gt_region_score(&across, &cfg).unwrap();
         assert!((region - down as f64).abs() < 0.05, "{region}");
         // hair where the other head's region is not counts the maximum there
         let (mask, field) = strands(12..48, 0, down);
         let shorter = Mask::from_fn(mask.width(), mask.height(), |x, y| mask[(x, y)] && y < 20);
         let outside = truth((mask, field.clone()), (shorter, field));
-        let region = gt_region_score(&outside, true, &cfg).unwrap();
+        let region = gt_region_score(&outside, &cfg).unwrap();
         assert!(
             region > 1.0 && region < 2.2,
             "about half the hair has no target: {region}"
