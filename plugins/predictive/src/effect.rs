@@ -5,7 +5,7 @@
 //! (scored at the mismatch rule's maximum) leaves where the combed strand lay — the current
 //! strand from the comb's root — with weight `vacate`, by the same Gaussian.
 //!
-//! Its parameters are fitted on simulator data by `runner/examples/fit_stroke_effect.rs`
+//! Its parameters are fitted on simulator data by `runner/examples/fit_predictive.rs effect`
 //! (model/README.md: the data, the fit, the held-out figures) and read from
 //! `model/stroke_effect.json` at build time — never from the simulator at run time.
 

@@ -6,7 +6,9 @@
 //!
 //! - `predictive` predicts the perceived difference after the stroke with a fitted model of a
 //!   comb stroke's effect ([`effect`]) from what a real robot has (the perceived fields and
-//!   masks), and updates its predicted field after each choice;
+//!   masks, what it combed the iteration before), and updates its predicted field after each
+//!   choice; by default it ranks the candidates by a learned ranker ([`rank`]) of the
+//!   ground truth's change on that model's terms and a few features of the stroke;
 //! - `oracle` rehearses the strokes on a copy of the simulator's true state and measures the
 //!   ground-truth difference: simulator only (declared by `Capabilities::rehearsal`, refused
 //!   with any other world at `check`), an upper bound on what a planner choosing among the same
@@ -14,14 +16,17 @@
 
 pub mod effect;
 pub mod pool;
+pub mod rank;
 
 use effect::{EffectParams, Pixels, Touch};
 use hairloop_api::options::{group, within};
+use hairloop_api::orientation::angular_distance;
 use hairloop_api::{
     Capabilities, Factory, Plugin, PluginInfo, Selection, SelectionInput, StageError, StageKind,
     Strand, StrandSelector, Stroke, StrokeLab, Vec2,
 };
 use pool::PoolOptions;
+use rank::{Features, Ranker};
 
 hairloop_api::options! {
     /// Options of selector `predictive`.
@@ -30,6 +35,8 @@ hairloop_api::options! {
         candidates: PoolOptions = PoolOptions::default(), group::<PoolOptions>();
         /// the stroke-effect model (defaults: the committed fit, plugins/predictive/model/)
         effect: EffectParams = EffectParams::default(), group::<EffectParams>();
+        /// rank candidates by the learned ranker of the ground truth's change (model/stroke_ranker.json) on the effect model's terms and the stroke's features; false: by the effect model's predicted change of the perceived score
+        learned: bool = true;
         /// threads working out the candidates' footprints; 0 = all cores, shared with the trials running at once (the choice is the same)
         threads: usize = 0, within(0.0, 256.0);
     }
@@ -51,11 +58,11 @@ pub fn plugins() -> Vec<Plugin> {
             "predictive",
             StageKind::Selector,
             "candidate strokes (root variations, random target strands) chosen greedily by a \
-             fitted model of a stroke's effect on the perceived field",
+             learned ranker on a fitted model of a stroke's effect on the perceived field",
             version,
         ),
         Factory::Selector,
-        |o, _ctx| Ok(Box::new(Predictive { options: o })),
+        |o, _ctx| Ok(Box::new(Predictive::new(o))),
     );
     let oracle = Plugin::new::<OracleOptions, dyn StrandSelector>(
         PluginInfo::new(
@@ -72,10 +79,47 @@ pub fn plugins() -> Vec<Plugin> {
     vec![predictive, oracle]
 }
 
-/// Selector `predictive`.
+/// Selector `predictive`. One lives for one trial and remembers what it chose in the iteration
+/// before (the ranker's `repeat` feature): a real robot knows what it combed. In a simulator a
+/// resumed trial replays from its start, so the memory is the same as without the interruption.
 #[derive(Clone, Debug)]
 pub struct Predictive {
     pub options: PredictiveOptions,
+    pub memory: Memory,
+}
+
+impl Predictive {
+    pub fn new(options: PredictiveOptions) -> Predictive {
+        Predictive {
+            options,
+            memory: Memory::default(),
+        }
+    }
+}
+
+/// The strokes chosen in the previous iteration. An iteration is known by its seed: the
+/// planner may ask again within one (for more strokes), and those answers replace each other.
+#[derive(Clone, Debug, Default)]
+pub struct Memory {
+    seed: Option<u64>,
+    this: Vec<Stroke>,
+    previous: Vec<Stroke>,
+}
+
+impl Memory {
+    /// The strokes of the iteration before the one of `seed`.
+    pub fn previous(&mut self, seed: u64) -> &[Stroke] {
+        if self.seed != Some(seed) {
+            self.previous = std::mem::take(&mut self.this);
+            self.seed = Some(seed);
+        }
+        &self.previous
+    }
+
+    /// This iteration's answer.
+    pub fn chose(&mut self, strokes: Vec<Stroke>) {
+        self.this = strokes;
+    }
 }
 
 /// Selector `oracle`.
@@ -113,6 +157,11 @@ pub struct Prediction<'a> {
     /// Scored pixels where only the current hair is (the mismatch rule's maximum).
     mismatched: Vec<bool>,
     scored_px: f64,
+    /// The predicted difference per pixel (the perceived map, updated by the chosen strokes).
+    difference: Vec<f32>,
+    /// Pixels the previous iteration's strokes swept (their weight at least a half).
+    previous: Vec<bool>,
+    ranker: Option<&'static Ranker>,
     footprints: Footprints,
     /// Each candidate's footprint, once worked out; and each combed root's strand's.
     touches: Vec<Option<Vec<Touch>>>,
@@ -121,9 +170,13 @@ pub struct Prediction<'a> {
 }
 
 impl<'a> Prediction<'a> {
+    /// Judged by `ranker` when given, else by the effect model's predicted change; `previous`:
+    /// the strokes combed in the iteration before.
     pub fn new(
         input: &'a SelectionInput<'a>,
         params: EffectParams,
+        ranker: Option<&'static Ranker>,
+        previous: &[Stroke],
         threads: usize,
     ) -> Prediction<'a> {
         let hair = &input.hair;
@@ -141,12 +194,19 @@ impl<'a> Prediction<'a> {
             hair.difference.values.width(),
             hair.difference.values.height(),
         );
+        let finite: Vec<bool> = values.iter().map(|v| v.is_finite()).collect();
         let footprints = Footprints {
-            turnable: Pixels::of(&scored, w, h),
+            swept: Pixels::of(&finite, w, h),
             leavable: Pixels::of(&mismatched, w, h),
             reach: params.reach_px(),
             tail_reach: params.tail_reach_px(),
         };
+        let mut swept_before = vec![false; w * h];
+        for stroke in previous {
+            for t in footprints.of_stroke(stroke) {
+                swept_before[t.pixel as usize] |= params.weight(&t) >= 0.5;
+            }
+        }
         Prediction {
             input,
             params,
@@ -155,6 +215,9 @@ impl<'a> Prediction<'a> {
             scored,
             mismatched,
             scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
+            difference: values.to_vec(),
+            previous: swept_before,
+            ranker,
             touches: Vec::new(),
             lays: Vec::new(),
             threads: hairloop_api::parallel::threads(threads),
@@ -195,20 +258,20 @@ impl<'a> Prediction<'a> {
     }
 }
 
-/// How footprints are worked out: the pixels a stroke's turning can matter at (scored ones)
-/// and those hair can leave (mismatched ones), which footprints visit only, and the model's
-/// reach.
+/// How footprints are worked out: the pixels a stroke sweeps that can matter (scored ones; the
+/// turning counts where the target has hair, the ranker also counts the others) and those hair
+/// can leave (mismatched ones), which footprints visit only, and the model's reach.
 struct Footprints {
-    turnable: Pixels,
+    swept: Pixels,
     leavable: Pixels,
     reach: f64,
     tail_reach: f64,
 }
 
 impl Footprints {
-    /// The pixels a candidate's stroke turns.
+    /// The pixels a candidate's stroke sweeps.
     fn of_stroke(&self, stroke: &Stroke) -> Vec<Touch> {
-        effect::footprint(stroke, &self.turnable, self.reach, self.tail_reach)
+        effect::footprint(stroke, &self.swept, self.reach, self.tail_reach)
     }
 
     /// The pixels hair can leave where a combed strand lay (none without one).
@@ -257,17 +320,57 @@ impl Judge for Prediction<'_> {
         selection: &Selection,
         stroke: &Stroke,
     ) -> Result<f64, StageError> {
+        let features = self.features(candidate, selection, stroke);
+        Ok(match self.ranker {
+            Some(ranker) => ranker.predict(&features),
+            None => features[0] + features[1],
+        })
+    }
+
+    fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke) {
+        let directed = self.input.hair.difference.directed;
+        self.find_touches(candidate, stroke);
+        let lay = self.find_lay(selection.root);
+        let touches = self.touches[candidate].as_deref().unwrap_or_default();
+        let target = self.input.hair.target.field.angle.data();
+        for t in touches.iter().filter(|t| self.scored[t.pixel as usize]) {
+            let k = t.pixel as usize;
+            let now = effect::turned(self.current[k], t.heading, self.params.weight(t), directed);
+            self.difference[k] += angular_distance(now, target[k], directed)
+                - angular_distance(self.current[k], target[k], directed);
+        }
+        effect::apply(&self.params, touches, &mut self.current, directed);
+        for t in &self.lays[lay].1 {
+            // mostly cleared: no longer counted as hair the target lacks
+            if self.params.vacated(t) >= 0.5 {
+                self.mismatched[t.pixel as usize] = false;
+            }
+        }
+    }
+}
+
+impl Prediction<'_> {
+    /// Candidate `candidate`'s features for the ranker given the strokes chosen so far; the
+    /// first two (the effect model's turning and vacating terms) sum to its predicted change of
+    /// the perceived score.
+    pub fn features(
+        &mut self,
+        candidate: usize,
+        selection: &Selection,
+        stroke: &Stroke,
+    ) -> Features {
         let hair = &self.input.hair;
         let directed = hair.difference.directed;
         self.find_touches(candidate, stroke);
         let lay = self.find_lay(selection.root);
         let touches = self.touches[candidate].as_deref().unwrap_or_default();
         let lay = &self.lays[lay].1;
+        let target = hair.target.field.angle.data();
         let turned = effect::predicted_change(
             &self.params,
             touches,
             &self.current,
-            hair.target.field.angle.data(),
+            target,
             &self.scored,
             directed,
         ) / self.scored_px.max(1.0);
@@ -279,21 +382,21 @@ impl Judge for Prediction<'_> {
             hair.difference.score,
             self.scored_px,
         );
-        Ok(turned + vacated)
-    }
-
-    fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke) {
-        let directed = self.input.hair.difference.directed;
-        self.find_touches(candidate, stroke);
-        let lay = self.find_lay(selection.root);
-        let touches = self.touches[candidate].as_deref().unwrap_or_default();
-        effect::apply(&self.params, touches, &mut self.current, directed);
-        for t in &self.lays[lay].1 {
-            // mostly cleared: no longer counted as hair the target lacks
-            if self.params.vacated(t) >= 0.5 {
-                self.mismatched[t.pixel as usize] = false;
-            }
-        }
+        let frame = rank::Frame {
+            params: &self.params,
+            width: hair.difference.values.width(),
+            height: hair.difference.values.height(),
+            current: &self.current,
+            target,
+            difference: &self.difference,
+            scored: &self.scored,
+            mismatched: &self.mismatched,
+            hair: hair.current.mask.data(),
+            previous: &self.previous,
+            scored_px: self.scored_px,
+            directed,
+        };
+        rank::features(&frame, turned, vacated, touches, stroke)
     }
 }
 
@@ -393,8 +496,19 @@ impl StrandSelector for Predictive {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
         let lab = lab(input, "predictive")?;
         let pool = selections(pool::candidates(input, &self.options.candidates));
-        let mut judge = Prediction::new(input, self.options.effect.clone(), self.options.threads);
-        choose(input, &lab, pool, &mut judge)
+        let ranker = self.options.learned.then(Ranker::committed);
+        let previous = self.memory.previous(input.seed).to_vec();
+        let mut judge = Prediction::new(
+            input,
+            self.options.effect.clone(),
+            ranker,
+            &previous,
+            self.options.threads,
+        );
+        let chosen = choose(input, &lab, pool, &mut judge)?;
+        self.memory
+            .chose(chosen.iter().filter_map(|s| lab.stroke(s)).collect());
+        Ok(chosen)
     }
 }
 
@@ -554,7 +668,8 @@ mod tests {
         let mut options = PredictiveOptions::default();
         options.effect.width_px = 4.0;
         options.effect.tail_px = 0.0;
-        let mut selector = Predictive { options };
+        options.learned = false;
+        let mut selector = Predictive::new(options);
         let input = input(&f, lab, 2);
         let chosen = selector.select(&input).unwrap();
         assert_eq!(chosen.len(), 2);
@@ -577,24 +692,31 @@ mod tests {
         for threads in [1, 3] {
             let mut options = selector.options.clone();
             options.threads = threads;
-            let again = Predictive { options }.select(&input).unwrap();
+            let again = Predictive::new(options).select(&input).unwrap();
             assert_eq!(
                 format!("{again:?}"),
                 format!("{chosen:?}"),
                 "{threads} threads"
             );
         }
-        // the committed model's first choice too
-        let mut committed = Predictive {
-            options: PredictiveOptions::default(),
-        };
+        // the committed effect model's first choice too. (Not the learned ranker's, the default:
+        // it is fitted on the simulator's heads, and on this frame, far from them — every pixel
+        // hair, the target the same head combed in a block — it prefers a long stroke along the
+        // hanging hair; its tests are rank.rs's and the README's runs.)
+        let mut committed = Predictive::new(PredictiveOptions::default());
+        let mut effect_only = Predictive::new(PredictiveOptions {
+            learned: false,
+            ..PredictiveOptions::default()
+        });
         let first = committed.select(&input_with_count(&input, 1)).unwrap();
-        let stroke = build(&first[0]).unwrap();
+        let by_effect = effect_only.select(&input_with_count(&input, 1)).unwrap();
+        let stroke = build(&by_effect[0]).unwrap();
         let d = stroke.path.last().unwrap() - stroke.path[0];
         assert!(d.x.abs() > 3.0 * d.y.abs() && in_block(stroke.path[stroke.path.len() / 2]));
-        // the model's prediction for the choice is a reduction; hanging hair combed down is not
-        let mut judge = Prediction::new(&input, PredictiveOptions::default().effect, 1);
-        assert!(judge.after(&[], 0, &first[0], &stroke).unwrap() < 0.0);
+        // the effect model's prediction for its choice is a reduction; hanging hair combed
+        // down is not
+        let mut judge = Prediction::new(&input, PredictiveOptions::default().effect, None, &[], 1);
+        assert!(judge.after(&[], 0, &by_effect[0], &stroke).unwrap() < 0.0);
         let down = Selection {
             root: Vec2::new(85.0, 20.0),
             path: Strand::new(
@@ -611,6 +733,8 @@ mod tests {
         assert_eq!(one[0], chosen[0]);
         let two = committed.select(&input).unwrap();
         assert_eq!(two[0], first[0]);
+        let two = effect_only.select(&input).unwrap();
+        assert_eq!(two[0], by_effect[0]);
     }
 
     fn input_with_count<'a>(input: &SelectionInput<'a>, count: usize) -> SelectionInput<'a> {
@@ -674,6 +798,93 @@ mod tests {
         assert_eq!(choose_xs(10), vec![20.0, 40.0, 80.0, 45.0, 22.0]);
     }
 
+    /// The ranker's features on the block frame: a sideways stroke through the block sweeps
+    /// scored hair, none the target lacks, all of it on the hair; `repeat` is the share of its
+    /// sweep the previous iteration's stroke swept, and nothing else depends on that.
+    #[test]
+    fn the_features_describe_the_stroke_and_what_the_iteration_before_combed() {
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: f64::NEG_INFINITY,
+        };
+        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let line = |y: f64| Selection {
+            root: Vec2::new(62.0, y),
+            path: Strand::new(
+                (0..24)
+                    .map(|k| Vec2::new(62.0 + 2.0 * k as f64, y))
+                    .collect(),
+            ),
+            ..Selection::default()
+        };
+        let (through, below) = (line(50.0), line(95.0));
+        let stroke = build(&through).unwrap();
+        let effect = PredictiveOptions::default().effect;
+        let mut fresh = Prediction::new(&input, effect.clone(), None, &[], 1);
+        let mut again = Prediction::new(
+            &input,
+            effect.clone(),
+            None,
+            std::slice::from_ref(&stroke),
+            1,
+        );
+        let first = fresh.features(0, &through, &stroke);
+        let repeated = again.features(0, &through, &stroke);
+        let i = |name: &str| rank::FEATURES.iter().position(|f| *f == name).unwrap();
+        assert!(first[i("turned")] < 0.0 && first[i("cover")] > 0.0);
+        assert_eq!((first[i("lack")], first[i("off_hair")]), (0.0, 0.0));
+        assert!((first[i("length_px")] - 46.0).abs() < 1e-9);
+        // the hair hangs down, the stroke goes sideways: a right angle to the current hair
+        assert!((first[i("head_current")] - PI as f64 / 2.0).abs() < 0.01);
+        assert_eq!(first[i("repeat")], 0.0);
+        // the same stroke again: the share of its sweep within the band where the first one's
+        // weight was at least a half (about two thirds of a Gaussian's weight out to 3 widths)
+        assert!(repeated[i("repeat")] > 0.6, "{}", repeated[i("repeat")]);
+        let others = |x: &Features| -> Vec<f64> {
+            (0..x.len())
+                .filter(|&k| k != i("repeat"))
+                .map(|k| x[k])
+                .collect()
+        };
+        assert_eq!(others(&first), others(&repeated));
+        // a stroke 45 px below the previous one sweeps little of what it swept
+        let low = build(&below).unwrap();
+        let apart = again.features(1, &below, &low)[i("repeat")];
+        assert!(apart < 0.2 * repeated[i("repeat")], "{apart}");
+    }
+
+    /// The memory hands over one iteration's answer when the next iteration (seed) asks; the
+    /// answers within one iteration replace each other.
+    #[test]
+    fn predictive_remembers_the_strokes_of_the_iteration_before() {
+        let stroke = |x: f64| Stroke {
+            path: vec![Vec2::new(x, 0.0), Vec2::new(x, 10.0)],
+            ..Stroke::default()
+        };
+        let mut memory = Memory::default();
+        assert!(memory.previous(1).is_empty());
+        memory.chose(vec![stroke(1.0)]);
+        memory.chose(vec![stroke(1.0), stroke(2.0)]);
+        assert!(memory.previous(1).is_empty(), "the same iteration");
+        assert_eq!(memory.previous(2), &[stroke(1.0), stroke(2.0)]);
+        memory.chose(vec![stroke(3.0)]);
+        assert_eq!(memory.previous(2), &[stroke(1.0), stroke(2.0)]);
+        assert_eq!(memory.previous(3), &[stroke(3.0)]);
+        // the selector fills it with the strokes of its choice
+        let f = frame();
+        let trials = Straight {
+            refuse_left_of: f64::NEG_INFINITY,
+        };
+        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let mut selector = Predictive::new(PredictiveOptions::default());
+        let chosen = selector.select(&input).unwrap();
+        let next = SelectionInput { seed: 6, ..input };
+        assert_eq!(
+            selector.memory.previous(next.seed),
+            &[build(&chosen[0]).unwrap()]
+        );
+    }
+
     #[test]
     fn without_the_pipeline_the_selectors_say_so_and_the_oracle_needs_a_rehearsing_world() {
         let f = frame();
@@ -682,9 +893,7 @@ mod tests {
         };
         let mut no_lab = input(&f, StrokeLab::new(&build, &trials), 1);
         no_lab.lab = None;
-        let mut p = Predictive {
-            options: PredictiveOptions::default(),
-        };
+        let mut p = Predictive::new(PredictiveOptions::default());
         let e = p.select(&no_lab).unwrap_err().to_string();
         assert!(e.contains("pipeline"), "{e}");
         let mut o = Oracle {

@@ -88,9 +88,7 @@ fn bench_frame(close: usize, erosion: usize) {
         );
         measure("random", &frame, &mut random, &cfg);
         // 64 candidate strokes (pool, built by the pipeline, judged by the model), greedy
-        let mut predictive = hairloop_predictive::Predictive {
-            options: Default::default(),
-        };
+        let mut predictive = hairloop_predictive::Predictive::new(Default::default());
         measure("predictive", &frame, &mut predictive, &cfg);
         // the same on one thread: the footprints' cost without the cores sharing it
         predictive.options.threads = 1;
@@ -109,9 +107,7 @@ fn bench_frame(close: usize, erosion: usize) {
         Default::default(),
     );
     measure("random", &frame, &mut random, &cfg);
-    let mut predictive = hairloop_predictive::Predictive {
-        options: Default::default(),
-    };
+    let mut predictive = hairloop_predictive::Predictive::new(Default::default());
     measure("predictive", &frame, &mut predictive, &cfg);
     let cfg = PlanningConfig::default();
     let mut rc = hairloop_root_centric::RootCentric::new(Default::default());

@@ -1,10 +1,15 @@
-//! Fits the stroke-effect model of selector `predictive` (plugins/predictive/src/effect.rs) on
-//! simulator data and measures it on held-out trials; writes the parameters and the figures to
-//! plugins/predictive/model/stroke_effect.json. Run from the repository root:
+//! The data of selector `predictive`'s two models, from the simulator (one example for both:
+//! every example is one more binary for the test build to link). Run from the repository root:
 //!
-//!     cargo run --release -p hairloop --example fit_stroke_effect
+//!     cargo run --release -p hairloop --example fit_predictive -- effect
+//!     cargo run --release -p hairloop --example fit_predictive -- ranker-data OUT.csv TRIALS SEED effect|ranker
 //!
-//! The data: paper-table1's setting (world `sim` natural → part-5-5, perception by strand_net)
+//! `effect` fits the stroke-effect model (plugins/predictive/src/effect.rs) and measures it on
+//! held-out trials; it writes the parameters and the figures to
+//! plugins/predictive/model/stroke_effect.json. `ranker-data` writes the data the learned
+//! ranker (plugins/predictive/src/rank.rs) is fitted on by plugins/predictive/model/train_ranker.py.
+//!
+//! The effect model's data: paper-table1's setting (world `sim` natural → part-5-5, perception by strand_net)
 //! with experiment seed 1000 — trials the experiments never run — where each iteration combs
 //! one candidate drawn at random from `predictive`'s own pool (so the model is fitted on the
 //! strokes it must rank). Per stroke: the pixels near it (their perceived current and target
@@ -19,13 +24,16 @@ use hairloop::stats;
 use hairloop::trial::{run_trial, TrialEnv, TrialJob};
 use hairloop_api::{
     derive_seed, Factory, NoOptions, Plugin, PluginInfo, Selection, SelectionInput, StageError,
-    StageKind, StrandSelector,
+    StageKind, StrandSelector, Stroke,
 };
 use hairloop_predictive::effect::{self, EffectParams, Pixels, Touch};
 use hairloop_predictive::pool::{self, PoolOptions};
+use hairloop_predictive::rank::{Ranker, FEATURES};
+use hairloop_predictive::{Judge, Prediction};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
+use std::fmt::Write as _;
 use std::path::Path;
 use std::sync::atomic::AtomicBool;
 use std::sync::{Arc, Mutex};
@@ -167,27 +175,7 @@ fn trial_data(
     samples: &Arc<Mutex<Vec<Sample>>>,
     trial: u32,
 ) -> Vec<(Sample, f64)> {
-    let env = TrialEnv {
-        experiment: exp,
-        registry: &exp.registry,
-        run_dir: None,
-        cancel: Arc::new(AtomicBool::new(false)),
-        session: hairloop::supervise::Session::new(&exp.settings.safety, None),
-    };
-    let mut records: Vec<IterationRecord> = Vec::new();
-    run_trial(
-        &env,
-        &TrialJob {
-            method: 0,
-            trial,
-            from: 0,
-        },
-        &mut |r| {
-            records.push(r);
-            Ok(())
-        },
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let records = run_probe_trial(exp, trial);
     let mut mine: Vec<Sample> = std::mem::take(&mut *samples.lock().unwrap());
     mine.reverse();
     let mut out = Vec::new();
@@ -233,51 +221,104 @@ fn figures(data: &[(Sample, f64)], p: &EffectParams, mean_change: f64) -> Figure
     }
 }
 
-/// The built-in plugins and `effect-probe`, recording into `samples`.
-fn probe_registry(samples: &Arc<Mutex<Vec<Sample>>>) -> Registry {
+/// The built-in plugins and one more selector, `name`, made by `make`: the probe.
+fn with_probe(
+    name: &str,
+    doc: &str,
+    make: impl Fn() -> Box<dyn StrandSelector> + Send + Sync + 'static,
+) -> Registry {
     let mut registry = Registry::builtin();
-    let shared = samples.clone();
     registry
         .add(Plugin::new::<NoOptions, dyn StrandSelector>(
-            PluginInfo::new(
-                "effect-probe",
-                StageKind::Selector,
-                "a random candidate of predictive's pool, its neighbourhood recorded",
-                "0",
-            ),
+            PluginInfo::new(name, StageKind::Selector, doc, "0"),
             Factory::Selector,
-            move |_, _| {
-                Ok(Box::new(Probe {
-                    samples: shared.clone(),
-                }))
-            },
+            move |_, _| Ok(make()),
         ))
         .expect("a name no built-in plugin has");
     registry
 }
 
-fn main() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let file = root.join("experiments/paper-table1.toml");
+/// paper-table1's setting with experiment seed `seed` and one method combed by `registry`'s
+/// probe `selector`.
+fn probe_experiment(seed: u64, selector: &str, registry: &Registry) -> config::Experiment {
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("../experiments/paper-table1.toml");
     let text = std::fs::read_to_string(&file).expect("experiments/paper-table1.toml");
     let methods = text.find("[[method]]").expect("paper-table1 has methods");
     let text = format!(
-        "{}[[method]]\nname = \"probe\"\nselector = \"effect-probe\"\n",
+        "{}[[method]]\nname = \"probe\"\nselector = \"{selector}\"\n",
         text[..methods]
-            .replace("seed = 1\n", &format!("seed = {SEED}\n"))
+            .replace("seed = 1\n", &format!("seed = {seed}\n"))
             .replace("baseline = \"random\"", "")
     );
-    let registry = probe_registry(&Arc::new(Mutex::new(Vec::new())));
-    let exp = config::load_str(&file, &text, &[], &registry).unwrap_or_else(|e| panic!("{e}"));
+    config::load_str(&file, &text, &[], registry).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// Trial `trial` of `exp`'s one method, run to the end: its iterations' records.
+fn run_probe_trial(exp: &config::Experiment, trial: u32) -> Vec<IterationRecord> {
+    let env = TrialEnv {
+        experiment: exp,
+        registry: &exp.registry,
+        run_dir: None,
+        cancel: Arc::new(AtomicBool::new(false)),
+        session: hairloop::supervise::Session::new(&exp.settings.safety, None),
+    };
+    let job = TrialJob {
+        method: 0,
+        trial,
+        from: 0,
+    };
+    let mut records = Vec::new();
+    run_trial(&env, &job, &mut |r| {
+        records.push(r);
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    eprintln!("trial {trial}");
+    records
+}
+
+/// The built-in plugins and `effect-probe`, recording into `samples`.
+fn effect_registry(samples: &Arc<Mutex<Vec<Sample>>>) -> Registry {
+    let samples = samples.clone();
+    with_probe(
+        "effect-probe",
+        "a random candidate of predictive's pool, its neighbourhood recorded",
+        move || {
+            Box::new(Probe {
+                samples: samples.clone(),
+            })
+        },
+    )
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("effect") if args.len() == 1 => fit_effect(),
+        Some("ranker-data") if args.len() == 6 => ranker_data(&args[1..]),
+        _ => {
+            eprintln!(
+                "usage: fit_predictive effect\n       fit_predictive ranker-data OUT.csv TRIALS SEED effect|ranker RANDOM_SHARE"
+            );
+            std::process::exit(2);
+        }
+    }
+}
+
+fn fit_effect() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let exp = probe_experiment(
+        SEED,
+        "effect-probe",
+        &effect_registry(&Arc::new(Mutex::new(Vec::new()))),
+    );
     // one trial at a time per thread: each collects its own samples
     let data: Vec<(u32, Vec<(Sample, f64)>)> = (0..TRIALS)
         .into_par_iter()
         .map(|t| {
             let own = Arc::new(Mutex::new(Vec::new()));
-            let registry = probe_registry(&own);
             let mut exp = exp.clone();
-            exp.registry = registry;
-            eprintln!("trial {t}");
+            exp.registry = effect_registry(&own);
             (t, trial_data(&exp, &own, t))
         })
         .collect();
@@ -317,7 +358,7 @@ fn main() {
         "width_px": p.width_px,
         "tail_px": p.tail_px,
         "vacate": p.vacate,
-        "fitted_by": "runner/examples/fit_stroke_effect.rs",
+        "fitted_by": "runner/examples/fit_predictive.rs effect",
         "data": format!("paper-table1 setting, experiment seed {SEED}, trials 0-{} fit, {FIT_TRIALS}-{} held out; one random candidate of predictive's pool combed per iteration", FIT_TRIALS - 1, TRIALS - 1),
         "fit": figures(&fit, &p, mean_change),
         "held_out": figures(&held, &p, mean_change),
@@ -326,4 +367,136 @@ fn main() {
     let path = root.join("plugins/predictive/model/stroke_effect.json");
     std::fs::write(&path, &text).expect("write the model");
     println!("{text}");
+}
+
+/// Selector `ranker-probe`: records every candidate of `predictive`'s pool that the checks pass
+/// — its features as the planner sees them, the ground truth before and after rehearsing it
+/// alone (the oracle's judgement) — and combs a random candidate in a share of the iterations,
+/// the judge's choice (the effect model's or the committed ranker's) in the others: the data
+/// holds the states a planner meets and the strokes it ranks.
+struct RankerProbe {
+    trial: u32,
+    by_ranker: bool,
+    /// The share of iterations combing a random candidate instead of the judge's choice.
+    random_share: f64,
+    iteration: usize,
+    /// What it combed in the iteration before (the `repeat` feature's, as `predictive` keeps it).
+    previous: Vec<Stroke>,
+    rows: Arc<Mutex<String>>,
+}
+
+impl StrandSelector for RankerProbe {
+    fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
+        let iteration = self.iteration;
+        self.iteration += 1;
+        let lab = input.lab.expect("the pipeline offers its lab");
+        let built: Vec<(Selection, Stroke)> = pool::candidates(input, &PoolOptions::default())
+            .into_iter()
+            .filter_map(|c| lab.stroke(&c.selection).map(|s| (c.selection, s)))
+            .filter(|(_, s)| lab.check(s).is_ok())
+            .collect();
+        if built.is_empty() {
+            self.previous.clear();
+            return Ok(Vec::new());
+        }
+        let no_rehearsal = || StageError::runtime("world `sim` rehearses");
+        let before = lab.rehearse(&[]).ok_or_else(no_rehearsal)??;
+        let previous = std::mem::take(&mut self.previous);
+        let mut judge = Prediction::new(input, EffectParams::default(), None, &previous, 1);
+        judge.prepare(&built);
+        let mut rows = String::new();
+        let mut best = (f64::INFINITY, 0);
+        for (i, (selection, stroke)) in built.iter().enumerate() {
+            let features = judge.features(i, selection, stroke);
+            let judged = if self.by_ranker {
+                Ranker::committed().predict(&features)
+            } else {
+                features[0] + features[1]
+            };
+            if judged < best.0 {
+                best = (judged, i);
+            }
+            let after = lab
+                .rehearse(std::slice::from_ref(stroke))
+                .ok_or_else(no_rehearsal)??;
+            write!(rows, "{},{iteration},{i}", self.trial).unwrap();
+            for f in features {
+                write!(rows, ",{f:.7}").unwrap();
+            }
+            writeln!(rows, ",{before:.7},{after:.7}").unwrap();
+        }
+        self.rows.lock().unwrap().push_str(&rows);
+        let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "ranker-probe"));
+        let pick = if rng.gen_bool(1.0 - self.random_share) {
+            best.1
+        } else {
+            rng.gen_range(0..built.len())
+        };
+        self.previous = vec![built[pick].1.clone()];
+        Ok(vec![built[pick].0.clone()])
+    }
+}
+
+/// The built-in plugins and `ranker-probe`, recording trial `trial` into `rows`.
+fn ranker_registry(
+    rows: &Arc<Mutex<String>>,
+    trial: u32,
+    by_ranker: bool,
+    random_share: f64,
+) -> Registry {
+    let rows = rows.clone();
+    with_probe(
+        "ranker-probe",
+        "every candidate of predictive's pool recorded with its rehearsed ground truth",
+        move || {
+            Box::new(RankerProbe {
+                trial,
+                by_ranker,
+                random_share,
+                iteration: 0,
+                previous: Vec::new(),
+                rows: rows.clone(),
+            })
+        },
+    )
+}
+
+/// `ranker-data OUT.csv TRIALS SEED effect|ranker RANDOM_SHARE`: paper-table1's setting with experiment
+/// seed SEED (1000 and 1001 for the committed ranker: heads no experiment runs), one CSV row per
+/// candidate and iteration (24 trials: ~6 min on 2 cores, ~22 000 rows).
+fn ranker_data(args: &[String]) {
+    let (out, trials, seed) = (&args[0], &args[1], &args[2]);
+    let trials: u32 = trials.parse().expect("TRIALS: a number");
+    let seed: u64 = seed.parse().expect("SEED: a number");
+    let by_ranker = match args[3].as_str() {
+        "effect" => false,
+        "ranker" => true,
+        other => panic!("the judge combing: `effect` or `ranker`, not `{other}`"),
+    };
+    let random_share: f64 = args[4].parse().expect("RANDOM_SHARE: a number in [0, 1]");
+    let registry = ranker_registry(
+        &Arc::new(Mutex::new(String::new())),
+        0,
+        by_ranker,
+        random_share,
+    );
+    let exp = probe_experiment(seed, "ranker-probe", &registry);
+    // one trial per job, each with its own probe
+    let per_trial: Vec<String> = (0..trials)
+        .into_par_iter()
+        .map(|t| {
+            let rows = Arc::new(Mutex::new(String::new()));
+            let mut exp = exp.clone();
+            exp.registry = ranker_registry(&rows, t, by_ranker, random_share);
+            run_probe_trial(&exp, t);
+            let rows = rows.lock().unwrap();
+            rows.clone()
+        })
+        .collect();
+    let mut text = format!(
+        "trial,iteration,candidate,{},gt_before,gt_after\n",
+        FEATURES.join(",")
+    );
+    text.extend(per_trial);
+    std::fs::write(out, text).unwrap_or_else(|e| panic!("{out}: {e}"));
 }

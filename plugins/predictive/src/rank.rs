@@ -1,0 +1,195 @@
+//! The learned ranker of selector `predictive`: a candidate stroke described by a few numbers
+//! a real robot has (the effect model's two predicted terms, how much scored hair and hair the
+//! target lacks the comb sweeps, how far the hair it sweeps is from the target and from the
+//! comb's heading, the stroke's length, how much of it runs off the hair, how much of it the
+//! previous iteration's stroke swept already), and a small ensemble
+//! of regression trees fitted to the change of the *ground-truth* difference that rehearsing the
+//! stroke on the simulator produced (`model/train_ranker.py`, on data from
+//! `runner/examples/stroke_ranker_data.rs`; model/README.md has the recipe and the held-out
+//! figures). The trees are read from `model/stroke_ranker.json` at build time — never anything
+//! from the simulator at run time.
+
+use crate::effect::{EffectParams, Touch};
+use hairloop_api::orientation::angular_distance;
+use hairloop_api::Stroke;
+use std::sync::OnceLock;
+
+/// The features, in the order the trees read them.
+pub const FEATURES: [&str; 10] = [
+    "turned",
+    "vacated",
+    "cover",
+    "lack",
+    "diff",
+    "head_target",
+    "head_current",
+    "length_px",
+    "off_hair",
+    "repeat",
+];
+
+pub type Features = [f64; FEATURES.len()];
+
+/// What the features are worked out from: the planner's predicted state of the frame.
+pub struct Frame<'a> {
+    pub params: &'a EffectParams,
+    pub width: usize,
+    pub height: usize,
+    /// Predicted current orientation (as traced on) and the target's, per pixel.
+    pub current: &'a [f32],
+    pub target: &'a [f32],
+    /// The predicted difference per pixel (NaN where not scored).
+    pub difference: &'a [f32],
+    /// Scored pixels comparing two orientations, and scored pixels the target lacks.
+    pub scored: &'a [bool],
+    pub mismatched: &'a [bool],
+    /// The perceived current hair.
+    pub hair: &'a [bool],
+    /// Pixels the previous iteration's strokes swept.
+    pub previous: &'a [bool],
+    pub scored_px: f64,
+    pub directed: bool,
+}
+
+/// A candidate's features: `turned` and `vacated` are the effect model's terms (its predicted
+/// change of the score), `touches` the stroke's footprint over every scored pixel.
+pub fn features(
+    frame: &Frame<'_>,
+    turned: f64,
+    vacated: f64,
+    touches: &[Touch],
+    stroke: &Stroke,
+) -> Features {
+    let (mut cover, mut lack, mut diff, mut head_target, mut head_current, mut repeat) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for t in touches {
+        let k = t.pixel as usize;
+        let w = frame.params.weight(t) as f64;
+        if frame.scored[k] {
+            cover += w;
+            diff += w * frame.difference[k] as f64;
+            head_target += w * angular_distance(t.heading, frame.target[k], frame.directed) as f64;
+            head_current +=
+                w * angular_distance(t.heading, frame.current[k], frame.directed) as f64;
+            if frame.previous[k] {
+                repeat += w;
+            }
+        } else if frame.mismatched[k] {
+            lack += w;
+        }
+    }
+    let swept = cover.max(1e-9);
+    let path = &stroke.path;
+    let length_px: f64 = path.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
+    let off = path
+        .iter()
+        .filter(|q| {
+            let (x, y) = (q.x.round(), q.y.round());
+            let inside = x >= 0.0 && y >= 0.0 && x < frame.width as f64 && y < frame.height as f64;
+            !(inside && frame.hair[y as usize * frame.width + x as usize])
+        })
+        .count();
+    [
+        turned,
+        vacated,
+        cover / frame.scored_px.max(1.0),
+        lack / frame.scored_px.max(1.0),
+        diff / swept,
+        head_target / swept,
+        head_current / swept,
+        length_px,
+        off as f64 / path.len().max(1) as f64,
+        repeat / swept,
+    ]
+}
+
+/// Regression trees, summed: the predicted change of the ground-truth difference (lower is
+/// better).
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct Ranker {
+    pub features: Vec<String>,
+    /// The prediction before any tree.
+    pub base: f64,
+    pub trees: Vec<Tree>,
+}
+
+/// One tree, nodes by index from the root (0): an inner node sends a sample left when its
+/// feature is at most the threshold; a leaf (`feature` < 0) holds its value.
+#[derive(Clone, Debug, serde::Deserialize)]
+pub struct Tree {
+    pub feature: Vec<i32>,
+    pub threshold: Vec<f64>,
+    pub left: Vec<u32>,
+    pub right: Vec<u32>,
+    pub value: Vec<f64>,
+}
+
+impl Tree {
+    fn value_at(&self, x: &Features) -> f64 {
+        let mut n = 0usize;
+        while self.feature[n] >= 0 {
+            // the trees were fitted on single-precision features (scikit-learn's trees)
+            let v = x[self.feature[n] as usize] as f32 as f64;
+            n = if v <= self.threshold[n] {
+                self.left[n]
+            } else {
+                self.right[n]
+            } as usize;
+        }
+        self.value[n]
+    }
+}
+
+impl Ranker {
+    pub fn predict(&self, x: &Features) -> f64 {
+        self.base + self.trees.iter().map(|t| t.value_at(x)).sum::<f64>()
+    }
+
+    /// The committed ranker, `model/stroke_ranker.json`.
+    pub fn committed() -> &'static Ranker {
+        static RANKER: OnceLock<Ranker> = OnceLock::new();
+        RANKER.get_or_init(|| {
+            let r: Ranker = serde_json::from_str(include_str!("../model/stroke_ranker.json"))
+                .expect("model/stroke_ranker.json is checked by this crate's tests");
+            r
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(serde::Deserialize)]
+    struct Check {
+        x: Vec<f64>,
+        y: f64,
+    }
+
+    /// The committed trees give what scikit-learn gave on the held-out rows the training
+    /// script stored beside them, and read the features in this module's order.
+    #[test]
+    fn the_committed_ranker_predicts_what_it_was_fitted_to_predict() {
+        let text = include_str!("../model/stroke_ranker.json");
+        let json: serde_json::Value = serde_json::from_str(text).unwrap();
+        let ranker = Ranker::committed();
+        assert_eq!(ranker.features, FEATURES);
+        let checks: Vec<Check> = serde_json::from_value(json["check"].clone()).unwrap();
+        assert!(checks.len() >= 10);
+        for c in &checks {
+            let x: Features = c.x.clone().try_into().unwrap();
+            let got = ranker.predict(&x);
+            assert!((got - c.y).abs() < 1e-9, "{got} vs scikit-learn's {}", c.y);
+        }
+        // the trees are consistent: every inner node's children exist
+        for t in &ranker.trees {
+            for (n, &f) in t.feature.iter().enumerate() {
+                if f >= 0 {
+                    assert!((f as usize) < FEATURES.len());
+                    assert!((t.left[n] as usize) < t.feature.len());
+                    assert!((t.right[n] as usize) < t.feature.len());
+                }
+            }
+        }
+    }
+}
