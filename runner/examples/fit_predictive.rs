@@ -2,7 +2,7 @@
 //! every example is one more binary for the test build to link). Run from the repository root:
 //!
 //!     cargo run --release -p hairloop --example fit_predictive -- effect
-//!     cargo run --release -p hairloop --example fit_predictive -- ranker-data OUT.csv TRIALS SEED effect|ranker
+//!     cargo run --release -p hairloop --example fit_predictive -- ranker-data OUT.csv TRIALS SEED effect|ranker RANDOM_SHARE
 //!
 //! `effect` fits the stroke-effect model (plugins/predictive/src/effect.rs) and measures it on
 //! held-out trials; it writes the parameters and the figures to
@@ -28,8 +28,8 @@ use hairloop_api::{
 };
 use hairloop_predictive::effect::{self, EffectParams, Pixels, Touch};
 use hairloop_predictive::pool::{self, PoolOptions};
-use hairloop_predictive::rank::{Ranker, FEATURES};
-use hairloop_predictive::{Judge, Prediction};
+use hairloop_predictive::rank::{self, Ranker, FEATURES};
+use hairloop_predictive::{Judge, Memory, Prediction};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -96,15 +96,21 @@ struct Probe {
     samples: Arc<Mutex<Vec<Sample>>>,
 }
 
+/// `predictive`'s pool for this step, each candidate built into its stroke, those the
+/// trajectory's checks pass.
+fn checked_pool(input: &SelectionInput<'_>) -> Vec<(Selection, Stroke)> {
+    let lab = input.lab.expect("the pipeline offers its lab");
+    pool::candidates(input, &PoolOptions::default())
+        .into_iter()
+        .filter_map(|c| lab.stroke(&c.selection).map(|s| (c.selection, s)))
+        .filter(|(_, s)| lab.check(s).is_ok())
+        .collect()
+}
+
 impl StrandSelector for Probe {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
-        let lab = input.lab.expect("the pipeline offers its lab");
         let mut rng = ChaCha8Rng::seed_from_u64(derive_seed(input.seed, "effect-probe"));
-        let mut built: Vec<_> = pool::candidates(input, &PoolOptions::default())
-            .into_iter()
-            .filter_map(|c| lab.stroke(&c.selection).map(|s| (c.selection, s)))
-            .filter(|(_, s)| lab.check(s).is_ok())
-            .collect();
+        let mut built = checked_pool(input);
         if built.is_empty() {
             return Ok(Vec::new());
         }
@@ -380,8 +386,8 @@ struct RankerProbe {
     /// The share of iterations combing a random candidate instead of the judge's choice.
     random_share: f64,
     iteration: usize,
-    /// What it combed in the iteration before (the `repeat` feature's, as `predictive` keeps it).
-    previous: Vec<Stroke>,
+    /// What it chose before (the `repeat` feature's), kept as `predictive` keeps it.
+    memory: Memory,
     rows: Arc<Mutex<String>>,
 }
 
@@ -390,29 +396,21 @@ impl StrandSelector for RankerProbe {
         let iteration = self.iteration;
         self.iteration += 1;
         let lab = input.lab.expect("the pipeline offers its lab");
-        let built: Vec<(Selection, Stroke)> = pool::candidates(input, &PoolOptions::default())
-            .into_iter()
-            .filter_map(|c| lab.stroke(&c.selection).map(|s| (c.selection, s)))
-            .filter(|(_, s)| lab.check(s).is_ok())
-            .collect();
+        let previous = self.memory.previous(input.seed).to_vec();
+        let built = checked_pool(input);
         if built.is_empty() {
-            self.previous.clear();
+            self.memory.chose(Vec::new());
             return Ok(Vec::new());
         }
         let no_rehearsal = || StageError::runtime("world `sim` rehearses");
         let before = lab.rehearse(&[]).ok_or_else(no_rehearsal)??;
-        let previous = std::mem::take(&mut self.previous);
         let mut judge = Prediction::new(input, EffectParams::default(), None, &previous, 1);
         judge.prepare(&built);
         let mut rows = String::new();
         let mut best = (f64::INFINITY, 0);
         for (i, (selection, stroke)) in built.iter().enumerate() {
             let features = judge.features(i, selection, stroke);
-            let judged = if self.by_ranker {
-                Ranker::committed().predict(&features)
-            } else {
-                features[0] + features[1]
-            };
+            let judged = rank::judged(self.by_ranker.then(Ranker::committed), &features);
             if judged < best.0 {
                 best = (judged, i);
             }
@@ -421,7 +419,8 @@ impl StrandSelector for RankerProbe {
                 .ok_or_else(no_rehearsal)??;
             write!(rows, "{},{iteration},{i}", self.trial).unwrap();
             for f in features {
-                write!(rows, ",{f:.7}").unwrap();
+                // every digit: the trees split some features at 1e-6
+                write!(rows, ",{f:e}").unwrap();
             }
             writeln!(rows, ",{before:.7},{after:.7}").unwrap();
         }
@@ -432,7 +431,7 @@ impl StrandSelector for RankerProbe {
         } else {
             rng.gen_range(0..built.len())
         };
-        self.previous = vec![built[pick].1.clone()];
+        self.memory.chose(vec![built[pick].1.clone()]);
         Ok(vec![built[pick].0.clone()])
     }
 }
@@ -454,16 +453,17 @@ fn ranker_registry(
                 by_ranker,
                 random_share,
                 iteration: 0,
-                previous: Vec::new(),
+                memory: Memory::default(),
                 rows: rows.clone(),
             })
         },
     )
 }
 
-/// `ranker-data OUT.csv TRIALS SEED effect|ranker RANDOM_SHARE`: paper-table1's setting with experiment
-/// seed SEED (1000 and 1001 for the committed ranker: heads no experiment runs), one CSV row per
-/// candidate and iteration (24 trials: ~6 min on 2 cores, ~22 000 rows).
+/// `ranker-data OUT.csv TRIALS SEED effect|ranker RANDOM_SHARE`: paper-table1's setting with
+/// experiment seed SEED (1000, 1001 and 1002 for the committed ranker's three rounds: heads no
+/// experiment runs), one CSV row per candidate and iteration (24 trials: ~6 min on 2 cores,
+/// ~22 000 rows).
 fn ranker_data(args: &[String]) {
     let (out, trials, seed) = (&args[0], &args[1], &args[2]);
     let trials: u32 = trials.parse().expect("TRIALS: a number");
@@ -473,7 +473,11 @@ fn ranker_data(args: &[String]) {
         "ranker" => true,
         other => panic!("the judge combing: `effect` or `ranker`, not `{other}`"),
     };
-    let random_share: f64 = args[4].parse().expect("RANDOM_SHARE: a number in [0, 1]");
+    let random_share: f64 = args[4]
+        .parse()
+        .ok()
+        .filter(|s| (0.0..=1.0).contains(s))
+        .expect("RANDOM_SHARE: a number in [0, 1]");
     let registry = ranker_registry(
         &Arc::new(Mutex::new(String::new())),
         0,

@@ -3,9 +3,9 @@
 
 Data: the CSVs of `fit_predictive ranker-data` (runner/examples/fit_predictive.rs: every
 candidate of predictive's pool at every iteration of paper-table1's setting, with its features
-and the ground truth before and after rehearsing it), in rounds (ROUNDS below), each combing
-the choice of the ranker fitted on the rounds before it, so the fit also sees the better-combed
-states its own choices lead to. In every round trials 0-15 fit and 16-23 are held out.
+and the ground truth before and after rehearsing it), in rounds (ROUNDS below): round 1 combs the
+effect model's choice or a random candidate, each later round the choice of the ranker fitted
+on the rounds before it, so the fit also sees the better-combed states its own choices lead to. In every round trials 0-15 fit and 16-23 are held out.
 
 The label is the candidate's change of the ground-truth difference minus the mean change of
 its iteration's candidates: a planner only ranks the candidates of one step, so what differs

@@ -35,7 +35,7 @@ hairloop_api::options! {
         candidates: PoolOptions = PoolOptions::default(), group::<PoolOptions>();
         /// the stroke-effect model (defaults: the committed fit, plugins/predictive/model/)
         effect: EffectParams = EffectParams::default(), group::<EffectParams>();
-        /// rank candidates by the learned ranker of the ground truth's change (model/stroke_ranker.json) on the effect model's terms and the stroke's features; false: by the effect model's predicted change of the perceived score
+        /// rank candidates by the learned ranker of the ground truth's change (model/stroke_ranker.json) on the effect model's terms and the stroke's features (fitted at the default effect options); false: by the effect model's predicted change of the perceived score
         learned: bool = true;
         /// threads working out the candidates' footprints; 0 = all cores, shared with the trials running at once (the choice is the same)
         threads: usize = 0, within(0.0, 256.0);
@@ -79,9 +79,10 @@ pub fn plugins() -> Vec<Plugin> {
     vec![predictive, oracle]
 }
 
-/// Selector `predictive`. One lives for one trial and remembers what it chose in the iteration
-/// before (the ranker's `repeat` feature): a real robot knows what it combed. In a simulator a
-/// resumed trial replays from its start, so the memory is the same as without the interruption.
+/// Selector `predictive`. One lives for one trial and remembers the strokes it chose when last
+/// asked, in an earlier iteration (the ranker's `repeat` feature): a real robot knows what it
+/// set out to comb. In a simulator a resumed trial replays from its start, so the memory is the
+/// same as without the interruption; a resumed physical trial starts with none.
 #[derive(Clone, Debug)]
 pub struct Predictive {
     pub options: PredictiveOptions,
@@ -97,8 +98,9 @@ impl Predictive {
     }
 }
 
-/// The strokes chosen in the previous iteration. An iteration is known by its seed: the
-/// planner may ask again within one (for more strokes), and those answers replace each other.
+/// The strokes chosen when the selector was last asked in an earlier iteration (the planner
+/// does not ask in an iteration without significant regions). An iteration is known by its
+/// seed: the planner may ask again within one (for spares), and those answers replace each other.
 #[derive(Clone, Debug, Default)]
 pub struct Memory {
     seed: Option<u64>,
@@ -204,7 +206,9 @@ impl<'a> Prediction<'a> {
         let mut swept_before = vec![false; w * h];
         for stroke in previous {
             for t in footprints.of_stroke(stroke) {
-                swept_before[t.pixel as usize] |= params.weight(&t) >= 0.5;
+                // the band where the stroke's weight is at least half its peak
+                swept_before[t.pixel as usize] |=
+                    params.weight(&t) >= 0.5 * params.amplitude as f32;
             }
         }
         Prediction {
@@ -321,10 +325,7 @@ impl Judge for Prediction<'_> {
         stroke: &Stroke,
     ) -> Result<f64, StageError> {
         let features = self.features(candidate, selection, stroke);
-        Ok(match self.ranker {
-            Some(ranker) => ranker.predict(&features),
-            None => features[0] + features[1],
-        })
+        Ok(rank::judged(self.ranker, &features))
     }
 
     fn chosen(&mut self, candidate: usize, selection: &Selection, stroke: &Stroke) {
@@ -333,13 +334,16 @@ impl Judge for Prediction<'_> {
         let lay = self.find_lay(selection.root);
         let touches = self.touches[candidate].as_deref().unwrap_or_default();
         let target = self.input.hair.target.field.angle.data();
-        for t in touches.iter().filter(|t| self.scored[t.pixel as usize]) {
+        // the predicted field (as effect::apply turns it) and difference after the stroke
+        for t in touches {
             let k = t.pixel as usize;
             let now = effect::turned(self.current[k], t.heading, self.params.weight(t), directed);
-            self.difference[k] += angular_distance(now, target[k], directed)
-                - angular_distance(self.current[k], target[k], directed);
+            if self.scored[k] {
+                self.difference[k] += angular_distance(now, target[k], directed)
+                    - angular_distance(self.current[k], target[k], directed);
+            }
+            self.current[k] = now;
         }
-        effect::apply(&self.params, touches, &mut self.current, directed);
         for t in &self.lays[lay].1 {
             // mostly cleared: no longer counted as hair the target lacks
             if self.params.vacated(t) >= 0.5 {
@@ -443,16 +447,16 @@ fn lab<'a>(input: &SelectionInput<'a>, who: &str) -> Result<StrokeLab<'a>, Stage
     })
 }
 
-/// Greedy choice: up to `input.count` selections, each the candidate the judge expects to leave
-/// the lowest score given those before it, among those whose stroke the pipeline can build and
-/// the trajectory's checks pass. Ties go to the earlier candidate, so the answer to a larger
-/// count begins with the answer to a smaller one.
+/// Greedy choice: up to `input.count` selections with their strokes, each the candidate the
+/// judge expects to leave the lowest score given those before it, among those whose stroke the
+/// pipeline can build and the trajectory's checks pass. Ties go to the earlier candidate, so
+/// the answer to a larger count begins with the answer to a smaller one.
 pub fn choose(
     input: &SelectionInput<'_>,
     lab: &StrokeLab<'_>,
     pool: Vec<Selection>,
     judge: &mut dyn Judge,
-) -> Result<Vec<Selection>, StageError> {
+) -> Result<Vec<(Selection, Stroke)>, StageError> {
     let built: Vec<(Selection, Stroke)> = pool
         .into_iter()
         .filter_map(|s| lab.stroke(&s).map(|stroke| (s, stroke)))
@@ -483,7 +487,7 @@ pub fn choose(
         let (selection, stroke) = &built[pick];
         judge.chosen(pick, selection, stroke);
         chosen.push(stroke.clone());
-        out.push(selection.clone());
+        out.push((selection.clone(), stroke.clone()));
     }
     Ok(out)
 }
@@ -505,9 +509,8 @@ impl StrandSelector for Predictive {
             &previous,
             self.options.threads,
         );
-        let chosen = choose(input, &lab, pool, &mut judge)?;
-        self.memory
-            .chose(chosen.iter().filter_map(|s| lab.stroke(s)).collect());
+        let (chosen, strokes) = choose(input, &lab, pool, &mut judge)?.into_iter().unzip();
+        self.memory.chose(strokes);
         Ok(chosen)
     }
 }
@@ -516,7 +519,8 @@ impl StrandSelector for Oracle {
     fn select(&mut self, input: &SelectionInput<'_>) -> Result<Vec<Selection>, StageError> {
         let lab = lab(input, "oracle")?;
         let pool = selections(pool::candidates(input, &self.options.candidates));
-        choose(input, &lab, pool, &mut Rehearsal { lab })
+        let chosen = choose(input, &lab, pool, &mut Rehearsal { lab })?;
+        Ok(chosen.into_iter().map(|(selection, _)| selection).collect())
     }
 }
 
@@ -788,7 +792,7 @@ mod tests {
             choose(&input, &lab, pool.clone(), &mut ByX { taken: vec![] })
                 .unwrap()
                 .iter()
-                .map(|s| s.root.x)
+                .map(|(s, _)| s.root.x)
                 .collect()
         };
         // 0 and 5 are refused; 20 is best, then 22 is spoilt by it, so 40, then 80 (45 too near 40)

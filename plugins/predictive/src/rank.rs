@@ -1,13 +1,14 @@
 //! The learned ranker of selector `predictive`: a candidate stroke described by a few numbers
-//! a real robot has (the effect model's two predicted terms, how much scored hair and hair the
-//! target lacks the comb sweeps, how far the hair it sweeps is from the target and from the
-//! comb's heading, the stroke's length, how much of it runs off the hair, how much of it the
-//! previous iteration's stroke swept already), and a small ensemble
-//! of regression trees fitted to the change of the *ground-truth* difference that rehearsing the
-//! stroke on the simulator produced (`model/train_ranker.py`, on data from
-//! `runner/examples/stroke_ranker_data.rs`; model/README.md has the recipe and the held-out
-//! figures). The trees are read from `model/stroke_ranker.json` at build time — never anything
-//! from the simulator at run time.
+//! a real robot has (the effect model's two predicted terms; how much scored hair and hair the
+//! target lacks the comb sweeps; the difference under it and the angles between the comb's
+//! heading and the target's and the current hair's orientation there; the stroke's length; how
+//! much of it runs off the hair; how much of its sweep the previous stroke swept already), and
+//! a small ensemble of regression trees fitted to the change of the *ground-truth* difference
+//! that rehearsing the stroke on the simulator produced (`model/train_ranker.py`, on data from
+//! `runner/examples/fit_predictive.rs ranker-data`; model/README.md has the recipe and the
+//! held-out figures). The trees are read from `model/stroke_ranker.json` at build time — never
+//! anything from the simulator at run time. They were fitted on features worked out with the
+//! committed effect parameters: other `effect.*` options change what they read.
 
 use crate::effect::{EffectParams, Touch};
 use hairloop_api::orientation::angular_distance;
@@ -140,9 +141,20 @@ impl Tree {
     }
 }
 
+/// How a candidate with `features` is judged (lower is better): by `ranker` when given, else by
+/// the effect model's predicted change of the perceived score (the first two features).
+pub fn judged(ranker: Option<&Ranker>, features: &Features) -> f64 {
+    match ranker {
+        Some(ranker) => ranker.predict(features),
+        None => features[0] + features[1],
+    }
+}
+
 impl Ranker {
     pub fn predict(&self, x: &Features) -> f64 {
-        self.base + self.trees.iter().map(|t| t.value_at(x)).sum::<f64>()
+        self.trees
+            .iter()
+            .fold(self.base, |sum, t| sum + t.value_at(x))
     }
 
     /// The committed ranker, `model/stroke_ranker.json`.
@@ -181,13 +193,26 @@ mod tests {
             let got = ranker.predict(&x);
             assert!((got - c.y).abs() < 1e-9, "{got} vs scikit-learn's {}", c.y);
         }
-        // the trees are consistent: every inner node's children exist
+        // the trees are consistent: one entry per node in every list, and every inner node's
+        // children come after it (so a walk from the root ends at a leaf)
+        assert!(!ranker.trees.is_empty());
         for t in &ranker.trees {
-            for (n, &f) in t.feature.iter().enumerate() {
+            let n = t.feature.len();
+            assert!(n > 0);
+            assert_eq!(
+                [
+                    t.threshold.len(),
+                    t.left.len(),
+                    t.right.len(),
+                    t.value.len()
+                ],
+                [n; 4]
+            );
+            for (i, &f) in t.feature.iter().enumerate() {
                 if f >= 0 {
                     assert!((f as usize) < FEATURES.len());
-                    assert!((t.left[n] as usize) < t.feature.len());
-                    assert!((t.right[n] as usize) < t.feature.len());
+                    let (l, r) = (t.left[i] as usize, t.right[i] as usize);
+                    assert!(i < l && l < n && i < r && r < n);
                 }
             }
         }
