@@ -161,7 +161,7 @@ pub struct Prediction<'a> {
     scored_px: f64,
     /// The predicted difference per pixel (the perceived map, updated by the chosen strokes).
     difference: Vec<f32>,
-    /// Pixels the previous iteration's strokes swept (their weight at least a half).
+    /// Pixels the previous iteration's strokes swept (their weight at least half its peak).
     previous: Vec<bool>,
     ranker: Option<&'static Ranker>,
     footprints: Footprints,
@@ -704,9 +704,9 @@ mod tests {
             );
         }
         // the committed effect model's first choice too. (Not the learned ranker's, the default:
-        // it is fitted on the simulator's heads, and on this frame, far from them — every pixel
-        // hair, the target the same head combed in a block — it prefers a long stroke along the
-        // hanging hair; its tests are rank.rs's and the README's runs.)
+        // it is fitted on the simulator's heads, and this frame is far from them — every pixel
+        // hair, the target the same head combed in a block — so its choice here says little;
+        // its tests are rank.rs's and the README's runs.)
         let mut committed = Predictive::new(PredictiveOptions::default());
         let mut effect_only = Predictive::new(PredictiveOptions {
             learned: false,
