@@ -396,7 +396,7 @@ impl StrandSelector for RankerProbe {
         let iteration = self.iteration;
         self.iteration += 1;
         let lab = input.lab.expect("the pipeline offers its lab");
-        let previous = self.memory.previous(input.seed).to_vec();
+        let previous = self.memory.previous(input.seed);
         let built = checked_pool(input);
         if built.is_empty() {
             self.memory.chose(Vec::new());
@@ -404,7 +404,9 @@ impl StrandSelector for RankerProbe {
         }
         let no_rehearsal = || StageError::runtime("world `sim` rehearses");
         let before = lab.rehearse(&[]).ok_or_else(no_rehearsal)??;
-        let mut judge = Prediction::new(input, EffectParams::default(), None, &previous, 1);
+        // with the ranker the judge works out every feature in full; the probe judges itself
+        let ranker = Some(Ranker::committed());
+        let mut judge = Prediction::new(input, EffectParams::default(), ranker, previous, 1);
         judge.prepare(&built);
         let mut rows = String::new();
         let mut best = (f64::INFINITY, 0);

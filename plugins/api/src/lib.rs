@@ -40,7 +40,7 @@ pub use stage::{
     PluginInfo, Segmenter, Selection, SelectionInput, StageContext, StageKind, StrandSelector,
     World,
 };
-pub use strand::{Strand, Stroke, StrokeOrigin};
+pub use strand::{polyline_length, Strand, Stroke, StrokeOrigin};
 pub use trace::TraceParams;
 pub use trajectory::{Phase, Pose, Trajectory, Waypoint};
 

@@ -3,6 +3,11 @@
 use crate::Vec2;
 use serde::{Deserialize, Serialize};
 
+/// The length of a polyline in pixels: the sum of its segments.
+pub fn polyline_length(points: &[Vec2]) -> f64 {
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
 /// A hair strand in image pixels, `points[0]` the root.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Strand {
@@ -16,7 +21,7 @@ impl Strand {
 
     /// Polyline length in pixels.
     pub fn length(&self) -> f64 {
-        self.points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+        polyline_length(&self.points)
     }
 
     pub fn root(&self) -> Option<Vec2> {

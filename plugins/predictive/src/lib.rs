@@ -197,19 +197,20 @@ impl<'a> Prediction<'a> {
             hair.difference.values.height(),
         );
         let finite: Vec<bool> = values.iter().map(|v| v.is_finite()).collect();
+        let scored_px = finite.iter().filter(|&&f| f).count() as f64;
+        // the effect model counts the turning only where the target has hair; the ranker's
+        // features also count the other scored pixels and the previous stroke's band
         let footprints = Footprints {
-            swept: Pixels::of(&finite, w, h),
+            swept: Pixels::of(if ranker.is_some() { &finite } else { &scored }, w, h),
             leavable: Pixels::of(&mismatched, w, h),
             reach: params.reach_px(),
             tail_reach: params.tail_reach_px(),
         };
         let mut swept_before = vec![false; w * h];
-        for stroke in previous {
-            for t in footprints.of_stroke(stroke) {
-                // the band where the stroke's weight is at least half its peak
-                swept_before[t.pixel as usize] |=
-                    params.weight(&t) >= 0.5 * params.amplitude as f32;
-            }
+        let band = previous.iter().filter(|_| ranker.is_some());
+        for t in band.flat_map(|stroke| footprints.of_stroke(stroke)) {
+            // the band where the stroke's weight is at least half its peak
+            swept_before[t.pixel as usize] |= params.weight(&t) >= 0.5 * params.amplitude as f32;
         }
         Prediction {
             input,
@@ -218,7 +219,7 @@ impl<'a> Prediction<'a> {
             current: hair.current.field.angle.data().to_vec(),
             scored,
             mismatched,
-            scored_px: values.iter().filter(|v| v.is_finite()).count() as f64,
+            scored_px,
             difference: values.to_vec(),
             previous: swept_before,
             ranker,
@@ -262,9 +263,10 @@ impl<'a> Prediction<'a> {
     }
 }
 
-/// How footprints are worked out: the pixels a stroke sweeps that can matter (scored ones; the
-/// turning counts where the target has hair, the ranker also counts the others) and those hair
-/// can leave (mismatched ones), which footprints visit only, and the model's reach.
+/// How footprints are worked out: the pixels a stroke sweeps that can matter (scored ones where
+/// the target has hair, where the effect model's turning counts; with the ranker every scored
+/// one) and those hair can leave (mismatched ones), which footprints visit only, and the
+/// model's reach.
 struct Footprints {
     swept: Pixels,
     leavable: Pixels,
@@ -501,12 +503,11 @@ impl StrandSelector for Predictive {
         let lab = lab(input, "predictive")?;
         let pool = selections(pool::candidates(input, &self.options.candidates));
         let ranker = self.options.learned.then(Ranker::committed);
-        let previous = self.memory.previous(input.seed).to_vec();
         let mut judge = Prediction::new(
             input,
             self.options.effect.clone(),
             ranker,
-            &previous,
+            self.memory.previous(input.seed),
             self.options.threads,
         );
         let (chosen, strokes) = choose(input, &lab, pool, &mut judge)?.into_iter().unzip();
@@ -539,6 +540,7 @@ mod tests {
         current: OrientationField,
         target: OrientationField,
         mask: Mask,
+        target_mask: Mask,
         difference: DifferenceMap,
         regions: Mask,
         candidates: Vec<CurrentStrand>,
@@ -581,6 +583,7 @@ mod tests {
         Frame {
             current,
             target,
+            target_mask: mask.clone(),
             mask,
             difference,
             regions,
@@ -595,6 +598,10 @@ mod tests {
     struct Straight {
         refuse_left_of: f64,
     }
+    /// Refuses nothing.
+    const ANYWHERE: Straight = Straight {
+        refuse_left_of: f64::NEG_INFINITY,
+    };
     impl StrokeTrials for Straight {
         fn check(&self, stroke: &Stroke) -> Result<(), String> {
             match stroke.path[0].x < self.refuse_left_of {
@@ -616,11 +623,10 @@ mod tests {
     }
 
     fn input<'a>(f: &'a Frame, lab: StrokeLab<'a>, count: usize) -> SelectionInput<'a> {
-        let view = |field| HairView::new(field, &f.mask, &f.hint);
         SelectionInput {
             hair: CurrentAndTarget {
-                current: view(&f.current),
-                target: view(&f.target),
+                current: HairView::new(&f.current, &f.mask, &f.hint),
+                target: HairView::new(&f.target, &f.target_mask, &f.hint),
                 difference: &f.difference,
             },
             regions: &f.regions,
@@ -635,10 +641,7 @@ mod tests {
     #[test]
     fn the_pool_holds_every_kind_of_candidate_and_is_reproducible() {
         let f = frame();
-        let trials = Straight {
-            refuse_left_of: f64::NEG_INFINITY,
-        };
-        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let input = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
         let pool = pool::candidates(&input, &PoolOptions::default());
         assert!(pool.len() >= 64, "{}", pool.len());
         use pool::Kind::*;
@@ -664,10 +667,7 @@ mod tests {
     #[test]
     fn predictive_combs_sideways_through_the_block_where_the_target_is_sideways() {
         let f = frame();
-        let trials = Straight {
-            refuse_left_of: f64::NEG_INFINITY,
-        };
-        let lab = StrokeLab::new(&build, &trials);
+        let lab = StrokeLab::new(&build, &ANYWHERE);
         // a narrow model leaves block hair for a second stroke: both sideways through it
         let mut options = PredictiveOptions::default();
         options.effect.width_px = 4.0;
@@ -808,10 +808,7 @@ mod tests {
     #[test]
     fn the_features_describe_the_stroke_and_what_the_iteration_before_combed() {
         let f = frame();
-        let trials = Straight {
-            refuse_left_of: f64::NEG_INFINITY,
-        };
-        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let input = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
         let line = |y: f64| Selection {
             root: Vec2::new(62.0, y),
             path: Strand::new(
@@ -824,11 +821,12 @@ mod tests {
         let (through, below) = (line(50.0), line(95.0));
         let stroke = build(&through).unwrap();
         let effect = PredictiveOptions::default().effect;
-        let mut fresh = Prediction::new(&input, effect.clone(), None, &[], 1);
+        let ranker = Some(Ranker::committed());
+        let mut fresh = Prediction::new(&input, effect.clone(), ranker, &[], 1);
         let mut again = Prediction::new(
             &input,
             effect.clone(),
-            None,
+            ranker,
             std::slice::from_ref(&stroke),
             1,
         );
@@ -857,6 +855,58 @@ mod tests {
         assert!(apart < 0.2 * repeated[i("repeat")], "{apart}");
     }
 
+    /// The effect model's terms are the same whether the footprints visit every scored pixel
+    /// (as the ranker's features need) or only those where the target has hair (the effect
+    /// model's own), before and after a stroke is chosen: the frame's target lacks hair at the
+    /// bottom, which strokes reaching there sweep.
+    #[test]
+    fn the_effect_model_needs_only_the_pixels_where_the_target_has_hair() {
+        let mut f = frame();
+        f.target_mask = Mask::from_fn(W, H, |_, y| y < 70);
+        f.difference = DifferenceMap::compute(
+            &f.current,
+            &f.mask,
+            &f.target,
+            &f.target_mask,
+            MismatchRule::Max,
+        );
+        let input = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
+        let lab = input.lab.unwrap();
+        let built: Vec<(Selection, Stroke)> =
+            selections(pool::candidates(&input, &PoolOptions::default()))
+                .into_iter()
+                .filter_map(|s| lab.stroke(&s).map(|stroke| (s, stroke)))
+                .collect();
+        let effect = PredictiveOptions::default().effect;
+        let mut full = Prediction::new(&input, effect.clone(), Some(Ranker::committed()), &[], 1);
+        let mut own = Prediction::new(&input, effect, None, &[], 1);
+        own.prepare(&built);
+        let i = |name: &str| rank::FEATURES.iter().position(|f| *f == name).unwrap();
+        let terms = |p: &mut Prediction, k: usize| {
+            let x = p.features(k, &built[k].0, &built[k].1);
+            (x[i("turned")], x[i("vacated")], x[i("lack")])
+        };
+        let mut lacking = 0;
+        for round in 0..2 {
+            for k in 0..built.len() {
+                let (a, b) = (terms(&mut full, k), terms(&mut own, k));
+                assert_eq!((a.0, a.1), (b.0, b.1), "candidate {k}, round {round}");
+                lacking += usize::from(a.2 > 0.0);
+                assert_eq!(b.2, 0.0, "the effect model's footprints skip that hair");
+            }
+            // the effect model's choice, on both
+            let scores: Vec<f64> = (0..built.len())
+                .map(|k| own.after(&[], k, &built[k].0, &built[k].1).unwrap())
+                .collect();
+            let best = (0..built.len())
+                .min_by(|&a, &b| scores[a].total_cmp(&scores[b]))
+                .unwrap();
+            full.chosen(best, &built[best].0, &built[best].1);
+            own.chosen(best, &built[best].0, &built[best].1);
+        }
+        assert!(lacking > 0, "some candidates sweep hair the target lacks");
+    }
+
     /// The memory hands over one iteration's answer when the next iteration (seed) asks; the
     /// answers within one iteration replace each other.
     #[test]
@@ -876,10 +926,7 @@ mod tests {
         assert_eq!(memory.previous(3), &[stroke(3.0)]);
         // the selector fills it with the strokes of its choice
         let f = frame();
-        let trials = Straight {
-            refuse_left_of: f64::NEG_INFINITY,
-        };
-        let input = input(&f, StrokeLab::new(&build, &trials), 1);
+        let input = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
         let mut selector = Predictive::new(PredictiveOptions::default());
         let chosen = selector.select(&input).unwrap();
         let next = SelectionInput { seed: 6, ..input };
@@ -892,10 +939,7 @@ mod tests {
     #[test]
     fn without_the_pipeline_the_selectors_say_so_and_the_oracle_needs_a_rehearsing_world() {
         let f = frame();
-        let trials = Straight {
-            refuse_left_of: f64::NEG_INFINITY,
-        };
-        let mut no_lab = input(&f, StrokeLab::new(&build, &trials), 1);
+        let mut no_lab = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
         no_lab.lab = None;
         let mut p = Predictive::new(PredictiveOptions::default());
         let e = p.select(&no_lab).unwrap_err().to_string();
@@ -903,7 +947,7 @@ mod tests {
         let mut o = Oracle {
             options: OracleOptions::default(),
         };
-        let with_lab = input(&f, StrokeLab::new(&build, &trials), 1);
+        let with_lab = input(&f, StrokeLab::new(&build, &ANYWHERE), 1);
         let e = o.select(&with_lab).unwrap_err().to_string();
         assert!(e.contains("rehearse"), "{e}");
         let registered = plugins();

@@ -12,7 +12,7 @@
 
 use crate::effect::{EffectParams, Touch};
 use hairloop_api::orientation::angular_distance;
-use hairloop_api::Stroke;
+use hairloop_api::{polyline_length, Stroke};
 use std::sync::OnceLock;
 
 /// The features, in the order the trees read them.
@@ -81,7 +81,7 @@ pub fn features(
     }
     let swept = cover.max(1e-9);
     let path = &stroke.path;
-    let length_px: f64 = path.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
+    let length_px = polyline_length(path);
     let off = path
         .iter()
         .filter(|q| {

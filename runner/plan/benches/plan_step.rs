@@ -93,6 +93,13 @@ fn bench_frame(close: usize, erosion: usize) {
         // the same on one thread: the footprints' cost without the cores sharing it
         predictive.options.threads = 1;
         measure("predictive/1", &frame, &mut predictive, &cfg);
+        // the effect model alone (`learned = false`): footprints over less of the hair
+        let mut effect =
+            hairloop_predictive::Predictive::new(hairloop_predictive::PredictiveOptions {
+                learned: false,
+                ..Default::default()
+            });
+        measure("predictive/e", &frame, &mut effect, &cfg);
     }
     // the experiments' setting: both fields averaged before tracing
     let cfg = PlanningConfig {

@@ -2,7 +2,7 @@
 //! least-squares Bezier curve through the path, resampled at even arc length.
 
 use hairloop_api::nalgebra::{DMatrix, DVector};
-use hairloop_api::{Strand, Vec2};
+use hairloop_api::{polyline_length, Strand, Vec2};
 
 /// How far along the path the initial direction is measured, pixels: long enough to average
 /// out the trace's pixel noise, short enough to be the direction at the root.
@@ -70,7 +70,7 @@ pub fn cut_at_first_forbidden(points: &[Vec2], allowed: &dyn Fn(Vec2) -> bool) -
 /// Unit direction from the first point to the point ~10 px further along.
 fn initial_direction(points: &[Vec2]) -> Option<Vec2> {
     let root = points[0];
-    let total: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let total = polyline_length(points);
     let span = ROOT_DIRECTION_SPAN_PX.min(total);
     let mut along = 0.0;
     for w in points.windows(2) {
