@@ -1,10 +1,14 @@
 #!/usr/bin/env python3
-"""The README's table of `predictive` and `oracle` against root-centric, from a sweep folder of
+"""The README's table of `predictive` and `oracle` against root-centric, from sweep folders of
 experiments/predictive.toml (hairloop sweep experiments/predictive.toml --over experiment.seed=1..5).
 
-Usage: scripts/predictive-summary.py SWEEP_DIR [README.md]
+Usage: scripts/predictive-summary.py SWEEP_DIR[:OLD=NEW,...] [SWEEP_DIR[:OLD=NEW,...] ...] [README.md]
 
-Reads every point's runs/<point>/tables/iterations.csv and, pooled over the points (seeds), for
+Reads every point's runs/<point>/tables/{iterations,trials}.csv of every folder given; `:OLD=NEW`
+renames a folder's method OLD to NEW (e.g. a sweep run with `--set
+method[1].selector.learned=false` gives `predictive:predictive=predictive-effect`). A method
+(e.g. the baseline) found in several folders must have the same rows in each, and is counted
+once. Pooled over the points (seeds), for
 each method against the baseline root-centric, perceived and by ground truth: the final
 difference, the area under the convergence curve (the mean over iterations 0..N), and the
 iterations a method needs to reach root-centric's final value of the same trial (N + 1 when it
@@ -12,7 +16,7 @@ never does). Trials of one (seed, trial) share their initial head and target, so
 paired: the mean paired difference with a 95 % bootstrap CI (10 000 resamples of the pairs, seed 0)
 and Wilcoxon's signed-rank test. Where every run has it, the final ground truth over the hair regions (`gt_region_score`), pooled
 and per seed. Also the median planning time per iteration. Writes the table
-between <!-- predictive:begin --> and <!-- predictive:end --> in README.md (or the file given).
+between <!-- predictive:begin --> and <!-- predictive:end --> in README.md (or the .md file given).
 """
 
 import csv
@@ -25,25 +29,63 @@ from scipy import stats
 BASELINE = "root-centric"
 
 
-def load(sweep):
-    rows = {}
-    for f in sorted(sweep.glob("runs/*/tables/iterations.csv")):
+def rows_of(sweep, rename, table):
+    """Every point's rows of `table` in folder `sweep`, by (method, point), methods renamed."""
+    out = {}
+    for f in sorted(sweep.glob(f"runs/*/tables/{table}")):
         point = f.parent.parent.name
         with f.open() as fh:
             for r in csv.DictReader(fh):
-                key = (r["method"], point, int(r["trial"]))
-                rows.setdefault(key, []).append(r)
+                r["method"] = rename.get(r["method"], r["method"])
+                out.setdefault((r["method"], point), []).append(r)
+    if not out:
+        sys.exit(f"error: {sweep} holds no runs/*/tables/{table}")
+    return out
+
+
+def load(folders):
+    """The iterations and trials tables of every folder, merged: a (method, point) in several
+    folders must have the same rows (timing columns aside)."""
+    merged = {"iterations.csv": {}, "trials.csv": {}}
+    for sweep, rename in folders:
+        for table, known in merged.items():
+            for key, rs in rows_of(sweep, rename, table).items():
+                if key in known:
+                    untimed = lambda rows: [
+                        {c: v for c, v in r.items() if not c.startswith("t_")} for r in rows
+                    ]
+                    if untimed(known[key]) != untimed(rs):
+                        sys.exit(f"error: {key[0]} at {key[1]} differs between the folders ({sweep})")
+                    continue
+                known[key] = rs
     curves = {}
-    for key, rs in rows.items():
-        rs.sort(key=lambda r: int(r["iteration"]))
-        curves[key] = {
-            "score": np.array([float(r["score"]) for r in rs]),
-            "gt": np.array([float(r["gt_score"]) for r in rs]),
-            # runs written before the column existed have none
-            "region": np.array([float(r.get("gt_region_score") or "nan") for r in rs]),
-            "plan_ms": np.array([float(r["t_plan_ms"]) for r in rs[:-1]]),
-        }
-    return curves
+    for (method, point), rs in merged["iterations.csv"].items():
+        by_trial = {}
+        for r in rs:
+            by_trial.setdefault(int(r["trial"]), []).append(r)
+        for trial, rs in by_trial.items():
+            rs.sort(key=lambda r: int(r["iteration"]))
+            curves[(method, point, trial)] = {
+                "score": np.array([float(r["score"]) for r in rs]),
+                "gt": np.array([float(r["gt_score"]) for r in rs]),
+                # runs written before the column existed have none
+                "region": np.array([float(r.get("gt_region_score") or "nan") for r in rs]),
+                "plan_ms": np.array([float(r["t_plan_ms"]) for r in rs[:-1]]),
+            }
+    trials = [r for rs in merged["trials.csv"].values() for r in rs]
+    return curves, trials
+
+
+def folder(arg):
+    """SWEEP_DIR[:OLD=NEW,...] -> (path, renames)."""
+    path, _, renames = arg.partition(":")
+    rename = {}
+    for pair in filter(None, renames.split(",")):
+        old, eq, new = pair.partition("=")
+        if not (old and eq and new):
+            sys.exit(f"error: {arg}: a rename is OLD=NEW, got {pair!r}")
+        rename[old] = new
+    return pathlib.Path(path), rename
 
 
 def reach(curve, goal):
@@ -65,17 +107,17 @@ def fmt_p(p):
 
 
 def main():
-    if len(sys.argv) not in (2, 3):
+    args = sys.argv[1:]
+    target = pathlib.Path(args.pop() if args and args[-1].endswith(".md") else "README.md")
+    if not args:
         sys.exit(__doc__)
-    sweep = pathlib.Path(sys.argv[1])
-    target = pathlib.Path(sys.argv[2] if len(sys.argv) == 3 else "README.md")
-    curves = load(sweep)
+    curves, trials = load([folder(a) for a in args])
     pairs = sorted({(p, t) for (m, p, t) in curves if m == BASELINE})
     # the planner first, then the upper bound
     methods = sorted({m for (m, _, _) in curves if m != BASELINE}, key=lambda m: ("oracle" in m, m))
     points = sorted({p for p, _ in pairs})
     lines = [
-        f"From `scripts/predictive-summary.py` on the sweep of `experiments/predictive.toml`: "
+        f"From `scripts/predictive-summary.py` on {'the sweep' if len(args) == 1 else 'sweeps'} of `experiments/predictive.toml`: "
         f"{len(points)} seeds × {len(pairs) // max(len(points), 1)} trials, paired by (seed, trial); "
         f"reduction of the method's mean against root-centric's; 95 % bootstrap CI of the mean "
         f"paired difference; p: Wilcoxon's signed-rank test.",
@@ -133,13 +175,11 @@ def main():
     # where each method's lead lies: the perceived field, the true angles over the perceived
     # masks (gt_view), the world's own masks (ground truth), the hair masks' mismatch
     finals = {}
-    for f in sorted(sweep.glob("runs/*/tables/trials.csv")):
-        with f.open() as fh:
-            for r in csv.DictReader(fh):
-                cols = ["final_score", "final_gt_view_score", "final_gt_score"]
-                cols += ["final_gt_region_score"] if region else []
-                cols += ["final_gt_hair_mismatch"]
-                finals.setdefault(r["method"], []).append([float(r[c]) for c in cols])
+    cols = ["final_score", "final_gt_view_score", "final_gt_score"]
+    cols += ["final_gt_region_score"] if region else []
+    cols += ["final_gt_hair_mismatch"]
+    for r in trials:
+        finals.setdefault(r["method"], []).append([float(r[c]) for c in cols])
     header = ["final perceived", "final `gt_view`", "final ground truth"]
     header += ["final ground truth over the hair regions"] if region else []
     header += ["final hair mismatch (1 − IoU)"]
