@@ -6,7 +6,8 @@ Usage: scripts/predictive-summary.py SWEEP_DIR[:OLD=NEW,...] [SWEEP_DIR[:OLD=NEW
 
 Reads every point's runs/<point>/tables/{iterations,trials}.csv of every folder given; `:OLD=NEW`
 renames a folder's method OLD to NEW (e.g. a sweep run with `--set
-method[1].selector.learned=false` gives `predictive:predictive=predictive-effect`). A method
+method[1].selector.learned=false` gives `predictive:predictive=predictive-effect`), `OLD=-`
+leaves it out. A method
 (e.g. the baseline) found in several folders must have the same rows in each, and is counted
 once. Pooled over the points (seeds), for
 each method against the baseline root-centric, perceived and by ground truth: the final
@@ -37,7 +38,8 @@ def rows_of(sweep, rename, table):
         with f.open() as fh:
             for r in csv.DictReader(fh):
                 r["method"] = rename.get(r["method"], r["method"])
-                out.setdefault((r["method"], point), []).append(r)
+                if r["method"] != "-":
+                    out.setdefault((r["method"], point), []).append(r)
     if not out:
         sys.exit(f"error: {sweep} holds no runs/*/tables/{table}")
     return out

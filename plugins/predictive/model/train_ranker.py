@@ -31,7 +31,8 @@ from scipy.stats import spearmanr
 from sklearn.ensemble import GradientBoostingRegressor
 
 FEATURES = ["turned", "vacated", "cover", "lack", "diff", "head_target", "head_current",
-            "length_px", "off_hair", "repeat"]
+            "length_px", "off_hair", "repeat", "fix", "damage", "wrong", "high"]
+FEATURES += [f"heading{a}_diff{d}" for a in range(4) for d in range(3)] + ["tail", "tail_wrong"]
 FIT_TRIALS = 16
 TREES, DEPTH, RATE = 200, 4, 0.05
 ROUNDS = [

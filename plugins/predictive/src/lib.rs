@@ -839,6 +839,25 @@ mod tests {
         // the hair hangs down, the stroke goes sideways: a right angle to the current hair
         assert!((first[i("head_current")] - PI as f64 / 2.0).abs() < 0.01);
         assert_eq!(first[i("repeat")], 0.0);
+        // its sweep by the heading's angle to the target and the difference: mostly along the
+        // block's sideways target where the hair hangs down (difference π/2); past the block's
+        // edges the target hangs down too, a right angle off the comb, and matches the hair
+        let share = |a: usize, d: usize| first[i(&format!("heading{a}_diff{d}"))];
+        let shares: f64 = (0..4)
+            .flat_map(|a| (0..3).map(move |d| (a, d)))
+            .map(|(a, d)| share(a, d))
+            .sum();
+        assert!((shares - 1.0).abs() < 1e-9, "{shares}");
+        let largest = (0..4)
+            .flat_map(|a| (0..3).map(move |d| (a, d)))
+            .max_by(|&x, &y| share(x.0, x.1).total_cmp(&share(y.0, y.1)));
+        assert_eq!(largest, Some((0, 2)));
+        assert!((first[i("fix")] - share(0, 2) * PI as f64 / 2.0).abs() < 1e-6);
+        assert!((first[i("high")] - (0..4).map(|a| share(a, 2)).sum::<f64>()).abs() < 1e-9);
+        let off = |d: usize| share(2, d) + share(3, d);
+        assert!((first[i("wrong")] - (0..3).map(off).sum::<f64>()).abs() < 1e-9);
+        assert!(first[i("damage")] > 0.0 && (first[i("damage")] - off(0)).abs() < 1e-9);
+        assert!(first[i("tail")] > 0.0 && first[i("tail_wrong")] <= first[i("tail")]);
         // the same stroke again: the share of its sweep within the band where the first one's
         // weight was at least a half (about two thirds of a Gaussian's weight out to 3 widths)
         assert!(repeated[i("repeat")] > 0.6, "{}", repeated[i("repeat")]);

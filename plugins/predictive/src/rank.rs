@@ -1,8 +1,9 @@
-//! The learned ranker of selector `predictive`: a candidate stroke described by a few numbers
-//! a real robot has (the effect model's two predicted terms; how much scored hair and hair the
-//! target lacks the comb sweeps; the difference under it and the angles between the comb's
-//! heading and the target's and the current hair's orientation there; the stroke's length; how
-//! much of it runs off the hair; how much of its sweep the previous stroke swept already), and
+//! The learned ranker of selector `predictive`: a candidate stroke described by numbers a real
+//! robot has (the effect model's two predicted terms; how much scored hair and hair the target
+//! lacks the comb sweeps; the difference under it and the angles between the comb's heading and
+//! the target's and the current hair's orientation there; the stroke's length; how much of it
+//! runs off the hair; how much of its sweep the previous stroke swept already; how its sweep
+//! falls by the heading's angle to the target and the difference there, and past its end), and
 //! a small ensemble of regression trees fitted to the change of the *ground-truth* difference
 //! that rehearsing the stroke on the simulator produced (`model/train_ranker.py`, on data from
 //! `runner/examples/fit_predictive.rs ranker-data`; model/README.md has the recipe and the
@@ -13,10 +14,18 @@
 use crate::effect::{EffectParams, Touch};
 use hairloop_api::orientation::angular_distance;
 use hairloop_api::{polyline_length, Stroke};
+use std::f32::consts::PI;
 use std::sync::OnceLock;
 
-/// The features, in the order the trees read them.
-pub const FEATURES: [&str; 10] = [
+/// The features, in the order the trees read them. After the stroke's own ten, how its
+/// sweep's weight (over scored hair where the target has hair) falls: `fix`, the difference
+/// where the comb heads within 22.5° of the target's orientation; `damage`, the share heading
+/// more than 45° off it where the difference is small (< 0.35 rad); `wrong`, the share heading
+/// more than 45° off; `high`, the share where the difference is large (≥ 1 rad); then the
+/// shares by the heading's angle to the target (`heading0` < 22.5°, `1` < 45°, `2` < 90°, `3`
+/// beyond) and the difference (`diff0` < 0.35 rad, `1` < 1 rad, `2` beyond); `tail`, the
+/// share past the stroke's end, and `tail_wrong` of it heading more than 45° off.
+pub const FEATURES: [&str; 28] = [
     "turned",
     "vacated",
     "cover",
@@ -27,7 +36,30 @@ pub const FEATURES: [&str; 10] = [
     "length_px",
     "off_hair",
     "repeat",
+    "fix",
+    "damage",
+    "wrong",
+    "high",
+    "heading0_diff0",
+    "heading0_diff1",
+    "heading0_diff2",
+    "heading1_diff0",
+    "heading1_diff1",
+    "heading1_diff2",
+    "heading2_diff0",
+    "heading2_diff1",
+    "heading2_diff2",
+    "heading3_diff0",
+    "heading3_diff1",
+    "heading3_diff2",
+    "tail",
+    "tail_wrong",
 ];
+
+/// The edges of the heading's bins (its angle to the target's orientation, rad) and of the
+/// difference's.
+const HEADING_BINS: [f32; 3] = [PI / 8.0, PI / 4.0, PI / 2.0];
+const DIFF_BINS: [f32; 2] = [0.35, 1.0];
 
 pub type Features = [f64; FEATURES.len()];
 
@@ -63,17 +95,44 @@ pub fn features(
 ) -> Features {
     let (mut cover, mut lack, mut diff, mut head_target, mut head_current, mut repeat) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut fix, mut damage, mut wrong, mut high, mut tail, mut tail_wrong) =
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let mut shares = [0.0; 12];
     for t in touches {
         let k = t.pixel as usize;
         let w = frame.params.weight(t) as f64;
         if frame.scored[k] {
+            let d = frame.difference[k];
+            let away = angular_distance(t.heading, frame.target[k], frame.directed);
             cover += w;
-            diff += w * frame.difference[k] as f64;
-            head_target += w * angular_distance(t.heading, frame.target[k], frame.directed) as f64;
+            diff += w * d as f64;
+            head_target += w * away as f64;
             head_current +=
                 w * angular_distance(t.heading, frame.current[k], frame.directed) as f64;
             if frame.previous[k] {
                 repeat += w;
+            }
+            let heading = HEADING_BINS.iter().filter(|&&edge| away >= edge).count();
+            let difference = DIFF_BINS.iter().filter(|&&edge| d >= edge).count();
+            shares[heading * 3 + difference] += w;
+            let off_target = heading >= 2;
+            if heading == 0 {
+                fix += w * d as f64;
+            }
+            if off_target {
+                wrong += w;
+                if difference == 0 {
+                    damage += w;
+                }
+            }
+            if difference == 2 {
+                high += w;
+            }
+            if t.beyond > 0.0 {
+                tail += w;
+                if off_target {
+                    tail_wrong += w;
+                }
             }
         } else if frame.mismatched[k] {
             lack += w;
@@ -90,7 +149,8 @@ pub fn features(
             !(inside && frame.hair[y as usize * frame.width + x as usize])
         })
         .count();
-    [
+    let mut x = [0.0; FEATURES.len()];
+    x[..14].copy_from_slice(&[
         turned,
         vacated,
         cover / frame.scored_px.max(1.0),
@@ -101,7 +161,17 @@ pub fn features(
         length_px,
         off as f64 / path.len().max(1) as f64,
         repeat / swept,
-    ]
+        fix / swept,
+        damage / swept,
+        wrong / swept,
+        high / swept,
+    ]);
+    for (slot, share) in x[14..26].iter_mut().zip(shares) {
+        *slot = share / swept;
+    }
+    x[26] = tail / swept;
+    x[27] = tail_wrong / swept;
+    x
 }
 
 /// Regression trees, summed: the predicted change of the ground-truth difference (lower is
