@@ -225,7 +225,9 @@ pub enum MismatchRule {
 pub struct DifferenceMap {
     /// Radians at pixels that count, NaN elsewhere.
     pub values: Grid<f32>,
-    /// Mean of the finite values, radians (the paper's metric). 0 when no pixel counts.
+    /// Mean of the finite values, radians (the paper's metric). NaN when no pixel counts:
+    /// nothing scored is no difference known (perception refuses such a frame with an error,
+    /// `min_scored_fraction`, before anything is recorded).
     pub score: f64,
     /// Whether the directed (2π-periodic) distance was used.
     pub directed: bool,
@@ -485,5 +487,9 @@ mod tests {
         let ignore = DifferenceMap::compute(&a, &mask, &a, &target_mask, MismatchRule::Ignore);
         assert_eq!(ignore.score, 0.0);
         assert!(ignore.values.data()[2].is_nan());
+        // no current hair at all: nothing scored, no score
+        let none = Grid::new(4, 1, false);
+        let empty = DifferenceMap::compute(&a, &none, &a, &target_mask, MismatchRule::Max);
+        assert!(empty.score.is_nan() && empty.values.data().iter().all(|v| v.is_nan()));
     }
 }
