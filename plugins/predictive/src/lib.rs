@@ -207,8 +207,9 @@ impl<'a> Prediction<'a> {
             tail_reach: params.tail_reach_px(),
         };
         let mut swept_before = vec![false; w * h];
-        let band = previous.iter().filter(|_| ranker.is_some());
-        for t in band.flat_map(|stroke| footprints.of_stroke(stroke)) {
+        // only the ranker reads the previous strokes' band
+        let band = if ranker.is_some() { previous } else { &[] };
+        for t in band.iter().flat_map(|stroke| footprints.of_stroke(stroke)) {
             // the band where the stroke's weight is at least half its peak
             swept_before[t.pixel as usize] |= params.weight(&t) >= 0.5 * params.amplitude as f32;
         }
@@ -843,13 +844,12 @@ mod tests {
         // block's sideways target where the hair hangs down (difference π/2); past the block's
         // edges the target hangs down too, a right angle off the comb, and matches the hair
         let share = |a: usize, d: usize| first[i(&format!("heading{a}_diff{d}"))];
-        let shares: f64 = (0..4)
-            .flat_map(|a| (0..3).map(move |d| (a, d)))
-            .map(|(a, d)| share(a, d))
-            .sum();
+        let bins: Vec<(usize, usize)> = (0..4).flat_map(|a| (0..3).map(move |d| (a, d))).collect();
+        let shares: f64 = bins.iter().map(|&(a, d)| share(a, d)).sum();
         assert!((shares - 1.0).abs() < 1e-9, "{shares}");
-        let largest = (0..4)
-            .flat_map(|a| (0..3).map(move |d| (a, d)))
+        let largest = bins
+            .iter()
+            .copied()
             .max_by(|&x, &y| share(x.0, x.1).total_cmp(&share(y.0, y.1)));
         assert_eq!(largest, Some((0, 2)));
         assert!((first[i("fix")] - share(0, 2) * PI as f64 / 2.0).abs() < 1e-6);
