@@ -11,6 +11,7 @@ use hairloop_api::{
     derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, Trajectory, World,
 };
 use hairloop_perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
+use std::any::Any;
 use std::fmt;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -152,7 +153,8 @@ pub fn run_trial(
 
 /// Builds every stage a run builds — each method's, as its trial 0 would — and drops them:
 /// models are loaded, files opened, devices found; nothing is written and nothing moves. What
-/// fails is returned at the key path of the stage's table.
+/// fails is returned at the key path of the stage's table. The world is the experiment's, the
+/// same for every method, so it is built once (world `sim` settles its hair when built).
 pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
     let env = TrialEnv {
         experiment: exp,
@@ -161,10 +163,19 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
         cancel: Arc::new(AtomicBool::new(false)),
         session: Session::new(&exp.settings.safety, None),
     };
+    if exp.file.methods.is_empty() {
+        return Vec::new();
+    }
+    let world = match build_world(&env, 0, None) {
+        Ok(world) => world,
+        Err(e) => return vec![(exp.stage_key(0, StageKind::World), e)],
+    };
     let mut problems: Vec<(KeyPath, StageError)> = Vec::new();
     for (i, method) in exp.file.methods.iter().enumerate() {
         let seed = trial_seed(exp.file.experiment.seed, &method.name, 0);
-        if let Err((kind, e)) = build_stages(&env, method, 0, seed, None) {
+        // each method's stages are dropped before the next are built: an arm may own a device
+        if let Err((kind, e)) = build_method_stages(&env, method, seed, None, world.shared_state())
+        {
             let key = exp.stage_key(i, kind);
             if !problems.iter().any(|(k, _)| *k == key) {
                 problems.push((key, e));
@@ -181,23 +192,64 @@ fn build_stages(
     seed: u64,
     output_dir: Option<PathBuf>,
 ) -> Result<Stages, (StageKind, StageError)> {
-    let exp = env.experiment;
-    let specs = exp.stages_for(method);
-    let ctx = |label: &str, world_state| StageContext {
-        seed: derive_seed(seed, label),
-        base_dir: exp.base_dir.clone(),
+    let world = build_world(env, trial, output_dir.clone()).map_err(|e| (StageKind::World, e))?;
+    let (perception, selector, arm) =
+        build_method_stages(env, method, seed, output_dir, world.shared_state())?;
+    Ok(Stages {
+        world,
+        perception,
+        selector,
+        arm,
+    })
+}
+
+/// What a stage is built with, `seed` its own.
+fn stage_context(
+    env: &TrialEnv<'_>,
+    seed: u64,
+    output_dir: &Option<PathBuf>,
+    world_state: Option<Arc<dyn Any + Send + Sync>>,
+) -> StageContext {
+    StageContext {
+        seed,
+        base_dir: env.experiment.base_dir.clone(),
         output_dir: output_dir.clone(),
         cancel: env.cancel.clone(),
         world_state,
+    }
+}
+
+/// The experiment's world in trial `trial`: every method's trial `trial` sees the same one.
+fn build_world(
+    env: &TrialEnv<'_>,
+    trial: u32,
+    output_dir: Option<PathBuf>,
+) -> Result<Box<dyn World>, StageError> {
+    let exp = env.experiment;
+    let spec = &exp.file.world;
+    let seed = world_seed(exp.file.experiment.seed, trial);
+    let ctx = stage_context(env, seed, &output_dir, None);
+    env.registry.world(&spec.kind, &spec.options, &ctx)
+}
+
+/// A method's stages but the world: perception, selector, arm.
+type OnWorld = (PerceptionStages, Box<dyn StrandSelector>, Box<dyn Arm>);
+
+/// A method's stages but the world, on the world's shared state (the simulator's arm moves
+/// the simulator's hair).
+fn build_method_stages(
+    env: &TrialEnv<'_>,
+    method: &MethodConfig,
+    seed: u64,
+    output_dir: Option<PathBuf>,
+    world_state: Option<Arc<dyn Any + Send + Sync>>,
+) -> Result<OnWorld, (StageKind, StageError)> {
+    let specs = env.experiment.stages_for(method);
+    let c = |kind: StageKind| {
+        let own = derive_seed(seed, kind.name());
+        stage_context(env, own, &output_dir, world_state.clone())
     };
     let r = env.registry;
-    let mut world_ctx = ctx("world", None);
-    world_ctx.seed = world_seed(exp.file.experiment.seed, trial);
-    let world = r
-        .world(&specs.world.kind, &specs.world.options, &world_ctx)
-        .map_err(|e| (StageKind::World, e))?;
-    let shared = world.shared_state();
-    let c = |kind: StageKind| ctx(kind.name(), shared.clone());
     let (seg, ali, ori, sel, arm) = (
         specs.segmenter,
         specs.aligner,
@@ -220,16 +272,12 @@ fn build_stages(
     let arm = r
         .arm(&arm.kind, &arm.options, &c(StageKind::Arm))
         .map_err(|e| (StageKind::Arm, e))?;
-    Ok(Stages {
-        world,
-        perception: PerceptionStages {
-            segmenter,
-            aligner,
-            orientation,
-        },
-        selector,
-        arm,
-    })
+    let perception = PerceptionStages {
+        segmenter,
+        aligner,
+        orientation,
+    };
+    Ok((perception, selector, arm))
 }
 
 fn ms(since: Instant) -> f64 {
