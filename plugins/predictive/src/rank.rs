@@ -95,8 +95,7 @@ pub fn features(
 ) -> Features {
     let (mut cover, mut lack, mut diff, mut head_target, mut head_current, mut repeat) =
         (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let (mut fix, mut damage, mut wrong, mut high, mut tail, mut tail_wrong) =
-        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut fix, mut tail, mut tail_wrong) = (0.0, 0.0, 0.0);
     let mut shares = [0.0; 12];
     for t in touches {
         let k = t.pixel as usize;
@@ -115,22 +114,12 @@ pub fn features(
             let heading = HEADING_BINS.iter().filter(|&&edge| away >= edge).count();
             let difference = DIFF_BINS.iter().filter(|&&edge| d >= edge).count();
             shares[heading * 3 + difference] += w;
-            let off_target = heading >= 2;
             if heading == 0 {
                 fix += w * d as f64;
             }
-            if off_target {
-                wrong += w;
-                if difference == 0 {
-                    damage += w;
-                }
-            }
-            if difference == 2 {
-                high += w;
-            }
             if t.beyond > 0.0 {
                 tail += w;
-                if off_target {
+                if heading >= 2 {
                     tail_wrong += w;
                 }
             }
@@ -149,8 +138,13 @@ pub fn features(
             !(inside && frame.hair[y as usize * frame.width + x as usize])
         })
         .count();
-    let mut x = [0.0; FEATURES.len()];
-    x[..14].copy_from_slice(&[
+    // the summaries of the twelve shares: off the target's way (headings 2 and 3), of it
+    // where the hair already matches (difference 0), and where the difference is large (2)
+    let share = |heading: usize, difference: usize| shares[heading * 3 + difference];
+    let wrong: f64 = (0..3).map(|d| share(2, d) + share(3, d)).sum();
+    let damage = share(2, 0) + share(3, 0);
+    let high: f64 = (0..4).map(|a| share(a, 2)).sum();
+    let stroke_own = [
         turned,
         vacated,
         cover / frame.scored_px.max(1.0),
@@ -165,13 +159,12 @@ pub fn features(
         damage / swept,
         wrong / swept,
         high / swept,
-    ]);
-    for (slot, share) in x[14..26].iter_mut().zip(shares) {
-        *slot = share / swept;
-    }
-    x[26] = tail / swept;
-    x[27] = tail_wrong / swept;
-    x
+    ];
+    let by_bin = shares.iter().map(|s| s / swept);
+    let x: Vec<f64> = (stroke_own.into_iter().chain(by_bin))
+        .chain([tail / swept, tail_wrong / swept])
+        .collect();
+    x.try_into().expect("one value per feature")
 }
 
 /// Regression trees, summed: the predicted change of the ground-truth difference (lower is
