@@ -16,6 +16,16 @@ pub struct Provenance {
     pub host: String,
     pub os: String,
     pub cpus: usize,
+    /// The processor's model name (`/proc/cpuinfo`).
+    pub cpu: String,
+    /// The vector instruction sets this processor offers that kernels choose between at run time
+    /// (tract's matrix products, rustfft): a field's last digits follow that choice, and the
+    /// closed loop turns last digits into other strokes, so a run's tables are repeated exactly
+    /// only on a processor offering the same ones.
+    pub instruction_sets: Vec<String>,
+    /// `TRACT_CPU_ISA` when set: it edits which of them tract uses.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tract_cpu_isa: Option<String>,
     pub started_utc: String,
     pub command_line: Vec<String>,
     pub experiment_seed: u64,
@@ -61,6 +71,9 @@ impl Provenance {
             host: host_name(),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cpu: cpu_model(),
+            instruction_sets: instruction_sets(),
+            tract_cpu_isa: std::env::var("TRACT_CPU_ISA").ok(),
             started_utc: utc_timestamp(SystemTime::now()),
             command_line: std::env::args().collect(),
             experiment_seed,
@@ -70,6 +83,90 @@ impl Provenance {
             resumed,
         }
     }
+}
+
+/// Why a run resumed on this machine may not repeat what its first machine computed: the
+/// instruction sets (or tract's override of them) differ from those `original` recorded. `None`
+/// when they agree, or when `original` (a provenance.json's text) does not say.
+pub fn dispatch_differs(original: &str, now: &Provenance) -> Option<String> {
+    let then: serde_json::Value = serde_json::from_str(original).ok()?;
+    let sets: Vec<String> = then
+        .get("instruction_sets")?
+        .as_array()?
+        .iter()
+        .filter_map(|v| v.as_str().map(str::to_string))
+        .collect();
+    let override_then = then.get("tract_cpu_isa").and_then(|v| v.as_str());
+    if sets == now.instruction_sets && override_then == now.tract_cpu_isa.as_deref() {
+        return None;
+    }
+    let describe = |sets: &[String], tract: Option<&str>| {
+        let mut d = sets.join(",");
+        if let Some(t) = tract {
+            d.push_str(&format!(" (TRACT_CPU_ISA={t})"));
+        }
+        d
+    };
+    Some(format!(
+        "this run began on a processor with {}; this one has {}: the trials computed here may \
+         differ from what the first machine would have computed (kernels chosen by instruction \
+         set round differently, and the closed loop turns that into other strokes)",
+        describe(&sets, override_then),
+        describe(&now.instruction_sets, now.tract_cpu_isa.as_deref())
+    ))
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, name)| name.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".into())
+}
+
+/// The run-time-dispatched vector extensions this processor offers, by their Rust names.
+fn instruction_sets() -> Vec<String> {
+    let mut found = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        macro_rules! detect {
+            ($($name:tt),*) => {
+                $(if std::arch::is_x86_feature_detected!($name) {
+                    found.push($name.to_string());
+                })*
+            };
+        }
+        detect!(
+            "sse4.1",
+            "sse4.2",
+            "avx",
+            "avx2",
+            "fma",
+            "f16c",
+            "avx512f",
+            "avx512bw",
+            "avx512vl",
+            "avx512vnni",
+            "avx512fp16",
+            "avxvnni"
+        );
+    }
+    #[cfg(target_arch = "aarch64")]
+    {
+        macro_rules! detect {
+            ($($name:tt),*) => {
+                $(if std::arch::is_aarch64_feature_detected!($name) {
+                    found.push($name.to_string());
+                })*
+            };
+        }
+        detect!("neon", "fp16", "dotprod", "i8mm", "sve", "sve2");
+    }
+    found
 }
 
 /// This machine's name (a Slurm task's node).
@@ -118,6 +215,49 @@ fn civil(t: SystemTime) -> (i64, u32, u32, u32, u32, u32) {
 mod tests {
     use super::*;
     use std::time::Duration;
+
+    fn on(sets: &[&str], tract: Option<&str>) -> Provenance {
+        Provenance {
+            hairloop_version: "0".into(),
+            git_commit: None,
+            git_dirty: None,
+            plugins: BTreeMap::new(),
+            host: "h".into(),
+            os: "linux x86_64".into(),
+            cpus: 2,
+            cpu: "c".into(),
+            instruction_sets: sets.iter().map(|s| s.to_string()).collect(),
+            tract_cpu_isa: tract.map(str::to_string),
+            started_utc: String::new(),
+            command_line: Vec::new(),
+            experiment_seed: 1,
+            trial_seed_rule: String::new(),
+            resumed: false,
+        }
+    }
+
+    #[test]
+    fn a_resume_on_other_instruction_sets_is_told_apart() {
+        let first = serde_json::to_string(&on(&["avx2", "fma", "avx512f"], None)).unwrap();
+        assert_eq!(
+            dispatch_differs(&first, &on(&["avx2", "fma", "avx512f"], None)),
+            None
+        );
+        let why = dispatch_differs(&first, &on(&["avx2", "fma"], None)).unwrap();
+        assert!(
+            why.contains("avx2,fma,avx512f") && why.contains("has avx2,fma:"),
+            "{why}"
+        );
+        // tract's override counts, whichever side sets it
+        let why = dispatch_differs(&first, &on(&["avx2", "fma", "avx512f"], Some("-avx512f")));
+        assert!(why.unwrap().contains("TRACT_CPU_ISA=-avx512f"));
+        // a record from before the field existed says nothing
+        assert_eq!(
+            dispatch_differs(r#"{"cpus": 2}"#, &on(&["avx2"], None)),
+            None
+        );
+        assert!(!first.contains("tract_cpu_isa"), "{first}");
+    }
 
     #[test]
     fn timestamps_are_utc_calendar_dates() {

@@ -210,6 +210,12 @@ fn killed_run_resumes_to_the_same_tables() {
     resume.extend_from_slice(SMALL);
     let o = run(&resume);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
+    // the same machine: no word about instruction sets
+    assert!(
+        !stderr(&o).contains("began on a processor"),
+        "{}",
+        stderr(&o)
+    );
     assert_eq!(
         journal_iterations(&run_dir),
         2 * 2 * 7,
@@ -645,7 +651,46 @@ fn provenance_names_the_build_not_the_working_directory_and_stays_small() {
     let head = String::from_utf8_lossy(&head.stdout).trim().to_string();
     assert_eq!(p["git_commit"].as_str(), Some(head.as_str()), "{text}");
     assert!(p.get("trial_seeds").is_none(), "{text}");
+    // the processor, whose instruction sets choose the kernels a field's last digits follow
+    assert!(!p["cpu"].as_str().unwrap().is_empty(), "{text}");
+    let sets = p["instruction_sets"].as_array().unwrap();
+    assert!(sets.iter().all(|s| s.is_string()), "{text}");
+    #[cfg(target_arch = "x86_64")]
+    assert_eq!(
+        sets.iter().any(|s| s == "avx2"),
+        std::arch::is_x86_feature_detected!("avx2"),
+        "{text}"
+    );
     assert!(text.len() < 4000, "{} bytes", text.len());
+
+    // resumed on a processor with other instruction sets (as the record would say), the run
+    // tells its user that its trials may not repeat the first machine's
+    let mut other = p.clone();
+    other["instruction_sets"] = serde_json::json!(["sse4.1"]);
+    std::fs::write(dir.join("provenance.json"), other.to_string()).unwrap();
+    let r = bin()
+        .args([
+            "run",
+            repo().join("experiments/quickstart.toml").to_str().unwrap(),
+            "--quiet",
+            "--resume",
+            dir.to_str().unwrap(),
+            "--set",
+            "experiment.trials=1",
+            "--set",
+            "experiment.iterations=1",
+            "--set",
+            "report.panels=false",
+        ])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(code(&r), 0, "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains("note: this run began on a processor with sse4.1;"),
+        "{}",
+        stderr(&r)
+    );
 
     // and the saved configuration re-runs from anywhere
     let c = bin()
