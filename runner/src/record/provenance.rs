@@ -130,42 +130,23 @@ fn cpu_model() -> String {
 
 /// The run-time-dispatched vector extensions this processor offers, by their Rust names.
 fn instruction_sets() -> Vec<String> {
+    #[allow(unused_mut)] // on an architecture neither list covers
     let mut found = Vec::new();
+    #[allow(unused_macros)]
+    macro_rules! detect {
+        ($detected:ident: $($name:tt),*) => {
+            $(if std::arch::$detected!($name) {
+                found.push($name.to_string());
+            })*
+        };
+    }
     #[cfg(target_arch = "x86_64")]
-    {
-        macro_rules! detect {
-            ($($name:tt),*) => {
-                $(if std::arch::is_x86_feature_detected!($name) {
-                    found.push($name.to_string());
-                })*
-            };
-        }
-        detect!(
-            "sse4.1",
-            "sse4.2",
-            "avx",
-            "avx2",
-            "fma",
-            "f16c",
-            "avx512f",
-            "avx512bw",
-            "avx512vl",
-            "avx512vnni",
-            "avx512fp16",
-            "avxvnni"
-        );
-    }
+    detect!(
+        is_x86_feature_detected: "sse4.1", "sse4.2", "avx", "avx2", "fma", "f16c", "avx512f",
+        "avx512bw", "avx512vl", "avx512vnni", "avx512fp16", "avxvnni"
+    );
     #[cfg(target_arch = "aarch64")]
-    {
-        macro_rules! detect {
-            ($($name:tt),*) => {
-                $(if std::arch::is_aarch64_feature_detected!($name) {
-                    found.push($name.to_string());
-                })*
-            };
-        }
-        detect!("neon", "fp16", "dotprod", "i8mm", "sve", "sve2");
-    }
+    detect!(is_aarch64_feature_detected: "neon", "fp16", "dotprod", "i8mm", "sve", "sve2");
     found
 }
 

@@ -623,23 +623,26 @@ fn provenance_names_the_build_not_the_working_directory_and_stays_small() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
     // run from a folder that is no git repository at all
-    let o = bin()
-        .args([
-            "run",
-            repo().join("experiments/quickstart.toml").to_str().unwrap(),
-            "--quiet",
-            "--out",
-            out.to_str().unwrap(),
-            "--set",
-            "experiment.trials=1",
-            "--set",
-            "experiment.iterations=1",
-            "--set",
-            "report.panels=false",
-        ])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let quickstart = |folder: [&str; 2]| {
+        bin()
+            .args([
+                "run",
+                repo().join("experiments/quickstart.toml").to_str().unwrap(),
+                "--quiet",
+                folder[0],
+                folder[1],
+                "--set",
+                "experiment.trials=1",
+                "--set",
+                "experiment.iterations=1",
+                "--set",
+                "report.panels=false",
+            ])
+            .current_dir(tmp.path())
+            .output()
+            .unwrap()
+    };
+    let o = quickstart(["--out", out.to_str().unwrap()]);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let dir = only_run_dir(&out);
     let text = std::fs::read_to_string(dir.join("provenance.json")).unwrap();
@@ -668,23 +671,7 @@ fn provenance_names_the_build_not_the_working_directory_and_stays_small() {
     let mut other = p.clone();
     other["instruction_sets"] = serde_json::json!(["sse4.1"]);
     std::fs::write(dir.join("provenance.json"), other.to_string()).unwrap();
-    let r = bin()
-        .args([
-            "run",
-            repo().join("experiments/quickstart.toml").to_str().unwrap(),
-            "--quiet",
-            "--resume",
-            dir.to_str().unwrap(),
-            "--set",
-            "experiment.trials=1",
-            "--set",
-            "experiment.iterations=1",
-            "--set",
-            "report.panels=false",
-        ])
-        .current_dir(tmp.path())
-        .output()
-        .unwrap();
+    let r = quickstart(["--resume", dir.to_str().unwrap()]);
     assert_eq!(code(&r), 0, "{}", stderr(&r));
     assert!(
         stderr(&r).contains("note: this run began on a processor with sse4.1;"),
