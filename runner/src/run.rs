@@ -234,15 +234,9 @@ pub fn run(
     let run_dir = folder.root().to_path_buf();
 
     let prov = Provenance::collect(registry, e.seed, opts.resume.is_some());
-    if opts.resume.is_some() {
-        if let Some(why) = std::fs::read_to_string(folder.provenance())
-            .ok()
-            .and_then(|original| provenance::dispatch_differs(&original, &prov))
-        {
-            notes.push(why);
-        }
-    }
     let prov_path = if opts.resume.is_some() {
+        let original = std::fs::read_to_string(folder.provenance()).unwrap_or_default();
+        notes.extend(provenance::dispatch_differs(&original, &prov.dispatch));
         folder.resume_provenance(&provenance::folder_timestamp(SystemTime::now()))
     } else {
         folder.provenance()

@@ -1,6 +1,6 @@
 //! Where a run came from: code version, machine, seeds, command line.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -18,14 +18,8 @@ pub struct Provenance {
     pub cpus: usize,
     /// The processor's model name (`/proc/cpuinfo`).
     pub cpu: String,
-    /// The vector instruction sets this processor offers that kernels choose between at run time
-    /// (tract's matrix products, rustfft): a field's last digits follow that choice, and the
-    /// closed loop turns last digits into other strokes, so a run's tables are repeated exactly
-    /// only on a processor offering the same ones.
-    pub instruction_sets: Vec<String>,
-    /// `TRACT_CPU_ISA` when set: it edits which of them tract uses.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub tract_cpu_isa: Option<String>,
+    #[serde(flatten)]
+    pub dispatch: Dispatch,
     pub started_utc: String,
     pub command_line: Vec<String>,
     pub experiment_seed: u64,
@@ -34,6 +28,37 @@ pub struct Provenance {
     pub trial_seed_rule: String,
     /// Set when this record was written by `--resume`.
     pub resumed: bool,
+}
+
+/// What kernels chosen at run time (tract's matrix products, rustfft) choose by: a field's last
+/// digits follow that choice, and the closed loop turns last digits into other strokes, so a
+/// run's tables are repeated exactly only where this is the same.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Dispatch {
+    /// The vector instruction sets this processor offers, by their Rust names.
+    pub instruction_sets: Vec<String>,
+    /// `TRACT_CPU_ISA` when set: it edits which of them tract uses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tract_cpu_isa: Option<String>,
+}
+
+impl Dispatch {
+    pub fn of_this_machine() -> Dispatch {
+        Dispatch {
+            instruction_sets: instruction_sets(),
+            tract_cpu_isa: std::env::var("TRACT_CPU_ISA").ok(),
+        }
+    }
+}
+
+impl std::fmt::Display for Dispatch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.instruction_sets.join(","))?;
+        match &self.tract_cpu_isa {
+            Some(t) => write!(f, " (TRACT_CPU_ISA={t})"),
+            None => Ok(()),
+        }
+    }
 }
 
 /// The build's commit and dirty flag, as embedded by `build.rs`.
@@ -72,8 +97,7 @@ impl Provenance {
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
             cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
             cpu: cpu_model(),
-            instruction_sets: instruction_sets(),
-            tract_cpu_isa: std::env::var("TRACT_CPU_ISA").ok(),
+            dispatch: Dispatch::of_this_machine(),
             started_utc: utc_timestamp(SystemTime::now()),
             command_line: std::env::args().collect(),
             experiment_seed,
@@ -85,35 +109,18 @@ impl Provenance {
     }
 }
 
-/// Why a run resumed on this machine may not repeat what its first machine computed: the
-/// instruction sets (or tract's override of them) differ from those `original` recorded. `None`
-/// when they agree, or when `original` (a provenance.json's text) does not say.
-pub fn dispatch_differs(original: &str, now: &Provenance) -> Option<String> {
-    let then: serde_json::Value = serde_json::from_str(original).ok()?;
-    let sets: Vec<String> = then
-        .get("instruction_sets")?
-        .as_array()?
-        .iter()
-        .filter_map(|v| v.as_str().map(str::to_string))
-        .collect();
-    let override_then = then.get("tract_cpu_isa").and_then(|v| v.as_str());
-    if sets == now.instruction_sets && override_then == now.tract_cpu_isa.as_deref() {
-        return None;
-    }
-    let describe = |sets: &[String], tract: Option<&str>| {
-        let mut d = sets.join(",");
-        if let Some(t) = tract {
-            d.push_str(&format!(" (TRACT_CPU_ISA={t})"));
-        }
-        d
-    };
-    Some(format!(
-        "this run began on a processor with {}; this one has {}: the trials computed here may \
-         differ from what the first machine would have computed (kernels chosen by instruction \
-         set round differently, and the closed loop turns that into other strokes)",
-        describe(&sets, override_then),
-        describe(&now.instruction_sets, now.tract_cpu_isa.as_deref())
-    ))
+/// Why a run resumed on this machine may not repeat what its first machine computed: its
+/// [`Dispatch`] differs from the one `original` (a provenance.json's text) recorded. `None` when
+/// they agree, or when `original` does not say.
+pub fn dispatch_differs(original: &str, now: &Dispatch) -> Option<String> {
+    let then: Dispatch = serde_json::from_str(original).ok()?;
+    (then != *now).then(|| {
+        format!(
+            "this run began on a processor with {then}; this one has {now}: the trials computed \
+             here may differ from what the first machine would have computed (kernels chosen by \
+             instruction set round differently, and the closed loop turns that into other strokes)"
+        )
+    })
 }
 
 fn cpu_model() -> String {
@@ -197,23 +204,10 @@ mod tests {
     use super::*;
     use std::time::Duration;
 
-    fn on(sets: &[&str], tract: Option<&str>) -> Provenance {
-        Provenance {
-            hairloop_version: "0".into(),
-            git_commit: None,
-            git_dirty: None,
-            plugins: BTreeMap::new(),
-            host: "h".into(),
-            os: "linux x86_64".into(),
-            cpus: 2,
-            cpu: "c".into(),
+    fn on(sets: &[&str], tract: Option<&str>) -> Dispatch {
+        Dispatch {
             instruction_sets: sets.iter().map(|s| s.to_string()).collect(),
             tract_cpu_isa: tract.map(str::to_string),
-            started_utc: String::new(),
-            command_line: Vec::new(),
-            experiment_seed: 1,
-            trial_seed_rule: String::new(),
-            resumed: false,
         }
     }
 
