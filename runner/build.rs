@@ -18,6 +18,13 @@ fn git(args: &[&str]) -> Option<String> {
 }
 
 fn main() {
+    // `hairloop` as a position-dependent executable: a PIE of this size carries ~250 000
+    // relative relocations that the loader applies (and pages it copies) on every start, ~4 ms
+    // of each single-shot command such as `hairloop orient` (the runner's bench
+    // `orient_process`). The libraries stay position-independent.
+    if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
+        println!("cargo:rustc-link-arg-bin=hairloop=-no-pie");
+    }
     let commit = git(&["rev-parse", "HEAD"]);
     let dirty = commit
         .as_ref()

@@ -8,7 +8,9 @@
 //!     pip install "opencv-python-headless<5" numpy
 //!     cargo bench -p hairloop --bench orient_process
 //!
-//! `HAIRLOOP_PYTHON` names the interpreter (default `python3`). The argmax agreement with the
+//! `HAIRLOOP_PYTHON` names the interpreter (default `python3`); `HAIRLOOP_ORIENT_BINARIES`, a
+//! colon-separated list of `hairloop` executables, times each of them in turn against the same
+//! reference (e.g. the builds before and after a change; default: this build's). The argmax agreement with the
 //! reference is `cargo bench -p hairloop-gabor --bench vs_opencv`'s (the same bank in process).
 
 use hairloop::image_io;
@@ -39,6 +41,10 @@ fn main() {
     std::fs::write(&gray, bytes).expect("write the grey image");
     let python = std::env::var("HAIRLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../bench/gabor_reference.py");
+    let binaries: Vec<String> = match std::env::var("HAIRLOOP_ORIENT_BINARIES") {
+        Ok(list) => list.split(':').map(str::to_string).collect(),
+        Err(_) => vec![env!("CARGO_BIN_EXE_hairloop").to_string()],
+    };
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     println!(
         "{SIZE}x{SIZE} synthetic hair photo, full-frame mask, kernel 17, {cores} cores; \
@@ -62,36 +68,48 @@ fn main() {
         let report: serde_json::Value = serde_json::from_slice(&out.stdout)
             .expect("the reference script prints one JSON object");
         let reference = report["best_s"].as_f64().expect("best_s");
-        let mut times: Vec<f64> = (0..REPEAT)
-            .map(|_| {
-                let start = Instant::now();
-                let o = Command::new(env!("CARGO_BIN_EXE_hairloop"))
-                    .arg("orient")
-                    .arg(&photo)
-                    .arg("--mask")
-                    .arg(&mask)
-                    .args(["--erosion", "1", "--orientation", "gabor"])
-                    .args(["--set", &format!("orientation.orientations={n}")])
-                    .args(["--set", "orientation.kernel_size=17"])
-                    .arg("--out")
-                    .arg(dir.join("orient.png"))
-                    .output()
-                    .expect("run hairloop orient");
-                assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-                start.elapsed().as_secs_f64()
-            })
-            .collect();
-        times.sort_by(f64::total_cmp);
-        let (best, median) = (times[0], times[REPEAT / 2]);
-        println!(
-            "N = {n:3}: OpenCV bank alone {:.0} ms; hairloop orient (process) {:.0} ms ({:.0}); \
-             {:.1}x (best), {:.1}x (median)",
-            reference * 1e3,
-            best * 1e3,
-            median * 1e3,
-            reference / best,
-            reference / median
-        );
+        let run = |binary: &str| {
+            let start = Instant::now();
+            let o = Command::new(binary)
+                .arg("orient")
+                .arg(&photo)
+                .arg("--mask")
+                .arg(&mask)
+                .args(["--erosion", "1", "--orientation", "gabor"])
+                .args(["--set", &format!("orientation.orientations={n}")])
+                .args(["--set", "orientation.kernel_size=17"])
+                .arg("--out")
+                .arg(dir.join("orient.png"))
+                .output()
+                .unwrap_or_else(|e| panic!("cannot run {binary}: {e}"));
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+            start.elapsed().as_secs_f64()
+        };
+        // the binaries take turns, so a drift in the machine's speed reaches each alike
+        let mut times = vec![Vec::new(); binaries.len()];
+        for _ in 0..REPEAT {
+            for (binary, t) in binaries.iter().zip(&mut times) {
+                t.push(run(binary));
+            }
+        }
+        for (binary, mut times) in binaries.iter().zip(times) {
+            times.sort_by(f64::total_cmp);
+            let (best, median) = (times[0], times[REPEAT / 2]);
+            let which = if binaries.len() > 1 {
+                format!(" [{binary}]")
+            } else {
+                String::new()
+            };
+            println!(
+                "N = {n:3}: OpenCV bank alone {:.0} ms; hairloop orient (process) {:.0} ms \
+                 ({:.0}); {:.1}x (best), {:.1}x (median){which}",
+                reference * 1e3,
+                best * 1e3,
+                median * 1e3,
+                reference / best,
+                reference / median
+            );
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -178,9 +178,15 @@ pub fn orient(
         .orientation()?
         .extract(&obs.rgb, &mask)
         .map_err(|e| format!("orientation: {e}"))?;
-    image_io::write_rgb(out, &render::orientation_picture(&field))?;
+    // the two files at once: each is a few milliseconds of a command that takes tens
     let raw = out.with_extension("npy");
-    write_npy_field(&raw, &field)?;
+    let (picture, numbers) = std::thread::scope(|s| {
+        let numbers = s.spawn(|| write_npy_field(&raw, &field));
+        let picture = image_io::write_rgb(out, &render::orientation_picture(&field));
+        (picture, numbers.join())
+    });
+    picture?;
+    numbers.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
     Ok(vec![out.to_path_buf(), raw])
 }
 
@@ -215,13 +221,16 @@ pub fn write_npy_field(path: &Path, field: &OrientationField) -> Result<(), Stri
         header.push(' ');
     }
     header.push('\n');
-    let mut bytes = Vec::with_capacity(10 + header.len() + w * h * 8);
-    bytes.extend_from_slice(b"\x93NUMPY\x01\x00");
-    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
-    bytes.extend_from_slice(header.as_bytes());
-    for (a, c) in field.angle.data().iter().zip(field.confidence.data()) {
-        bytes.extend_from_slice(&a.to_le_bytes());
-        bytes.extend_from_slice(&c.to_le_bytes());
+    let start = 10 + header.len();
+    let mut bytes = vec![0u8; start + w * h * 8];
+    bytes[..6].copy_from_slice(b"\x93NUMPY");
+    bytes[6..8].copy_from_slice(&[1, 0]);
+    bytes[8..10].copy_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes[10..start].copy_from_slice(header.as_bytes());
+    let pairs = field.angle.data().iter().zip(field.confidence.data());
+    for (pixel, (a, c)) in bytes[start..].chunks_exact_mut(8).zip(pairs) {
+        pixel[..4].copy_from_slice(&a.to_le_bytes());
+        pixel[4..].copy_from_slice(&c.to_le_bytes());
     }
     std::fs::write(path, bytes).map_err(|e| format!("cannot write {}: {e}", path.display()))
 }

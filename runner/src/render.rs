@@ -137,30 +137,98 @@ pub fn orientation_picture(field: &hairloop_api::OrientationField) -> RgbImage {
     } else {
         std::f32::consts::PI
     };
-    RgbImage::from_fn(field.width(), field.height(), |x, y| {
-        let h = (field.angle[(x, y)] / period).rem_euclid(1.0) * 6.0;
-        let v = field.confidence[(x, y)].clamp(0.0, 1.0);
-        let f = h - h.floor();
-        let (r, g, b) = match h as u32 {
-            0 => (1.0, f, 0.0),
-            1 => (1.0 - f, 1.0, 0.0),
-            2 => (0.0, 1.0, f),
-            3 => (0.0, 1.0 - f, 1.0),
-            4 => (f, 0.0, 1.0),
-            _ => (1.0, 0.0, 1.0 - f),
-        };
-        [
-            (r * v * 255.0) as u8,
-            (g * v * 255.0) as u8,
-            (b * v * 255.0) as u8,
-        ]
-    })
+    // the hue wheel with full saturation, each channel a clamped tent of the sextant h in
+    // [0, 6): no branch per pixel, so the loop vectorises
+    let pixels = field
+        .angle
+        .data()
+        .iter()
+        .zip(field.confidence.data())
+        .map(|(&angle, &confidence)| {
+            // angles are normally in [0, period) already; `rem_euclid` (a library call) if not
+            let turns = angle / period;
+            let turns = if (0.0..1.0).contains(&turns) {
+                turns
+            } else {
+                turns.rem_euclid(1.0)
+            };
+            let h = turns * 6.0;
+            let v = confidence.clamp(0.0, 1.0) * 255.0;
+            let channel = |c: f32| (c.clamp(0.0, 1.0) * v) as u8;
+            [
+                channel((h - 3.0).abs() - 1.0),
+                channel(2.0 - (h - 2.0).abs()),
+                channel(2.0 - (h - 4.0).abs()),
+            ]
+        })
+        .collect();
+    RgbImage::from_vec(field.width(), field.height(), pixels).expect("one pixel per field pixel")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use hairloop_api::{Grid, MismatchRule, OrientationField};
+
+    /// The wheel's six primaries and secondaries at their angles, for both periods; brightness
+    /// follows confidence; an angle a period off wraps; between them, the hue's piecewise-linear
+    /// channels (within one step of rounding).
+    #[test]
+    fn orientation_picture_is_the_hue_wheel() {
+        use std::f32::consts::{PI, TAU};
+        let corners = [
+            [255, 0, 0],
+            [255, 255, 0],
+            [0, 255, 0],
+            [0, 255, 255],
+            [0, 0, 255],
+            [255, 0, 255],
+        ];
+        for (directed, period) in [(false, PI), (true, TAU)] {
+            let n = 600;
+            let angle = |i: usize| i as f32 / n as f32 * period;
+            let mut field = OrientationField {
+                angle: Grid::from_fn(n, 3, |x, _| angle(x)),
+                confidence: Grid::from_fn(n, 3, |_, y| [1.0, 0.5, 1.0][y]),
+                directed,
+            };
+            for x in 0..n {
+                field.angle[(x, 2)] = angle(x) - period; // one turn off
+            }
+            let picture = orientation_picture(&field);
+            for (k, corner) in corners.iter().enumerate() {
+                let x = k * n / 6;
+                for (got, want) in picture[(x, 0)].iter().zip(corner) {
+                    assert!(got.abs_diff(*want) <= 1, "{x}: {:?}", picture[(x, 0)]);
+                }
+                let half = picture[(x, 1)];
+                for (got, want) in half.iter().zip(corner) {
+                    assert!(
+                        got.abs_diff(want / 2) <= 1,
+                        "{x} at half confidence: {half:?}"
+                    );
+                }
+            }
+            for x in 0..n {
+                let h = x as f32 / n as f32 * 6.0;
+                let f = h - h.floor();
+                let (r, g, b) = match h as u32 {
+                    0 => (1.0, f, 0.0),
+                    1 => (1.0 - f, 1.0, 0.0),
+                    2 => (0.0, 1.0, f),
+                    3 => (0.0, 1.0 - f, 1.0),
+                    4 => (f, 0.0, 1.0),
+                    _ => (1.0, 0.0, 1.0 - f),
+                };
+                let want = [r, g, b].map(|c: f32| (c * 255.0) as u8);
+                for y in [0, 2] {
+                    for (got, want) in picture[(x, y)].iter().zip(want) {
+                        assert!(got.abs_diff(want) <= 1, "({x}, {y}): {:?}", picture[(x, y)]);
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn heatmap_colours_by_difference_and_writes_the_score() {

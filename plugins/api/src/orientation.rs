@@ -184,6 +184,14 @@ fn convolve_1d(
 
 /// `a` reduced into [0, period).
 pub fn wrap(a: f32, period: f32) -> f32 {
+    // the common cases without `rem_euclid`'s library call, to the same bits: a − period is
+    // exact for a in [period, 2·period) (Sterbenz), as the remainder is
+    if (0.0..period).contains(&a) {
+        return a;
+    }
+    if a >= period && a < 2.0 * period {
+        return a - period;
+    }
     let r = a.rem_euclid(period);
     if r >= period {
         0.0
@@ -288,6 +296,42 @@ impl DifferenceMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `wrap`'s shortcuts give the bits the remainder gives, on both periods and every
+    /// exponent the angles take (from tiny to several turns, both signs, the edges).
+    #[test]
+    fn wrap_shortcuts_equal_the_remainder() {
+        let by_remainder = |a: f32, p: f32| {
+            let r = a.rem_euclid(p);
+            if r >= p {
+                0.0
+            } else {
+                r
+            }
+        };
+        for period in [std::f32::consts::PI, std::f32::consts::TAU] {
+            let mut values = vec![0.0, -0.0, period, 2.0 * period, -period, f32::MIN_POSITIVE];
+            values.extend(
+                [period, 2.0 * period]
+                    .iter()
+                    .flat_map(|&e| [e.next_up(), e.next_down(), -e.next_up(), -e.next_down()]),
+            );
+            let mut state = 0x9e37_79b9_u32;
+            for _ in 0..200_000 {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                values.push((state as f32 / u32::MAX as f32 - 0.3) * 4.0 * period);
+            }
+            for a in values {
+                assert_eq!(
+                    wrap(a, period).to_bits(),
+                    by_remainder(a, period).to_bits(),
+                    "wrap({a}, {period})"
+                );
+            }
+        }
+    }
 
     /// `convolve_1d` as it was before the row-wise rewrite: one pixel at a time, its taps in
     /// kernel order.

@@ -288,15 +288,16 @@ impl GaborBank {
             },
         );
         for (&(tx, ty, cols, rows), found) in tiles.iter().zip(results) {
-            for y in 0..rows {
-                for x in 0..cols {
-                    let (gx, gy) = (tx + x, ty + y);
-                    if mask[(gx, gy)] {
-                        let r = found[y * cols + x];
-                        out.bin[(gx, gy)] = r.bin;
-                        out.coherence[(gx, gy)] = r.coherence;
-                        out.contrast[(gx, gy)] = r.contrast;
-                    }
+            for (y, found) in found.chunks_exact(cols).take(rows).enumerate() {
+                let at = (ty + y) * w + tx;
+                let inside = &mask.data()[at..at + cols];
+                let bin = &mut out.bin.data_mut()[at..at + cols];
+                let coherence = &mut out.coherence.data_mut()[at..at + cols];
+                let contrast = &mut out.contrast.data_mut()[at..at + cols];
+                for x in (0..cols).filter(|&x| inside[x]) {
+                    bin[x] = found[x].bin;
+                    coherence[x] = found[x].coherence;
+                    contrast[x] = found[x].contrast;
                 }
             }
         }
