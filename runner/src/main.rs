@@ -464,9 +464,6 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             };
             match run::run(&file, &opts, &registry, cancel) {
                 Ok(outcome) => {
-                    for n in &outcome.notes {
-                        eprintln!("note: {n}");
-                    }
                     // the summary even with --quiet (which hides the progress bar only)
                     let text = hairloop::report::summary_text(&outcome.run_dir)
                         .map_err(Failure::runtime)?;

@@ -71,7 +71,8 @@ pub struct RunOutcome {
     pub run_dir: PathBuf,
     pub experiment: Experiment,
     pub records: Vec<IterationRecord>,
-    /// Things the user should know (a dropped journal line, trials run one at a time).
+    /// Things the user should know (a dropped journal line, trials run one at a time),
+    /// printed to stderr as `note: …` before the trials start.
     pub notes: Vec<String>,
 }
 
@@ -290,17 +291,23 @@ pub fn run(
         ));
     }
 
-    let total = (methods.len() * e.trials as usize * per_trial) as u64;
-    let already: u64 = done.values().map(|d| d.len() as u64).sum();
-    // the operator's prompts and a progress bar would share one terminal
-    let bar = progress_bar(total, opts.quiet || opts.supervisor.is_some());
-    bar.set_position(already);
     let most = match opts.supervisor {
         Some(_) => 1, // one operator answers one trial at a time
         None => opts.max_threads.unwrap_or(usize::MAX),
     };
     let (threads, note) = worker_threads(&exp, jobs.len().min(most));
     notes.extend(note);
+    // told before the trials, not after them: a run that then fails or is interrupted (or a
+    // long one) must not hide that its trials were, say, begun on another processor
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+
+    let total = (methods.len() * e.trials as usize * per_trial) as u64;
+    let already: u64 = done.values().map(|d| d.len() as u64).sum();
+    // the operator's prompts and a progress bar would share one terminal
+    let bar = progress_bar(total, opts.quiet || opts.supervisor.is_some());
+    bar.set_position(already);
 
     // the trials' own flag: a failing trial sets it to stop the others, and that must not
     // reach the caller's (a sweep goes on after a failed point); a signal on the caller's
