@@ -69,12 +69,13 @@ fn frames() -> Vec<(String, Observation)> {
 fn main() {
     let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."));
     // at the frame's own size; `crop_margin` 0 = the whole frame, 48 = paper-table1's window
-    let strand_net = |crop_margin: usize| {
+    let strand_net = |crop_margin: usize, mirror_average: bool| {
         let options = OnnxOptions {
             model: "plugins/onnx/model/strand_net/strand_net.onnx".into(),
             input_width: 0,
             input_height: 0,
             crop_margin,
+            mirror_average,
             ..OnnxOptions::default()
         };
         OnnxExtractor::new(options, root).expect("strand_net.onnx")
@@ -89,10 +90,14 @@ fn main() {
     .expect("gabor");
     let mut tallies = [
         Tally::new("gabor (paper-table1-gabor)", Box::new(gabor)),
-        Tally::new("onnx strand_net, whole frame", Box::new(strand_net(0))),
+        Tally::new("onnx strand_net, whole frame", Box::new(strand_net(0, false))),
         Tally::new(
             "onnx strand_net, window (paper-table1)",
-            Box::new(strand_net(48)),
+            Box::new(strand_net(48, false)),
+        ),
+        Tally::new(
+            "onnx strand_net, window, mirror-averaged",
+            Box::new(strand_net(48, true)),
         ),
     ];
     let names: Vec<&str> = tallies.iter().map(|t| t.name).collect();

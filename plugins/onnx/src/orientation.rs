@@ -50,6 +50,8 @@ hairloop_api::options! {
         engine: String = "tract".into(), ENGINE;
         /// ONNX Runtime's shared library for engine "onnxruntime" (after `pip install onnxruntime`: the libonnxruntime.so.* in the package's capi folder; relative: from the experiment's folder); empty = the ORT_DYLIB_PATH environment variable
         onnxruntime_library: PathBuf = PathBuf::new();
+        /// also run the model on the left–right mirrored image and average the two directions (the mirrored one with its x component turned back): twice the model's time, for a field that no longer leans the way the model's receptive field does
+        mirror_average: bool = false;
         /// output channel holding the x (rightward) component (the other holds y)
         x_channel: usize = 0, within(0.0, 1.0);
         /// sign of the decoded x component (-1 if the model's x points left)
@@ -188,20 +190,23 @@ impl OnnxExtractor {
             mean: self.options.mean,
             std: self.options.std,
         };
-        let input = image_tensor(rgb, Some(mask), mw, mh, normalise);
-        let out = self.net.run(input, (mw, mh))?;
-        if out.shape() != [1, 2, mh, mw] {
-            return Err(self.net.shape_error(format!(
-                "returned shape {:?} for a 1x3x{mh}x{mw} input",
-                out.shape()
-            )));
+        let (mut dx, mut dy) = self.directions(rgb, mask, (mw, mh), normalise)?;
+        if self.options.mirror_average {
+            let mirrored = |x: usize| w - 1 - x;
+            let (mx, my) = self.directions(
+                &Grid::from_fn(w, h, |x, y| rgb[(mirrored(x), y)]),
+                &Grid::from_fn(w, h, |x, y| mask[(mirrored(x), y)]),
+                (mw, mh),
+                normalise,
+            )?;
+            for y in 0..mh {
+                for x in 0..mw {
+                    // the mirrored image's pixel mw − 1 − x, its x component pointing back
+                    dx[(x, y)] = 0.5 * (dx[(x, y)] - mx[(mw - 1 - x, y)]);
+                    dy[(x, y)] = 0.5 * (dy[(x, y)] + my[(mw - 1 - x, y)]);
+                }
+            }
         }
-        let xc = self.options.x_channel;
-        let decode = |c: usize, sign: f32| {
-            Grid::from_fn(mw, mh, |x, y| sign * (2.0 * out[[0, c, y, x]] - 1.0))
-        };
-        let dx = decode(xc, self.options.x_sign);
-        let dy = decode(1 - xc, self.options.y_sign);
         let mut field = OrientationField::empty(w, h, true);
         let (sx, sy) = (mw as f64 / w as f64, mh as f64 / h as f64);
         for y in 0..h {
@@ -221,6 +226,32 @@ impl OnnxExtractor {
             }
         }
         Ok(field)
+    }
+
+    /// The model's decoded direction components (x, y) on its input grid of `size`.
+    fn directions(
+        &mut self,
+        rgb: &RgbImage,
+        mask: &Mask,
+        (mw, mh): (usize, usize),
+        normalise: Normalise,
+    ) -> Result<(Grid<f32>, Grid<f32>), StageError> {
+        let input = image_tensor(rgb, Some(mask), mw, mh, normalise);
+        let out = self.net.run(input, (mw, mh))?;
+        if out.shape() != [1, 2, mh, mw] {
+            return Err(self.net.shape_error(format!(
+                "returned shape {:?} for a 1x3x{mh}x{mw} input",
+                out.shape()
+            )));
+        }
+        let xc = self.options.x_channel;
+        let decode = |c: usize, sign: f32| {
+            Grid::from_fn(mw, mh, |x, y| sign * (2.0 * out[[0, c, y, x]] - 1.0))
+        };
+        Ok((
+            decode(xc, self.options.x_sign),
+            decode(1 - xc, self.options.y_sign),
+        ))
     }
 }
 

@@ -52,6 +52,53 @@ fn tiny_model_reads_strand_direction_pointing_down() {
     }
 }
 
+/// The tiny model is mirror-symmetric (Sobel and Gaussian kernels), so averaging it with its
+/// run on the mirrored image must give back its own field: which holds only if the mirrored
+/// run's x component is turned back and its mask is mirrored with the image. On a window of a
+/// mask off the image's centre, at the image's size and resized.
+#[test]
+fn mirror_averaging_a_mirror_symmetric_model_changes_nothing() {
+    let mask = Mask::from_fn(64, 48, |x, y| (4..40).contains(&x) && (6..44).contains(&y));
+    for (input, crop_margin) in [(0, 8), (0, 0), (32, 0)] {
+        let with = |mirror_average| {
+            let mut m = OnnxExtractor::new(
+                OnnxOptions {
+                    input_width: input,
+                    input_height: input,
+                    crop_margin,
+                    crop_multiple: 8,
+                    mirror_average,
+                    ..options("strands.onnx")
+                },
+                &model_dir(),
+            )
+            .unwrap();
+            let mask = &mask;
+            move |rgb: &RgbImage| m.field(rgb, mask).unwrap()
+        };
+        let (mut plain, mut averaged) = (with(false), with(true));
+        for deg in [25.0f32, 70.0, 115.0, 150.0] {
+            let rgb = stripes(64, deg.to_radians());
+            let rgb = Grid::from_fn(64, 48, |x, y| rgb[(x, y)]);
+            let (a, b) = (plain(&rgb), averaged(&rgb));
+            for y in 10..40 {
+                for x in 8..36 {
+                    let err = angular_distance(a.angle[(x, y)], b.angle[(x, y)], true);
+                    assert!(
+                        err < 0.5f32.to_radians(),
+                        "{deg}°, input {input}, margin {crop_margin}, at ({x},{y}): {} vs {}",
+                        a.angle[(x, y)].to_degrees(),
+                        b.angle[(x, y)].to_degrees()
+                    );
+                    let dc = (a.confidence[(x, y)] - b.confidence[(x, y)]).abs();
+                    assert!(dc < 0.02, "{deg}° at ({x},{y}): confidence off by {dc}");
+                }
+            }
+            assert_eq!(b.confidence[(50, 20)], 0.0, "off the mask stays empty");
+        }
+    }
+}
+
 #[test]
 fn mask_zeroes_the_field_and_resizing_works() {
     let mut m = OnnxExtractor::new(
