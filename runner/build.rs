@@ -1,6 +1,6 @@
 //! Embeds the commit hairloop is built from (and whether tracked files differ from it), so a
 //! run's provenance names the code that ran — not whatever repository the working directory
-//! happens to be in.
+//! happens to be in; and links the `hairloop` executable position-dependent (below).
 
 use std::path::Path;
 use std::process::Command;
@@ -19,9 +19,10 @@ fn git(args: &[&str]) -> Option<String> {
 
 fn main() {
     // `hairloop` as a position-dependent executable: a PIE of this size carries ~250 000
-    // relative relocations that the loader applies (and pages it copies) on every start, ~4 ms
+    // relative relocations that the loader applies (and pages it copies) on every start, ~2 ms
     // of each single-shot command such as `hairloop orient` (the runner's bench
-    // `orient_process`). The libraries stay position-independent.
+    // `orient_process`). The price: the executable's own code and data are not placed at a
+    // random address (the shared libraries, heap and stacks still are).
     if std::env::var("CARGO_CFG_TARGET_OS").as_deref() == Ok("linux") {
         println!("cargo:rustc-link-arg-bin=hairloop=-no-pie");
     }

@@ -90,7 +90,10 @@ fn main() {
     .expect("gabor");
     let mut tallies = [
         Tally::new("gabor (paper-table1-gabor)", Box::new(gabor)),
-        Tally::new("onnx strand_net, whole frame", Box::new(strand_net(0, false))),
+        Tally::new(
+            "onnx strand_net, whole frame",
+            Box::new(strand_net(0, false)),
+        ),
         Tally::new(
             "onnx strand_net, window (paper-table1)",
             Box::new(strand_net(48, false)),

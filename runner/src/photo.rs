@@ -166,6 +166,13 @@ pub fn orient(
     erosion: usize,
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
+    let raw = out.with_extension("npy");
+    if raw == out {
+        return Err(format!(
+            "{}: --out names the picture (.png or .jpg); the raw field is written beside it as .npy",
+            out.display()
+        ));
+    }
     let obs = load_photo(image)?;
     // a mask file's error names the mask already
     let from = if mask.is_some() { "" } else { "segmenter: " };
@@ -179,14 +186,20 @@ pub fn orient(
         .extract(&obs.rgb, &mask)
         .map_err(|e| format!("orientation: {e}"))?;
     // the two files at once: each is a few milliseconds of a command that takes tens
-    let raw = out.with_extension("npy");
     let (picture, numbers) = std::thread::scope(|s| {
         let numbers = s.spawn(|| write_npy_field(&raw, &field));
         let picture = image_io::write_rgb(out, &render::orientation_picture(&field));
         (picture, numbers.join())
     });
-    picture?;
-    numbers.unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
+    let numbers = numbers.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+    if let Err(e) = picture {
+        // both files or neither, as when they were written one after the other
+        if numbers.is_ok() {
+            let _ = std::fs::remove_file(&raw);
+        }
+        return Err(e);
+    }
+    numbers?;
     Ok(vec![out.to_path_buf(), raw])
 }
 

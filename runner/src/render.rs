@@ -138,21 +138,14 @@ pub fn orientation_picture(field: &hairloop_api::OrientationField) -> RgbImage {
         std::f32::consts::PI
     };
     // the hue wheel with full saturation, each channel a clamped tent of the sextant h in
-    // [0, 6): no branch per pixel, so the loop vectorises
+    // [0, 6): no match on the sextant per pixel
     let pixels = field
         .angle
         .data()
         .iter()
         .zip(field.confidence.data())
         .map(|(&angle, &confidence)| {
-            // angles are normally in [0, period) already; `rem_euclid` (a library call) if not
-            let turns = angle / period;
-            let turns = if (0.0..1.0).contains(&turns) {
-                turns
-            } else {
-                turns.rem_euclid(1.0)
-            };
-            let h = turns * 6.0;
+            let h = hairloop_api::orientation::wrap(angle, period) / period * 6.0;
             let v = confidence.clamp(0.0, 1.0) * 255.0;
             let channel = |c: f32| (c.clamp(0.0, 1.0) * v) as u8;
             [

@@ -36,6 +36,38 @@ pub struct RunOptions {
     /// Asked before each iteration's strokes move the arm (`--confirm`); trials then run one
     /// at a time and the progress bar is hidden.
     pub supervisor: Option<Arc<dyn Supervisor>>,
+    /// Where the run's notes go, before its trials start (default: stderr, as `note: …`).
+    pub notes: NoteSink,
+}
+
+/// Where messages for the user go as they arise (a sweep's name the point they come from).
+#[derive(Clone)]
+pub struct NoteSink(Arc<dyn Fn(&str) + Send + Sync>);
+
+impl NoteSink {
+    pub fn new(tell: impl Fn(&str) + Send + Sync + 'static) -> Self {
+        NoteSink(Arc::new(tell))
+    }
+
+    pub fn tell(&self, what: &str) {
+        (self.0)(what)
+    }
+}
+
+impl Default for NoteSink {
+    fn default() -> Self {
+        use std::io::Write;
+        // not eprintln!: a terminal closed meanwhile must not make a note a panic
+        NoteSink::new(|n| {
+            let _ = writeln!(std::io::stderr(), "note: {n}");
+        })
+    }
+}
+
+impl std::fmt::Debug for NoteSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("NoteSink")
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -71,8 +103,8 @@ pub struct RunOutcome {
     pub run_dir: PathBuf,
     pub experiment: Experiment,
     pub records: Vec<IterationRecord>,
-    /// Things the user should know (a dropped journal line, trials run one at a time),
-    /// printed to stderr as `note: …` before the trials start.
+    /// Things the user should know (a dropped journal line, trials run one at a time), told
+    /// to [`RunOptions::notes`] before the trials start.
     pub notes: Vec<String>,
 }
 
@@ -300,7 +332,7 @@ pub fn run(
     // told before the trials, not after them: a run that then fails or is interrupted (or a
     // long one) must not hide that its trials were, say, begun on another processor
     for n in &notes {
-        eprintln!("note: {n}");
+        opts.notes.tell(n);
     }
 
     let total = (methods.len() * e.trials as usize * per_trial) as u64;

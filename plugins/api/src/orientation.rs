@@ -297,8 +297,9 @@ impl DifferenceMap {
 mod tests {
     use super::*;
 
-    /// `wrap`'s shortcuts give the bits the remainder gives, on both periods and every
-    /// exponent the angles take (from tiny to several turns, both signs, the edges).
+    /// `wrap`'s shortcuts give the bits the remainder gives, on both periods: angles over
+    /// [−1.2, 2.8] periods, the edges of both shortcuts, and what takes neither (NaN, ±∞,
+    /// huge and tiny values).
     #[test]
     fn wrap_shortcuts_equal_the_remainder() {
         let by_remainder = |a: f32, p: f32| {
@@ -311,6 +312,14 @@ mod tests {
         };
         for period in [std::f32::consts::PI, std::f32::consts::TAU] {
             let mut values = vec![0.0, -0.0, period, 2.0 * period, -period, f32::MIN_POSITIVE];
+            values.extend([
+                f32::NAN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                1e30,
+                -1e30,
+                -1e-30,
+            ]);
             values.extend(
                 [period, 2.0 * period]
                     .iter()
@@ -324,9 +333,9 @@ mod tests {
                 values.push((state as f32 / u32::MAX as f32 - 0.3) * 4.0 * period);
             }
             for a in values {
-                assert_eq!(
-                    wrap(a, period).to_bits(),
-                    by_remainder(a, period).to_bits(),
+                let (got, want) = (wrap(a, period), by_remainder(a, period));
+                assert!(
+                    got.to_bits() == want.to_bits() || (got.is_nan() && want.is_nan()),
                     "wrap({a}, {period})"
                 );
             }

@@ -50,7 +50,7 @@ hairloop_api::options! {
         engine: String = "tract".into(), ENGINE;
         /// ONNX Runtime's shared library for engine "onnxruntime" (after `pip install onnxruntime`: the libonnxruntime.so.* in the package's capi folder; relative: from the experiment's folder); empty = the ORT_DYLIB_PATH environment variable
         onnxruntime_library: PathBuf = PathBuf::new();
-        /// also run the model on the left–right mirrored image and average the two directions (the mirrored one with its x component turned back): twice the model's time, for a field that no longer leans the way the model's receptive field does
+        /// also run the model on the left–right mirrored image (the crop window, with crop_margin) and average the two directions (the mirrored one with its x component turned back): twice the model's time, for a field that no longer leans the way the model's receptive field does
         mirror_average: bool = false;
         /// output channel holding the x (rightward) component (the other holds y)
         x_channel: usize = 0, within(0.0, 1.0);

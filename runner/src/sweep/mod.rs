@@ -13,7 +13,7 @@ use crate::record::sweep::{
     PointDefinition, PointState, PointStatus, SweepDefinition, SweepFolder,
 };
 use crate::registry::Registry;
-use crate::run::{self, RunError, RunOptions};
+use crate::run::{self, NoteSink, RunError, RunOptions};
 use points::Point;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -351,11 +351,14 @@ pub fn run(
                 let k = next.fetch_add(1, Ordering::Relaxed);
                 let Some(&i) = indices.get(k) else { return };
                 let p = &def.points[i];
-                let say = |what: &str| {
-                    if !opts.quiet {
-                        eprintln!("sweep [{}/{total}] {}: {what}", i + 1, p.name);
+                let say = NoteSink::new({
+                    let (name, quiet) = (p.name.clone(), opts.quiet);
+                    move |what: &str| {
+                        if !quiet {
+                            eprintln!("sweep [{}/{total}] {name}: {what}", i + 1);
+                        }
                     }
-                };
+                });
                 let quiet = opts.quiet || jobs > 1; // several progress bars would garble
                 let result = run_point(sweep, p, registry, quiet, threads, cancel.clone(), &say);
                 if matches!(result, Ok(PointResult::Finished | PointResult::Failed(_))) {
@@ -405,18 +408,18 @@ fn run_point(
     quiet: bool,
     threads: usize,
     cancel: Arc<AtomicBool>,
-    say: &dyn Fn(&str),
+    say: &NoteSink,
 ) -> Result<PointResult, SweepError> {
     let folder = sweep.run(&p.name);
     // a point another process runs (another array task, a sweep not yet killed) is its own
     let Some(_point_lock) = sweep.lock_point(&p.name).map_err(SweepError::Failed)? else {
-        say("being run by another process; left to it");
+        say.tell("being run by another process; left to it");
         return Ok(PointResult::Busy);
     };
     // read under the lock: the other process may have finished it a moment ago
     let before = sweep.read_status(&p.name).map_err(SweepError::Failed)?;
     if sweep.is_finished(&p.name, &before) {
-        say("finished already; left as it is");
+        say.tell("finished already; left as it is");
         return Ok(PointResult::Finished);
     }
     let now = || provenance::utc_timestamp(SystemTime::now());
@@ -434,7 +437,7 @@ fn run_point(
         .write_status(&p.name, &status)
         .map_err(SweepError::Failed)?;
     let resuming = folder.journal().is_file();
-    say(if resuming { "resuming" } else { "started" });
+    say.tell(if resuming { "resuming" } else { "started" });
     let started = Instant::now();
     let opts = RunOptions {
         overrides: Vec::new(),
@@ -444,6 +447,10 @@ fn run_point(
         max_threads: Some(threads),
         quiet,
         supervisor: None,
+        notes: {
+            let say = say.clone();
+            NoteSink::new(move |n| say.tell(&format!("note: {n}")))
+        },
     };
     let result = run::run(&sweep.point_config(&p.name), &opts, registry, cancel);
     let (state, message, outcome) = match result {
@@ -452,7 +459,7 @@ fn run_point(
             sweep
                 .write_status(&p.name, &before)
                 .map_err(SweepError::Failed)?;
-            say(&format!("left to another process: {m}"));
+            say.tell(&format!("left to another process: {m}"));
             return Ok(PointResult::Busy);
         }
         Ok(_) => (PointState::Finished, None, PointResult::Finished),
@@ -474,9 +481,9 @@ fn run_point(
         .map_err(SweepError::Failed)?;
     let secs = started.elapsed().as_secs();
     match &outcome {
-        PointResult::Finished => say(&format!("finished in {}m{:02}s", secs / 60, secs % 60)),
-        PointResult::Failed(m) => say(&format!("FAILED: {m}")),
-        _ => say("interrupted"),
+        PointResult::Finished => say.tell(&format!("finished in {}m{:02}s", secs / 60, secs % 60)),
+        PointResult::Failed(m) => say.tell(&format!("FAILED: {m}")),
+        _ => say.tell("interrupted"),
     }
     Ok(outcome)
 }

@@ -370,6 +370,47 @@ fn sim_render_then_orient_and_diff_photos() {
     let npy = std::fs::read(picture.with_extension("npy")).unwrap();
     assert!(npy.starts_with(b"\x93NUMPY"));
     assert!(String::from_utf8_lossy(&npy[..128]).contains("(512, 512, 2)"));
+    // the data: (angle, confidence) per pixel after the header, angles in [0, π) for the
+    // bank's undirected field, confidences in [0, 1], hair found inside the eroded mask
+    let start = 10 + u16::from_le_bytes([npy[8], npy[9]]) as usize;
+    assert_eq!(npy.len() - start, 512 * 512 * 8);
+    let values: Vec<f32> = npy[start..]
+        .chunks_exact(4)
+        .map(|b| f32::from_le_bytes(b.try_into().unwrap()))
+        .collect();
+    let (angles, confidences): (Vec<f32>, Vec<f32>) =
+        values.chunks_exact(2).map(|p| (p[0], p[1])).unzip();
+    assert!(angles
+        .iter()
+        .all(|a| (0.0..std::f32::consts::PI).contains(a)));
+    assert!(confidences.iter().all(|c| (0.0..=1.0).contains(c)));
+    let some = |t: f32| confidences.iter().filter(|&&c| c > t).count();
+    assert!(
+        some(0.2) > 1_000,
+        "{} {} {}",
+        some(0.0),
+        some(0.1),
+        some(0.2)
+    );
+
+    // --out names the picture: an .npy there is refused, and a picture that cannot be
+    // written leaves no field beside it
+    for (out, says) in [
+        ("field.npy", "--out names the picture"),
+        ("field.txt", "field.txt"),
+    ] {
+        let o = run(&[
+            "orient",
+            natural.to_str().unwrap(),
+            "--mask",
+            dir("natural").join("mask.png").to_str().unwrap(),
+            "--out",
+            dir(out).to_str().unwrap(),
+        ]);
+        assert_ne!(code(&o), 0, "{out}");
+        assert!(stderr(&o).contains(says), "{out}: {}", stderr(&o));
+        assert!(!dir("field.npy").exists(), "{out}");
+    }
 
     // a style compared with itself scores less than with another style
     let score = |target: &Path, mask: &Path| {

@@ -420,6 +420,14 @@ fn a_sweep_killed_and_resumed_equals_one_never_interrupted() {
         "killed before the end"
     );
     let first = read(sweep.join("runs/seed-1/journal.jsonl"));
+    // a write the kill cut short (whether or not this one did): the resumed point drops it
+    // with a note, named by the sweep, before its trials go on
+    let mut journal = std::fs::OpenOptions::new()
+        .append(true)
+        .open(&second)
+        .unwrap();
+    std::io::Write::write_all(&mut journal, b"{\"method\": \"root-cen").unwrap();
+    drop(journal);
 
     // Ctrl-C during the resume: the running point stops as interrupted, the message says how
     // to go on
@@ -429,7 +437,6 @@ fn a_sweep_killed_and_resumed_equals_one_never_interrupted() {
             "sweep",
             "--resume",
             sweep.to_str().unwrap(),
-            "--quiet",
             "--threads",
             "1",
         ])
@@ -452,6 +459,12 @@ fn a_sweep_killed_and_resumed_equals_one_never_interrupted() {
     assert!(sent.success());
     let o = child.wait_with_output().unwrap();
     assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("sweep [2/2] seed-2: note: ")
+            && stderr(&o).contains("the last line is incomplete"),
+        "{}",
+        stderr(&o)
+    );
     assert!(stderr(&o).contains("interrupted"), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("hairloop sweep --resume"),
