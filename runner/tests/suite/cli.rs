@@ -358,14 +358,17 @@ fn sim_render_then_orient_and_diff_photos() {
     let natural = dir("natural").join("rgb.png");
     let part = dir("part").join("rgb.png");
     let picture = dir("orient.png");
-    let o = run(&[
-        "orient",
-        natural.to_str().unwrap(),
-        "--mask",
-        dir("natural").join("mask.png").to_str().unwrap(),
-        "--out",
-        picture.to_str().unwrap(),
-    ]);
+    let orient = |out: &Path| {
+        run(&[
+            "orient",
+            natural.to_str().unwrap(),
+            "--mask",
+            dir("natural").join("mask.png").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let o = orient(&picture);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let npy = std::fs::read(picture.with_extension("npy")).unwrap();
     assert!(npy.starts_with(b"\x93NUMPY"));
@@ -399,14 +402,7 @@ fn sim_render_then_orient_and_diff_photos() {
         ("field.npy", "--out names the picture"),
         ("field.txt", "field.txt"),
     ] {
-        let o = run(&[
-            "orient",
-            natural.to_str().unwrap(),
-            "--mask",
-            dir("natural").join("mask.png").to_str().unwrap(),
-            "--out",
-            dir(out).to_str().unwrap(),
-        ]);
+        let o = orient(&dir(out));
         assert_ne!(code(&o), 0, "{out}");
         assert!(stderr(&o).contains(says), "{out}: {}", stderr(&o));
         assert!(!dir("field.npy").exists(), "{out}");
