@@ -10,8 +10,9 @@
 //!
 //! `HAIRLOOP_PYTHON` names the interpreter (default `python3`); `HAIRLOOP_ORIENT_BINARIES`, a
 //! colon-separated list of `hairloop` executables, times each of them in turn against the same
-//! reference (e.g. the builds before and after a change; default: this build's). The argmax agreement with the
-//! reference is `cargo bench -p hairloop-gabor --bench vs_opencv`'s (the same bank in process).
+//! reference (e.g. the builds before and after a change; default: this build's). The argmax
+//! agreement with the reference is `cargo bench -p hairloop-gabor --bench vs_opencv`'s (the
+//! same bank in process).
 
 use hairloop::image_io;
 use hairloop_api::Grid;

@@ -355,7 +355,10 @@ pub fn run(
                     let (name, quiet) = (p.name.clone(), opts.quiet);
                     move |what: &str| {
                         if !quiet {
-                            eprintln!("sweep [{}/{total}] {name}: {what}", i + 1);
+                            // as a run's own notes: a closed terminal is no panic
+                            let line = format!("sweep [{}/{total}] {name}: {what}\n", i + 1);
+                            let _ =
+                                std::io::Write::write_all(&mut std::io::stderr(), line.as_bytes());
                         }
                     }
                 });
