@@ -1,34 +1,40 @@
 //! Image files (PNG, JPEG) to and from the api's grids.
 
 use hairloop_api::{Grid, RgbImage};
+use image::ExtendedColorType;
 use std::path::Path;
 
 /// Writes an 8-bit RGB image; the format follows the extension (`.png`, `.jpg`).
 pub fn write_rgb(path: &Path, img: &RgbImage) -> Result<(), String> {
-    let data: Vec<u8> = img.data().iter().flatten().copied().collect();
-    let buf = image::RgbImage::from_raw(img.width() as u32, img.height() as u32, data).ok_or_else(
-        || {
-            format!(
-                "cannot write {}: pixel count does not match its size",
-                path.display()
-            )
-        },
-    )?;
-    buf.save(path)
-        .map_err(|e| format!("cannot write {}: {e}", path.display()))
+    save(
+        path,
+        img.data().as_flattened(),
+        img.width(),
+        img.height(),
+        ExtendedColorType::Rgb8,
+    )
 }
 
 /// Writes an 8-bit grey image.
 pub fn write_gray(path: &Path, img: &Grid<u8>) -> Result<(), String> {
-    let buf =
-        image::GrayImage::from_raw(img.width() as u32, img.height() as u32, img.data().to_vec())
-            .ok_or_else(|| {
-                format!(
-                    "cannot write {}: pixel count does not match its size",
-                    path.display()
-                )
-            })?;
-    buf.save(path)
+    save(
+        path,
+        img.data(),
+        img.width(),
+        img.height(),
+        ExtendedColorType::L8,
+    )
+}
+
+/// The grid's bytes as they are (no copy), in the format the extension names.
+fn save(
+    path: &Path,
+    pixels: &[u8],
+    width: usize,
+    height: usize,
+    colour: ExtendedColorType,
+) -> Result<(), String> {
+    image::save_buffer(path, pixels, width as u32, height as u32, colour)
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 

@@ -183,6 +183,7 @@ fn convolve_1d(
 }
 
 /// `a` reduced into [0, period).
+#[inline]
 pub fn wrap(a: f32, period: f32) -> f32 {
     // the common cases without `rem_euclid`'s library call, to the same bits: a − period is
     // exact for a in [period, 2·period) (Sterbenz), as the remainder is
@@ -202,6 +203,7 @@ pub fn wrap(a: f32, period: f32) -> f32 {
 
 /// The angular distance of docs/design.md §2: for undirected angles `|a − b| mod π` folded to
 /// [0, π/2]; for directed ones `|a − b| mod 2π` folded to [0, π].
+#[inline]
 pub fn angular_distance(a: f32, b: f32, directed: bool) -> f32 {
     let period = if directed { 2.0 * PI } else { PI };
     let d = (a - b).abs().rem_euclid(period);

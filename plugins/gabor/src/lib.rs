@@ -180,10 +180,10 @@ impl GaborBank {
         }
         let n = self.options.orientations;
         let response = self.respond(gray, mask);
-        let mut field = to_field(&response, mask, n);
+        let mut field = to_field(response, mask, n);
         for _ in 0..self.options.iterations {
             let again = self.respond(&field.confidence, mask);
-            let refined = to_field(&again, mask, n);
+            let refined = to_field(again, mask, n);
             for i in 0..mask.len() {
                 if refined.confidence.data()[i] > field.confidence.data()[i] {
                     field.angle.data_mut()[i] = refined.angle.data()[i];
@@ -380,12 +380,16 @@ impl TileWork {
 
 /// Strand orientation from a bank response: the strand runs across the kernel's wave
 /// direction, so θ = bin·π/N + π/2 (mod π). Confidence as in the crate docs.
-fn to_field(response: &BankResponse, mask: &Mask, orientations: usize) -> OrientationField {
-    let (w, h) = (mask.width(), mask.height());
+fn to_field(response: BankResponse, mask: &Mask, orientations: usize) -> OrientationField {
+    let BankResponse {
+        bin,
+        coherence,
+        contrast,
+    } = response;
     let mut contrasts: Vec<f32> = mask
         .data()
         .iter()
-        .zip(response.contrast.data())
+        .zip(contrast.data())
         .filter(|(m, _)| **m)
         .map(|(_, c)| *c)
         .collect();
@@ -395,21 +399,38 @@ fn to_field(response: &BankResponse, mask: &Mask, orientations: usize) -> Orient
         let k = (contrasts.len() - 1) * 9 / 10;
         *contrasts.select_nth_unstable_by(k, |a, b| a.total_cmp(b)).1
     };
-    let mut field = OrientationField::empty(w, h, false);
-    for i in 0..mask.len() {
-        if !mask.data()[i] {
+    // the response's planes become the field's, in place: their pages are touched already
+    // (fresh ones cost a cold process more than the arithmetic), and both are 0 off the mask
+    // as a field's are
+    let (mut angle, mut confidence) = (contrast, coherence);
+    // kernel i's wave direction is iπ/N; the strands run across it
+    let angle_of_bin: Vec<f32> = (0..orientations)
+        .map(|i| {
+            hairloop_api::orientation::wrap(i as f32 * PI / orientations as f32 + PI / 2.0, PI)
+        })
+        .collect();
+    let pixels = angle
+        .data_mut()
+        .iter_mut()
+        .zip(confidence.data_mut())
+        .zip(bin.data().iter().zip(mask.data()));
+    for ((angle, confidence), (&bin, &inside)) in pixels {
+        if !inside {
             continue;
         }
-        let theta = response.bin.data()[i] as f32 * PI / orientations as f32 + PI / 2.0;
-        field.angle.data_mut()[i] = hairloop_api::orientation::wrap(theta, PI);
         let strength = if reference > 0.0 {
-            (response.contrast.data()[i] / reference).min(1.0)
+            (*angle / reference).min(1.0)
         } else {
             0.0
         };
-        field.confidence.data_mut()[i] = response.coherence.data()[i] * strength;
+        *confidence *= strength;
+        *angle = angle_of_bin[usize::from(bin)];
     }
-    field
+    OrientationField {
+        angle,
+        confidence,
+        directed: false,
+    }
 }
 
 /// OpenCV's BORDER_REFLECT_101: …, 2, 1 | 0, 1, 2, …, n−1 | n−2, …
