@@ -46,7 +46,7 @@ fn main() {
         Ok(list) => list.split(':').map(str::to_string).collect(),
         Err(_) => vec![env!("CARGO_BIN_EXE_hairloop").to_string()],
     };
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = hairloop_api::parallel::threads(0);
     println!(
         "{SIZE}x{SIZE} synthetic hair photo, full-frame mask, kernel 17, {cores} cores; \
          best (median) of {REPEAT}"

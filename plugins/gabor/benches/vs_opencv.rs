@@ -50,7 +50,7 @@ fn main() {
     std::fs::write(&input, bytes).expect("write gray image");
     let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../bench/gabor_reference.py");
     let python = std::env::var("HAIRLOOP_PYTHON").unwrap_or_else(|_| "python3".into());
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let threads = hairloop_api::parallel::threads(0);
     println!(
         "image {SIZE}x{SIZE}, hair pixels {} ({:.0}%), kernel 17, sigma 1.8, lambda 4, gamma 0.75, \
          {threads} cores, best of {REPEAT}",

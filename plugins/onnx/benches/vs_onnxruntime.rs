@@ -98,7 +98,7 @@ fn main() {
         serde_json::from_str(&reference).expect("the reference prints one JSON line");
     let seconds = |key| field(&reference, key).as_f64().expect("seconds");
     let (ort_best, ort_median) = (seconds("best_s"), seconds("median_s"));
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = hairloop_api::parallel::threads(0);
     let extractor = |engine: &str, threads: usize| {
         OnnxExtractor::new(
             OnnxOptions {

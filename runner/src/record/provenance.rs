@@ -95,7 +95,7 @@ impl Provenance {
                 .collect(),
             host: host_name(),
             os: format!("{} {}", std::env::consts::OS, std::env::consts::ARCH),
-            cpus: std::thread::available_parallelism().map_or(1, |n| n.get()),
+            cpus: hairloop_api::parallel::threads(0),
             cpu: cpu_model(),
             dispatch: Dispatch::of_this_machine(),
             started_utc: utc_timestamp(SystemTime::now()),

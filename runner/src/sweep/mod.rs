@@ -295,7 +295,7 @@ pub fn run(
     registry: &Registry,
     cancel: Arc<AtomicBool>,
 ) -> Result<SweepOutcome, SweepError> {
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let cores = hairloop_api::parallel::threads(0);
     let mut jobs = opts.jobs.clamp(1, indices.len().max(1));
     if jobs > cores {
         if !opts.quiet {
