@@ -53,14 +53,9 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage, String> {
         .ok_or_else(|| format!("cannot read image {}: bad size", path.display()))
 }
 
-/// Reads a grey image as a mask: non-zero is inside.
+/// Reads a mask file: non-zero is inside (`hairloop_camera`'s reader, the frames' own).
 pub fn read_mask(path: &Path) -> Result<Grid<bool>, String> {
-    let img = image::open(path)
-        .map_err(|e| format!("cannot read mask {}: {e}", path.display()))?
-        .into_luma8();
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    Grid::from_vec(w, h, img.pixels().map(|p| p.0[0] > 127).collect())
-        .ok_or_else(|| format!("cannot read mask {}: bad size", path.display()))
+    hairloop_camera::frame::read_mask(path).map_err(|e| e.to_string())
 }
 
 #[cfg(test)]

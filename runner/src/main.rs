@@ -9,7 +9,7 @@ use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
 use hairloop::sweep;
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
 
@@ -36,7 +36,7 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
         /// Continue an interrupted run in this run folder.
-        #[arg(long, value_name = "RUN_DIR")]
+        #[arg(long, value_name = "RUN_DIR", conflicts_with = "out")]
         resume: Option<PathBuf>,
         /// No progress bar.
         #[arg(long, short)]
@@ -558,12 +558,28 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             let out = match (out, run_dirs.as_slice()) {
                 (Some(o), _) => o,
                 (None, [one]) => one.clone(),
-                (None, _) => PathBuf::from("reports").join("compare").join(
-                    hairloop::record::provenance::folder_timestamp(std::time::SystemTime::now()),
-                ),
+                (None, _) => hairloop::record::folder::new_timestamped(
+                    &PathBuf::from("reports").join("compare"),
+                    "",
+                )
+                .map_err(Failure::runtime)?,
             };
-            // into a run folder only while no run writes there
+            // into a run folder only its own report (another's would be replaced), and only
+            // while no run writes there
             let folder = RunFolder::at(&out);
+            let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+                (Ok(a), Ok(b)) => a == b,
+                _ => false,
+            };
+            let own = matches!(run_dirs.as_slice(), [one] if same(one, &out));
+            if folder.config().exists() && !own {
+                return Err(Failure::usage(format!(
+                    "--out {} is a run folder: its report is that run's own (`hairloop report {}`); \
+                     write this one elsewhere",
+                    out.display(),
+                    out.display()
+                )));
+            }
             let _lock = if folder.config().exists() {
                 Some(folder.lock().map_err(|e| match e {
                     LockError::Held { .. } => Failure::usage(e.to_string()),
@@ -604,6 +620,14 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             sbatch,
             hairloop,
         } => {
+            // clap's `requires = "resume"` on these is not enforced while the file (which
+            // conflicts with --resume) is given, so it is checked here
+            if resume.is_none() && (only_failed || only_unfinished || point.is_some()) {
+                return Err(Failure::usage(
+                    "--only-failed, --only-unfinished and --point choose among the points of a \
+                     sweep being resumed: give --resume SWEEP_DIR (and no experiment file)",
+                ));
+            }
             let slurm = slurm.then(|| -> Result<sweep::slurm::SlurmOptions, Failure> {
                 Ok(sweep::slurm::SlurmOptions {
                     hairloop: match hairloop {
@@ -759,6 +783,11 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             mask,
             stages,
         } => {
+            let inputs: Vec<&Path> = [Some(image.as_path()), mask.as_deref()]
+                .into_iter()
+                .flatten()
+                .collect();
+            photo::check_out(&out, &inputs, true).map_err(Failure::usage)?;
             let registry = with_plugins(registry, &stages.plugins)?;
             let photo_stages = stages.build(&registry, "none")?;
             let files = photo::orient(
@@ -783,6 +812,16 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             aligner,
             stages,
         } => {
+            let inputs: Vec<&Path> = [
+                Some(current.as_path()),
+                Some(target.as_path()),
+                current_mask.as_deref(),
+                target_mask.as_deref(),
+            ]
+            .into_iter()
+            .flatten()
+            .collect();
+            photo::check_out(&out, &inputs, false).map_err(Failure::usage)?;
             let registry = with_plugins(registry, &stages.plugins)?;
             let aligner = match aligner.as_str() {
                 "auto" if photo::has_landmarks(&current) && photo::has_landmarks(&target) => {

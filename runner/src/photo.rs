@@ -108,7 +108,7 @@ impl PhotoStages<'_> {
     /// A mask file's segmenter when `mask` names one, else the named segmenter.
     fn segmenter_or_file(&self, mask: Option<&Path>) -> Result<Box<dyn Segmenter>, String> {
         match mask {
-            Some(m) => Ok(Box::new(FileMask(image_io::read_mask(m)?))),
+            Some(m) => Ok(Box::new(FileMask(image_io::read_mask(m)?, m.to_path_buf()))),
             None => self.segmenter(),
         }
     }
@@ -139,15 +139,16 @@ impl PhotoStages<'_> {
     }
 }
 
-/// A segmenter that returns a mask read from a file (for `--mask`).
-struct FileMask(Mask);
+/// A segmenter that returns a mask read from a file (for `--mask`), and the file.
+struct FileMask(Mask, PathBuf);
 impl Segmenter for FileMask {
     fn segment(&mut self, o: &Observation) -> Result<Mask, StageError> {
         if self.0.same_size(&o.rgb) {
             Ok(self.0.clone())
         } else {
             Err(StageError::input(format!(
-                "the mask is {}×{} but the image is {}×{}",
+                "{}: the mask is {}×{} but the image is {}×{}",
+                self.1.display(),
                 self.0.width(),
                 self.0.height(),
                 o.rgb.width(),
@@ -167,20 +168,22 @@ pub fn orient(
     out: &Path,
 ) -> Result<Vec<PathBuf>, String> {
     let raw = out.with_extension("npy");
-    if raw == out {
-        return Err(format!(
-            "{}: --out names the picture (.png or .jpg); the raw field is written beside it as .npy",
-            out.display()
-        ));
-    }
     let obs = load_photo(image)?;
     // a mask file's error names the mask already
     let from = if mask.is_some() { "" } else { "segmenter: " };
-    let mask = stages
+    let hair = stages
         .segmenter_or_file(mask)?
         .segment(&obs)
-        .map_err(|e| format!("{from}{e}"))?
-        .erode(erosion);
+        .map_err(|e| format!("{from}{e}"))?;
+    let mask = hair.erode(erosion);
+    if mask.count() == 0 {
+        // a field of zeros would be written as if it were one
+        return Err(format!(
+            "the hair mask has 0 px after the {erosion}×{erosion} erosion ({} before): no hair \
+             to orient",
+            hair.count()
+        ));
+    }
     let field = stages
         .orientation()?
         .extract(&obs.rgb, &mask)
@@ -192,15 +195,56 @@ pub fn orient(
         (picture, numbers.join())
     });
     let numbers = numbers.unwrap_or_else(|panic| std::panic::resume_unwind(panic));
-    if let Err(e) = picture {
-        // both files or neither, as when they were written one after the other
-        if numbers.is_ok() {
-            let _ = std::fs::remove_file(&raw);
+    match (picture, numbers) {
+        (Ok(()), Ok(())) => Ok(vec![out.to_path_buf(), raw]),
+        (picture, numbers) => {
+            // both files or neither
+            if picture.is_ok() {
+                let _ = std::fs::remove_file(out);
+            }
+            if numbers.is_ok() {
+                let _ = std::fs::remove_file(&raw);
+            }
+            Err(picture.and(numbers).unwrap_err())
         }
-        return Err(e);
     }
-    numbers?;
-    Ok(vec![out.to_path_buf(), raw])
+}
+
+/// Checks a photo command's `--out` before any work: a picture format the extension names,
+/// and none of the command's `inputs` (it would be overwritten). `orient` checks its `.npy`
+/// beside the picture too.
+pub fn check_out(out: &Path, inputs: &[&Path], npy_beside: bool) -> Result<(), String> {
+    let extension = out
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("png" | "jpg" | "jpeg")) {
+        return Err(format!(
+            "--out {}: the picture is written as PNG or JPEG, as its extension says (.png, .jpg)",
+            out.display()
+        ));
+    }
+    let raw = out.with_extension("npy");
+    let outputs: &[&Path] = if npy_beside { &[out, &raw] } else { &[out] };
+    for output in outputs {
+        if let Some(input) = inputs.iter().find(|i| same_file(output, i)) {
+            return Err(format!(
+                "--out {}: {} is an input of this command ({}) and would be overwritten",
+                out.display(),
+                output.display(),
+                input.display()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
 }
 
 /// `hairloop diff`: aligns the target photo to the current one, compares their orientation

@@ -176,7 +176,8 @@ fn erfc(x: f64) -> f64 {
 }
 
 /// Percentile bootstrap confidence interval of mean(a) − mean(b): both samples resampled with
-/// replacement `resamples` times from a seeded generator. `None` when a sample is empty.
+/// replacement `resamples` times from a seeded generator. `None` when a sample has fewer
+/// than two values.
 pub fn bootstrap_mean_difference(
     a: &[f64],
     b: &[f64],
@@ -191,15 +192,89 @@ pub fn bootstrap_mean_difference(
 /// Van Elteren's stratified rank-sum test: two-sided p of "within every stratum, `a` and `b`
 /// come from one distribution". Each stratum is ranked on its own (so a stratum where every
 /// value is higher — one seed's mannequins — cannot fake a difference) and weighted
-/// 1/(N + 1), N its size; normal approximation, ties corrected. Strata with an empty sample
-/// are left out; `None` when none is left.
+/// 1/(N + 1), N its size. Exact (every arrangement of each stratum's ranks counted) when
+/// there are at most [`EXACT_MAX_ARRANGEMENTS`] — a few trials per seed, where the normal
+/// approximation claims far too much (4 seeds of one trial each, all one way: 0.046 against
+/// the exact 0.125) — else the normal approximation, ties corrected. Strata with an empty
+/// sample are left out; `None` when none is left.
 pub fn van_elteren(strata: &[(&[f64], &[f64])]) -> Option<f64> {
-    let (mut t, mut v, mut used) = (0.0, 0.0, 0);
+    let used: Vec<(&[f64], &[f64])> = strata
+        .iter()
+        .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+        .copied()
+        .collect();
+    if used.is_empty() {
+        return None;
+    }
+    let arrangements = used.iter().try_fold(1u64, |acc, (a, b)| {
+        acc.checked_mul(binomial(a.len() + b.len(), a.len())?)
+            .filter(|&n| n <= EXACT_MAX_ARRANGEMENTS)
+    });
+    Some(match arrangements {
+        Some(_) => van_elteren_exact(&used),
+        None => van_elteren_normal(&used),
+    })
+}
+
+/// Up to this many joint arrangements of the strata's ranks, [`van_elteren`] counts them all.
+pub const EXACT_MAX_ARRANGEMENTS: u64 = 100_000;
+
+/// C(n, k), `None` past u64.
+fn binomial(n: usize, k: usize) -> Option<u64> {
+    let k = k.min(n - k) as u64;
+    (0..k).try_fold(1u64, |acc, i| {
+        Some(acc.checked_mul(n as u64 - i)? / (i + 1))
+    })
+}
+
+/// Each stratum's weight 1/(N + 1), its pooled ranks (ties averaged) and `a`'s rank sum.
+fn weighted_ranks(a: &[f64], b: &[f64]) -> (f64, Vec<f64>, f64) {
+    let pooled: Vec<f64> = a.iter().chain(b).copied().collect();
+    let ranks = average_ranks(&pooled);
+    let sum = ranks[..a.len()].iter().sum();
+    (1.0 / (pooled.len() as f64 + 1.0), ranks, sum)
+}
+
+/// The exact two-sided p: the share of the equally likely assignments of each stratum's
+/// ranks to `a` (C(N, n₁) per stratum, independent across strata) whose weighted, centred
+/// statistic is at least as far from 0 as the observed one.
+fn van_elteren_exact(strata: &[(&[f64], &[f64])]) -> f64 {
+    let mut totals = vec![0.0f64];
+    let mut observed = 0.0;
     for (a, b) in strata {
-        if a.is_empty() || b.is_empty() {
-            continue;
+        let (w, ranks, sum) = weighted_ranks(a, b);
+        let centre = a.len() as f64 * (ranks.len() as f64 + 1.0) / 2.0;
+        observed += w * (sum - centre);
+        let mut sums = Vec::new();
+        subset_sums(&ranks, a.len(), 0.0, &mut sums);
+        totals = totals
+            .iter()
+            .flat_map(|t| sums.iter().map(move |s| t + w * (s - centre)))
+            .collect();
+    }
+    // the observed value is one of the totals: allow for the sums' rounding
+    let at_least = observed.abs() - 1e-9 * (1.0 + observed.abs());
+    totals.iter().filter(|t| t.abs() >= at_least).count() as f64 / totals.len() as f64
+}
+
+/// The sum of every `k`-subset of `values` (with its multiplicity), appended to `out`.
+fn subset_sums(values: &[f64], k: usize, partial: f64, out: &mut Vec<f64>) {
+    match (k, values.split_first()) {
+        (0, _) => out.push(partial),
+        (_, None) => {}
+        (_, Some((first, rest))) => {
+            if rest.len() >= k {
+                subset_sums(rest, k, partial, out);
+            }
+            subset_sums(rest, k - 1, partial + first, out);
         }
-        used += 1;
+    }
+}
+
+/// The normal approximation of [`van_elteren`], ties corrected.
+fn van_elteren_normal(strata: &[(&[f64], &[f64])]) -> f64 {
+    let (mut t, mut v) = (0.0, 0.0);
+    for (a, b) in strata {
         let (n1, n2) = (a.len() as f64, b.len() as f64);
         let n = n1 + n2;
         let (w_a, ties) = rank_sum_and_ties(a, b);
@@ -209,17 +284,16 @@ pub fn van_elteren(strata: &[(&[f64], &[f64])]) -> Option<f64> {
         t += w * (w_a - n1 * (n + 1.0) / 2.0);
         v += w * w * var;
     }
-    if used == 0 {
-        return None;
-    }
     if v <= 0.0 {
-        return Some(1.0);
+        return 1.0;
     }
-    Some((2.0 * normal_upper_tail(t.abs() / v.sqrt())).min(1.0))
+    (2.0 * normal_upper_tail(t.abs() / v.sqrt())).min(1.0)
 }
 
 /// Percentile bootstrap CI of mean(all a) − mean(all b) over strata: every resample draws each
-/// stratum's samples within that stratum, so the strata keep their sizes.
+/// stratum's samples within that stratum, so the strata keep their sizes. `None` when a
+/// stratum has fewer than two values on a side: its resamples would all be that one value,
+/// and an interval of zero width is no confidence interval.
 pub fn bootstrap_stratified_difference(
     strata: &[(&[f64], &[f64])],
     resamples: u32,
@@ -230,7 +304,8 @@ pub fn bootstrap_stratified_difference(
     let (na, nb): (usize, usize) = strata
         .iter()
         .fold((0, 0), |(x, y), (a, b)| (x + a.len(), y + b.len()));
-    if na == 0 || nb == 0 || resamples == 0 {
+    let thin = strata.iter().any(|(a, b)| a.len() < 2 || b.len() < 2);
+    if na == 0 || nb == 0 || resamples == 0 || thin {
         return None;
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -303,9 +378,24 @@ mod tests {
 
     #[test]
     fn van_elteren_ranks_within_strata() {
-        // one stratum: the rank-sum z without continuity correction, (6 − 10.5) / √5.25
+        // one stratum, approximated: the rank-sum z without continuity correction,
+        // (6 − 10.5) / √5.25; counted exactly: 2 of the C(6, 3) = 20 arrangements are as far out
+        let normal = van_elteren_normal(&[(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0])]);
+        assert!((normal - 0.049_535).abs() < 1e-4, "{normal}");
         let p = van_elteren(&[(&[1.0, 2.0, 3.0], &[4.0, 5.0, 6.0])]).unwrap();
-        assert!((p - 0.049_535).abs() < 1e-4, "{p}");
+        assert!((p - 0.1).abs() < 1e-12, "{p}");
+        // four strata of one trial each, all one way: 2 of 2⁴ (the approximation says 0.046)
+        let one_each: Vec<(&[f64], &[f64])> = vec![(&[1.0], &[2.0]); 4];
+        assert!((van_elteren(&one_each).unwrap() - 0.125).abs() < 1e-12);
+        assert!(van_elteren_normal(&one_each) < 0.05);
+        // with ties: 1.0 vs {1.0, 2.0} has the ranks 1.5, 1.5, 3 → sums 1.5, 1.5, 3 about 2:
+        // |−0.5| is reached by all three arrangements
+        assert!((van_elteren(&[(&[1.0], &[1.0, 2.0])]).unwrap() - 1.0).abs() < 1e-12);
+        // many arrangements: the approximation
+        let big_a: Vec<f64> = (0..12).map(f64::from).collect();
+        let big_b: Vec<f64> = (0..12).map(|i| f64::from(i) + 0.5).collect();
+        let big: Vec<(&[f64], &[f64])> = vec![(&big_a, &big_b)];
+        assert_eq!(van_elteren(&big), Some(van_elteren_normal(&big)));
         // shifting a whole stratum changes nothing
         let a2: Vec<f64> = [1.5, 2.5, 7.0].iter().map(|v| v + 100.0).collect();
         let b2: Vec<f64> = [3.0, 4.0, 8.0].iter().map(|v| v + 100.0).collect();

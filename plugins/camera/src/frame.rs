@@ -63,20 +63,28 @@ pub fn read_depth_mm(path: &Path) -> Result<Grid<f32>, StageError> {
     Grid::from_vec(w, h, metres).ok_or_else(|| bad(path, "cannot read depth image: bad size"))
 }
 
-/// A grey mask image of `w` × `h` pixels: non-zero is inside.
-fn read_mask(path: &Path, w: usize, h: usize) -> Result<hairloop_api::Mask, StageError> {
+/// A mask image: a pixel is inside where its value is not zero (any bit depth; colour masks
+/// by their luma). The one reader of mask files, the CLI's `--mask` included.
+pub fn read_mask(path: &Path) -> Result<hairloop_api::Mask, StageError> {
     let img = image::open(path)
         .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
-        .into_luma8();
-    let size = (img.width() as usize, img.height() as usize);
-    if size != (w, h) {
-        return Err(bad(
-            path,
-            format!("is {}×{}, {RGB} is {w}×{h}", size.0, size.1),
-        ));
-    }
+        // 16 bits, so that a 16-bit mask's small values are not rounded to zero
+        .into_luma16();
+    let (w, h) = (img.width() as usize, img.height() as usize);
     Grid::from_vec(w, h, img.pixels().map(|p| p.0[0] > 0).collect())
         .ok_or_else(|| bad(path, "cannot read mask: bad size"))
+}
+
+/// [`read_mask`] of a frame's mask, which must be its colour image's size.
+fn read_frame_mask(path: &Path, w: usize, h: usize) -> Result<hairloop_api::Mask, StageError> {
+    let mask = read_mask(path)?;
+    if (mask.width(), mask.height()) != (w, h) {
+        return Err(bad(
+            path,
+            format!("is {}×{}, {RGB} is {w}×{h}", mask.width(), mask.height()),
+        ));
+    }
+    Ok(mask)
 }
 
 /// A JSON file as `T`, errors naming the file.
@@ -146,7 +154,7 @@ pub fn read_frame(dir: &Path) -> Result<Observation, StageError> {
     };
     let mask_path = dir.join(MASK);
     let supplied_mask = match mask_path.exists() {
-        true => Some(read_mask(&mask_path, w, h)?),
+        true => Some(read_frame_mask(&mask_path, w, h)?),
         false => None,
     };
     Ok(Observation {

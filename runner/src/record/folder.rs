@@ -46,22 +46,7 @@ impl RunFolder {
     /// A new, empty run folder `parent/<UTC timestamp>`, with a numeric suffix when runs start
     /// in the same second.
     pub fn create_in(parent: &Path) -> Result<RunFolder, String> {
-        std::fs::create_dir_all(parent)
-            .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
-        let stamp = super::provenance::folder_timestamp(SystemTime::now());
-        for n in 0..1000 {
-            let name = match n {
-                0 => stamp.clone(),
-                n => format!("{stamp}-{n}"),
-            };
-            let root = parent.join(name);
-            match std::fs::create_dir(&root) {
-                Ok(()) => return Ok(RunFolder { root }),
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(format!("cannot create {}: {e}", root.display())),
-            }
-        }
-        Err(format!("too many runs in {} this second", parent.display()))
+        new_timestamped(parent, "").map(|root| RunFolder { root })
     }
 
     /// A new run folder at exactly `root` (a sweep's point): created with its parents; an
@@ -201,9 +186,49 @@ pub enum LockError {
     Io(String),
 }
 
+/// A new, empty folder `parent/<prefix><UTC timestamp>` (parents created), with a numeric
+/// suffix when another was made there in the same second: made, not just named, so two
+/// commands started at once never share one.
+pub fn new_timestamped(parent: &Path, prefix: &str) -> Result<PathBuf, String> {
+    std::fs::create_dir_all(parent)
+        .map_err(|e| format!("cannot create {}: {e}", parent.display()))?;
+    let stamp = super::provenance::folder_timestamp(SystemTime::now());
+    for n in 0..1000 {
+        let root = match n {
+            0 => parent.join(format!("{prefix}{stamp}")),
+            n => parent.join(format!("{prefix}{stamp}-{n}")),
+        };
+        match std::fs::create_dir(&root) {
+            Ok(()) => return Ok(root),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(format!("cannot create {}: {e}", root.display())),
+        }
+    }
+    Err(format!(
+        "too many folders made in {} this second",
+        parent.display()
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Folders made one after another within a second are each new (the second gets `-1`).
+    #[test]
+    fn timestamped_folders_are_made_not_shared() {
+        let dir = tempfile::tempdir().unwrap();
+        let made: Vec<PathBuf> = (0..3)
+            .map(|_| new_timestamped(&dir.path().join("compare"), "x-").unwrap())
+            .collect();
+        assert!(made.iter().all(|p| p.is_dir()));
+        assert!(made[0] != made[1] && made[1] != made[2] && made[0] != made[2]);
+        let names: Vec<String> = made
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        assert!(names.iter().all(|n| n.starts_with("x-")), "{names:?}");
+    }
 
     #[test]
     fn names_are_single_safe_path_components() {

@@ -234,8 +234,10 @@ struct Lines {
     warnings: Vec<String>,
 }
 
-/// Reads a journal's lines. A last line without its newline, or a malformed last line, is a
-/// write a crash cut short and is dropped; a malformed line before the last is an error.
+/// Reads a journal's lines. A last line without its newline is a write a crash cut short
+/// (each entry is written with its newline in one call) and is dropped; a line with its
+/// newline that is not an entry was written or edited by something else: an error, the last
+/// line too, and the file stays as it is.
 fn read_lines(path: &Path) -> Result<Lines, JournalError> {
     let io = |e: std::io::Error| JournalError::Io(format!("cannot read {}: {e}", path.display()));
     let file = match File::open(path) {
@@ -264,25 +266,24 @@ fn read_lines(path: &Path) -> Result<Lines, JournalError> {
     let mut lines = Vec::new();
     let mut good_len = 0u64;
     let mut warnings = Vec::new();
-    let count = raw.len();
-    for (i, (n, bytes)) in raw.into_iter().enumerate() {
-        let complete = bytes.ends_with(b"\n");
+    for (n, bytes) in raw {
+        // only the last line can lack its newline
+        if !bytes.ends_with(b"\n") {
+            warnings.push(format!(
+                "{}:{n}: the last line is incomplete (a write cut short) and is dropped; \
+                 its iteration runs again",
+                path.display()
+            ));
+            break;
+        }
         let parsed = std::str::from_utf8(&bytes)
             .map_err(|e| e.to_string())
             .and_then(|t| serde_json::from_str::<Entry>(t.trim_end()).map_err(|e| e.to_string()));
         match parsed {
-            Ok(entry) if complete => {
+            Ok(entry) => {
                 good_len += bytes.len() as u64;
                 lines.push((n, entry));
             }
-            _ if i + 1 == count => {
-                warnings.push(format!(
-                    "{}:{n}: the last line is incomplete (a write cut short) and is dropped; \
-                     its iteration runs again",
-                    path.display()
-                ));
-            }
-            Ok(_) => unreachable!("only the last line can lack its newline"),
             Err(e) => {
                 return Err(JournalError::Refused(format!(
                     "{}:{n}: not a journal entry ({e}); this journal cannot be resumed — start \
@@ -363,8 +364,8 @@ mod tests {
     }
 
     #[test]
-    fn a_torn_or_malformed_last_line_is_dropped_and_appending_continues() {
-        for tail in ["{\"type\":\"iteration\",\"meth", "{\"type\":\"itera}\n"] {
+    fn a_torn_last_line_is_dropped_and_appending_continues() {
+        for tail in ["{\"type\":\"iteration\",\"meth", "{\"type\":\"itera}"] {
             let dir = journal(&[rec(0, 0, 0.5)], tail);
             let m = methods();
             let (mut j, v) = Journal::reopen(&journal_of(&dir), &expected(&m)).unwrap();
@@ -379,6 +380,18 @@ mod tests {
             assert_eq!(again.records, vec![rec(0, 0, 0.5), rec(0, 1, 0.4)]);
             assert!(again.warnings.is_empty(), "{:?}", again.warnings);
         }
+    }
+
+    /// A whole last line (its newline written) that is not an entry is no torn write:
+    /// refused like any other line, and the file is left alone.
+    #[test]
+    fn a_malformed_complete_last_line_is_refused_not_dropped() {
+        let tail = "{\"type\":\"itera}\n";
+        let dir = journal(&[rec(0, 0, 0.5)], tail);
+        let before = std::fs::read(journal_of(&dir)).unwrap();
+        let msg = refused(&dir);
+        assert!(msg.contains(":3: not a journal entry"), "{msg}");
+        assert_eq!(std::fs::read(journal_of(&dir)).unwrap(), before);
     }
 
     #[test]

@@ -64,6 +64,9 @@ pub struct Method {
     /// `reach_goal`) and its number of iterations (a trial that never gets there counts one
     /// more); `None` for runs written before the column existed.
     pub reach_rule: Option<(f64, u32)>,
+    /// Strokes executed and refused over all its trials; `None` for runs written before
+    /// those columns existed.
+    pub strokes: Option<(u64, u64)>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -221,6 +224,10 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             trial_count("gt_view_iterations_to_reach"),
         );
         let (trial_goal, trial_length) = (trial_optional("reach_goal"), trial_count("iterations"));
+        let (trial_executed, trial_refused) = (
+            trial_count("strokes_executed"),
+            trial_count("strokes_refused"),
+        );
         // every trial's value of a column, or none when a trial lacks it
         let of_method = |name: &str, column: &[Option<f64>]| -> Option<Vec<f64>> {
             let v: Option<Vec<f64>> = trial_method
@@ -284,6 +291,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     reach_rule: of_method(name, &trial_goal)
                         .zip(of_method(name, &trial_length))
                         .and_then(|(g, n)| Some((*g.first()?, *n.first()? as u32))),
+                    strokes: of_method(name, &trial_executed)
+                        .zip(of_method(name, &trial_refused))
+                        .map(|(e, r)| (e.iter().sum::<f64>() as u64, r.iter().sum::<f64>() as u64)),
                     curve,
                     panels: Vec::new(),
                     panels_dir,

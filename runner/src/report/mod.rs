@@ -107,7 +107,8 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
-/// What the terminal shows of a finished run: a warning first when nothing was combed, the
+/// What the terminal shows of a finished run: a warning first when nothing was combed (an open
+/// loop, or methods whose every stroke was refused), the
 /// summary table, the metric's validity (worlds with ground truth), and last the comparison
 /// sentences the report has.
 pub fn summary_text(run_dir: &Path) -> Result<String, String> {
@@ -115,6 +116,10 @@ pub fn summary_text(run_dir: &Path) -> Result<String, String> {
     let mut text = String::new();
     if run.open_loop {
         text.push_str(page::OPEN_LOOP);
+        text.push('\n');
+    }
+    if let Some(w) = page::nothing_combed_warning(std::slice::from_ref(&run)) {
+        text.push_str(&w);
         text.push('\n');
     }
     text.push_str(&summary_table(run_dir)?);

@@ -215,12 +215,17 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
     );
     let warning = match last.perception_fidelity {
         Some(f) if f >= FIDELITY_WARNING => None,
-        f => Some(format!(
-            "Perception fidelity at the last iteration is {} (below {FIDELITY_WARNING}): the \
-             perceived ranking of final states follows orientation perception more than the \
-             hair, so read a perceived verdict together with its ground-truth columns.",
-            rho(f)
+        Some(f) => Some(format!(
+            "Perception fidelity at the last iteration is {f:.2} (below {FIDELITY_WARNING}): \
+             the perceived ranking of final states follows orientation perception more than the \
+             hair, so read a perceived verdict together with its ground-truth columns."
         )),
+        None => Some(
+            "Perception fidelity at the last iteration cannot be computed (too few trials, or \
+             no spread among their final differences), so nothing checks the perceived ranking \
+             against the truth: read a perceived verdict together with its ground-truth columns."
+                .to_string(),
+        ),
     };
     let table = Table {
         header: vec![
@@ -347,6 +352,47 @@ fn open_loop_warning(runs: &[Run]) -> Option<String> {
     }
 }
 
+/// The warnings a report opens with: an open loop, methods that combed nothing.
+fn warnings(runs: &[Run]) -> Vec<String> {
+    [open_loop_warning(runs), nothing_combed_warning(runs)]
+        .into_iter()
+        .flatten()
+        .collect()
+}
+
+/// The warning for methods of a combing run that executed no stroke at all (every one refused
+/// by the safety rules, or none planned): their differences are perception noise, as an open
+/// loop's are.
+pub(super) fn nothing_combed_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let idle: Vec<String> = runs
+        .iter()
+        .zip(&ids)
+        .filter(|(r, _)| !r.open_loop)
+        .flat_map(|(r, id)| {
+            r.methods.iter().filter_map(move |m| match m.strokes {
+                Some((0, refused)) => {
+                    let which = if runs.len() == 1 {
+                        format!("`{}`", m.name)
+                    } else {
+                        format!("`{}` of {id}", m.name)
+                    };
+                    Some(format!("{which} ({refused} refused)"))
+                }
+                _ => None,
+            })
+        })
+        .collect();
+    (!idle.is_empty()).then(|| {
+        format!(
+            "NOTHING COMBED: {} executed no stroke in any trial, so any difference it shows is \
+             perception noise, not styling; a refused stroke's rule and reason are in the \
+             journal (`refused`, `refused_by`): check `[trajectory]` and `[safety]`.",
+            idle.join(", ")
+        )
+    })
+}
+
 /// What a report shows: the runs, their labelled methods, the comparisons and the figures.
 pub struct Page<'a> {
     pub runs: &'a [Run],
@@ -364,7 +410,7 @@ impl Page<'_> {
         let (runs, methods, figures) = (self.runs, self.methods, self.figures);
         let mut s = String::new();
         let _ = writeln!(s, "# {}\n", title(runs));
-        if let Some(w) = open_loop_warning(runs) {
+        for w in warnings(runs) {
             let _ = writeln!(s, "**{w}**\n");
         }
         for (run, id) in runs.iter().zip(super::load::run_ids(runs)) {
@@ -467,7 +513,7 @@ impl Page<'_> {
             escape(&title(runs)),
             escape(&title(runs))
         );
-        if let Some(w) = open_loop_warning(runs) {
+        for w in warnings(runs) {
             let _ = writeln!(
                 s,
                 "<p class=\"warning\"><strong>{}</strong></p>",

@@ -347,12 +347,15 @@ fn blocks(
         out.push(Block::Paragraph(format!(
             "Points that differ only by `{}` pooled. Each seed draws its own mannequins, \
              so the seeds are strata: p is van Elteren's stratified rank-sum test (trials ranked \
-             within their seed, each seed weighted 1/(n + 1); two-sided, normal approximation) \
-             rather than a Mann–Whitney test of the pooled trials, which a seed whose hair is \
-             harder for every method could sway; the 95 % CI of the difference of the pooled \
-             means resamples trials within each seed ({BOOTSTRAP} resamples). The per-seed p \
-             are each point's own Mann–Whitney p.",
-            def.replicate_axis.as_deref().unwrap_or("the seed")
+             within their seed, each seed weighted 1/(n + 1); two-sided; exact when the seeds' \
+             trials allow at most {} arrangements, else the normal approximation) rather than \
+             a Mann–Whitney test of the pooled trials, which a seed whose hair is harder for \
+             every method could sway; the 95 % CI of the difference of the pooled means \
+             resamples trials within each seed ({BOOTSTRAP} resamples; none when a seed has \
+             fewer than two trials of a method, whose resamples would all be that trial). The \
+             per-seed p are each point's own Mann–Whitney p.",
+            def.replicate_axis.as_deref().unwrap_or("the seed"),
+            stats::EXACT_MAX_ARRANGEMENTS
         )));
         let mut header: Vec<String> = vec!["group".into()];
         header.extend(

@@ -60,6 +60,15 @@ pub fn plan(
         .iter()
         .map(|o| points::parse_over(o).map_err(SweepError::Usage))
         .collect::<Result<Vec<_>, _>>()?;
+    // a second --over of a setting would replace the first in silence
+    for (i, a) in axes.iter().enumerate() {
+        if axes[..i].iter().any(|b| points::same_key(&a.key, &b.key)) {
+            return Err(SweepError::Usage(format!(
+                "`--over {}` is given twice: list all its values in one --over",
+                a.key
+            )));
+        }
+    }
     // the file as a whole first: a problem every point shares is reported once
     let base =
         config::load(file, &base_sets, registry).map_err(|e| SweepError::Usage(e.to_string()))?;
@@ -165,21 +174,7 @@ pub fn create(
         .unwrap_or_else(|| planned.output_dir.clone())
         .join(&planned.experiment);
     let failed = |e: String| SweepError::Failed(e);
-    std::fs::create_dir_all(&parent)
-        .map_err(|e| failed(format!("cannot create {}: {e}", parent.display())))?;
-    let stamp = provenance::folder_timestamp(SystemTime::now());
-    let root = (0..1000)
-        .map(|n| match n {
-            0 => parent.join(format!("sweep-{stamp}")),
-            n => parent.join(format!("sweep-{stamp}-{n}")),
-        })
-        .find(|p| std::fs::create_dir(p).is_ok())
-        .ok_or_else(|| {
-            failed(format!(
-                "cannot create a sweep folder in {}",
-                parent.display()
-            ))
-        })?;
+    let root = crate::record::folder::new_timestamped(&parent, "sweep-").map_err(failed)?;
     let sweep = SweepFolder::at(&root);
     let write = |path: PathBuf, text: &str| {
         std::fs::create_dir_all(path.parent().expect("inside the sweep"))

@@ -44,6 +44,24 @@ pub fn parse_over(text: &str) -> Result<Axis, String> {
             }),
         }
     }
+    // one value written twice (0.5 and 0.50, 1 and 1.0 are not: TOML tells them apart by
+    // type) would run the same point twice under two names
+    let parsed: Vec<Option<toml::Value>> = out
+        .iter()
+        .map(|v| {
+            toml::from_str::<toml::Table>(&format!("v = {v}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+        })
+        .collect();
+    for (i, a) in parsed.iter().enumerate() {
+        if let Some(j) = (0..i).find(|&j| a.is_some() && parsed[j] == *a) {
+            return Err(format!(
+                "`--over {text}`: {} and {} are the same value",
+                out[j], out[i]
+            ));
+        }
+    }
     Ok(Axis {
         key: path.to_string(),
         values: out,
@@ -271,6 +289,12 @@ mod tests {
         assert!(parse_over("world.target").is_err());
         assert!(parse_over("x=1,,2").is_err());
         assert!(parse_over("x=5..1").is_err());
+        // one value written twice is refused, naming both spellings; values of other types
+        // (1 and 1.0) differ
+        let e = parse_over("planning.threshold=0.5,0.25,5e-1").unwrap_err();
+        assert!(e.contains("0.5 and 5e-1 are the same value"), "{e}");
+        assert!(parse_over("experiment.seed=1..3,2").is_err());
+        assert_eq!(parse_over("x=1,1.0").unwrap().values, ["1", "1.0"]);
     }
 
     #[test]

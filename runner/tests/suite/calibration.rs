@@ -234,7 +234,7 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     std::fs::write(
         &with,
         format!(
-            "include = [\"{name}\"]\n{body}\n[trajectory.camera_to_base]\nxyz = [0.0, 0.0, 0.0]\n"
+            "include = [\"{name}\"]\n{body}\n[trajectory.camera_to_base]\nxyz = [0.0, 0.0, 0.0]\nrpy = [0.0, 0.0, 0.0]\n"
         ),
     )
     .unwrap();

@@ -396,17 +396,49 @@ fn sim_render_then_orient_and_diff_photos() {
         some(0.2)
     );
 
-    // --out names the picture: an .npy there is refused, and a picture that cannot be
-    // written leaves no field beside it
-    for (out, says) in [
-        ("field.npy", "--out names the picture"),
-        ("field.txt", "field.txt"),
-    ] {
+    // --out names a picture, checked before any work: another format is a usage error that
+    // writes nothing and leaves the field of an earlier run with that name alone
+    let earlier = std::fs::read(picture.with_extension("npy")).unwrap();
+    for out in ["field.npy", "field.txt", "orient.bmp"] {
         let o = orient(&dir(out));
-        assert_ne!(code(&o), 0, "{out}");
-        assert!(stderr(&o).contains(says), "{out}: {}", stderr(&o));
-        assert!(!dir("field.npy").exists(), "{out}");
+        assert_eq!(code(&o), 2, "{out}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains(&format!("{out}: the picture is written as PNG or JPEG")),
+            "{out}: {}",
+            stderr(&o)
+        );
+        assert!(!dir(out).exists() && !dir("field.npy").exists(), "{out}");
     }
+    assert_eq!(
+        std::fs::read(picture.with_extension("npy")).unwrap(),
+        earlier
+    );
+    // nor may it overwrite an input (the mask, here) with the picture
+    let mask = dir("natural").join("mask.png");
+    let before = std::fs::read(&mask).unwrap();
+    let o = orient(&mask);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("is an input of this command"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read(&mask).unwrap(), before);
+    // a mask without hair is an error, not a field of zeros
+    let size = hairloop::image_io::read_mask(&mask).unwrap();
+    let black = hairloop_api::Grid::new(size.width(), size.height(), 0u8);
+    hairloop::image_io::write_gray(&dir("black.png"), &black).unwrap();
+    let o = run(&[
+        "orient",
+        natural.to_str().unwrap(),
+        "--mask",
+        dir("black.png").to_str().unwrap(),
+        "--out",
+        dir("empty.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    assert!(stderr(&o).contains("0 px after the"), "{}", stderr(&o));
+    assert!(!dir("empty.png").exists() && !dir("empty.npy").exists());
 
     // a style compared with itself scores less than with another style
     let score = |target: &Path, mask: &Path| {
@@ -599,6 +631,18 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
     let text = std::fs::read_to_string(&journal).unwrap();
     let lines: Vec<&str> = text.lines().collect();
 
+    // a resumed run stays in its folder: an --out beside --resume is refused, not ignored
+    let o = run(&[
+        "run",
+        "experiments/quickstart.toml",
+        "--resume",
+        dir.to_str().unwrap(),
+        "--out",
+        tmp.path().join("elsewhere").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(stderr(&o).contains("cannot be used with"), "{}", stderr(&o));
+
     // a repeated line is ignored, with a note
     std::fs::write(&journal, format!("{text}{}\n", lines[1])).unwrap();
     let o = resume(&dir);
@@ -626,8 +670,23 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
     assert!(e.contains("another experiment or seed"), "{e}");
     assert!(!e.contains("continue with"), "{e}");
 
-    // a malformed last line (a crash mid-write) is dropped, and the run completes
-    std::fs::write(&journal, format!("{text}{{\"type\":\"iter\n")).unwrap();
+    // a whole last line that is no entry is refused, the journal left as it is
+    let edited = format!("{text}{{\"type\":\"iter\n");
+    std::fs::write(&journal, &edited).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!(
+            "journal.jsonl:{}: not a journal entry",
+            lines.len() + 1
+        )),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_to_string(&journal).unwrap(), edited);
+
+    // a last line without its newline (a crash mid-write) is dropped, and the run completes
+    std::fs::write(&journal, format!("{text}{{\"type\":\"iter")).unwrap();
     let o = resume(&dir);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(

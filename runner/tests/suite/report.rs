@@ -452,6 +452,21 @@ fn several_runs_in_one_report_and_bad_folders() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("names no single method"));
+    // another run's folder keeps its own report: a report of `one` (or a comparison) there
+    // is refused, and that report is left as it was
+    let own = std::fs::read(two.join("report.md")).unwrap();
+    for args in [
+        &[one.to_str().unwrap()][..],
+        &[one.to_str().unwrap(), two.to_str().unwrap()],
+    ] {
+        let mut argv = vec!["report"];
+        argv.extend_from_slice(args);
+        argv.extend(["--out", two.to_str().unwrap()]);
+        let o = run(&argv);
+        assert_eq!(o.status.code(), Some(2), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("is a run folder"));
+        assert_eq!(std::fs::read(two.join("report.md")).unwrap(), own);
+    }
 
     // a folder that is not a finished run: a clear error, exit 1, nothing written
     let empty = tmp.path().join("empty");
@@ -550,4 +565,52 @@ fn an_open_loop_run_says_so_first_and_the_header_shows_the_seed_used() {
         .filter(|l| l.parse::<u32>().is_ok())
         .collect();
     assert_eq!(whole, ["0", "1", "2"], "{labels:?}");
+}
+
+/// A run whose every stroke the safety rules refused (the camera placed where the arm cannot
+/// reach the head) is no comparison of planners: the terminal summary and the report open
+/// with a warning naming the methods and what they refused; the run still finishes.
+#[test]
+fn a_run_that_combed_nothing_says_so_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let out = tmp.path().join("out");
+    let o = run(&[
+        "run",
+        root.join("experiments/quickstart.toml").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--set",
+        "experiment.trials=2",
+        "--set",
+        "experiment.iterations=1",
+        "--set",
+        "trajectory.camera_to_base={ xyz = [-0.15, 0.0, 0.14], rpy = [0.0, 0.0, 0.0] }",
+    ]);
+    ok(&o);
+    let stdout = String::from_utf8_lossy(&o.stdout).into_owned();
+    let first = stdout.lines().next().unwrap();
+    assert!(
+        first.starts_with("NOTHING COMBED: `root-centric` ("),
+        "{stdout}"
+    );
+    assert!(first.contains("refused), `random` ("), "{stdout}");
+    let refused: u32 = first["NOTHING COMBED: `root-centric` (".len()..]
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(refused > 0, "{first}");
+    let dir = std::fs::read_dir(out.join("quickstart"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(md.contains("**NOTHING COMBED: `root-centric`"), "{md}");
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("<strong>NOTHING COMBED"), "{html}");
 }

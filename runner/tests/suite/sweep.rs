@@ -364,6 +364,43 @@ fn a_failing_point_is_recorded_and_the_others_run() {
         "experiment.trials=3",
     ]);
     assert_eq!(code(&o), Some(2));
+    // one setting on two --over is refused (the second would replace the first)
+    let o = hairloop(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--over",
+        "experiment.seed=1,2",
+        "--over",
+        "experiment.seed=3,4",
+        "--out",
+        dir.path().join("twice").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is given twice"), "{}", stderr(&o));
+    // and the point choices are a resume's: with a file they are refused before any folder
+    let fresh = dir.path().join("fresh");
+    for choice in [
+        &["--only-failed"][..],
+        &["--only-unfinished"],
+        &["--point", "0"],
+    ] {
+        let mut args = vec![
+            "sweep",
+            file.to_str().unwrap(),
+            "--over",
+            "experiment.seed=1,2",
+        ];
+        args.extend(["--out", fresh.to_str().unwrap()]);
+        args.extend_from_slice(choice);
+        let o = hairloop(&args);
+        assert_eq!(code(&o), Some(2), "{choice:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("give --resume SWEEP_DIR"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!fresh.exists(), "{choice:?}");
+    }
 }
 
 #[test]

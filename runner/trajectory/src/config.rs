@@ -19,6 +19,10 @@ pub struct Transform {
     pub matrix: Option<[[f64; 4]; 4]>,
 }
 
+/// What a transform with only one of `xyz` and `rpy` is told.
+const MISSING_HALF: &str = "missing: give `xyz` and `rpy` together (`rpy = [0, 0, 0]` for no \
+     rotation), or `matrix`; setting one of them does not keep the default's other";
+
 impl Transform {
     pub fn from_xyz_rpy(xyz: [f64; 3], rpy_deg: [f64; 3]) -> Self {
         Transform {
@@ -68,8 +72,16 @@ impl Transform {
                 rot,
             ));
         }
-        let xyz = self.xyz.unwrap_or([0.0; 3]);
-        let rpy = self.rpy.unwrap_or([0.0; 3]);
+        // both or neither: a `--set` of one of them on a default transform must not leave
+        // the other at zero in silence (the default camera_to_base is rotated 90° twice)
+        let (xyz, rpy) = match (self.xyz, self.rpy) {
+            (Some(xyz), Some(rpy)) => (xyz, rpy),
+            (Some(_), None) => return Err(("rpy", MISSING_HALF.into())),
+            (None, Some(_)) => return Err(("xyz", MISSING_HALF.into())),
+            (None, None) => {
+                return Err(("xyz", "give `xyz` and `rpy`, or `matrix`".into()));
+            }
+        };
         if xyz.iter().any(|v| !v.is_finite()) {
             return Err(("xyz", "must be finite".into()));
         }
@@ -297,6 +309,30 @@ mod tests {
         .to_pose()
         .unwrap();
         assert!((a.to_homogeneous() - b.to_homogeneous()).abs().max() < 1e-9);
+    }
+
+    /// `--set trajectory.camera_to_base.xyz=…` on the default leaves a table with `xyz` only:
+    /// refused, not read as no rotation (the default's rotation is two quarter turns)
+    #[test]
+    fn half_a_transform_is_refused_not_completed_with_zeros() {
+        for (text, sub) in [
+            ("[camera_to_base]\nxyz = [-0.15, 0.0, 0.14]", "`rpy`"),
+            ("[tool_offset]\nrpy = [0.0, 0.0, 90.0]", "`xyz`"),
+            ("camera_to_base = {}", "`xyz`"),
+        ] {
+            let t: TrajectoryConfig = toml::from_str(text).unwrap();
+            match t.validate() {
+                Err(StageError::Options { key, message }) => {
+                    assert!(
+                        ["camera_to_base", "tool_offset"].contains(&key.as_str()),
+                        "{key}"
+                    );
+                    assert!(message.starts_with(sub), "{text}: {message}");
+                    assert!(message.contains("`xyz` and `rpy`"), "{message}");
+                }
+                other => panic!("{text}: {other:?}"),
+            }
+        }
     }
 
     #[test]
