@@ -187,10 +187,11 @@ enum Command {
 
 #[derive(clap::Args)]
 struct PhotoArgs {
-    /// Hair segmenter: `face-grabcut` (GrabCut seeded from the face the Haar cascade finds),
-    /// `color` (colour thresholds: for images without a face), or a plugin's.
-    #[arg(long, default_value = "face-grabcut")]
-    segmenter: String,
+    /// Hair segmenter: `face-grabcut` (GrabCut seeded from the face the Haar cascade finds;
+    /// the default), `color` (colour thresholds: for images without a face), or a plugin's.
+    /// Not with mask files for every photo, which replace it.
+    #[arg(long)]
+    segmenter: Option<String>,
     #[arg(long, default_value = "gabor")]
     orientation: String,
     /// Erosion of the hair mask (odd).
@@ -237,21 +238,29 @@ struct BoardArgs {
     #[arg(long, requires = "charuco")]
     marker_mm: Option<f64>,
     /// With --charuco: the ArUco dictionary it was printed from (OpenCV's names: 4x4_50,
-    /// 5x5_100, 6x6_250, ...).
-    #[arg(long, requires = "charuco", default_value = "4x4_50")]
-    dictionary: String,
+    /// 5x5_100, 6x6_250, ...; default 4x4_50).
+    #[arg(long, requires = "charuco")]
+    dictionary: Option<String>,
 }
 
 impl BoardArgs {
     fn board(&self) -> Result<hairloop_calibrate::Target, Failure> {
         use hairloop_calibrate::{Board, Charuco, Target};
         match (&self.board, &self.charuco) {
+            // clap's `requires = "charuco"` is not enforced while --board (which conflicts
+            // with it) is given
+            (Some(_), _) if self.marker_mm.is_some() || self.dictionary.is_some() => Err(
+                "--marker-mm and --dictionary describe a ChArUco board (--charuco), not a \
+                     chessboard"
+                    .into(),
+            ),
             (Some(size), _) => Board::parse(size, self.square_mm).map(Target::Chessboard),
             (_, Some(size)) => {
                 let marker = self.marker_mm.ok_or_else(|| {
                     Failure::usage("--charuco needs --marker-mm (the side of one marker)")
                 })?;
-                Charuco::parse(size, self.square_mm, marker, &self.dictionary).map(Target::Charuco)
+                let dictionary = self.dictionary.as_deref().unwrap_or("4x4_50");
+                Charuco::parse(size, self.square_mm, marker, dictionary).map(Target::Charuco)
             }
             (None, None) => Err("--board or --charuco is needed".into()),
         }
@@ -760,6 +769,16 @@ fn dispatch(command: Command) -> Result<(), Failure> {
         }) => {
             let mut options = toml::Table::new();
             for o in parse_overrides(&set)? {
+                // what an experiment's loop starts from and aims at; one render draws --style
+                let first = o.key.to_string();
+                let first = first.split(['.', '[']).next().unwrap_or_default();
+                if ["initial", "target", "compare", "target_view"].contains(&first) {
+                    return Err(Failure::usage(format!(
+                        "`--set {}`: `{first}` chooses an experiment's states; `sim render` \
+                         draws the one --style names",
+                        o.text
+                    )));
+                }
                 let value = o.toml_value().map_err(Failure::usage)?;
                 insert_path(&mut options, &o.key, value).map_err(Failure::usage)?;
             }
@@ -789,7 +808,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 .collect();
             photo::check_out(&out, &inputs, true).map_err(Failure::usage)?;
             let registry = with_plugins(registry, &stages.plugins)?;
-            let photo_stages = stages.build(&registry, "none")?;
+            let photo_stages = stages.build(&registry, "none", mask.is_some())?;
             let files = photo::orient(
                 &image,
                 mask.as_deref(),
@@ -830,7 +849,8 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 "auto" => "haar".to_string(),
                 _ => aligner,
             };
-            let photo_stages = stages.build(&registry, &aligner)?;
+            let masked = current_mask.is_some() && target_mask.is_some();
+            let photo_stages = stages.build(&registry, &aligner, masked)?;
             let cfg = hairloop::config::PerceptionConfig {
                 erosion: stages.erosion,
                 ..Default::default()
@@ -852,11 +872,23 @@ fn dispatch(command: Command) -> Result<(), Failure> {
 
 impl PhotoArgs {
     /// The stages of a photo command, after checking the arguments.
+    /// `masked`: every photo has a mask file, so no segmenter runs.
     fn build<'a>(
         &'a self,
         registry: &'a Registry,
         aligner: &'a str,
+        masked: bool,
     ) -> Result<photo::PhotoStages<'a>, Failure> {
+        let segmenter_set = self
+            .set
+            .iter()
+            .any(|s| s.trim_start().starts_with("segmenter."));
+        if masked && (self.segmenter.is_some() || segmenter_set) {
+            return Err(Failure::usage(
+                "--segmenter and `--set segmenter.*` have no effect when every photo has its \
+                 mask file: drop them, or the mask files",
+            ));
+        }
         if self.erosion.is_multiple_of(2) || self.erosion > 255 {
             return Err(Failure::usage(format!(
                 "--erosion must be odd and at most 255 (got {})",
@@ -865,7 +897,7 @@ impl PhotoArgs {
         }
         let stages = photo::PhotoStages {
             registry,
-            segmenter: &self.segmenter,
+            segmenter: self.segmenter.as_deref().unwrap_or("face-grabcut"),
             aligner,
             orientation: &self.orientation,
             options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,

@@ -169,12 +169,15 @@ pub fn orient(
 ) -> Result<Vec<PathBuf>, String> {
     let raw = out.with_extension("npy");
     let obs = load_photo(image)?;
-    // a mask file's error names the mask already
-    let from = if mask.is_some() { "" } else { "segmenter: " };
-    let hair = stages
-        .segmenter_or_file(mask)?
-        .segment(&obs)
-        .map_err(|e| format!("{from}{e}"))?;
+    let hair = stages.segmenter_or_file(mask)?.segment(&obs).map_err(|e| {
+        // a mask file's error names the file, a built-in segmenter's names itself
+        let e = e.to_string();
+        if mask.is_some() || e.starts_with("segmenter") {
+            e
+        } else {
+            format!("segmenter: {e}")
+        }
+    })?;
     let mask = hair.erode(erosion);
     if mask.count() == 0 {
         // a field of zeros would be written as if it were one

@@ -98,6 +98,9 @@ fn missing(name: &str, which: &str, set: &Landmarks) -> StageError {
     ))
 }
 
+/// The largest factor between the two faces' sizes a landmark alignment accepts.
+const MAX_SCALE: f64 = 20.0;
+
 impl Aligner for LandmarkAligner {
     fn align(
         &mut self,
@@ -125,10 +128,34 @@ impl Aligner for LandmarkAligner {
             ));
         }
         let fit = fit_similarity(&pairs).ok_or_else(|| {
-            StageError::input(
-                "aligner `landmarks`: the target's landmarks coincide, so no similarity fits them",
-            )
+            // the fit fails when either set has no extent: name the one that has none
+            let spread = |side: &dyn Fn(&(Vec2, Vec2)) -> Vec2| {
+                let mean = pairs.iter().map(side).sum::<Vec2>() / pairs.len() as f64;
+                pairs
+                    .iter()
+                    .map(|p| (side(p) - mean).norm())
+                    .fold(0.0, f64::max)
+            };
+            let which = if spread(&|p| p.0) < 1e-6 {
+                "the target's"
+            } else if spread(&|p| p.1) < 1e-6 {
+                "the current frame's"
+            } else {
+                "the two frames'"
+            };
+            StageError::input(format!(
+                "aligner `landmarks`: {which} landmarks coincide (or mirror each other), so no \
+                 similarity fits them"
+            ))
         })?;
+        // a face cannot be a twentieth or twenty times the other's size in one set-up
+        let scale = fit.scaling();
+        if !(1.0 / MAX_SCALE..=MAX_SCALE).contains(&scale) {
+            return Err(StageError::input(format!(
+                "aligner `landmarks`: the landmarks would scale the target by {scale:.3e}, \
+                 beyond 1/{MAX_SCALE}–{MAX_SCALE}: the two sets cannot be one face's"
+            )));
+        }
         let rms = rms_residual(&fit, &pairs);
         if self.options.max_rms_px > 0.0 && rms > self.options.max_rms_px {
             return Err(StageError::input(format!(
@@ -331,8 +358,31 @@ mod tests {
         }
         let mut same = one.clone();
         same.insert("right_eye", Vec2::new(1.0, 2.0));
-        match a.align(&observation(Some(same), 64), &observation(Some(face()), 64)) {
-            Err(StageError::Input(m)) => assert!(m.contains("coincide"), "{m}"),
+        match a.align(
+            &observation(Some(same.clone()), 64),
+            &observation(Some(face()), 64),
+        ) {
+            Err(StageError::Input(m)) => {
+                assert!(m.contains("the target's landmarks coincide"), "{m}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // the current frame's set collapsed: named as the current frame's
+        match a.align(&observation(Some(face()), 64), &observation(Some(same), 64)) {
+            Err(StageError::Input(m)) => {
+                assert!(m.contains("the current frame's landmarks coincide"), "{m}")
+            }
+            other => panic!("{other:?}"),
+        }
+        // two eyes a millionth of a pixel apart fit, at an absurd scale: refused
+        let mut tiny = Landmarks::default();
+        tiny.insert("left_eye", Vec2::new(200.0, 270.0));
+        tiny.insert("right_eye", Vec2::new(200.000001, 270.0));
+        let mut eyes = Landmarks::default();
+        eyes.insert("left_eye", Vec2::new(180.0, 270.0));
+        eyes.insert("right_eye", Vec2::new(240.0, 270.0));
+        match a.align(&observation(Some(eyes), 512), &observation(Some(tiny), 512)) {
+            Err(StageError::Input(m)) => assert!(m.contains("cannot be one face's"), "{m}"),
             other => panic!("{other:?}"),
         }
     }

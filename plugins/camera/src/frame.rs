@@ -66,7 +66,10 @@ pub fn read_depth_mm(path: &Path) -> Result<Grid<f32>, StageError> {
 /// A mask image: a pixel is inside where its value is not zero (any bit depth; colour masks
 /// by their luma). The one reader of mask files, the CLI's `--mask` included.
 pub fn read_mask(path: &Path) -> Result<hairloop_api::Mask, StageError> {
-    let img = image::open(path)
+    let img = image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
+        .decode()
         .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
         // 16 bits, so that a 16-bit mask's small values are not rounded to zero
         .into_luma16();

@@ -178,6 +178,15 @@ impl GaborBank {
                 "orientation `gabor`: the image has non-finite values",
             ));
         }
+        let k = self.options.kernel_size;
+        if gray.width() < k || gray.height() < k {
+            // every response would be the border's reflection of a few pixels
+            return Err(StageError::input(format!(
+                "orientation `gabor`: the image is {}x{}, smaller than the {k}x{k} kernel",
+                gray.width(),
+                gray.height()
+            )));
+        }
         let n = self.options.orientations;
         let response = self.respond(gray, mask);
         let mut field = to_field(response, mask, n);

@@ -181,10 +181,18 @@ fn bad_input_and_options_are_errors() {
         gabor_field(&rgb, &Mask::new(12, 10, true), &GaborOptions::default()),
         Err(StageError::Input(_))
     ));
-    let mut gray = Grid::new(10, 10, 0.0f32);
+    let mut gray = Grid::new(20, 20, 0.0f32);
     gray[(3, 3)] = f32::NAN;
     let bank = GaborBank::new(GaborOptions::default()).unwrap();
-    assert!(bank.field_of_gray(&gray, &Mask::new(10, 10, true)).is_err());
+    assert!(bank.field_of_gray(&gray, &Mask::new(20, 20, true)).is_err());
+    // an image smaller than the kernel has no orientation at its scale
+    match bank.field_of_gray(&Grid::new(16, 40, 0.5f32), &Mask::new(16, 40, true)) {
+        Err(StageError::Input(m)) => assert!(m.contains("smaller than the 17x17 kernel"), "{m}"),
+        other => panic!("{other:?}"),
+    }
+    assert!(bank
+        .field_of_gray(&Grid::new(17, 17, 0.5f32), &Mask::new(17, 17, true))
+        .is_ok());
 
     let p = plugins();
     for (text, key) in [

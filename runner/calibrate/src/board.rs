@@ -23,6 +23,10 @@ const BLACK: f64 = 25.0;
 const WHITE: f64 = 225.0;
 const BACKGROUND: f64 = 110.0;
 
+/// The most corners (or squares) a side of a board may have: OpenCV's detectors take far fewer,
+/// and a larger count is a typing error, not a board.
+pub const MAX_SIDE: usize = 100;
+
 impl Board {
     /// A board whose detections are unambiguous: at least 3 × 3 inner corners, counts of
     /// different parity (so one end's outer square is black and the other's white), a square
@@ -31,6 +35,11 @@ impl Board {
         if cols < 3 || rows < 3 {
             return Err(format!(
                 "a {cols}×{rows} board is too small: at least 3×3 inner corners"
+            ));
+        }
+        if cols > MAX_SIDE || rows > MAX_SIDE {
+            return Err(format!(
+                "a {cols}×{rows} board is no printed board: at most {MAX_SIDE} inner corners a side"
             ));
         }
         if (cols + rows).is_multiple_of(2) {

@@ -45,6 +45,13 @@ impl Charuco {
                 "a {squares_x}×{squares_y} ChArUco board is too small: at least 3×3 squares"
             ));
         }
+        let most = crate::board::MAX_SIDE;
+        if squares_x > most || squares_y > most {
+            return Err(format!(
+                "a {squares_x}×{squares_y} ChArUco board is no printed board: at most {most} \
+                 squares a side"
+            ));
+        }
         if !(0.001..=1.0).contains(&square_m) {
             return Err(format!(
                 "square size {square_m} m is not between 1 mm and 1 m"

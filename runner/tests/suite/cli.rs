@@ -48,6 +48,26 @@ fn exit_codes() {
         2,
         "unknown subcommand is a usage error"
     );
+    // a board's options are checked before any image is read: ChArUco options on a
+    // chessboard, and a side no printed board has
+    for (board, says) in [
+        (
+            &["--board", "9x6", "--dictionary", "5x5_100"][..],
+            "describe a ChArUco board",
+        ),
+        (&["--board", "4294967295x4294967294"], "no printed board"),
+        (
+            &["--charuco", "500x5", "--marker-mm", "10"],
+            "no printed board",
+        ),
+    ] {
+        let mut args = vec!["calibrate", "camera", "none.png", "--square-mm", "25"];
+        args.extend_from_slice(board);
+        args.extend(["--out", "never-written.json"]);
+        let o = run(&args);
+        assert_eq!(code(&o), 2, "{board:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{board:?}: {}", stderr(&o));
+    }
     assert_eq!(
         code(&run(&[
             "run",
@@ -354,6 +374,19 @@ fn sim_render_then_orient_and_diff_photos() {
         "an unknown style is a usage error: {}",
         stderr(&bad)
     );
+    // a world option that only an experiment's loop reads would be ignored: refused
+    let ignored = run(&[
+        "sim",
+        "render",
+        "--style",
+        "natural",
+        "--set",
+        "initial=part-7-3",
+        "--out",
+        dir("y").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&ignored), 2, "{}", stderr(&ignored));
+    assert!(stderr(&ignored).contains("draws the one --style names"));
 
     let natural = dir("natural").join("rgb.png");
     let part = dir("part").join("rgb.png");
@@ -424,6 +457,19 @@ fn sim_render_then_orient_and_diff_photos() {
         stderr(&o)
     );
     assert_eq!(std::fs::read(&mask).unwrap(), before);
+    // a segmenter beside the mask file that replaces it would be ignored: refused
+    let o = run(&[
+        "orient",
+        natural.to_str().unwrap(),
+        "--mask",
+        mask.to_str().unwrap(),
+        "--segmenter",
+        "color",
+        "--out",
+        dir("ignored.png").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(stderr(&o).contains("have no effect"), "{}", stderr(&o));
     // a mask without hair is an error, not a field of zeros
     let size = hairloop::image_io::read_mask(&mask).unwrap();
     let black = hairloop_api::Grid::new(size.width(), size.height(), 0u8);
