@@ -399,6 +399,23 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         }
     };
 
+    // a finished run's tables hold every trial of every method its config names
+    let configured_trials = int("trials").filter(|&t| t > 0).ok_or_else(|| {
+        format!(
+            "{}: `experiment.trials` is not a positive whole number",
+            folder.config().display()
+        )
+    })? as u32;
+    if let Some(m) = methods.iter().find(|m| m.trials != configured_trials) {
+        return Err(format!(
+            "{}: the tables give method `{}` {} trials, {} gives {configured_trials}: these tables are \
+             not this run's",
+            dir.display(),
+            m.name,
+            m.trials,
+            RunFolder::CONFIG
+        ));
+    }
     Ok(Run {
         dir: dir.to_path_buf(),
         experiment: text("name"),
@@ -409,7 +426,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         seed: provenance["experiment_seed"]
             .as_u64()
             .or(int("seed").map(|s| s as u64)),
-        trials: int("trials").unwrap_or(0) as u32,
+        trials: configured_trials,
         iterations: int("iterations").unwrap_or(0) as u32,
         open_loop: section
             .and_then(|s| s.get("open_loop"))

@@ -481,6 +481,33 @@ fn several_runs_in_one_report_and_bad_folders() {
     let o = run(&["report", unfinished.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    // tables that are not the folder's own run (another trial count than its config's):
+    // refused, nothing written
+    let foreign = tmp.path().join("foreign");
+    std::fs::create_dir_all(foreign.join("tables")).unwrap();
+    let config = std::fs::read_to_string(one.join("config.toml")).unwrap();
+    assert!(config.contains("trials = 4\n"), "{config}");
+    std::fs::write(
+        foreign.join("config.toml"),
+        config.replace("trials = 4\n", "trials = 3\n"),
+    )
+    .unwrap();
+    for table in std::fs::read_dir(one.join("tables")).unwrap() {
+        let table = table.unwrap().path();
+        std::fs::copy(
+            &table,
+            foreign.join("tables").join(table.file_name().unwrap()),
+        )
+        .unwrap();
+    }
+    let o = run(&["report", foreign.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("4 trials, config.toml gives 3: these tables are not this run's"),
+        "{e}"
+    );
+    assert!(!foreign.join("report.md").exists());
 }
 
 #[test]
