@@ -268,8 +268,17 @@ pub fn run(
 
     let prov = Provenance::collect(registry, e.seed, opts.resume.is_some());
     let prov_path = if opts.resume.is_some() {
-        let original = std::fs::read_to_string(folder.provenance()).unwrap_or_default();
-        notes.extend(provenance::dispatch_differs(&original, &prov.dispatch));
+        let original = std::fs::read_to_string(folder.provenance())
+            .ok()
+            .filter(|t| serde_json::from_str::<serde_json::Value>(t).is_ok());
+        match original {
+            Some(text) => notes.extend(provenance::dispatch_differs(&text, &prov.dispatch)),
+            None => notes.push(format!(
+                "{} is missing or unreadable: the first start's build and processor are not \
+                 known, so whether this machine computes as that one did cannot be checked",
+                folder.provenance().display()
+            )),
+        }
         folder.resume_provenance(&provenance::folder_timestamp(SystemTime::now()))
     } else {
         folder.provenance()

@@ -23,6 +23,8 @@ pub struct Run {
     pub iterations: u32,
     /// `[experiment] open_loop`: the arm moved nothing the world shows.
     pub open_loop: bool,
+    /// `provenance.json` is missing or unreadable (its facts are not shown).
+    pub provenance_missing: bool,
     pub methods: Vec<Method>,
     pub comparisons: Vec<Comparison>,
     /// Empty for a world without ground truth, and for runs written before the table existed.
@@ -174,10 +176,11 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .to_string()
     };
     let int = |k: &str| section.and_then(|s| s.get(k)).and_then(|v| v.as_integer());
-    let provenance: serde_json::Value = std::fs::read_to_string(folder.provenance())
+    let provenance: Option<serde_json::Value> = std::fs::read_to_string(folder.provenance())
         .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or_default();
+        .and_then(|t| serde_json::from_str(&t).ok());
+    let provenance_missing = provenance.is_none();
+    let provenance = provenance.unwrap_or_default();
 
     let read = |name: &str| {
         tables::read(&folder, name)
@@ -428,6 +431,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             .or(int("seed").map(|s| s as u64)),
         trials: configured_trials,
         iterations: int("iterations").unwrap_or(0) as u32,
+        provenance_missing,
         open_loop: section
             .and_then(|s| s.get("open_loop"))
             .and_then(|v| v.as_bool())

@@ -314,6 +314,11 @@ fn run_facts(run: &Run) -> Vec<String> {
     if let Some(c) = &run.git_commit {
         v.push(format!("code {c}"));
     }
+    if run.provenance_missing {
+        v.push(
+            "provenance.json is missing or unreadable: the start and the build are unknown".into(),
+        );
+    }
     v
 }
 

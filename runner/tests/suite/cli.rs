@@ -731,12 +731,15 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
     );
     assert_eq!(std::fs::read_to_string(&journal).unwrap(), edited);
 
-    // a last line without its newline (a crash mid-write) is dropped, and the run completes
+    // a last line without its newline (a crash mid-write) is dropped, and the run completes;
+    // a lost provenance.json is said, not passed over
     std::fs::write(&journal, format!("{text}{{\"type\":\"iter")).unwrap();
+    std::fs::remove_file(dir.join("provenance.json")).unwrap();
     let o = resume(&dir);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("the last line is incomplete"),
+        stderr(&o).contains("the last line is incomplete")
+            && stderr(&o).contains("provenance.json is missing or unreadable"),
         "{}",
         stderr(&o)
     );

@@ -508,6 +508,20 @@ fn several_runs_in_one_report_and_bad_folders() {
         "{e}"
     );
     assert!(!foreign.join("report.md").exists());
+    // the same tables with their own config but no provenance: reported, and said so
+    std::fs::write(foreign.join("config.toml"), &config).unwrap();
+    let o = run(&["report", foreign.to_str().unwrap()]);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let md = std::fs::read_to_string(foreign.join("report.md")).unwrap();
+    assert!(
+        md.contains("provenance.json is missing or unreadable"),
+        "{md}"
+    );
 }
 
 #[test]
