@@ -24,6 +24,19 @@ impl Override {
             return Err(format!("`--set {text}`: empty key"));
         }
         let raw = value.trim();
+        // a whole number past TOML's 64-bit integers would become the string of its digits,
+        // and be refused as "a string" where a number is expected
+        let digits = raw.strip_prefix(['-', '+']).unwrap_or(raw);
+        if !digits.is_empty()
+            && digits.bytes().all(|b| b.is_ascii_digit())
+            && raw.parse::<i64>().is_err()
+        {
+            return Err(format!(
+                "`--set {text}`: {raw} is beyond TOML's whole numbers ({} to {})",
+                i64::MIN,
+                i64::MAX
+            ));
+        }
         let value = raw
             .parse::<toml_edit::Value>()
             .unwrap_or_else(|_| toml_edit::Value::from(raw));
@@ -102,5 +115,22 @@ fn set_in(
                 .ok_or_else(|| format!("`{here}` is a value, not a table"))?;
             set_in(inner, rest, value, here)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_whole_number_past_64_bits_is_refused_not_made_a_string() {
+        let e = Override::parse("experiment.seed=18446744073709551615").unwrap_err();
+        assert!(e.contains("beyond TOML's whole numbers"), "{e}");
+        assert!(Override::parse("experiment.seed=-99999999999999999999").is_err());
+        let ok = Override::parse("experiment.seed=9223372036854775807").unwrap();
+        assert_eq!(ok.value.as_integer(), Some(i64::MAX));
+        // words stay strings
+        let word = Override::parse("world.target=part-7-3").unwrap();
+        assert_eq!(word.value.as_str(), Some("part-7-3"));
     }
 }
