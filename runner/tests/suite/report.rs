@@ -46,6 +46,11 @@ fn small_run_with(out: &Path, seed: u64, overrides: &[&str]) -> PathBuf {
         args.extend(["--set", o]);
     }
     ok(&run(&args));
+    quickstart_run_folder(out)
+}
+
+/// The one run folder a quickstart run wrote under `out`.
+fn quickstart_run_folder(out: &Path) -> PathBuf {
     let mut dirs: Vec<PathBuf> = std::fs::read_dir(out.join("quickstart"))
         .unwrap()
         .map(|e| e.unwrap().path())
@@ -572,12 +577,7 @@ fn an_open_loop_run_says_so_first_and_the_header_shows_the_seed_used() {
         verdict.starts_with("root-centric ends ") && verdict.contains("random (difference"),
         "{stdout}"
     );
-    let dir = std::fs::read_dir(out.join("quickstart"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let dir = quickstart_run_folder(&out);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
         md.lines()
@@ -644,12 +644,7 @@ fn a_run_that_combed_nothing_says_so_first() {
         .parse()
         .unwrap();
     assert!(refused > 0, "{first}");
-    let dir = std::fs::read_dir(out.join("quickstart"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let dir = quickstart_run_folder(&out);
     let md = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(md.contains("**NOTHING COMBED: `root-centric`"), "{md}");
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();

@@ -135,7 +135,7 @@ hairloop_api::options! {
         max_rotation_step_deg: f64 = 10.0, within(0.1, 90.0);
         /// tool speed along the path, m/s
         speed_m_s: f64 = 0.02, above(0.0, 10.0);
-        /// pose of the camera in the robot base frame (p_base = T · p_camera): xyz (m) + rpy (degrees, R = Rz·Ry·Rx), or a row-major 4×4 matrix
+        /// pose of the camera in the robot base frame (p_base = T · p_camera): `{ xyz = [m], rpy = [degrees] }`, both (R = Rz·Ry·Rx), or `{ matrix = [[…], …] }`, row-major 4×4
         camera_to_base: Transform = Transform::from_xyz_rpy([-0.15, 0.0, 0.13], [-90.0, 0.0, -90.0]), TRANSFORM;
         /// pose of the comb's tine-tip frame in the flange frame (same forms)
         tool_offset: Transform = Transform::from_xyz_rpy([0.0, 0.0, 0.06], [0.0, 0.0, 0.0]), TRANSFORM;
