@@ -564,6 +564,17 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     return Ok(());
                 }
             }
+            // a path that is no run folder at all is the caller's mistake, as for --resume
+            if let Some(dir) = run_dirs
+                .iter()
+                .find(|d| !RunFolder::at(d).config().is_file())
+            {
+                return Err(Failure::usage(format!(
+                    "{} is not a run folder (no {} in it)",
+                    dir.display(),
+                    RunFolder::CONFIG
+                )));
+            }
             let out = match (out, run_dirs.as_slice()) {
                 (Some(o), _) => o,
                 (None, [one]) => one.clone(),

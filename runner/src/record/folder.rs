@@ -177,7 +177,7 @@ impl RunLock {
 pub enum LockError {
     #[error(
         "{} is in use by another hairloop process ({holder}, holding {}): wait for it \
-         to finish, or stop it, before resuming this folder",
+         to finish, or stop it, before using this folder",
         run_dir.display(),
         RunFolder::LOCK
     )]

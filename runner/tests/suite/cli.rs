@@ -99,8 +99,14 @@ fn exit_codes() {
     assert_eq!(code(&o), 1, "{}", stderr(&o));
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 
+    // a path that is no run folder is a usage error, as for `run --resume`
     let o = run(&["report", "no/such/run"]);
-    assert_eq!(code(&o), 1);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no/such/run is not a run folder"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]

@@ -473,11 +473,12 @@ fn several_runs_in_one_report_and_bad_folders() {
         assert_eq!(std::fs::read(two.join("report.md")).unwrap(), own);
     }
 
-    // a folder that is not a finished run: a clear error, exit 1, nothing written
+    // a folder that is no run: a usage error (exit 2); one not finished: exit 1; nothing
+    // written either way
     let empty = tmp.path().join("empty");
     std::fs::create_dir(&empty).unwrap();
     let o = run(&["report", empty.to_str().unwrap()]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("is not a run folder"));
     assert!(!empty.join("report.html").exists());
     let unfinished = tmp.path().join("unfinished");
