@@ -695,7 +695,16 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             };
             let def = folder.read_definition().map_err(Failure::runtime)?;
             let indices = sweep::select(&folder, &def, &selection).map_err(sweep_failure)?;
-            if let Some(opts) = slurm {
+            if let Some(mut opts) = slurm {
+                // an array task per point would drive one device from several jobs at once
+                let exclusive = sweep::exclusive_stage(&folder, &def, &indices, &registry)
+                    .map_err(sweep_failure)?;
+                if let Some(stage) = exclusive.filter(|_| opts.max_running != 1) {
+                    eprintln!(
+                        "note: {stage} owns one device: the array runs one task at a time (%1)"
+                    );
+                    opts.max_running = 1;
+                }
                 if indices.is_empty() {
                     return Err(Failure::usage(format!(
                         "{}: no point to submit (every selected point is finished)",

@@ -136,10 +136,14 @@ pub fn open(
     hairloop_api::Options::validate(&opts)?;
     let port = serialport::new(&opts.port, opts.baud)
         .timeout(Duration::from_millis(opts.reply_timeout_ms))
+        // TIOCEXCL and an exclusive flock: no second process (another run, a calibration)
+        // can open the arm's port and interleave its motions with these
+        .exclusive(true)
         .open()
         .map_err(|e| {
             StageError::runtime(format!(
-                "cannot open the myCobot serial port `{}` at {} baud: {e}",
+                "cannot open the myCobot serial port `{}` at {} baud: {e} (is another process \
+                 using the arm?)",
                 opts.port, opts.baud
             ))
         })?;
@@ -332,10 +336,23 @@ impl<L: Link> MyCobot<L> {
         }
     }
 
-    /// The speed byte for a trajectory speed (m/s): its share of `full_speed_mm_s`, capped.
-    pub fn speed_byte(&self, speed_m_s: f64) -> u8 {
-        let pct = (speed_m_s * 1000.0 / self.opts.full_speed_mm_s * 100.0).round();
-        (pct.max(1.0) as u8).min(self.opts.speed).max(1)
+    /// The speed byte for a trajectory speed (m/s): its share of `full_speed_mm_s`, rounded
+    /// down (never faster than asked: the speed may be a cap, e.g. `[safety]
+    /// person_max_speed_m_s`) and capped by `speed`; refused below 1 %, the slowest the
+    /// firmware goes.
+    pub fn speed_byte(&self, speed_m_s: f64) -> Result<u8, StageError> {
+        let full = self.opts.full_speed_mm_s;
+        // the nudge keeps an exact share (20 of 200 mm/s) from flooring to one less
+        let pct = (speed_m_s * 1000.0 / full * 100.0 + 1e-9).floor();
+        if !(pct >= 1.0) {
+            return Err(StageError::input(format!(
+                "the trajectory's speed, {:.2} mm/s, is below the arm's slowest, 1 % of \
+                 full_speed_mm_s = {:.2} mm/s: raise [trajectory] speed_m_s",
+                speed_m_s * 1000.0,
+                full / 100.0
+            )));
+        }
+        Ok((pct.min(100.0) as u8).min(self.opts.speed))
     }
 
     fn run(&mut self, coords: &[[f64; 6]], speed: u8, done: &mut usize) -> Result<(), StageError> {
@@ -399,7 +416,7 @@ impl<L: Link> Arm for MyCobot<L> {
         // defence in depth: the runner checked the trajectory; the robot's own limits again,
         // for every pose, before the first byte
         let coords = preflight(trajectory)?;
-        let speed = self.speed_byte(trajectory.speed);
+        let speed = self.speed_byte(trajectory.speed)?;
         let start = Instant::now();
         let mut done = 0;
         match self.run(&coords, speed, &mut done) {

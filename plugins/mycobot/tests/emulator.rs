@@ -134,6 +134,27 @@ fn each_fault_ends_in_stop_and_a_clear_error_with_nothing_executed_after_it() {
     }
 }
 
+/// The speed byte never exceeds the trajectory's speed (which may be a person's cap): 3 mm/s
+/// of 200 is 1 %, not 2; below 1 % the arm cannot go, and nothing is sent. A second opener
+/// of the port is refused while the first holds it.
+#[test]
+fn the_speed_is_rounded_down_and_a_speed_below_the_slowest_is_refused() {
+    let emu = emulator(&[], false);
+    let mut arm = open(options(&emu), Arc::new(AtomicBool::new(false))).unwrap();
+    assert_eq!(arm.speed_byte(0.003).unwrap(), 1);
+    assert_eq!(arm.speed_byte(0.02).unwrap(), 10);
+    assert_eq!(arm.speed_byte(0.5).unwrap(), 30, "capped by `speed`");
+    let mut t = trajectory(3);
+    t.speed = 0.001;
+    let msg = arm.execute(&t).unwrap_err().to_string();
+    assert!(msg.contains("below the arm's slowest"), "{msg}");
+    std::thread::sleep(Duration::from_millis(50));
+    assert!(emu.snapshot().received.is_empty(), "nothing was sent");
+    let second = open(options(&emu), Arc::new(AtomicBool::new(false)));
+    let msg = second.err().expect("the port is held").to_string();
+    assert!(msg.contains("another process"), "{msg}");
+}
+
 #[test]
 fn a_pose_beyond_the_robots_limits_is_refused_before_the_first_byte() {
     let emu = emulator(&[], false);

@@ -280,6 +280,25 @@ pub fn select(
     Ok(out)
 }
 
+/// The stage of one of the selected points that owns a device no two points may share (e.g.
+/// arm `mycobot`'s serial port), named as messages name it.
+pub fn exclusive_stage(
+    sweep: &SweepFolder,
+    def: &SweepDefinition,
+    indices: &[usize],
+    registry: &Registry,
+) -> Result<Option<String>, SweepError> {
+    for &i in indices {
+        let path = sweep.point_config(&def.points[i].name);
+        let exp =
+            config::load(&path, &[], registry).map_err(|e| SweepError::Usage(e.to_string()))?;
+        if let Some(stage) = run::exclusive_stage(&exp) {
+            return Ok(Some(stage));
+        }
+    }
+    Ok(None)
+}
+
 /// Runs the selected points of a sweep folder; a point that fails is recorded and the others
 /// go on. Stops starting points once `cancel` is set.
 pub fn run(
@@ -300,17 +319,11 @@ pub fn run(
     }
     if jobs > 1 {
         // two points must never share a device (one serial port, one camera)
-        for &i in indices {
-            let path = sweep.point_config(&def.points[i].name);
-            let exp =
-                config::load(&path, &[], registry).map_err(|e| SweepError::Usage(e.to_string()))?;
-            if let Some(stage) = run::exclusive_stage(&exp) {
-                if !opts.quiet {
-                    eprintln!("note: {stage} owns one device: the points run one at a time");
-                }
-                jobs = 1;
-                break;
+        if let Some(stage) = exclusive_stage(sweep, def, indices, registry)? {
+            if !opts.quiet {
+                eprintln!("note: {stage} owns one device: the points run one at a time");
             }
+            jobs = 1;
         }
     }
     let threads = opts.threads.unwrap_or((cores / jobs).max(1));

@@ -684,6 +684,38 @@ impl Drop for Slurm {
     }
 }
 
+/// Points whose world or arm owns one device run one at a time on Slurm too: the array is
+/// written with `%1` whatever --max-running says (written, not submitted).
+#[test]
+fn a_sweep_over_one_device_is_one_array_task_at_a_time() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let o = hairloop(&[
+        "sweep",
+        "experiments/robot-emulated.toml",
+        "--over",
+        "experiment.seed=1..3",
+        // a device that exists, so that `check` passes without the emulator
+        "--set",
+        "arm.port=/dev/null",
+        "--slurm",
+        "--max-running",
+        "3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert!(stderr(&o).contains("owns one device: the array runs one task at a time"));
+    let sweep = std::fs::read_dir(out.join("robot-emulated"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let array = read(sweep.join("slurm/sweep.sbatch"));
+    assert!(array.contains("#SBATCH --array=0-2%1\n"), "{array}");
+}
+
 #[test]
 fn the_same_sweep_as_a_slurm_job_array_gives_the_same_tables() {
     // the daemons run as root (SlurmUser, SlurmdUser), as CI runs the tests
