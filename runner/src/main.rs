@@ -648,6 +648,17 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                      sweep being resumed: give --resume SWEEP_DIR (and no experiment file)",
                 ));
             }
+            // each goes on one `#SBATCH` line of a script: a line break would start a command
+            let one_line = [&partition, &time]
+                .into_iter()
+                .flatten()
+                .chain(&sbatch)
+                .find(|v| v.contains(['\n', '\r']));
+            if let Some(v) = one_line {
+                return Err(Failure::usage(format!(
+                    "{v:?}: a Slurm option is one line of the job script; this one breaks it"
+                )));
+            }
             let slurm = slurm.then(|| -> Result<sweep::slurm::SlurmOptions, Failure> {
                 Ok(sweep::slurm::SlurmOptions {
                     hairloop: match hairloop {

@@ -110,6 +110,17 @@ fn check_intrinsics(k: &Intrinsics, path: &Path, w: usize, h: usize) -> Result<(
             ),
         ));
     }
+    // a principal point off the image is a mistyped calibration, and it moves every pose
+    // deprojected through it
+    if !(0.0..w as f64).contains(&k.cx) || !(0.0..h as f64).contains(&k.cy) {
+        return Err(bad(
+            path,
+            format!(
+                "the principal point (cx {}, cy {}) is outside the {w}×{h} image",
+                k.cx, k.cy
+            ),
+        ));
+    }
     Ok(())
 }
 

@@ -545,6 +545,16 @@ mod tests {
             e.contains("intrinsics.json") && e.contains("640×480"),
             "{e}"
         );
+        std::fs::write(
+            f.join(frame::INTRINSICS),
+            r#"{"fx": 700, "fy": 700, "cx": 600, "cy": 3, "width": 8, "height": 6}"#,
+        )
+        .unwrap();
+        let e = read(&f);
+        assert!(
+            e.contains("intrinsics.json") && e.contains("outside the 8×6"),
+            "{e}"
+        );
         std::fs::write(f.join(frame::INTRINSICS), "{ not json").unwrap();
         assert!(read(&f).contains("intrinsics.json"));
         write_frame(&f, 0, 8, 6);

@@ -706,6 +706,19 @@ fn a_sweep_over_one_device_is_one_array_task_at_a_time() {
     ]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("owns one device: the array runs one task at a time"));
+    // a Slurm option with a line break would add a command to the job script: refused
+    let o = hairloop(&[
+        "sweep",
+        "experiments/quickstart.toml",
+        "--over",
+        "experiment.seed=1,2",
+        "--slurm",
+        "--sbatch=--mem=4G\necho injected",
+        "--out",
+        dir.path().join("injected").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(!dir.path().join("injected").exists());
     let sweep = std::fs::read_dir(out.join("robot-emulated"))
         .unwrap()
         .next()
