@@ -344,7 +344,7 @@ impl<L: Link> MyCobot<L> {
         let full = self.opts.full_speed_mm_s;
         // the nudge keeps an exact share (20 of 200 mm/s) from flooring to one less
         let pct = (speed_m_s * 1000.0 / full * 100.0 + 1e-9).floor();
-        if !(pct >= 1.0) {
+        if pct.is_nan() || pct < 1.0 {
             return Err(StageError::input(format!(
                 "the trajectory's speed, {:.2} mm/s, is below the arm's slowest, 1 % of \
                  full_speed_mm_s = {:.2} mm/s: raise [trajectory] speed_m_s",
