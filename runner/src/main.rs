@@ -4,7 +4,7 @@
 use clap::{Parser, Subcommand};
 use hairloop::config::{self, Override};
 use hairloop::photo;
-use hairloop::record::folder::{LockError, RunFolder};
+use hairloop::record::folder::{same_file, LockError, RunFolder};
 use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
 use hairloop::sweep;
@@ -587,11 +587,7 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             // into a run folder only its own report (another's would be replaced), and only
             // while no run writes there
             let folder = RunFolder::at(&out);
-            let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-                (Ok(a), Ok(b)) => a == b,
-                _ => false,
-            };
-            let own = matches!(run_dirs.as_slice(), [one] if same(one, &out));
+            let own = matches!(run_dirs.as_slice(), [one] if same_file(one, &out));
             if folder.config().exists() && !own {
                 return Err(Failure::usage(format!(
                     "--out {} is a run folder: its report is that run's own (`hairloop report {}`); \
@@ -910,11 +906,8 @@ impl PhotoArgs {
         aligner: &'a str,
         masked: bool,
     ) -> Result<photo::PhotoStages<'a>, Failure> {
-        let segmenter_set = self
-            .set
-            .iter()
-            .any(|s| s.trim_start().starts_with("segmenter."));
-        if masked && (self.segmenter.is_some() || segmenter_set) {
+        let options = photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?;
+        if masked && (self.segmenter.is_some() || options.contains_key("segmenter")) {
             return Err(Failure::usage(
                 "--segmenter and `--set segmenter.*` have no effect when every photo has its \
                  mask file: drop them, or the mask files",
@@ -931,7 +924,7 @@ impl PhotoArgs {
             segmenter: self.segmenter.as_deref().unwrap_or("face-grabcut"),
             aligner,
             orientation: &self.orientation,
-            options: photo::stage_options(&parse_overrides(&self.set)?).map_err(Failure::usage)?,
+            options,
         };
         // names and options are usage, as in an experiment file; what fails later is the data
         stages.check().map_err(Failure::usage)?;

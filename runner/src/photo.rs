@@ -3,6 +3,7 @@
 
 use crate::config::{Override, Seg};
 use crate::image_io;
+use crate::record::folder::same_file;
 use crate::registry::Registry;
 use crate::render;
 use hairloop_api::{
@@ -240,14 +241,6 @@ pub fn check_out(out: &Path, inputs: &[&Path], npy_beside: bool) -> Result<(), S
         }
     }
     Ok(())
-}
-
-/// Whether two paths name one existing file.
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => false,
-    }
 }
 
 /// `hairloop diff`: aligns the target photo to the current one, compares their orientation

@@ -186,6 +186,14 @@ pub enum LockError {
     Io(String),
 }
 
+/// Whether two paths name one existing file or folder.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    match (std::fs::canonicalize(a), std::fs::canonicalize(b)) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
 /// A new, empty folder `parent/<prefix><UTC timestamp>` (parents created), with a numeric
 /// suffix when another was made there in the same second: made, not just named, so two
 /// commands started at once never share one.

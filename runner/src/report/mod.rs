@@ -107,18 +107,13 @@ fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 
-/// What the terminal shows of a finished run: a warning first when nothing was combed (an open
-/// loop, or methods whose every stroke was refused), the
-/// summary table, the metric's validity (worlds with ground truth), and last the comparison
-/// sentences the report has.
+/// What the terminal shows of a finished run: the report's opening warnings first (an open
+/// loop, methods that combed nothing), the summary table, the metric's validity (worlds with
+/// ground truth), and last the comparison sentences the report has.
 pub fn summary_text(run_dir: &Path) -> Result<String, String> {
     let run = load(run_dir)?;
     let mut text = String::new();
-    if run.open_loop {
-        text.push_str(page::OPEN_LOOP);
-        text.push('\n');
-    }
-    if let Some(w) = page::nothing_combed_warning(std::slice::from_ref(&run)) {
+    for w in page::warnings(std::slice::from_ref(&run)) {
         text.push_str(&w);
         text.push('\n');
     }

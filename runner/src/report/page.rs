@@ -323,7 +323,7 @@ fn run_facts(run: &Run) -> Vec<String> {
 }
 
 /// The first line of a report, and of a run's terminal summary, when nothing was combed.
-pub const OPEN_LOOP: &str = "OPEN LOOP: nothing was combed — the arm does not move the hair \
+const OPEN_LOOP: &str = "OPEN LOOP: nothing was combed — the arm does not move the hair \
 the world shows (`[experiment] open_loop = true`), so every method saw the same hair and any \
 difference between them is perception noise, not styling.";
 
@@ -358,7 +358,7 @@ fn open_loop_warning(runs: &[Run]) -> Option<String> {
 }
 
 /// The warnings a report opens with: an open loop, methods that combed nothing.
-fn warnings(runs: &[Run]) -> Vec<String> {
+pub(super) fn warnings(runs: &[Run]) -> Vec<String> {
     [open_loop_warning(runs), nothing_combed_warning(runs)]
         .into_iter()
         .flatten()
@@ -368,7 +368,7 @@ fn warnings(runs: &[Run]) -> Vec<String> {
 /// The warning for methods of a combing run that executed no stroke at all (every one refused
 /// by the safety rules, or none planned): their differences are perception noise, as an open
 /// loop's are.
-pub(super) fn nothing_combed_warning(runs: &[Run]) -> Option<String> {
+fn nothing_combed_warning(runs: &[Run]) -> Option<String> {
     let ids = super::load::run_ids(runs);
     let idle: Vec<String> = runs
         .iter()
