@@ -7,7 +7,7 @@
 //! transforms, and the arm's own `coords`).
 
 use crate::config::Experiment;
-use hairloop_api::{Intrinsics, Options, Phase, Pose, StageContext, Trajectory, Waypoint};
+use hairloop_api::{Options, Phase, Pose, StageContext, Trajectory, Waypoint};
 use hairloop_calibrate::{CameraCalibration, CameraModel, HandEye, Pair, Target};
 use hairloop_camera::frame;
 use hairloop_mycobot::MyCobotOptions;
@@ -186,8 +186,8 @@ pub fn hand_eye(
         let cam = match &model {
             Some(m) => m.clone(),
             None => {
-                let k: Intrinsics =
-                    frame::read_json(&dir.join(frame::INTRINSICS)).map_err(|e| e.to_string())?;
+                let k = frame::read_intrinsics(&dir.join(frame::INTRINSICS))
+                    .map_err(|e| e.to_string())?;
                 CameraModel::pinhole(k)
             }
         };

@@ -5,7 +5,8 @@
 //! - `depth.png`: 16-bit grey, millimetres along the optical axis, 0 = no reading, the same
 //!   size as `rgb.png` (registered to the colour camera);
 //! - `intrinsics.json`: `{"fx", "fy", "cx", "cy", "width", "height"}` in pixels
-//!   (`hairloop_api::Intrinsics`), of the colour image;
+//!   (`hairloop_api::Intrinsics`), of the colour image, no other keys (a `distortion` of
+//!   zeros is accepted: the frames must be undistorted);
 //! - `landmarks.json` (optional): named face points in pixels, `{"points": {"left_eye": [x, y],
 //!   ...}}` (`hairloop_api::Landmarks`);
 //! - `mask.png` (optional): the capture's own hair segmentation, 8-bit grey, non-zero = hair,
@@ -96,6 +97,56 @@ pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Stage
     serde_json::from_str(&text).map_err(|e| bad(path, e))
 }
 
+/// The keys of `intrinsics.json`.
+const INTRINSICS_KEYS: [&str; 6] = ["fx", "fy", "cx", "cy", "width", "height"];
+
+/// An `intrinsics.json`. A key it does not know is refused, not
+/// ignored: a misspelt key would otherwise be missing under its real name, and lens distortion
+/// (what `hairloop calibrate camera` writes beside these keys) would be dropped silently while
+/// every pose is deprojected through a pinhole. Zero distortion is accepted.
+pub fn read_intrinsics(path: &Path) -> Result<Intrinsics, StageError> {
+    let value: serde_json::Value = read_json(path)?;
+    let Some(object) = value.as_object() else {
+        return Err(bad(
+            path,
+            "must be a JSON object of fx, fy, cx, cy, width, height",
+        ));
+    };
+    for (key, v) in object {
+        if INTRINSICS_KEYS.contains(&key.as_str()) {
+            continue;
+        }
+        let zeros = v
+            .as_array()
+            .is_some_and(|a| a.iter().all(|c| c.as_f64() == Some(0.0)));
+        match key.as_str() {
+            "distortion" if zeros => {}
+            "distortion" => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "has lens distortion {v}: frames must be undistorted (hairloop \
+                         deprojects through a pinhole); undistort them and give the \
+                         undistorted images' intrinsics"
+                    ),
+                ))
+            }
+            _ => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "unknown key `{key}` (the keys are {})",
+                        INTRINSICS_KEYS.join(", ")
+                    ),
+                ))
+            }
+        }
+    }
+    let mut pinhole = object.clone();
+    pinhole.remove("distortion");
+    serde_json::from_value(serde_json::Value::Object(pinhole)).map_err(|e| bad(path, e))
+}
+
 fn check_intrinsics(k: &Intrinsics, path: &Path, w: usize, h: usize) -> Result<(), StageError> {
     let positive = [k.fx, k.fy].iter().all(|v| v.is_finite() && *v > 0.0);
     if !positive || !k.cx.is_finite() || !k.cy.is_finite() {
@@ -159,7 +210,7 @@ pub fn read_frame(dir: &Path) -> Result<Observation, StageError> {
         ));
     }
     let intrinsics_path = dir.join(INTRINSICS);
-    let intrinsics: Intrinsics = read_json(&intrinsics_path)?;
+    let intrinsics = read_intrinsics(&intrinsics_path)?;
     check_intrinsics(&intrinsics, &intrinsics_path, w, h)?;
     let landmarks_path = dir.join(LANDMARKS);
     let landmarks = match landmarks_path.exists() {
@@ -209,7 +260,7 @@ pub fn load_photo(path: &Path, landmarks: Option<&Path>) -> Result<Observation, 
     let dir = path.parent().unwrap_or(Path::new("."));
     let intrinsics = match Some(dir.join(INTRINSICS)).filter(|p| p.exists()) {
         Some(p) => {
-            let k: Intrinsics = read_json(&p)?;
+            let k = read_intrinsics(&p)?;
             check_intrinsics(&k, &p, w, h)?;
             k
         }

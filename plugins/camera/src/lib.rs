@@ -555,6 +555,25 @@ mod tests {
             e.contains("intrinsics.json") && e.contains("outside the 8×6"),
             "{e}"
         );
+        // a misspelt key, and lens distortion, are refused rather than dropped; zero
+        // distortion (a `calibrate camera` file of an undistorted camera) is read
+        let k = r#""fy": 7, "cx": 4, "cy": 3, "width": 8, "height": 6"#;
+        std::fs::write(f.join(frame::INTRINSICS), format!(r#"{{"fx ": 7, {k}}}"#)).unwrap();
+        let e = read(&f);
+        assert!(
+            e.contains("intrinsics.json") && e.contains("unknown key `fx `"),
+            "{e}"
+        );
+        let distorted = format!(r#"{{"fx": 7, {k}, "distortion": [0.1, 0, 0, 0, 0]}}"#);
+        std::fs::write(f.join(frame::INTRINSICS), distorted).unwrap();
+        let e = read(&f);
+        assert!(
+            e.contains("lens distortion") && e.contains("undistort"),
+            "{e}"
+        );
+        let pinhole = format!(r#"{{"fx": 7, {k}, "distortion": [0, 0, 0, 0, 0]}}"#);
+        std::fs::write(f.join(frame::INTRINSICS), pinhole).unwrap();
+        assert_eq!(frame::read_frame(&f).unwrap().intrinsics.fx, 7.0);
         std::fs::write(f.join(frame::INTRINSICS), "{ not json").unwrap();
         assert!(read(&f).contains("intrinsics.json"));
         write_frame(&f, 0, 8, 6);

@@ -14,7 +14,8 @@ use toml_edit::ImDocument;
 pub enum Location {
     /// In the file: 1-based line and column.
     File { line: usize, col: usize },
-    /// In a `--set` override given on the command line.
+    /// In an override: `--set` on the command line, or a sweep's setting
+    /// ([`Override::source`]).
     Override(String),
     /// Nowhere more precise than the file.
     Unknown,
@@ -34,7 +35,7 @@ impl fmt::Display for Problem {
         let file = self.file.display();
         match &self.location {
             Location::File { line, col } => write!(f, "{file}:{line}:{col}: ")?,
-            Location::Override(o) => write!(f, "{file}: in `--set {o}`: ")?,
+            Location::Override(o) => write!(f, "{file}: in {o}: ")?,
             Location::Unknown => write!(f, "{file}: ")?,
         }
         if !self.key.is_empty() {
@@ -78,7 +79,7 @@ impl Checker<'_> {
             .rev()
             .find(|o| key.starts_with(&o.key) || (o.key.starts_with(&key) && !key.is_empty()));
         let location = match (overridden, self.original) {
-            (Some(o), _) => Location::Override(o.text.clone()),
+            (Some(o), _) => Location::Override(o.source()),
             (None, Some((text, doc))) => match locate::locate(doc, &key) {
                 Some(span) => {
                     let (line, col) = locate::line_col(text, span.start);

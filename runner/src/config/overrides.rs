@@ -10,6 +10,9 @@ pub struct Override {
     pub text: String,
     pub key: KeyPath,
     pub value: toml_edit::Value,
+    /// Where the setting was written when not on the command line (a sweep's variant or
+    /// axis), so that a problem with it is placed there, not at a `--set` nobody typed.
+    pub origin: Option<String>,
 }
 
 impl Override {
@@ -44,15 +47,32 @@ impl Override {
             text: text.to_string(),
             key,
             value,
+            origin: None,
         })
+    }
+
+    /// The same setting, written at `origin` (e.g. "sweep variant `fast`").
+    pub fn written_in(self, origin: String) -> Override {
+        Override {
+            origin: Some(origin),
+            ..self
+        }
+    }
+
+    /// How a message names this setting: `` `--set k=v` ``, or its origin and `` `k=v` ``.
+    pub fn source(&self) -> String {
+        match &self.origin {
+            Some(origin) => format!("{origin}, `{}`", self.text),
+            None => format!("`--set {}`", self.text),
+        }
     }
 
     /// The value as a `toml::Value` (for stage option tables built outside a file).
     pub fn toml_value(&self) -> Result<toml::Value, String> {
         toml::from_str::<toml::Table>(&format!("v = {}", self.value))
-            .map_err(|e| format!("`--set {}`: {e}", self.text))?
+            .map_err(|e| format!("{}: {e}", self.source()))?
             .remove("v")
-            .ok_or_else(|| format!("`--set {}`: no value", self.text))
+            .ok_or_else(|| format!("{}: no value", self.source()))
     }
 }
 

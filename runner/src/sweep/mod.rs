@@ -100,27 +100,63 @@ pub fn plan(
         )));
     }
     let points = points::expand(&spec).map_err(SweepError::Usage)?;
-    let mut problems = Vec::new();
+    // a point's setting is placed where it was written: its variant, an `--over`, the [sweep]
+    let origin = |p: &points::Point, o: &Override| -> String {
+        let key = o.key.to_string();
+        let variant = p
+            .settings
+            .iter()
+            .find(|(axis, _)| axis == points::VARIANT_AXIS)
+            .and_then(|(_, name)| spec.variants.iter().find(|v| v.name == *name))
+            .filter(|v| v.set.iter().any(|(k, _)| points::same_key(k, &key)));
+        match variant {
+            Some(v) => format!("[[sweep.variants]] `{}`", v.name),
+            None if axes.iter().any(|a| points::same_key(&a.key, &key)) => {
+                format!("`--over {key}`")
+            }
+            None => format!("[sweep] `{key}`"),
+        }
+    };
+    // (message, the points that have it): a variant's mistake is said once, not per seed
+    let mut problems: Vec<(String, Vec<&points::Point>)> = Vec::new();
     let mut configs = Vec::new();
     for p in &points {
-        let mut texts: Vec<String> = sets.to_vec();
-        texts.extend(p.overrides.iter().cloned());
-        match run::prepare(file, &parse(&texts)?, registry) {
+        let mut overrides = base_sets.clone();
+        for o in parse(&p.overrides)? {
+            let at = origin(p, &o);
+            overrides.push(o.written_in(at));
+        }
+        match run::prepare(file, &overrides, registry) {
             Ok(exp) => configs.push(exp.effective_toml),
-            Err(e) => problems.push(format!(
-                "point `{}` ({}):\n  {}",
-                p.name,
-                p.overrides.join(", "),
-                e.to_string().replace('\n', "\n  ")
-            )),
+            Err(e) => {
+                let message = e.to_string();
+                match problems.iter_mut().find(|(m, _)| *m == message) {
+                    Some((_, with)) => with.push(p),
+                    None => problems.push((message, vec![p])),
+                }
+            }
         }
     }
     if !problems.is_empty() {
+        let failing: usize = problems.iter().map(|(_, with)| with.len()).sum();
+        let said: Vec<String> = problems
+            .iter()
+            .map(|(message, with)| {
+                let which = match with.as_slice() {
+                    [one] => format!("point `{}` ({})", one.name, one.overrides.join(", ")),
+                    many => {
+                        let names: Vec<String> =
+                            many.iter().map(|p| format!("`{}`", p.name)).collect();
+                        format!("{} points, {}", many.len(), names.join(", "))
+                    }
+                };
+                format!("{which}:\n  {}", message.replace('\n', "\n  "))
+            })
+            .collect();
         return Err(SweepError::Usage(format!(
-            "{} of {} points cannot run; nothing was started:\n{}",
-            problems.len(),
+            "{failing} of {} points cannot run; nothing was started:\n{}",
             points.len(),
-            problems.join("\n")
+            said.join("\n")
         )));
     }
     let mut axis_names: Vec<String> = Vec::new();

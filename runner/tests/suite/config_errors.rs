@@ -136,7 +136,7 @@ fn overrides_change_values_and_are_blamed_for_their_errors() {
     let err = config::load(&quickstart(), &sets(&["experiment.trials=0"]), &registry).unwrap_err();
     assert_eq!(
         err.problems[0].location,
-        Location::Override("experiment.trials=0".into())
+        Location::Override("`--set experiment.trials=0`".into())
     );
     assert!(
         err.to_string().contains("in `--set experiment.trials=0`"),

@@ -216,6 +216,49 @@ fn every_bad_point_is_reported_before_anything_runs() {
     ] {
         assert!(e.contains(needle), "{needle}: {e}");
     }
+    // each is placed where the sweep wrote it, not at a `--set` nobody typed
+    assert!(
+        e.contains("in [sweep] `world.target`, `world.target=\"nonsense\"`"),
+        "{e}"
+    );
+    assert!(!e.contains("--set"), "{e}");
+    assert!(!out.exists(), "nothing written");
+    // a variant's mistake is said once for all its seeds, naming the variant
+    let variant = experiment(
+        dir.path(),
+        "variant",
+        1,
+        "[sweep]\nseeds = [1, 2]\n[[sweep.variants]]\nname = \"ok\"\n\
+         [[sweep.variants]]\nname = \"typo\"\nset = { \"planning.treshold\" = 0.5 }\n",
+    );
+    let o = hairloop(&[
+        "sweep",
+        variant.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("2 of 4 points cannot run"), "{e}");
+    assert!(e.contains("2 points, `typo_seed-1`, `typo_seed-2`:"), "{e}");
+    assert_eq!(e.matches("unknown field `treshold`").count(), 1, "{e}");
+    assert!(
+        e.contains("in [[sweep.variants]] `typo`, `planning.treshold=0.5`"),
+        "{e}"
+    );
+    let over = hairloop(&[
+        "sweep",
+        variant.to_str().unwrap(),
+        "--over",
+        "perception.erosion=4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr(&over).contains("in `--over perception.erosion`"),
+        "{}",
+        stderr(&over)
+    );
     assert!(!out.exists(), "nothing written");
     let check = hairloop(&["check", file.to_str().unwrap()]);
     assert_eq!(code(&check), Some(2));
