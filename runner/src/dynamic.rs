@@ -8,9 +8,10 @@
 
 use hairloop_api::abi::{self, status, ErrorOut, PluginLibrary, PluginTable, Str};
 use hairloop_api::{
-    Arm, Capabilities, Execution, Factory, Grid, Mask, OptionDoc, OrientationExtractor,
-    OrientationField, Plugin, PluginInfo, RgbImage, Selection, SelectionInput, StageContext,
-    StageError, StageKind, Strand, StrandSelector, Trajectory, Vec2,
+    Aligner, Arm, Capabilities, Execution, Factory, Grid, Mask, Observation, OptionDoc,
+    OrientationExtractor, OrientationField, Plugin, PluginInfo, RgbImage, Segmenter, Selection,
+    SelectionInput, Similarity, StageContext, StageError, StageKind, Strand, StrandSelector,
+    Trajectory, Vec2,
 };
 use libloading::Library;
 use std::path::{Path, PathBuf};
@@ -152,6 +153,99 @@ fn field_view(f: &OrientationField) -> abi::FieldView {
         angle: grid_view(&f.angle),
         confidence: grid_view(&f.confidence),
         directed: f.directed as u8,
+    }
+}
+
+/// The view of an observation, with the landmarks' TOML it points into (keep both alive for
+/// the call).
+fn observation_view(o: &Observation) -> Result<(abi::ObservationView, String), StageError> {
+    let landmarks = match &o.landmarks {
+        Some(l) => toml::to_string(l).map_err(StageError::input)?,
+        None => String::new(),
+    };
+    let empty = abi::GridU8 {
+        ptr: std::ptr::null(),
+        width: 0,
+        height: 0,
+    };
+    let k = &o.intrinsics;
+    let view = abi::ObservationView {
+        rgb: o.rgb.data().as_ptr() as *const u8,
+        width: o.rgb.width(),
+        height: o.rgb.height(),
+        depth: grid_view(&o.depth),
+        intrinsics: [k.fx, k.fy, k.cx, k.cy],
+        has_landmarks: o.landmarks.is_some() as u8,
+        landmarks: Str::new(&landmarks),
+        has_supplied_mask: o.supplied_mask.is_some() as u8,
+        supplied_mask: o.supplied_mask.as_ref().map_or(empty, mask_view),
+    };
+    Ok((view, landmarks))
+}
+
+impl Segmenter for Dyn {
+    fn segment(&mut self, observation: &Observation) -> Result<Mask, StageError> {
+        let t = &self.table;
+        let calls = t.t().segmenter;
+        let (Some(segment), Some(free)) = (calls.segment, calls.free_mask) else {
+            return Err(t.malformed("no segmenter functions"));
+        };
+        let (view, _landmarks) = observation_view(observation)?;
+        let mut out = abi::MaskOut::empty();
+        t.call(|err| unsafe { segment(self.stage.handle, &view, &mut out, err) })?;
+        let (w, h) = (out.width, out.height);
+        let (iw, ih) = (observation.rgb.width(), observation.rgb.height());
+        let result = if out.data.len != w * h {
+            Err(t.malformed(format!(
+                "a {w}×{h} mask needs {} values, got {}",
+                w * h,
+                out.data.len
+            )))
+        } else if (w, h) != (iw, ih) {
+            Err(t.malformed(format!("a {w}×{h} mask for a {iw}×{ih} image")))
+        } else {
+            let data = unsafe { out.data.as_slice() }.iter().map(|&b| b != 0);
+            Ok(Grid::from_vec(w, h, data.collect()).expect("length checked"))
+        };
+        unsafe { free(&mut out) };
+        result
+    }
+}
+
+impl Aligner for Dyn {
+    fn align(
+        &mut self,
+        target: &Observation,
+        current: &Observation,
+    ) -> Result<Similarity, StageError> {
+        let t = &self.table;
+        let Some(align) = t.t().aligner.align else {
+            return Err(t.malformed("no aligner functions"));
+        };
+        let (target, _target_landmarks) = observation_view(target)?;
+        let (current, _current_landmarks) = observation_view(current)?;
+        let mut out = abi::SimilarityOut::default();
+        t.call(|err| unsafe { align(self.stage.handle, &target, &current, &mut out, err) })?;
+        let abi::SimilarityOut {
+            scale,
+            rotation: [re, im],
+            translation: [x, y],
+        } = out;
+        let unit = (re * re + im * im - 1.0).abs() < 1e-9;
+        if !(scale.is_finite() && scale > 0.0 && unit && x.is_finite() && y.is_finite()) {
+            return Err(t.malformed(format!(
+                "the similarity (scale {scale}, rotation ({re}, {im}), translation ({x}, {y})) \
+                 needs a positive finite scale, a unit rotation and a finite translation"
+            )));
+        }
+        let rotation = hairloop_api::nalgebra::UnitComplex::new_unchecked(
+            hairloop_api::nalgebra::Complex::new(re, im),
+        );
+        Ok(Similarity::from_parts(
+            hairloop_api::nalgebra::Translation2::new(x, y),
+            rotation,
+            scale,
+        ))
     }
 }
 
@@ -599,11 +693,16 @@ unsafe fn check(
         if !abi::loadable(kind) {
             return Err(format!(
                 "{at}: plugin `{name}` has the stage kind `{kind}`, which cannot be loaded from a \
-                 shared library (ABI version {} loads orientation, selector and arm plugins)",
+                 shared library (ABI version {} loads segmenter, aligner, orientation, selector \
+                 and arm plugins)",
                 abi::ABI_VERSION
             ));
         }
         let present = match kind {
+            StageKind::Segmenter => {
+                t.segmenter.segment.is_some() && t.segmenter.free_mask.is_some()
+            }
+            StageKind::Aligner => t.aligner.align.is_some(),
             StageKind::Orientation => {
                 t.orientation.extract.is_some() && t.orientation.free_field.is_some()
             }
@@ -651,6 +750,8 @@ fn plugin(info: PluginInfo, capabilities: Capabilities, table: Arc<Table>) -> Pl
         };
     }
     let factory = match info.kind {
+        StageKind::Segmenter => make!(Segmenter, Segmenter),
+        StageKind::Aligner => make!(Aligner, Aligner),
         StageKind::Orientation => make!(Orientation, OrientationExtractor),
         StageKind::Selector => make!(Selector, StrandSelector),
         _ => make!(Arm, Arm),
@@ -692,7 +793,10 @@ mod tests {
     //! The checks of an entry point's tables, on tables made here (the error cases that need
     //! a real library file are in `tests/suite/dynamic_plugins.rs`).
     use super::*;
-    use hairloop_api::abi::{ArmCalls, Buf, Context, Handle, OrientationCalls, SelectorCalls};
+    use hairloop_api::abi::{
+        AlignerCalls, ArmCalls, Buf, Context, Handle, OrientationCalls, SegmenterCalls,
+        SelectorCalls,
+    };
 
     unsafe extern "C" fn free_string(_: Buf<u8>) {}
     unsafe extern "C" fn validate(_: usize, _: Str, _: *mut ErrorOut) -> u32 {
@@ -735,6 +839,11 @@ mod tests {
                 execute: None,
                 stop: Some(stop),
             },
+            segmenter: SegmenterCalls {
+                segment: None,
+                free_mask: None,
+            },
+            aligner: AlignerCalls { align: None },
         }
     }
 
@@ -773,6 +882,13 @@ mod tests {
             e.contains("`half` has the stage kind `arm` but its table lacks the arm functions"),
             "{e}"
         );
+        let e = checked(&[table(abi::kind::SEGMENTER, "cut")], SIZE).unwrap_err();
+        assert!(
+            e.contains("`cut` has the stage kind `segmenter` but"),
+            "{e}"
+        );
+        let e = checked(&[table(abi::kind::WORLD, "w")], SIZE).unwrap_err();
+        assert!(e.contains("`world`, which cannot be loaded"), "{e}");
         let e = checked(&[], SIZE).unwrap_err();
         assert!(e.contains("exports no plugins"), "{e}");
         let e = unsafe { check(std::ptr::null(), Path::new("lib.so")) }.unwrap_err();

@@ -15,11 +15,14 @@
 //! (an unwinding panic across `extern "C"` would abort the process) and turn them into
 //! errors.
 //!
-//! Rules of version 2 (version 1 carried only the target's root hint to a selector):
+//! Rules of version 3 (version 2 loaded no segmenter or aligner; version 1 carried only the
+//! target's root hint to a selector):
 //! - [`ABI_VERSION`] changes whenever any type in this module changes; the runner refuses a
 //!   library with another version, or whose `table_size` is not `size_of::<PluginTable>()`.
-//! - Stage kinds that can be loaded: orientation, selector, arm. (World, segmenter and aligner
-//!   carry whole observations and are built-in only for now.)
+//! - Stage kinds that can be loaded: segmenter, aligner, orientation, selector, arm. (A world
+//!   is built-in only.) A segmenter or an aligner sees an [`ObservationView`]: what a camera
+//!   gives — colour, depth, intrinsics, landmarks, a supplied mask — never the simulator's
+//!   ground truth or root hint.
 //! - A plugin's functions may be called from several threads at once on different handles,
 //!   and a handle may move between threads (the stage traits require `Send`).
 //! - Not forwarded to a plugin's [`StageContext`](crate::StageContext): the cancel flag (the
@@ -30,7 +33,7 @@ use crate::StageKind;
 use std::ffi::c_void;
 
 /// Version of this ABI. A library built against another version is refused.
-pub const ABI_VERSION: u32 = 2;
+pub const ABI_VERSION: u32 = 3;
 
 /// The symbol a plugin library exports: an [`EntryFn`]. Its name carries no version, so a
 /// library built for another ABI version is recognised and reported as such.
@@ -81,10 +84,7 @@ pub fn kind_of_code(code: u32) -> Option<StageKind> {
 
 /// Whether a stage kind can be loaded from a library in this ABI version.
 pub fn loadable(k: StageKind) -> bool {
-    matches!(
-        k,
-        StageKind::Orientation | StageKind::Selector | StageKind::Arm
-    )
+    k != StageKind::World
 }
 
 /// What a call returns; on anything but [`status::OK`] the call's [`ErrorOut`] is filled.
@@ -305,6 +305,58 @@ impl FieldOut {
     }
 }
 
+/// A borrowed observation, as a segmenter or an aligner sees it (see the module's rules).
+#[repr(C)]
+#[derive(Clone, Copy, Debug)]
+pub struct ObservationView {
+    /// `3 × width × height` bytes, row-major, R G B per pixel.
+    pub rgb: *const u8,
+    pub width: usize,
+    pub height: usize,
+    /// Metres along the optical axis, `width × height`; 0 = no reading.
+    pub depth: GridF32,
+    /// `fx, fy, cx, cy` in pixels, for the `width × height` image.
+    pub intrinsics: [f64; 4],
+    /// 1 when the frame has landmarks: then `landmarks` is their TOML, one `name = [x, y]`
+    /// per point, in pixels.
+    pub has_landmarks: u8,
+    pub landmarks: Str,
+    /// 1 when the frame came with its own hair mask (`Observation::supplied_mask`).
+    pub has_supplied_mask: u8,
+    pub supplied_mask: GridU8,
+}
+
+/// The mask a segmenter returns, allocated by the plugin and freed by its `free_mask`:
+/// `width × height` bytes, row-major, non-zero = hair.
+#[repr(C)]
+#[derive(Debug)]
+pub struct MaskOut {
+    pub width: usize,
+    pub height: usize,
+    pub data: Buf<u8>,
+}
+
+impl MaskOut {
+    pub const fn empty() -> Self {
+        MaskOut {
+            width: 0,
+            height: 0,
+            data: Buf::empty(),
+        }
+    }
+}
+
+/// The similarity an aligner returns: a pixel `p` of the target goes to
+/// `scale · R p + translation`, `R` the rotation by the unit complex number
+/// `rotation` = (cos, sin) (passed as such, so the angle is not recomputed on either side).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimilarityOut {
+    pub scale: f64,
+    pub rotation: [f64; 2],
+    pub translation: [f64; 2],
+}
+
 /// A current strand: its points (root first) in [`SelectionView::points`].
 #[repr(C)]
 #[derive(Clone, Copy, Debug)]
@@ -442,6 +494,32 @@ pub struct ExecutionOut {
 /// An opaque stage built by `create`, destroyed by `destroy`.
 pub type Handle = *mut c_void;
 
+/// Segmenter calls (present when `kind` is [`kind::SEGMENTER`]).
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct SegmenterCalls {
+    pub segment: Option<
+        unsafe extern "C" fn(Handle, *const ObservationView, *mut MaskOut, *mut ErrorOut) -> u32,
+    >,
+    pub free_mask: Option<unsafe extern "C" fn(*mut MaskOut)>,
+}
+
+/// Aligner calls (present when `kind` is [`kind::ALIGNER`]): the target's observation, then
+/// the current one.
+#[repr(C)]
+#[derive(Clone, Copy)]
+pub struct AlignerCalls {
+    pub align: Option<
+        unsafe extern "C" fn(
+            Handle,
+            *const ObservationView,
+            *const ObservationView,
+            *mut SimilarityOut,
+            *mut ErrorOut,
+        ) -> u32,
+    >,
+}
+
 /// Orientation extractor calls (present when `kind` is [`kind::ORIENTATION`]).
 #[repr(C)]
 #[derive(Clone, Copy)]
@@ -507,6 +585,8 @@ pub struct PluginTable {
     pub orientation: OrientationCalls,
     pub selector: SelectorCalls,
     pub arm: ArmCalls,
+    pub segmenter: SegmenterCalls,
+    pub aligner: AlignerCalls,
 }
 
 /// Exports a library's plugins through the C ABI: give it a function returning

@@ -364,6 +364,66 @@ fn a_selector_and_an_arm_get_and_return_their_data_intact() {
 }
 
 #[test]
+fn a_segmenter_and_an_aligner_get_the_observation_and_return_their_result_intact() {
+    let r = loaded(&misbehave());
+    let ctx = StageContext::detached(1);
+    let (w, h) = (7, 5);
+    let observation = |fx: f64, cy: f64, eye: Vec2| {
+        let mut landmarks = Landmarks::default();
+        landmarks.insert(Landmarks::LEFT_EYE, eye);
+        landmarks.insert("odd name = \"x\"", Vec2::new(0.1, 1e-300));
+        Observation {
+            rgb: Grid::from_fn(w, h, |x, y| [(x * 40) as u8, (y * 50) as u8, 9]),
+            depth: Grid::from_fn(w, h, |x, y| (x + y) as f32 * 0.25),
+            intrinsics: Intrinsics {
+                fx,
+                fy: 600.0,
+                cx: 3.0,
+                cy,
+                width: w,
+                height: h,
+            },
+            landmarks: Some(landmarks),
+            supplied_mask: Some(Grid::from_fn(w, h, |x, y| x != y)),
+            ground_truth: None,
+            root_hint: RootHint::Up,
+        }
+    };
+    let current = observation(1000.0, 2.5, Vec2::new(3.25, 1.0 / 3.0));
+    let mut seg = r.segmenter("echo", &toml::Table::new(), &ctx).unwrap();
+    let mask = seg.segment(&current).unwrap();
+    let expected = Grid::from_fn(w, h, |x, y| x != y && (x + y) as f32 * 0.25 > 1.0 && x > 0);
+    assert_eq!(mask, expected);
+    let mut bare = current.clone();
+    bare.supplied_mask = None;
+    let e = seg.segment(&bare).unwrap_err().to_string();
+    assert!(e.contains("no supplied mask"), "{e}");
+
+    // the simulator's truth stays on the runner's side (the echo refuses a frame with it)
+    let mut target = observation(500.0, 1.0, Vec2::new(-1.5, 0.2));
+    target.ground_truth = Some(GroundTruth {
+        hair_mask: Grid::new(w, h, true),
+        orientation: OrientationField {
+            angle: Grid::new(w, h, 0.0),
+            confidence: Grid::new(w, h, 1.0),
+            directed: true,
+        },
+        target: None,
+    });
+    let mut aligner = r.aligner("echo", &toml::Table::new(), &ctx).unwrap();
+    let got = aligner.align(&target, &current).unwrap();
+    // the similarity comes back bit for bit, rotation included
+    let want = Similarity::new(Vec2::new(4.75, 1.0 / 3.0 - 0.2), 0.025, 1.5);
+    assert_eq!(got.scaling(), want.scaling());
+    assert_eq!(got.isometry.translation, want.isometry.translation);
+    assert_eq!(got.isometry.rotation, want.isometry.rotation);
+    let mut no_eyes = target.clone();
+    no_eyes.landmarks = None;
+    let e = aligner.align(&no_eyes, &current).unwrap_err().to_string();
+    assert!(e.contains("no left eye"), "{e}");
+}
+
+#[test]
 fn a_panicking_plugin_is_an_error_not_an_abort() {
     let r = loaded(&misbehave());
     let ctx = StageContext::detached(1);

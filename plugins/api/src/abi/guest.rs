@@ -2,14 +2,16 @@
 //! puts in a library's tables. Each one catches panics and turns them into errors.
 
 use super::*;
+use crate::camera::{Intrinsics, Landmarks};
 use crate::compare::{CurrentAndTarget, HairView};
 use crate::grid::{Grid, Mask};
+use crate::observation::Observation;
 use crate::observation::RootHint;
 use crate::options::StageError;
 use crate::orientation::{DifferenceMap, OrientationField};
 use crate::stage::{
-    Arm, CurrentStrand, Factory, OrientationExtractor, Plugin, SelectionInput, StageContext,
-    StrandSelector,
+    Aligner, Arm, CurrentStrand, Factory, OrientationExtractor, Plugin, Segmenter, SelectionInput,
+    StageContext, StrandSelector,
 };
 use crate::strand::Strand;
 use crate::trace::TraceParams;
@@ -91,6 +93,11 @@ fn build(plugins: Vec<Plugin>) -> Guest {
                 execute: Some(execute),
                 stop: Some(stop),
             },
+            segmenter: SegmenterCalls {
+                segment: Some(segment),
+                free_mask: Some(free_mask),
+            },
+            aligner: AlignerCalls { align: Some(align) },
         })
         .collect();
     let library = PluginLibrary {
@@ -221,6 +228,8 @@ unsafe extern "C" fn validate(index: usize, opts: Str, err: *mut ErrorOut) -> u3
 
 /// A stage built by `create`.
 enum Stage {
+    Segmenter(Box<dyn Segmenter>),
+    Aligner(Box<dyn Aligner>),
     Orientation(Box<dyn OrientationExtractor>),
     Selector(Box<dyn StrandSelector>),
     Arm(Box<dyn Arm>),
@@ -249,6 +258,8 @@ unsafe extern "C" fn create(
             world_state: None,
         };
         let stage = match &p.factory {
+            Factory::Segmenter(make) => Stage::Segmenter(make(&table, &ctx)?),
+            Factory::Aligner(make) => Stage::Aligner(make(&table, &ctx)?),
             Factory::Orientation(make) => Stage::Orientation(make(&table, &ctx)?),
             Factory::Selector(make) => Stage::Selector(make(&table, &ctx)?),
             Factory::Arm(make) => Stage::Arm(make(&table, &ctx)?),
@@ -299,6 +310,94 @@ unsafe fn field_of(f: FieldView) -> OrientationField {
     }
 }
 
+unsafe fn rgb_of(ptr: *const u8, width: usize, height: usize) -> crate::RgbImage {
+    let bytes = slice(ptr, 3 * width * height);
+    Grid::from_vec(
+        width,
+        height,
+        bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+    )
+    .expect("length is width × height")
+}
+
+/// The observation a view lends (no ground truth; the root hint is the camera's, `Up`).
+unsafe fn observation_of(v: &ObservationView) -> Result<Observation, StageError> {
+    let [fx, fy, cx, cy] = v.intrinsics;
+    let landmarks = match v.has_landmarks {
+        0 => None,
+        _ => Some(
+            toml::from_str::<Landmarks>(text(v.landmarks, "the landmarks")?)
+                .map_err(|e| StageError::input(format!("landmarks: {e}")))?,
+        ),
+    };
+    Ok(Observation {
+        rgb: rgb_of(v.rgb, v.width, v.height),
+        depth: grid_of(v.depth),
+        intrinsics: Intrinsics {
+            fx,
+            fy,
+            cx,
+            cy,
+            width: v.width,
+            height: v.height,
+        },
+        landmarks,
+        supplied_mask: (v.has_supplied_mask != 0).then(|| mask_of(v.supplied_mask)),
+        ground_truth: None,
+        root_hint: RootHint::Up,
+    })
+}
+
+unsafe extern "C" fn segment(
+    handle: Handle,
+    observation: *const ObservationView,
+    out: *mut MaskOut,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let Stage::Segmenter(s) = stage(handle)? else {
+            return Err(StageError::runtime("not a segmenter"));
+        };
+        let mask = s.segment(&observation_of(&*observation)?)?;
+        out.write(MaskOut {
+            width: mask.width(),
+            height: mask.height(),
+            data: Buf::from_vec(mask.data().iter().map(|&b| b as u8).collect()),
+        });
+        Ok(())
+    })
+}
+
+unsafe extern "C" fn free_mask(out: *mut MaskOut) {
+    if let Some(m) = out.as_mut() {
+        let m = std::mem::replace(m, MaskOut::empty());
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(m.data.into_vec())));
+    }
+}
+
+unsafe extern "C" fn align(
+    handle: Handle,
+    target: *const ObservationView,
+    current: *const ObservationView,
+    out: *mut SimilarityOut,
+    err: *mut ErrorOut,
+) -> u32 {
+    guard(err, || {
+        let Stage::Aligner(a) = stage(handle)? else {
+            return Err(StageError::runtime("not an aligner"));
+        };
+        let t = a.align(&observation_of(&*target)?, &observation_of(&*current)?)?;
+        let r = t.isometry.rotation.complex();
+        let v = t.isometry.translation.vector;
+        out.write(SimilarityOut {
+            scale: t.scaling(),
+            rotation: [r.re, r.im],
+            translation: [v.x, v.y],
+        });
+        Ok(())
+    })
+}
+
 unsafe extern "C" fn extract(
     handle: Handle,
     image: *const ImageView,
@@ -310,13 +409,7 @@ unsafe extern "C" fn extract(
             return Err(StageError::runtime("not an orientation extractor"));
         };
         let im = &*image;
-        let bytes = slice(im.rgb, 3 * im.width * im.height);
-        let rgb = Grid::from_vec(
-            im.width,
-            im.height,
-            bytes.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
-        )
-        .expect("length is width × height");
+        let rgb = rgb_of(im.rgb, im.width, im.height);
         let mask = mask_of(im.mask);
         let field = s.extract(&rgb, &mask)?;
         out.write(FieldOut {

@@ -5,14 +5,18 @@
 //!   angle fewer than its stated width × height;
 //! - selector `echo`: one selection per candidate, made from the input data, so a test can
 //!   check that every field crossed the boundary;
-//! - arm `echo`: reports how many waypoints it got and a number made from their poses.
+//! - arm `echo`: reports how many waypoints it got and a number made from their poses;
+//! - segmenter `echo`: the supplied mask where the depth is past the focal length's
+//!   thousandth, in metres (so colour, depth, intrinsics and the mask must all arrive);
+//! - aligner `echo`: scale, rotation and translation made from both frames' landmarks and
+//!   pixels, and refuses a frame with ground truth (a library must never see it).
 
 use hairloop_api::abi::{self, Buf, ErrorOut, FieldOut, ImageView, PluginLibrary};
 use hairloop_api::NoOptions;
 use hairloop_api::{
-    Arm, Execution, Factory, Grid, Mask, OrientationExtractor, OrientationField, Plugin,
-    PluginInfo, RgbImage, RootHint, Selection, SelectionInput, StageError, StageKind, Strand,
-    StrandSelector, Trajectory, Vec2,
+    Aligner, Arm, Execution, Factory, Grid, Mask, Observation, OrientationExtractor,
+    OrientationField, Plugin, PluginInfo, RgbImage, RootHint, Segmenter, Selection, SelectionInput,
+    Similarity, StageError, StageKind, Strand, StrandSelector, Trajectory, Vec2,
 };
 use std::sync::OnceLock;
 
@@ -107,6 +111,45 @@ impl Arm for EchoArm {
     }
 }
 
+struct EchoSegmenter;
+impl Segmenter for EchoSegmenter {
+    fn segment(&mut self, o: &Observation) -> Result<Mask, StageError> {
+        let supplied = o
+            .supplied_mask
+            .as_ref()
+            .ok_or_else(|| StageError::input("no supplied mask"))?;
+        let near = (o.intrinsics.fx / 1000.0) as f32;
+        Ok(Grid::from_fn(o.rgb.width(), o.rgb.height(), |x, y| {
+            supplied[(x, y)] && o.depth[(x, y)] > near && o.rgb[(x, y)][0] > 0
+        }))
+    }
+}
+
+struct EchoAligner;
+impl Aligner for EchoAligner {
+    fn align(
+        &mut self,
+        target: &Observation,
+        current: &Observation,
+    ) -> Result<Similarity, StageError> {
+        if target.ground_truth.is_some() || current.ground_truth.is_some() {
+            return Err(StageError::runtime("a library saw the ground truth"));
+        }
+        let eye = |o: &Observation| {
+            o.landmarks
+                .as_ref()
+                .and_then(|l| l.get("left_eye"))
+                .ok_or_else(|| StageError::input("no left eye"))
+        };
+        let (t, c) = (eye(target)?, eye(current)?);
+        Ok(Similarity::new(
+            c - t,
+            current.intrinsics.cy / 100.0,
+            1.0 + current.rgb[(1, 1)][1] as f64 / 100.0,
+        ))
+    }
+}
+
 fn info(name: &str, kind: StageKind) -> PluginInfo {
     PluginInfo::new(name, kind, &format!("test plugin `{name}`"), "0.0.1")
 }
@@ -142,6 +185,16 @@ pub fn plugins() -> Vec<Plugin> {
             info("echo", StageKind::Arm),
             Factory::Arm,
             |_o, _ctx| Ok(Box::new(EchoArm)),
+        ),
+        Plugin::new::<NoOptions, dyn Segmenter>(
+            info("echo", StageKind::Segmenter),
+            Factory::Segmenter,
+            |_o, _ctx| Ok(Box::new(EchoSegmenter)),
+        ),
+        Plugin::new::<NoOptions, dyn Aligner>(
+            info("echo", StageKind::Aligner),
+            Factory::Aligner,
+            |_o, _ctx| Ok(Box::new(EchoAligner)),
         ),
     ]
 }
