@@ -1,4 +1,5 @@
-//! The implementations that ship with hairloop, one crate each under `plugins/`.
+//! The implementations that ship with hairloop, one crate each under `plugins/`. The OpenCV
+//! stages are declared here and built from their library (`dynamic::deferred`).
 
 use hairloop_api::Plugin;
 
@@ -8,7 +9,10 @@ pub fn plugins() -> Vec<Plugin> {
         hairloop_camera::plugins(),
         hairloop_segment::plugins(),
         hairloop_align::plugins(),
-        hairloop_haar::plugins(),
+        crate::dynamic::deferred(
+            hairloop_opencv_options::declarations(),
+            crate::dynamic::OPENCV_LIBRARY,
+        ),
         hairloop_gabor::plugins(),
         hairloop_onnx::plugins(),
         hairloop_root_centric::plugins(),

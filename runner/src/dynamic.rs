@@ -15,7 +15,7 @@ use hairloop_api::{
 };
 use libloading::Library;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// One plugin table of a loaded library.
 struct Table {
@@ -762,6 +762,89 @@ fn plugin(info: PluginInfo, capabilities: Capabilities, table: Arc<Table>) -> Pl
         factory,
         capabilities,
     }
+}
+
+/// The library of `hairloop-opencv`'s stages (`plugins/opencv`), built with the runner.
+pub const OPENCV_LIBRARY: &str = "hairloop_opencv";
+
+/// Where a library built with this executable is: beside it (an installed copy), or in cargo's
+/// `deps/` folder beside it (`target/<profile>/hairloop`) or next to it (test and bench
+/// binaries live in `deps/`, examples in `examples/`).
+fn bundled_path(library: &str) -> Result<PathBuf, String> {
+    let exe = std::env::current_exe().map_err(|e| format!("cannot tell where hairloop is: {e}"))?;
+    let dir = exe.parent().unwrap_or(Path::new("."));
+    let file = format!(
+        "{}{library}{}",
+        std::env::consts::DLL_PREFIX,
+        std::env::consts::DLL_SUFFIX
+    );
+    let places = [dir.to_path_buf(), dir.join("deps"), dir.join("../deps")];
+    places
+        .iter()
+        .map(|d| d.join(&file))
+        .find(|p| p.is_file())
+        .ok_or_else(|| {
+            format!(
+                "{file}, the library these stages are built from, is not beside {} (looked in \
+                 {}): it is built with hairloop (`cargo build -p hairloop`)",
+                exe.display(),
+                places
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+}
+
+/// Plugins registered from their declarations (names, options and their checks, capabilities)
+/// and built from the plugin library `library` that ships with this executable, loaded the
+/// first time one of them is built — so that a process that builds none of them never loads
+/// the library, nor what it links (OpenCV's libraries: ~11 ms at every start).
+pub fn deferred(declared: Vec<Plugin>, library: &'static str) -> Vec<Plugin> {
+    let loaded: Arc<OnceLock<Result<Vec<Plugin>, String>>> = Arc::new(OnceLock::new());
+    declared
+        .into_iter()
+        .map(|d| {
+            let (kind, name) = (d.info.kind, d.info.name.clone());
+            let loaded = loaded.clone();
+            let built = Arc::new(move || -> Result<Factory, StageError> {
+                let plugins = loaded
+                    .get_or_init(|| load(&bundled_path(library)?))
+                    .as_ref()
+                    .map_err(|e| StageError::runtime(format!("{kind} `{name}`: {e}")))?;
+                plugins
+                    .iter()
+                    .find(|p| p.info.kind == kind && p.info.name == name)
+                    .map(|p| p.factory.clone())
+                    .ok_or_else(|| {
+                        StageError::runtime(format!(
+                            "{kind} `{name}`: the library {library} does not provide it (a copy \
+                             from another build of hairloop?)"
+                        ))
+                    })
+            });
+            macro_rules! forward {
+                ($variant:ident) => {
+                    Factory::$variant(Arc::new(move |o: &toml::Table, ctx: &StageContext| {
+                        match built()? {
+                            Factory::$variant(make) => make(o, ctx),
+                            _ => unreachable!("`load` checks each table's kind"),
+                        }
+                    }))
+                };
+            }
+            let factory = match d.factory {
+                Factory::World(_) => forward!(World),
+                Factory::Segmenter(_) => forward!(Segmenter),
+                Factory::Aligner(_) => forward!(Aligner),
+                Factory::Orientation(_) => forward!(Orientation),
+                Factory::Selector(_) => forward!(Selector),
+                Factory::Arm(_) => forward!(Arm),
+            };
+            Plugin { factory, ..d }
+        })
+        .collect()
 }
 
 /// Loads libraries into a registry: their plugins are added after the ones it has; a name

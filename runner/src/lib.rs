@@ -6,6 +6,7 @@ pub mod builtin;
 pub mod calibrate;
 pub mod config;
 pub mod dynamic;
+mod failure;
 pub mod image_io;
 pub mod photo;
 pub mod pipeline;
@@ -19,3 +20,5 @@ pub mod stats;
 pub mod supervise;
 pub mod sweep;
 pub mod trial;
+
+pub use failure::Failure;

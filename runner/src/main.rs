@@ -2,12 +2,14 @@
 //! Exit codes: 0 success, 1 runtime failure (or interrupt), 2 bad configuration or usage.
 
 use clap::{Parser, Subcommand};
+use hairloop::calibrate::CalibrateCommand;
 use hairloop::config::{self, Override};
 use hairloop::photo;
 use hairloop::record::folder::{same_file, LockError, RunFolder};
 use hairloop::registry::Registry;
 use hairloop::run::{self, RunError, RunOptions};
 use hairloop::sweep;
+use hairloop::Failure;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -222,209 +224,6 @@ enum SimCommand {
     },
 }
 
-#[derive(clap::Args)]
-struct BoardArgs {
-    /// A chessboard's inner corners, COLSxROWS (counts of different parity, e.g. 9x6); the
-    /// whole board must be in view.
-    #[arg(long, required_unless_present = "charuco", conflicts_with = "charuco")]
-    board: Option<String>,
-    /// A ChArUco board's squares, SQUARESxSQUARES (e.g. 7x5); any part of it will do.
-    #[arg(long)]
-    charuco: Option<String>,
-    /// The side of one square, millimetres.
-    #[arg(long)]
-    square_mm: f64,
-    /// With --charuco: the side of one marker, millimetres.
-    #[arg(long, requires = "charuco")]
-    marker_mm: Option<f64>,
-    /// With --charuco: the ArUco dictionary it was printed from (OpenCV's names: 4x4_50,
-    /// 5x5_100, 6x6_250, ...; default 4x4_50).
-    #[arg(long, requires = "charuco")]
-    dictionary: Option<String>,
-}
-
-impl BoardArgs {
-    fn board(&self) -> Result<hairloop_calibrate::Target, Failure> {
-        use hairloop_calibrate::{Board, Charuco, Target};
-        match (&self.board, &self.charuco) {
-            // clap's `requires = "charuco"` is not enforced while --board (which conflicts
-            // with it) is given
-            (Some(_), _) if self.marker_mm.is_some() || self.dictionary.is_some() => Err(
-                "--marker-mm and --dictionary describe a ChArUco board (--charuco), not a \
-                     chessboard"
-                    .into(),
-            ),
-            (Some(size), _) => Board::parse(size, self.square_mm).map(Target::Chessboard),
-            (_, Some(size)) => {
-                let marker = self.marker_mm.ok_or_else(|| {
-                    Failure::usage("--charuco needs --marker-mm (the side of one marker)")
-                })?;
-                let dictionary = self.dictionary.as_deref().unwrap_or("4x4_50");
-                Charuco::parse(size, self.square_mm, marker, dictionary).map(Target::Charuco)
-            }
-            (None, None) => Err("--board or --charuco is needed".into()),
-        }
-        .map_err(Failure::usage)
-    }
-}
-
-#[derive(Subcommand)]
-enum CalibrateCommand {
-    /// Intrinsics and lens distortion from images of the board (10–20, tilted differently):
-    /// writes a JSON with the frame layout's intrinsics.json keys, the distortion and the fit.
-    Camera {
-        #[arg(required = true)]
-        images: Vec<PathBuf>,
-        #[command(flatten)]
-        board: BoardArgs,
-        /// The JSON to write (never over an existing file).
-        #[arg(long)]
-        out: PathBuf,
-    },
-    /// Eye-to-hand: the camera's pose in the robot base frame from the pairs `calibrate
-    /// collect` wrote (board on the flange); writes the TOML fragment
-    /// `[trajectory.camera_to_base]` an experiment takes with `include = ["FILE"]`.
-    HandEye {
-        pairs: PathBuf,
-        #[command(flatten)]
-        board: BoardArgs,
-        /// A `calibrate camera` file (default: each pair's own intrinsics.json, no distortion).
-        #[arg(long)]
-        camera: Option<PathBuf>,
-        /// The fragment to write (never over an existing file).
-        #[arg(long)]
-        out: PathBuf,
-    },
-    /// Drive the experiment's arm (mycobot) through the poses of a file, each checked by the
-    /// experiment's [safety] before the first motion, reading the flange's pose back and
-    /// taking a view with the experiment's world at each: one pair per pose.
-    Collect {
-        experiment: PathBuf,
-        /// `[[pose]] coords = [x, y, z, rx, ry, rz]`: the arm's coordinates (mm, degrees).
-        #[arg(long)]
-        poses: PathBuf,
-        /// The pairs folder to write (new or empty).
-        #[arg(long)]
-        out: PathBuf,
-        /// Wait after a pose is reached before the view, seconds.
-        #[arg(long, default_value_t = 0.5)]
-        settle_s: f64,
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        set: Vec<String>,
-    },
-}
-
-/// An error and the exit code it maps to.
-struct Failure {
-    code: u8,
-    message: String,
-}
-
-impl Failure {
-    fn usage(message: impl Into<String>) -> Self {
-        Failure {
-            code: 2,
-            message: message.into(),
-        }
-    }
-    fn runtime(message: impl Into<String>) -> Self {
-        Failure {
-            code: 1,
-            message: message.into(),
-        }
-    }
-}
-
-fn calibrate(command: CalibrateCommand, registry: &Registry) -> Result<(), Failure> {
-    use hairloop::calibrate as cal;
-    let mut out = std::io::stdout();
-    match command {
-        CalibrateCommand::Camera {
-            images,
-            board,
-            out: file,
-        } => {
-            let found = cal::camera(&images, &board.board()?, &file).map_err(Failure::runtime)?;
-            for (p, why) in &found.skipped {
-                eprintln!("note: {} not used: {why}", p.display());
-            }
-            let k = &found.calibration.model.intrinsics;
-            let d = &found.calibration.model.distortion;
-            let _ = writeln!(
-                out,
-                "{} views: fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2} px; distortion k1 {:.5}, k2 {:.5},                  p1 {:.5}, p2 {:.5}\nRMS reprojection error {:.3} px\nwrote {}",
-                found.used.len(),
-                k.fx,
-                k.fy,
-                k.cx,
-                k.cy,
-                d[0],
-                d[1],
-                d[2],
-                d[3],
-                found.calibration.rms_px,
-                file.display()
-            );
-            Ok(())
-        }
-        CalibrateCommand::HandEye {
-            pairs,
-            board,
-            camera,
-            out: file,
-        } => {
-            let found = cal::hand_eye(&pairs, &board.board()?, camera.as_deref(), &file)
-                .map_err(Failure::runtime)?;
-            for (p, why) in &found.skipped {
-                eprintln!("note: pair {p} not used: {why}");
-            }
-            for (i, name) in found.used.iter().enumerate() {
-                let _ = writeln!(
-                    out,
-                    "pair {name}: residual {:.2} mm, {:.2}°",
-                    found.result.residual_mm[i], found.result.residual_deg[i]
-                );
-            }
-            let _ = writeln!(out, "{}wrote {}", found.fragment, file.display());
-            Ok(())
-        }
-        CalibrateCommand::Collect {
-            experiment,
-            poses,
-            out: dir,
-            settle_s,
-            set,
-        } => {
-            if !(0.0..=60.0).contains(&settle_s) {
-                return Err(Failure::usage(
-                    "--settle-s must be between 0 and 60 seconds",
-                ));
-            }
-            let exp = config::load(&experiment, &parse_overrides(&set)?, registry)
-                .map_err(|e| Failure::usage(e.to_string()))?;
-            let opts = cal::CollectOptions {
-                poses,
-                out: dir.clone(),
-                settle: std::time::Duration::from_secs_f64(settle_s),
-            };
-            let cancel = hairloop::signals::install();
-            let n = cal::collect(&exp, &opts, cancel, &mut |i, n, r| {
-                let _ = writeln!(
-                    std::io::stderr(),
-                    "pose {}/{n}: flange at {:.1}, {:.1}, {:.1} mm",
-                    i + 1,
-                    r.xyz_m[0] * 1000.0,
-                    r.xyz_m[1] * 1000.0,
-                    r.xyz_m[2] * 1000.0
-                );
-            })
-            .map_err(Failure::runtime)?;
-            let _ = writeln!(out, "{n} pairs in {}", dir.display());
-            Ok(())
-        }
-    }
-}
-
 fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
     set.iter()
         .map(|s| Override::parse(s).map_err(Failure::usage))
@@ -433,15 +232,7 @@ fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match dispatch(cli.command) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(f) => {
-            // not eprintln!: after SIGHUP the terminal may be gone, and a failed write must
-            // not turn the exit code into a panic's
-            let _ = writeln!(std::io::stderr(), "error: {}", f.message);
-            ExitCode::from(f.code)
-        }
-    }
+    Failure::exit(dispatch(cli.command))
 }
 
 fn dispatch(command: Command) -> Result<(), Failure> {
@@ -787,7 +578,8 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             }
             Ok(())
         }
-        Command::Calibrate(c) => calibrate(c, &registry),
+        // its own executable, so that this one links no OpenCV
+        Command::Calibrate(_) => Err(hairloop::calibrate::run_beside()),
         Command::Sim(SimCommand::Render {
             style,
             seed,

@@ -1,15 +1,10 @@
-//! Hair segmenters: `sim` (the simulator's ground truth) and `color` (for photos: colour-space
-//! thresholds, morphology, optionally refined with OpenCV GrabCut when built with the `grabcut`
-//! feature).
+//! Hair segmenters of masks that are given, not computed: `sim` (the simulator's ground truth)
+//! and `supplied` (the frame's own mask.png). The segmenters that compute a mask from a photo,
+//! `color` and `face-grabcut`, are in `hairloop-opencv`.
 //!
 //! The runner erodes whatever mask a segmenter returns (paper eq. 2, `Mask::erode`); segmenters
 //! here return the mask before erosion.
 
-mod color;
-#[cfg(feature = "grabcut")]
-mod grabcut;
-
-pub use color::{segment_color, ColorOptions, ColorSegmenter};
 pub use hairloop_api::morphology::{close, dilate, keep_largest_component, open};
 
 use hairloop_api::options::odd;
@@ -80,7 +75,7 @@ impl Segmenter for SimSegmenter {
     }
 }
 
-/// The plugins of this crate: segmenters `sim`, `supplied` and `color`.
+/// The plugins of this crate: segmenters `sim` and `supplied`.
 pub fn plugins() -> Vec<Plugin> {
     let version = env!("CARGO_PKG_VERSION");
     vec![
@@ -114,16 +109,6 @@ pub fn plugins() -> Vec<Plugin> {
                     from: GivenMask::Supplied,
                 }) as Box<dyn Segmenter>)
             },
-        ),
-        Plugin::new(
-            PluginInfo::new(
-                "color",
-                StageKind::Segmenter,
-                "HSV colour thresholds plus morphology, optional GrabCut refinement",
-                version,
-            ),
-            Factory::Segmenter,
-            |o: ColorOptions, _| Ok(Box::new(ColorSegmenter::new(o)) as Box<dyn Segmenter>),
         ),
     ]
 }
@@ -201,33 +186,6 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-    }
-
-    #[test]
-    fn plugins_build_and_reject_bad_options() {
-        let plugins = plugins();
-        let names: Vec<_> = plugins.iter().map(|p| p.info.name.as_str()).collect();
-        assert_eq!(names, ["sim", "supplied", "color"]);
-        let color = &plugins[2];
-        let bad: toml::Table = toml::from_str("val_max = 2.0").unwrap();
-        match (color.validate)(&bad) {
-            Err(StageError::Options { key, .. }) => assert_eq!(key, "val_max"),
-            other => panic!("{other:?}"),
-        }
-        let Factory::Segmenter(make) = &color.factory else {
-            panic!("color is a segmenter")
-        };
-        assert!(make(&bad, &hairloop_api::StageContext::detached(0)).is_err());
-        let swapped: toml::Table = toml::from_str("sat_min = 0.8\nsat_max = 0.2").unwrap();
-        match (color.validate)(&swapped) {
-            Err(StageError::Options { key, .. }) => assert_eq!(key, "sat_min"),
-            other => panic!("{other:?}"),
-        }
-        let unknown: toml::Table = toml::from_str("value_max = 0.3").unwrap();
-        assert!(matches!(
-            (color.validate)(&unknown),
-            Err(StageError::Options { .. })
-        ));
     }
 
     #[test]

@@ -4,7 +4,6 @@
 //! pairs within 1 mm and 0.5°; an experiment includes the fragment. Safety refuses a pose set
 //! before the first motion; `camera` recovers the intrinsics of rendered views.
 
-use hairloop::calibrate::FlangeRecord;
 use hairloop::registry::Registry;
 use hairloop_api::{Intrinsics, Pose};
 use hairloop_calibrate::Board;
@@ -164,10 +163,11 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     let dir = tempfile::tempdir().unwrap();
     let (_served, pty, socket, pairs) = collected(dir.path(), &CHESSBOARD, board().centre());
     // each pair: the view and the flange as the arm read it back
-    let first: FlangeRecord =
+    let first: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(pairs.join("000/flange.json")).unwrap())
             .unwrap();
-    assert!(first.coords.is_some());
+    assert_eq!(first["coords"].as_array().map(Vec::len), Some(6), "{first}");
+    assert_eq!(first["xyz_m"].as_array().map(Vec::len), Some(3), "{first}");
     assert!(pairs.join("000/rgb.png").is_file() && pairs.join("007/intrinsics.json").is_file());
 
     let fragment = dir.path().join("hand-eye.toml");

@@ -958,11 +958,61 @@ fn a_full_disk_names_the_file_keeps_the_journal_and_resumes_once_space_is_back()
     assert_eq!(table_without_timing(&run_dir, "iterations"), tables);
 }
 
+/// The shared objects a command loads, as the dynamic loader reports them.
+fn loaded_objects(args: &[&str]) -> String {
+    let o = bin()
+        .args(args)
+        .current_dir(repo())
+        .env("LD_DEBUG", "files")
+        .output()
+        .unwrap();
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    stderr(&o)
+        .lines()
+        .filter(|l| l.contains("file="))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+#[test]
+fn opencv_is_loaded_only_by_a_command_that_builds_an_opencv_stage() {
+    // hairloop links no OpenCV (~11 ms of loading at every start); `hairloop calibrate` is an
+    // executable of its own that does
+    let needed = |exe: &str| {
+        let o = Command::new("readelf").args(["-d", exe]).output().unwrap();
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    assert!(!needed(env!("CARGO_BIN_EXE_hairloop")).contains("libopencv"));
+    assert!(needed(env!("CARGO_BIN_EXE_hairloop-calibrate")).contains("libopencv_calib3d"));
+    let tmp = tempfile::tempdir().unwrap();
+    let photo = repo().join("plugins/opencv/tests/data/astronaut_face.png");
+    let (w, h) = image::image_dimensions(&photo).unwrap();
+    let mask = tmp.path().join("mask.png");
+    image::GrayImage::from_pixel(w, h, image::Luma([255]))
+        .save(&mask)
+        .unwrap();
+    let out = tmp.path().join("o.png");
+    let (photo, mask, out) = (
+        photo.to_str().unwrap(),
+        mask.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    // a mask given: no OpenCV stage, no OpenCV library
+    let plain = loaded_objects(&["orient", photo, "--mask", mask, "--out", out]);
+    assert!(!plain.contains("opencv"), "{plain}");
+    // segmenter `color` is built from the OpenCV stages' library, which brings OpenCV
+    let color = loaded_objects(&["orient", photo, "--segmenter", "color", "--out", out]);
+    assert!(
+        color.contains("libhairloop_opencv") && color.contains("libopencv_imgproc"),
+        "{color}"
+    );
+}
+
 #[test]
 fn photo_commands_work_with_their_defaults_and_usage_errors_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
     // a portrait with no landmarks file beside it: `diff` finds the face itself (haar)
-    let photo = repo().join("plugins/haar/tests/data/astronaut_face.png");
+    let photo = repo().join("plugins/opencv/tests/data/astronaut_face.png");
     let copy = tmp.path().join("portrait.png");
     std::fs::copy(&photo, &copy).unwrap();
     let heat = tmp.path().join("diff.png");
@@ -1018,8 +1068,8 @@ fn photo_commands_work_with_their_defaults_and_usage_errors_exit_2() {
 fn diff_of_a_portrait_and_its_moved_copy_is_small_once_aligned() {
     use hairloop_api::nalgebra::Vector2;
     let tmp = tempfile::tempdir().unwrap();
-    let photo =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../plugins/haar/tests/data/astronaut_face.png");
+    let photo = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../plugins/opencv/tests/data/astronaut_face.png");
     let img = hairloop::image_io::read_rgb(&photo).unwrap();
     let truth = hairloop_api::Similarity::new(Vector2::new(-18.0, 12.0), 12f64.to_radians(), 1.12);
     let moved = img.warp(&truth, 256, 256, [200, 200, 200], |g, x, y| {

@@ -1,60 +1,9 @@
 //! Segmenter `color`: HSV thresholds, then opening, closing and the largest region, optionally
 //! refined with GrabCut.
 
+use crate::ColorOptions;
 use hairloop_api::morphology::{close, keep_largest_component, open};
-use hairloop_api::options::{not_above, within};
 use hairloop_api::{Mask, Observation, RgbImage, Segmenter, StageError};
-
-hairloop_api::options! {
-    /// Options of segmenter `color`. Defaults pick dark hair (value ≤ 0.35, any hue).
-    pub struct ColorOptions {
-        /// lowest hue, degrees
-        hue_min: f64 = 0.0, within(0.0, 360.0);
-        /// highest hue, degrees; hue_min > hue_max wraps through red (0)
-        hue_max: f64 = 360.0, within(0.0, 360.0);
-        /// lowest HSV saturation
-        sat_min: f64 = 0.0, within(0.0, 1.0);
-        /// highest HSV saturation
-        sat_max: f64 = 1.0, within(0.0, 1.0);
-        /// lowest HSV value
-        val_min: f64 = 0.0, within(0.0, 1.0);
-        /// highest HSV value (hair is usually the dark part of a photo)
-        val_max: f64 = 0.35, within(0.0, 1.0);
-        /// square opening size in px (removes specks); 0 or 1 = none
-        open: usize = 3, within(0.0, 101.0);
-        /// square closing size in px (fills gaps between strands); 0 or 1 = none
-        close: usize = 7, within(0.0, 101.0);
-        /// keep only the largest 8-connected region
-        keep_largest: bool = true;
-        /// OpenCV GrabCut refinement iterations seeded by the threshold mask; 0 = off (needs the `grabcut` build feature)
-        grabcut_iterations: usize = 0, within(0.0, 50.0);
-    }
-    check_together = |o: &ColorOptions| o.check_together_rules();
-}
-
-impl ColorOptions {
-    fn check_together_rules(&self) -> Result<(), StageError> {
-        not_above("sat_min", self.sat_min, "sat_max", self.sat_max)?;
-        not_above("val_min", self.val_min, "val_max", self.val_max)?;
-        if self.grabcut_iterations > 0 && !cfg!(feature = "grabcut") {
-            return Err(StageError::option(
-                "grabcut_iterations",
-                "GrabCut needs OpenCV, and this build of hairloop-segment was made without its \
-                 `grabcut` feature; set grabcut_iterations = 0",
-            ));
-        }
-        Ok(())
-    }
-
-    fn hue_in_range(&self, hue: f64) -> bool {
-        if self.hue_min <= self.hue_max {
-            (self.hue_min..=self.hue_max).contains(&hue)
-        } else {
-            // e.g. 330..30 wraps through red
-            hue >= self.hue_min || hue <= self.hue_max
-        }
-    }
-}
 
 /// Hue in degrees [0, 360), saturation and value in [0, 1].
 pub fn rgb_to_hsv(p: [u8; 3]) -> (f64, f64, f64) {
@@ -98,9 +47,9 @@ pub fn segment_color(rgb: &RgbImage, options: &ColorOptions) -> Result<Mask, Sta
              ranges against the photo",
         ));
     }
-    #[cfg(feature = "grabcut")]
     if options.grabcut_iterations > 0 {
-        mask = crate::grabcut::refine(rgb, &mask, options.grabcut_iterations)?;
+        let seeds = crate::grabcut::seeds_around(&mask);
+        mask = crate::grabcut::run(rgb, seeds, options.grabcut_iterations, "segmenter `color`")?;
     }
     Ok(mask)
 }
@@ -202,5 +151,54 @@ mod tests {
             Err(StageError::Input(m)) => assert!(m.contains("thresholds"), "{m}"),
             other => panic!("{other:?}"),
         }
+    }
+}
+
+#[cfg(test)]
+mod plugin_tests {
+    use hairloop_api::{Factory, StageError};
+
+    #[test]
+    fn the_declarations_are_the_plugins_without_their_stages() {
+        let (plugins, declared) = (crate::plugins(), crate::declarations());
+        let names: Vec<_> = plugins.iter().map(|p| p.info.name.as_str()).collect();
+        assert_eq!(names, ["haar", "face-grabcut", "color"]);
+        for (p, d) in plugins.iter().zip(&declared) {
+            assert_eq!(p.info, d.info);
+            assert_eq!(p.capabilities, d.capabilities);
+        }
+        let ctx = hairloop_api::StageContext::detached(0);
+        let Factory::Segmenter(make) = &declared[2].factory else {
+            panic!("color is a segmenter")
+        };
+        let e = make(&toml::Table::new(), &ctx).err().unwrap().to_string();
+        assert!(e.contains("OpenCV plugin library"), "{e}");
+    }
+
+    #[test]
+    fn color_rejects_bad_options_declared_or_built() {
+        for plugins in [crate::plugins(), crate::declarations()] {
+            let color = &plugins[2];
+            let bad: toml::Table = toml::from_str("val_max = 2.0").unwrap();
+            match (color.validate)(&bad) {
+                Err(StageError::Options { key, .. }) => assert_eq!(key, "val_max"),
+                other => panic!("{other:?}"),
+            }
+            let swapped: toml::Table = toml::from_str("sat_min = 0.8\nsat_max = 0.2").unwrap();
+            match (color.validate)(&swapped) {
+                Err(StageError::Options { key, .. }) => assert_eq!(key, "sat_min"),
+                other => panic!("{other:?}"),
+            }
+            let unknown: toml::Table = toml::from_str("value_max = 0.3").unwrap();
+            assert!(matches!(
+                (color.validate)(&unknown),
+                Err(StageError::Options { .. })
+            ));
+        }
+        let Factory::Segmenter(make) = &crate::plugins()[2].factory else {
+            panic!("color is a segmenter")
+        };
+        let bad: toml::Table = toml::from_str("val_max = 2.0").unwrap();
+        assert!(make(&bad, &hairloop_api::StageContext::detached(0)).is_err());
     }
 }

@@ -5,7 +5,7 @@ use hairloop_api::{
     Aligner, Grid, Intrinsics, Observation, RgbImage, RootHint, Similarity, StageContext,
     StageError,
 };
-use hairloop_haar::{
+use hairloop_opencv::{
     similarity_from_pairs, HaarAligner, HaarDetector, HaarOptions, DEBIAN_CASCADES,
 };
 use std::path::{Path, PathBuf};
@@ -127,7 +127,7 @@ fn missing_cascade_and_bad_options_name_their_key() {
         }
         other => panic!("{other:?}"),
     }
-    let p = hairloop_haar::plugins();
+    let p = hairloop_opencv::plugins();
     let t: toml::Table = toml::from_str("scale_factor = 1.0").unwrap();
     match (p[0].validate)(&t) {
         Err(StageError::Options { key, .. }) => assert_eq!(key, "scale_factor"),
@@ -217,7 +217,7 @@ fn iou(a: &hairloop_api::Mask, b: &hairloop_api::Mask) -> f64 {
 
 #[test]
 fn face_grabcut_finds_the_hair_of_the_portrait_and_of_moved_copies() {
-    use hairloop_haar::{FaceGrabCut, FaceGrabCutOptions};
+    use hairloop_opencv::{FaceGrabCut, FaceGrabCutOptions};
     let mut seg =
         FaceGrabCut::new(FaceGrabCutOptions::default(), &StageContext::detached(0)).unwrap();
     for truth_map in [

@@ -9,38 +9,11 @@
 //! `beside` face widths to its sides is sure background; the band around the top of the head
 //! is probably hair, the rest probably background.
 
-use crate::{cv, HaarDetector, HaarOptions, DEBIAN_CASCADES};
+use crate::grabcut::{self, GC_BGD, GC_FGD, GC_PR_BGD, GC_PR_FGD};
+use crate::{FaceGrabCutOptions, HaarDetector, HaarOptions};
 use hairloop_api::morphology::{close, keep_largest_component};
-use hairloop_api::options::{odd, within};
 use hairloop_api::{Mask, Observation, RgbImage, Segmenter, StageContext, StageError};
-use opencv::core::{Mat, Rect, Vec3b};
-use opencv::imgproc::{grab_cut, GC_BGD, GC_FGD, GC_INIT_WITH_MASK, GC_PR_BGD, GC_PR_FGD};
-use opencv::prelude::*;
-use std::path::{Path, PathBuf};
-
-hairloop_api::options! {
-    /// Options of segmenter `face-grabcut`.
-    pub struct FaceGrabCutOptions {
-        /// face cascade XML (relative paths: from the experiment file's folder)
-        face_cascade: PathBuf = Path::new(DEBIAN_CASCADES).join("haarcascade_frontalface_default.xml");
-        /// detector pyramid step
-        scale_factor: f64 = 1.1, within(1.01, 2.0);
-        /// neighbouring detections a face needs
-        face_min_neighbors: i32 = 5, within(0.0, 50.0);
-        /// smallest face, as a fraction of the image's shorter side
-        min_face_fraction: f64 = 0.15, within(0.01, 1.0);
-        /// how far above the face box's top hair may reach, in face heights
-        above: f64 = 0.8, within(0.1, 3.0);
-        /// how far beside the face box hair may reach, in face widths
-        beside: f64 = 0.45, within(0.0, 2.0);
-        /// how far below the face box's bottom hair may reach, in face heights
-        below: f64 = 0.2, within(0.0, 3.0);
-        /// GrabCut iterations
-        iterations: usize = 5, within(1.0, 50.0);
-        /// square closing of the result, px (fills gaps between strands); 1 = none
-        close: usize = 5, odd(1, 63);
-    }
-}
+use opencv::core::Rect;
 
 /// Segmenter `face-grabcut`.
 pub struct FaceGrabCut {
@@ -84,7 +57,12 @@ impl FaceGrabCut {
                 other => other,
             })?;
         let seeds = seeds(rgb.width(), rgb.height(), &face, &self.options);
-        let mask = grabcut(rgb, seeds, self.options.iterations)?;
+        let mask = grabcut::run(
+            rgb,
+            seeds,
+            self.options.iterations,
+            "segmenter `face-grabcut`",
+        )?;
         let mask = close(&keep_largest_component(&mask), self.options.close);
         if mask.count() == 0 {
             return Err(StageError::input(
@@ -134,39 +112,4 @@ fn seeds(w: usize, h: usize, face: &Rect, o: &FaceGrabCutOptions) -> Vec<u8> {
         }
     }
     labels
-}
-
-fn grabcut(rgb: &RgbImage, seeds: Vec<u8>, iterations: usize) -> Result<Mask, StageError> {
-    let (w, h) = (rgb.width() as i32, rgb.height() as i32);
-    let fail = |what| cv(what);
-    // OpenCV wants BGR
-    let bgr: Vec<u8> = rgb.data().iter().flat_map(|p| [p[2], p[1], p[0]]).collect();
-    let image =
-        Mat::new_rows_cols_with_bytes::<Vec3b>(h, w, &bgr).map_err(fail("wrap an image"))?;
-    let mut labels = Mat::new_rows_cols_with_data(h, w, &seeds)
-        .map_err(fail("wrap the seeds"))?
-        .try_clone()
-        .map_err(fail("copy the seeds"))?;
-    let (mut bgd, mut fgd) = (Mat::default(), Mat::default());
-    grab_cut(
-        &image,
-        &mut labels,
-        Rect::default(),
-        &mut bgd,
-        &mut fgd,
-        iterations as i32,
-        GC_INIT_WITH_MASK,
-    )
-    .map_err(fail("run GrabCut"))?;
-    let out = labels.data_bytes().map_err(fail("read GrabCut's labels"))?;
-    Mask::from_vec(
-        w as usize,
-        h as usize,
-        out.iter()
-            .map(|&l| l as i32 == GC_FGD || l as i32 == GC_PR_FGD)
-            .collect(),
-    )
-    .ok_or_else(|| {
-        StageError::runtime("segmenter `face-grabcut`: GrabCut returned a wrong-size mask")
-    })
 }

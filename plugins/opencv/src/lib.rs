@@ -1,3 +1,8 @@
+//! The stages that use OpenCV: aligner `haar`, segmenters `face-grabcut` (`hair.rs`) and
+//! `color` (`color.rs`), built as a plugin library that the runner loads when it first builds
+//! one of them; their options and declarations are `hairloop-opencv-options`', which the
+//! runner links instead of this crate (so that it links no OpenCV).
+//!
 //! Aligner `haar`: OpenCV Haar cascades find the face and its two eyes in the target and in the
 //! current frame; the similarity taking the target's eye centres onto the current ones is the
 //! alignment (paper eq. 1). A frame where the face or an eye is not found is an error naming
@@ -6,42 +11,25 @@
 //! Cascade files default to those Debian's `opencv-data` installs under
 //! `/usr/share/opencv4/haarcascades`; relative paths resolve against the experiment's folder.
 
+mod color;
+mod grabcut;
 mod hair;
 mod refine;
 
-pub use hair::{FaceGrabCut, FaceGrabCutOptions};
+pub use color::{segment_color, ColorSegmenter};
+pub use hair::FaceGrabCut;
+pub use hairloop_opencv_options::{
+    declarations, ColorOptions, FaceGrabCutOptions, HaarOptions, DEBIAN_CASCADES,
+};
 
 use hairloop_api::nalgebra::Point2;
-use hairloop_api::options::{above, within};
 use hairloop_api::{
-    Aligner, Factory, Landmarks, Observation, Plugin, PluginInfo, RgbImage, Similarity,
-    StageContext, StageError, StageKind, Vec2,
+    Aligner, Landmarks, Observation, Plugin, RgbImage, Similarity, StageContext, StageError, Vec2,
 };
 use opencv::core::{Mat, Rect, Size, Vector};
 use opencv::objdetect::{CascadeClassifier, CascadeClassifierTrait};
 use opencv::prelude::*;
-use std::path::{Path, PathBuf};
-
-/// Where Debian's `opencv-data` puts the cascades.
-pub const DEBIAN_CASCADES: &str = "/usr/share/opencv4/haarcascades";
-
-hairloop_api::options! {
-    /// Options of aligner `haar`.
-    pub struct HaarOptions {
-        /// face cascade XML (relative paths: from the experiment file's folder)
-        face_cascade: PathBuf = Path::new(DEBIAN_CASCADES).join("haarcascade_frontalface_default.xml");
-        /// eye cascade XML
-        eye_cascade: PathBuf = Path::new(DEBIAN_CASCADES).join("haarcascade_eye.xml");
-        /// detector pyramid step
-        scale_factor: f64 = 1.1, above(1.0, 2.0);
-        /// neighbouring detections a face needs
-        face_min_neighbors: i32 = 5, within(0.0, 50.0);
-        /// neighbouring detections an eye needs
-        eye_min_neighbors: i32 = 3, within(0.0, 50.0);
-        /// smallest face, as a fraction of the image's shorter side
-        min_face_fraction: f64 = 0.15, above(0.0, 1.0);
-    }
-}
+use std::path::Path;
 
 /// A face found in an image: its box (x, y, width, height) and eye centres, in pixels.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -392,29 +380,13 @@ impl Aligner for HaarAligner {
     }
 }
 
-/// The plugins of this crate: aligner `haar`, segmenter `face-grabcut`.
+/// The plugins of this crate: aligner `haar`, segmenters `face-grabcut` and `color`.
 pub fn plugins() -> Vec<Plugin> {
-    let segmenter = Plugin::new(
-        PluginInfo::new(
-            "face-grabcut",
-            StageKind::Segmenter,
-            "hair of a portrait without a model: GrabCut seeded from the Haar face box",
-            env!("CARGO_PKG_VERSION"),
-        ),
-        Factory::Segmenter,
-        |o: FaceGrabCutOptions, ctx| {
-            Ok(Box::new(FaceGrabCut::new(o, ctx)?) as Box<dyn hairloop_api::Segmenter>)
-        },
-    );
-    let aligner = Plugin::new(
-        PluginInfo::new(
-            "haar",
-            StageKind::Aligner,
-            "OpenCV Haar cascades for face and eyes; eye centres give the similarity",
-            env!("CARGO_PKG_VERSION"),
-        ),
-        Factory::Aligner,
-        |o: HaarOptions, ctx| Ok(Box::new(HaarAligner::new(o, ctx)?) as Box<dyn Aligner>),
-    );
-    vec![aligner, segmenter]
+    hairloop_opencv_options::listed(
+        |o, ctx| Ok(Box::new(HaarAligner::new(o, ctx)?)),
+        |o, ctx| Ok(Box::new(FaceGrabCut::new(o, ctx)?)),
+        |o, _| Ok(Box::new(ColorSegmenter::new(o))),
+    )
 }
+
+hairloop_api::export_plugins!(plugins);
