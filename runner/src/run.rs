@@ -225,6 +225,18 @@ pub fn run(
                     folder.config().display()
                 )));
             }
+            // a model or photo replaced under the same name would mix two experiments
+            if let Ok(original) = std::fs::read_to_string(folder.provenance()) {
+                let changed = provenance::inputs_changed(&original, &input_files(&exp));
+                if !changed.is_empty() {
+                    return Err(RunError::Usage(format!(
+                        "{} was started with other files than those its options name now: {}; \
+                         put the files back, or start a new run",
+                        dir.display(),
+                        changed.join("; ")
+                    )));
+                }
+            }
             let lock = lock(&folder)?;
             let (journal, verified) = Journal::reopen(&folder.journal(), &expected)
                 .map_err(|e| journal_failure(e, dir))?;
@@ -266,7 +278,7 @@ pub fn run(
     };
     let run_dir = folder.root().to_path_buf();
 
-    let prov = Provenance::collect(registry, e.seed, opts.resume.is_some());
+    let prov = Provenance::collect(registry, e.seed, opts.resume.is_some(), input_files(&exp));
     let prov_path = if opts.resume.is_some() {
         let original = std::fs::read_to_string(folder.provenance())
             .ok()
@@ -552,4 +564,39 @@ fn resolved_toml(exp: &Experiment) -> String {
     out.push_str("\n# pipeline settings, defaults included\n");
     out.push_str(&exp.settings.to_toml());
     out
+}
+
+/// The files the experiment's stage options and plugin libraries name, for the provenance.
+fn input_files(exp: &Experiment) -> BTreeMap<String, provenance::InputFile> {
+    let f = &exp.file;
+    let mut tables: Vec<(String, &toml::Table)> = [
+        ("world", &f.world),
+        ("segmenter", &f.segmenter),
+        ("aligner", &f.aligner),
+        ("orientation", &f.orientation),
+        ("arm", &f.arm),
+    ]
+    .into_iter()
+    .map(|(k, s)| (k.to_string(), &s.options))
+    .collect();
+    for (i, m) in f.methods.iter().enumerate() {
+        let stages = [
+            ("selector", Some(&m.selector)),
+            ("segmenter", m.segmenter.as_ref()),
+            ("aligner", m.aligner.as_ref()),
+            ("orientation", m.orientation.as_ref()),
+        ];
+        for (k, s) in stages {
+            if let Some(s) = s {
+                tables.push((format!("method[{i}].{k}"), &s.options));
+            }
+        }
+    }
+    let mut inputs = provenance::input_files(&tables, &exp.base_dir);
+    for (i, p) in f.plugins.paths.iter().enumerate() {
+        if let Some(file) = provenance::InputFile::of(&exp.base_dir.join(p)) {
+            inputs.insert(format!("plugins.paths[{i}]"), file);
+        }
+    }
+    inputs
 }

@@ -188,6 +188,22 @@ impl Checker<'_> {
                 );
             }
         }
+        // perfect orientation perception replaces every extractor: a method's own would be
+        // ignored, and a comparison of extractors would measure seed noise
+        let truth = f.perception.truth_orientation || f.perception.truth_directed;
+        for (i, m) in f.methods.iter().enumerate() {
+            if truth && m.orientation.is_some() {
+                self.report(
+                    KeyPath::root().key("method").index(i).key("orientation"),
+                    format!(
+                        "method `{}` has its own orientation extractor, but \
+                         `perception.truth_orientation`/`truth_directed` gives every method the \
+                         world's true orientation instead: it would be ignored",
+                        m.name
+                    ),
+                );
+            }
+        }
         let mut seen = std::collections::BTreeMap::new();
         for (i, m) in f.methods.iter().enumerate() {
             let key = KeyPath::root().key("method").index(i).key("name");

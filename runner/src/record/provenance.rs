@@ -28,6 +28,103 @@ pub struct Provenance {
     pub trial_seed_rule: String,
     /// Set when this record was written by `--resume`.
     pub resumed: bool,
+    /// The files the experiment's options name (models, cascades, photos, plugin libraries),
+    /// by the option's key path: a file edited or replaced under the same name would otherwise
+    /// leave no trace, and `--resume` refuses to go on with one that changed.
+    pub inputs: BTreeMap<String, InputFile>,
+}
+
+/// A file an option names: its size and a fingerprint of its bytes (FNV-1a, 64 bits: enough
+/// to tell an edited or replaced file, not a defence against a forged one).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputFile {
+    pub path: String,
+    pub bytes: u64,
+    pub fnv1a64: String,
+}
+
+impl InputFile {
+    /// The record of the file at `path`, if it is a readable file.
+    pub fn of(path: &std::path::Path) -> Option<InputFile> {
+        if !path.is_file() {
+            return None;
+        }
+        let bytes = std::fs::read(path).ok()?;
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in &bytes {
+            h = (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        Some(InputFile {
+            path: path.display().to_string(),
+            bytes: bytes.len() as u64,
+            fnv1a64: format!("{h:016x}"),
+        })
+    }
+}
+
+/// The files named by the string values (and lists of strings) of `tables` — each a key path
+/// and an option table — resolved against `base_dir`; values that name no file are left out.
+pub fn input_files(
+    tables: &[(String, &toml::Table)],
+    base_dir: &std::path::Path,
+) -> BTreeMap<String, InputFile> {
+    fn walk(
+        at: &str,
+        v: &toml::Value,
+        base_dir: &std::path::Path,
+        out: &mut BTreeMap<String, InputFile>,
+    ) {
+        match v {
+            toml::Value::String(s) if !s.is_empty() => {
+                if let Some(f) = InputFile::of(&base_dir.join(s)) {
+                    out.insert(at.to_string(), f);
+                }
+            }
+            toml::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    walk(&format!("{at}[{i}]"), x, base_dir, out);
+                }
+            }
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    walk(&format!("{at}.{k}"), x, base_dir, out);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut out = BTreeMap::new();
+    for (at, table) in tables {
+        for (k, v) in table.iter() {
+            walk(&format!("{at}.{k}"), v, base_dir, &mut out);
+        }
+    }
+    out
+}
+
+/// The inputs `original` (a provenance.json's text) recorded that are not the same file now,
+/// each said with its key; empty when all agree or `original` recorded none.
+pub fn inputs_changed(original: &str, now: &BTreeMap<String, InputFile>) -> Vec<String> {
+    #[derive(Deserialize)]
+    struct Recorded {
+        #[serde(default)]
+        inputs: BTreeMap<String, InputFile>,
+    }
+    let Ok(recorded) = serde_json::from_str::<Recorded>(original) else {
+        return Vec::new();
+    };
+    recorded
+        .inputs
+        .iter()
+        .filter_map(|(key, was)| match now.get(key) {
+            Some(is) if is == was => None,
+            Some(is) => Some(format!(
+                "`{key}`: {} was {} bytes (fingerprint {}), is {} bytes ({})",
+                was.path, was.bytes, was.fnv1a64, is.bytes, is.fnv1a64
+            )),
+            None => Some(format!("`{key}`: {} is gone", was.path)),
+        })
+        .collect()
 }
 
 /// What kernels chosen at run time (tract's matrix products, rustfft) choose by: a field's last
@@ -77,6 +174,7 @@ impl Provenance {
         registry: &crate::registry::Registry,
         experiment_seed: u64,
         resumed: bool,
+        inputs: BTreeMap<String, InputFile>,
     ) -> Provenance {
         let (git_commit, git_dirty) = build_commit();
         Provenance {
@@ -105,6 +203,7 @@ impl Provenance {
                               mixed by SplitMix64; hairloop_api::derive_seed)"
                 .to_string(),
             resumed,
+            inputs,
         }
     }
 }

@@ -69,6 +69,9 @@ pub struct Method {
     /// Strokes executed and refused over all its trials; `None` for runs written before
     /// those columns existed.
     pub strokes: Option<(u64, u64)>,
+    /// Whether its perception gave directed fields (differences in [0, π]) or undirected ones
+    /// ([0, π/2]), when every iteration says the same.
+    pub directed: Option<bool>,
     /// The difference over trials, by iteration.
     pub curve: Vec<CurvePoint>,
     /// Fig. 5 panels of trial 0, with the folder their pictures are in.
@@ -143,6 +146,10 @@ fn u32s(df: &DataFrame, name: &str) -> PolarsResult<Vec<u32>> {
         .into_iter()
         .map(|v| v.unwrap_or(0))
         .collect())
+}
+
+fn bools(df: &DataFrame, name: &str) -> PolarsResult<Vec<Option<bool>>> {
+    Ok(df.column(name)?.bool()?.into_iter().collect())
 }
 
 fn strs(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
@@ -244,6 +251,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         let it_method = strs(&iterations, "method")?;
         let it_iteration = u32s(&iterations, "iteration")?;
         let it_score = f64s(&iterations, "score")?;
+        let it_directed = bools(&iterations, "directed")?;
         Ok(names
             .iter()
             .enumerate()
@@ -271,6 +279,13 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                         trials: v.len(),
                     })
                     .collect();
+                let mut kinds = it_method
+                    .iter()
+                    .zip(&it_directed)
+                    .filter(|(m, _)| *m == name)
+                    .map(|(_, d)| *d);
+                let first = kinds.next().flatten();
+                let directed = first.filter(|d| kinds.all(|k| k == Some(*d)));
                 let panels_dir = folder.panels(name, 0);
                 Method {
                     name: name.clone(),
@@ -297,6 +312,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     strokes: of_method(name, &trial_executed)
                         .zip(of_method(name, &trial_refused))
                         .map(|(e, r)| (e.iter().sum::<f64>() as u64, r.iter().sum::<f64>() as u64)),
+                    directed,
                     curve,
                     panels: Vec::new(),
                     panels_dir,

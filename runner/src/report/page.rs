@@ -4,6 +4,7 @@
 use super::load::{Comparison, Labelled, Run};
 use super::plots::Figures;
 use super::PLOTS_DIR;
+use std::collections::{BTreeMap, BTreeSet};
 use std::fmt::Write;
 
 /// A table as header and rows of already formatted cells.
@@ -357,12 +358,209 @@ fn open_loop_warning(runs: &[Run]) -> Option<String> {
     }
 }
 
-/// The warnings a report opens with: an open loop, methods that combed nothing.
+/// The warnings a report opens with: an open loop, methods that combed nothing, methods
+/// measured on different scales, runs whose settings differ.
 pub(super) fn warnings(runs: &[Run]) -> Vec<String> {
-    [open_loop_warning(runs), nothing_combed_warning(runs)]
+    [
+        open_loop_warning(runs),
+        nothing_combed_warning(runs),
+        refusals_warning(runs),
+        scale_warning(runs),
+        same_method_warning(runs),
+        settings_warning(runs),
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
+}
+
+/// Methods of one run whose strokes were refused (by the safety rules or the operator) in
+/// shares more than 10 points apart: the comparison then measures the refusals too.
+fn refusals_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let said: Vec<String> = runs
+        .iter()
+        .zip(&ids)
+        .filter_map(|(run, id)| {
+            let strokes: Vec<(&str, (u64, u64))> = run
+                .methods
+                .iter()
+                .filter_map(|m| Some((m.name.as_str(), m.strokes?)))
+                .collect();
+            let listed = refused_shares_apart(&strokes)?;
+            Some(match runs.len() {
+                1 => listed,
+                _ => format!("{listed} (run {id})"),
+            })
+        })
+        .collect();
+    (!said.is_empty()).then(|| {
+        format!(
+            "REFUSALS DIFFER: the share of planned strokes refused (by the safety rules or the \
+             operator) is {}; the comparison measures the refusals as well as the planners \
+             (each refusal's rule is in the journal).",
+            said.join("; ")
+        )
+    })
+}
+
+/// Each method's share of refused strokes (`(executed, refused)`), listed, when two of them are
+/// more than 10 points apart.
+fn refused_shares_apart(strokes: &[(&str, (u64, u64))]) -> Option<String> {
+    let shares: Vec<(&str, f64)> = strokes
+        .iter()
+        .filter(|(_, (done, refused))| done + refused > 0)
+        .map(|(name, (done, refused))| (*name, 100.0 * *refused as f64 / (done + refused) as f64))
+        .collect();
+    let lo = shares.iter().map(|s| s.1).fold(f64::INFINITY, f64::min);
+    let hi = shares.iter().map(|s| s.1).fold(0.0, f64::max);
+    (shares.len() > 1 && hi - lo > 10.0).then(|| {
+        shares
+            .iter()
+            .map(|(name, s)| format!("`{name}` {s:.0} %"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    })
+}
+
+/// Methods whose perception gave directed fields beside methods whose fields were undirected:
+/// the paper's metric, and the ground truth scored beside it, then has a floor of π for some
+/// and π/2 for others, and no comparison between the two kinds means anything.
+fn scale_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let of = |directed: bool| -> Vec<String> {
+        runs.iter()
+            .zip(&ids)
+            .flat_map(|(r, id)| {
+                r.methods
+                    .iter()
+                    .filter(move |m| m.directed == Some(directed))
+                    .map(move |m| match runs.len() {
+                        1 => format!("`{}`", m.name),
+                        _ => format!("`{}` of {id}", m.name),
+                    })
+            })
+            .collect()
+    };
+    let (directed, undirected) = (of(true), of(false));
+    (!directed.is_empty() && !undirected.is_empty()).then(|| {
+        format!(
+            "DIFFERENT SCALES: {} perceived directed orientation (differences in [0, π]), {} \
+             undirected orientation ([0, π/2]); their differences, perceived and by ground \
+             truth, are on different scales and cannot be compared. Give every method the same \
+             kind of orientation extractor.",
+            directed.join(", "),
+            undirected.join(", ")
+        )
+    })
+}
+
+/// Two methods of one run with the same stages and options, names apart: what separates them
+/// is their seeds, so a "significant" difference between them is a false positive.
+fn same_method_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let mut pairs = Vec::new();
+    for (run, id) in runs.iter().zip(&ids) {
+        let Ok(config) = run.config_text.parse::<toml::Table>() else {
+            continue;
+        };
+        let Some(methods) = config.get("method").and_then(|m| m.as_array()) else {
+            continue;
+        };
+        let without_name = |m: &toml::Value| {
+            let mut t = m.as_table().cloned().unwrap_or_default();
+            let name = t
+                .remove("name")
+                .map(|n| n.as_str().unwrap_or_default().to_string());
+            (name.unwrap_or_default(), t)
+        };
+        let methods: Vec<(String, toml::Table)> = methods.iter().map(without_name).collect();
+        for (i, (a, ta)) in methods.iter().enumerate() {
+            for (b, tb) in &methods[i + 1..] {
+                if ta == tb {
+                    pairs.push(match runs.len() {
+                        1 => format!("`{a}` and `{b}`"),
+                        _ => format!("`{a}` and `{b}` of {id}"),
+                    });
+                }
+            }
+        }
+    }
+    (!pairs.is_empty()).then(|| {
+        format!(
+            "SAME METHOD: {} have the same stages and options, only their names (and so their \
+             seeds) differ: any difference between them, significant or not, is chance.",
+            pairs.join(", ")
+        )
+    })
+}
+
+/// The settings two runs of one report differ in, beyond their methods and what only names or
+/// reports them (`[experiment]` name, description, threads; `[output]`, `[report]`).
+fn settings_warning(runs: &[Run]) -> Option<String> {
+    if runs.len() < 2 {
+        return None;
+    }
+    let ids = super::load::run_ids(runs);
+    let settings: Vec<BTreeMap<String, String>> = runs
+        .iter()
+        .map(|r| {
+            let mut out = BTreeMap::new();
+            if let Ok(t) = r.config_text.parse::<toml::Table>() {
+                flatten("", &t, &mut out);
+            }
+            out
+        })
+        .collect();
+    let ignored = |k: &str| {
+        [
+            "experiment.name",
+            "experiment.description",
+            "experiment.threads",
+        ]
+        .contains(&k)
+            || ["output", "report", "method"]
+                .iter()
+                .any(|s| k == *s || k.starts_with(&format!("{s}.")))
+    };
+    let keys: BTreeSet<&String> = settings.iter().flat_map(|s| s.keys()).collect();
+    let differing: Vec<String> = keys
         .into_iter()
-        .flatten()
-        .collect()
+        .filter(|k| !ignored(k))
+        .filter(|k| settings.iter().any(|s| s.get(*k) != settings[0].get(*k)))
+        .map(|k| {
+            let values: Vec<String> = settings
+                .iter()
+                .zip(&ids)
+                .map(|(s, id)| format!("{id}: {}", s.get(k).map_or("(unset)", |v| v.as_str())))
+                .collect();
+            format!("`{k}` ({})", values.join("; "))
+        })
+        .collect();
+    (!differing.is_empty()).then(|| {
+        format!(
+            "SETTINGS DIFFER between the runs: {}. A comparison across them measures these as \
+             well as the methods.",
+            differing.join(", ")
+        )
+    })
+}
+
+/// `table` as `dotted.key → value` (arrays of tables, the methods, are left out).
+fn flatten(prefix: &str, table: &toml::Table, out: &mut BTreeMap<String, String>) {
+    for (k, v) in table {
+        let key = match prefix {
+            "" => k.clone(),
+            _ => format!("{prefix}.{k}"),
+        };
+        match v {
+            toml::Value::Table(t) => flatten(&key, t, out),
+            toml::Value::Array(a) if a.iter().all(toml::Value::is_table) && !a.is_empty() => {}
+            other => {
+                out.insert(key, other.to_string());
+            }
+        }
+    }
 }
 
 /// The warning for methods of a combing run that executed no stroke at all (every one refused
@@ -783,7 +981,17 @@ fn base64(bytes: &[u8]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::base64;
+    use super::{base64, refused_shares_apart};
+
+    #[test]
+    fn refusal_shares_far_apart_are_listed() {
+        let listed = refused_shares_apart(&[("a", (10, 0)), ("b", (5, 5))]).unwrap();
+        assert_eq!(listed, "`a` 0 %, `b` 50 %");
+        // within 10 points, or one method alone, or nothing planned: nothing to say
+        assert!(refused_shares_apart(&[("a", (9, 1)), ("b", (10, 0))]).is_none());
+        assert!(refused_shares_apart(&[("a", (1, 9))]).is_none());
+        assert!(refused_shares_apart(&[("a", (0, 0)), ("b", (5, 5))]).is_none());
+    }
 
     #[test]
     fn base64_known_values() {

@@ -15,6 +15,7 @@ use crate::record::sweep::{
 use crate::registry::Registry;
 use crate::run::{self, NoteSink, RunError, RunOptions};
 use points::Point;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -235,7 +236,7 @@ fn write_provenance(
     registry: &Registry,
     resumed: bool,
 ) -> Result<(), SweepError> {
-    let prov = Provenance::collect(registry, 0, resumed);
+    let prov = Provenance::collect(registry, 0, resumed, BTreeMap::new());
     let path = if resumed {
         sweep.resume_provenance(&provenance::folder_timestamp(SystemTime::now()))
     } else {

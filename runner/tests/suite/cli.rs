@@ -1099,3 +1099,71 @@ fn diff_of_a_portrait_and_its_moved_copy_is_small_once_aligned() {
     assert!(aligned < 0.3, "aligned {aligned}");
     assert!(unaligned > 0.8, "unaligned {unaligned}");
 }
+
+#[test]
+fn a_run_records_the_files_its_options_name_and_resume_refuses_one_that_changed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let model = tmp.path().join("m.onnx");
+    std::fs::copy(repo().join("plugins/onnx/model/strands.onnx"), &model).unwrap();
+    let file = tmp.path().join("exp.toml");
+    std::fs::copy(repo().join("experiments/quickstart.toml"), &file).unwrap();
+    let out = tmp.path().join("out");
+    let o = run(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "-q",
+        "--set",
+        "experiment.trials=2",
+        "--set",
+        "experiment.iterations=1",
+        "--set",
+        r#"orientation={kind = "onnx", model = "m.onnx", input_width = 0, input_height = 0}"#,
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let dir = std::fs::read_dir(out.join("quickstart"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let prov: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("provenance.json")).unwrap())
+            .unwrap();
+    let bytes = std::fs::metadata(&model).unwrap().len();
+    assert_eq!(
+        prov["inputs"]["orientation.model"]["bytes"], bytes,
+        "{prov}"
+    );
+    let resume = |dir: &Path| {
+        run(&[
+            "run",
+            file.to_str().unwrap(),
+            "--resume",
+            dir.to_str().unwrap(),
+            "-q",
+            "--set",
+            "experiment.trials=2",
+            "--set",
+            "experiment.iterations=1",
+            "--set",
+            r#"orientation={kind = "onnx", model = "m.onnx", input_width = 0, input_height = 0}"#,
+        ])
+    };
+    // the same model with a doc string appended (a valid protobuf field): another file
+    let original = std::fs::read(&model).unwrap();
+    let mut edited = original.clone();
+    edited.extend_from_slice(b"\x32\x01x");
+    std::fs::write(&model, &edited).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("other files") && stderr(&o).contains("`orientation.model`"),
+        "{}",
+        stderr(&o)
+    );
+    std::fs::write(&model, &original).unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+}

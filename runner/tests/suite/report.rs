@@ -651,3 +651,81 @@ fn a_run_that_combed_nothing_says_so_first() {
     let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
     assert!(html.contains("<strong>NOTHING COMBED"), "{html}");
 }
+
+#[test]
+fn methods_on_different_scales_and_runs_that_differ_in_settings_are_said_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    // root-centric perceives through a directed extractor (the tiny fixed-op strand-map
+    // model), random through the Gabor bank: their differences have floors π and π/2
+    let mixed = small_run_with(
+        &tmp.path().join("mixed"),
+        1,
+        &[
+            "method[0].orientation.kind=onnx",
+            "method[0].orientation.model=../plugins/onnx/model/strands.onnx",
+            "method[0].orientation.input_width=0",
+            "method[0].orientation.input_height=0",
+        ],
+    );
+    let page = std::fs::read_to_string(mixed.join("report.md")).unwrap();
+    let first = page
+        .lines()
+        .find(|l| l.starts_with("**"))
+        .unwrap_or_default();
+    assert!(
+        first.contains("DIFFERENT SCALES: `root-centric` perceived directed")
+            && first.contains("`random` undirected"),
+        "{page}"
+    );
+    let summary = run(&["report", mixed.to_str().unwrap()]);
+    ok(&summary);
+    assert!(String::from_utf8_lossy(&summary.stdout).contains("DIFFERENT SCALES"));
+
+    // two runs whose settings differ beyond their methods: said, with each run's value
+    let a = small_run(&tmp.path().join("a"), 1);
+    let b = small_run_with(&tmp.path().join("b"), 1, &["world.target=part-7-3"]);
+    let out = tmp.path().join("both");
+    ok(&run(&[
+        "report",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    let page = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        page.contains("SETTINGS DIFFER between the runs: `world.target` (")
+            && page.contains("part-7-3"),
+        "{page}"
+    );
+    assert!(!page.contains("DIFFERENT SCALES"), "{page}");
+    // the same settings (another seed only would be said: it is a setting) say nothing
+    let again = tmp.path().join("again");
+    ok(&run(&[
+        "report",
+        a.to_str().unwrap(),
+        a.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+    ]));
+    let page = std::fs::read_to_string(again.join("report.md")).unwrap();
+    assert!(!page.contains("SETTINGS DIFFER"), "{page}");
+}
+
+#[test]
+fn two_methods_that_are_the_same_but_for_their_names_are_said_to_be() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = small_run_with(
+        &tmp.path().join("same"),
+        1,
+        &["method[0].selector=random", "method[0].name=random-again"],
+    );
+    let page = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(
+        page.contains("SAME METHOD: `random-again` and `random` have the same stages"),
+        "{page}"
+    );
+    let differing = small_run(&tmp.path().join("differing"), 1);
+    let page = std::fs::read_to_string(differing.join("report.md")).unwrap();
+    assert!(!page.contains("SAME METHOD"), "{page}");
+}
