@@ -761,6 +761,7 @@ fn plugin(info: PluginInfo, capabilities: Capabilities, table: Arc<Table>) -> Pl
         validate,
         factory,
         capabilities,
+        capabilities_for: None,
     }
 }
 

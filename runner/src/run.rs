@@ -162,7 +162,7 @@ fn stage_that(exp: &Experiment, test: impl Fn(&Capabilities) -> bool) -> Option<
             let spec = exp.stages_for(&exp.file.methods[0]).get(kind);
             exp.registry
                 .get(kind, &spec.kind)
-                .filter(|p| test(&p.capabilities))
+                .filter(|p| test(&p.capabilities_of(&spec.options)))
                 .map(|_| format!("{kind} `{}`", spec.kind))
         })
 }

@@ -329,7 +329,13 @@ pub struct Plugin {
     pub factory: Factory,
     /// Defaults to none: no scene, no exclusive device.
     pub capabilities: Capabilities,
+    /// When what a stage can do depends on its options (world `camera` replaying a recorded
+    /// session shows no scene an arm moves; capturing, it shows a real head): the capabilities
+    /// of a stage built with these options. `None`: always `capabilities`.
+    pub capabilities_for: Option<CapabilitiesFor>,
 }
+
+type CapabilitiesFor = Arc<dyn Fn(&toml::Table) -> Capabilities + Send + Sync>;
 
 impl fmt::Debug for Plugin {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -355,6 +361,7 @@ impl Plugin {
             validate: Arc::new(|table: &toml::Table| O::parse(table).map(|_| ())),
             factory,
             capabilities: Capabilities::default(),
+            capabilities_for: None,
         }
     }
 
@@ -362,6 +369,27 @@ impl Plugin {
     pub fn with_capabilities(mut self, capabilities: Capabilities) -> Self {
         self.capabilities = capabilities;
         self
+    }
+
+    /// The same plugin, whose stages' capabilities follow from their options `O` (options that
+    /// do not parse, which validation refuses anyway, give the declared `capabilities`).
+    pub fn with_capabilities_by<O: Options>(
+        mut self,
+        of: impl Fn(&O) -> Capabilities + Send + Sync + 'static,
+    ) -> Self {
+        let declared = self.capabilities.clone();
+        self.capabilities_for = Some(Arc::new(move |table: &toml::Table| {
+            O::parse(table).map_or_else(|_| declared.clone(), |o| of(&o))
+        }));
+        self
+    }
+
+    /// What a stage built with `options` can do.
+    pub fn capabilities_of(&self, options: &toml::Table) -> Capabilities {
+        match &self.capabilities_for {
+            Some(of) => of(options),
+            None => self.capabilities.clone(),
+        }
     }
 }
 

@@ -94,7 +94,12 @@ pub fn plugins() -> Vec<Plugin> {
         Factory::World,
         |o: CameraOptions, ctx| Ok(Box::new(Camera::new(o, ctx)?) as Box<dyn World>),
     )
-    .with_capabilities(Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive());
+    .with_capabilities(Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive())
+    // a recorded session replayed shows the same frames whatever an arm does, and owns no device
+    .with_capabilities_by(|o: &CameraOptions| match o.frames.is_empty() {
+        true => Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive(),
+        false => Capabilities::default(),
+    });
     vec![world]
 }
 
@@ -508,8 +513,17 @@ mod tests {
         assert_eq!(cam.target(None).unwrap().rgb[(0, 0)], [7, 0, 9]);
         assert_eq!(cam.target_names(), vec!["target".to_string()]);
         assert!(cam.target(Some("other")).is_err());
-        // a registered plugin declares a physical scene and one device
+        // a registered plugin declares a physical scene and one device when it captures; a
+        // recorded session replayed is no scene an arm moves, and no device
         let p = &plugins()[0];
+        let options = |t: &str| t.parse::<toml::Table>().unwrap();
+        let replay = p.capabilities_of(&options("frames = \"s\"\ntarget = \"t\""));
+        assert_eq!(replay, Capabilities::default());
+        let live = p.capabilities_of(&options("capture = [\"x\"]\ntarget = \"t\""));
+        assert_eq!(
+            live,
+            Capabilities::scene(Capabilities::PHYSICAL_SCENE).exclusive()
+        );
         assert_eq!(
             p.capabilities.scene.as_deref(),
             Some(Capabilities::PHYSICAL_SCENE)

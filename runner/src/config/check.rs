@@ -222,20 +222,21 @@ impl Checker<'_> {
     /// The arm must move the scene the world shows, or the experiment must say it measures
     /// an open loop: otherwise every method scores the same uncombed hair.
     fn check_loop(&mut self, f: &ExperimentFile, world: &Plugin, arm: &Plugin) {
-        let closed = world.capabilities.scene.is_some()
-            && world.capabilities.scene == arm.capabilities.scene;
+        let (world_can, arm_can) = (
+            world.capabilities_of(&f.world.options),
+            arm.capabilities_of(&f.arm.options),
+        );
+        let closed = world_can.scene.is_some() && world_can.scene == arm_can.scene;
         let key = KeyPath::root().key("experiment").key("open_loop");
         match (closed, f.experiment.open_loop) {
             (false, false) => {
-                let moves = arm
-                    .capabilities
+                let moves = arm_can
                     .scene
                     .as_deref()
                     .map_or("moves nothing".to_string(), |s| {
                         format!("moves the {s} scene")
                     });
-                let shows = world
-                    .capabilities
+                let shows = world_can
                     .scene
                     .as_deref()
                     .map_or("no scene an arm can move".to_string(), |s| {
