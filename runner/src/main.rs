@@ -366,6 +366,16 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     RunFolder::CONFIG
                 )));
             }
+            // one folder twice would be compared with itself, as two runs
+            for (i, a) in run_dirs.iter().enumerate() {
+                if let Some(b) = run_dirs[..i].iter().find(|b| same_file(a, b)) {
+                    return Err(Failure::usage(format!(
+                        "{} and {} are the same run folder: give each run once",
+                        b.display(),
+                        a.display()
+                    )));
+                }
+            }
             let out = match (out, run_dirs.as_slice()) {
                 (Some(o), _) => o,
                 (None, [one]) => one.clone(),

@@ -72,10 +72,23 @@ pub(crate) fn check_scored(
     } else {
         hair("the current", current_hair.count(), current_mask.count())
     };
+    // enough pixels may be scored, all of them current hair where the target has none: the
+    // shortfall to say is then the target's
+    let short = if scored >= least {
+        format!(
+            "the aligned target has {target_px} px of hair to score against, fewer than \
+             perception.min_scored_fraction = {} of the {w}×{h} image ({least} px)",
+            cfg.min_scored_fraction
+        )
+    } else {
+        format!(
+            "{scored} px would be scored, fewer than perception.min_scored_fraction = {} of the \
+             {w}×{h} image ({least} px)",
+            cfg.min_scored_fraction
+        )
+    };
     Err(StageError::input(format!(
-        "nothing to score: {scored} px would be scored, fewer than perception.min_scored_fraction \
-         = {} of the {w}×{h} image ({least} px); {why}",
-        cfg.min_scored_fraction
+        "nothing to score: {short}; {why}"
     )))
 }
 
@@ -235,6 +248,31 @@ fn hair_mismatch(current: &Mask, target: &Mask) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_target_without_hair_is_the_shortfall_said_even_when_current_hair_is_scored() {
+        // every current pixel scored as a mismatch (`mismatch = "max"`), the target empty
+        let (w, h) = (10, 10);
+        let difference = DifferenceMap {
+            values: hairloop_api::Grid::new(w, h, std::f32::consts::FRAC_PI_2),
+            score: std::f64::consts::FRAC_PI_2,
+            directed: false,
+            mismatched: w * h,
+        };
+        let (hair, none) = (Mask::new(w, h, true), Mask::new(w, h, false));
+        let cfg = PerceptionConfig {
+            min_scored_fraction: 0.0,
+            ..Default::default()
+        };
+        let e = check_scored(&difference, &hair, &hair, &hair, &none, &cfg)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("the aligned target has 0 px of hair to score against")
+                && !e.contains("would be scored"),
+            "{e}"
+        );
+    }
 
     #[test]
     fn hair_mismatch_is_one_minus_the_masks_iou() {

@@ -590,7 +590,9 @@ fn nothing_combed_warning(runs: &[Run]) -> Option<String> {
         format!(
             "NOTHING COMBED: {} executed no stroke in any trial, so any difference it shows is \
              perception noise, not styling; a refused stroke's rule and reason are in the \
-             journal (`refused`, `refused_by`): check `[trajectory]` and `[safety]`.",
+             journal (`refused`, `refused_by`: the safety rules, `[trajectory]` and \
+             `[safety]`, or the operator); with none refused, nothing was planned \
+             (`[planning]`).",
             idle.join(", ")
         )
     })

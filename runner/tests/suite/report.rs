@@ -699,17 +699,22 @@ fn methods_on_different_scales_and_runs_that_differ_in_settings_are_said_first()
         "{page}"
     );
     assert!(!page.contains("DIFFERENT SCALES"), "{page}");
-    // the same settings (another seed only would be said: it is a setting) say nothing
+    // two runs of the same settings say nothing (another seed would be said: it is a setting)
+    let twin = small_run(&tmp.path().join("twin"), 1);
     let again = tmp.path().join("again");
     ok(&run(&[
         "report",
         a.to_str().unwrap(),
-        a.to_str().unwrap(),
+        twin.to_str().unwrap(),
         "--out",
         again.to_str().unwrap(),
     ]));
     let page = std::fs::read_to_string(again.join("report.md")).unwrap();
     assert!(!page.contains("SETTINGS DIFFER"), "{page}");
+    // one folder twice is refused, not compared with itself
+    let o = run(&["report", a.to_str().unwrap(), a.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("are the same run folder"));
 }
 
 #[test]
