@@ -320,7 +320,48 @@ fn run_facts(run: &Run) -> Vec<String> {
             "provenance.json is missing or unreadable: the start and the build are unknown".into(),
         );
     }
+    v.extend(method_facts(run));
     v
+}
+
+/// What each method is: its selector and the stages it has of its own (a name says nothing a
+/// reader can check; `random` may run any selector).
+fn method_facts(run: &Run) -> Vec<String> {
+    let Ok(config) = run.config_text.parse::<toml::Table>() else {
+        return Vec::new();
+    };
+    let Some(methods) = config.get("method").and_then(|m| m.as_array()) else {
+        return Vec::new();
+    };
+    let stage = |v: &toml::Value| match v {
+        toml::Value::String(kind) => format!("`{kind}`"),
+        toml::Value::Table(t) => {
+            let mut options = t.clone();
+            let kind = options.remove("kind");
+            let kind = kind.as_ref().and_then(|k| k.as_str()).unwrap_or("?");
+            match options.is_empty() {
+                true => format!("`{kind}`"),
+                false => format!("`{kind}` {}", toml::Value::Table(options)),
+            }
+        }
+        other => other.to_string(),
+    };
+    methods
+        .iter()
+        .filter_map(|m| m.as_table())
+        .map(|m| {
+            let name = m.get("name").and_then(|n| n.as_str()).unwrap_or("?");
+            let mut parts: Vec<String> = ["selector", "segmenter", "aligner", "orientation"]
+                .iter()
+                .filter_map(|k| m.get(*k).map(|v| format!("{k} {}", stage(v))))
+                .collect();
+            if parts.len() > 1 {
+                let own = parts.split_off(1);
+                parts.push(format!("its own {}", own.join(", ")));
+            }
+            format!("method `{name}`: {}", parts.join("; "))
+        })
+        .collect()
 }
 
 /// The first line of a report, and of a run's terminal summary, when nothing was combed.

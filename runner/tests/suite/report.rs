@@ -668,6 +668,12 @@ fn methods_on_different_scales_and_runs_that_differ_in_settings_are_said_first()
         ],
     );
     let page = std::fs::read_to_string(mixed.join("report.md")).unwrap();
+    assert!(
+        page.contains(
+            "- method `root-centric`: selector `root-centric`; its own orientation `onnx` {"
+        ),
+        "{page}"
+    );
     let first = page
         .lines()
         .find(|l| l.starts_with("**"))
@@ -728,6 +734,11 @@ fn two_methods_that_are_the_same_but_for_their_names_are_said_to_be() {
     let page = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(
         page.contains("SAME METHOD: `random-again` and `random` have the same stages"),
+        "{page}"
+    );
+    // and each method's stages are in the run's facts: a name says nothing checkable
+    assert!(
+        page.contains("- method `random-again`: selector `random`"),
         "{page}"
     );
     let differing = small_run(&tmp.path().join("differing"), 1);
