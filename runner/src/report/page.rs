@@ -139,7 +139,9 @@ fn beside_explain(runs: &[Run]) -> String {
          gaps between strands filled; not eroded): where the full ground truth counts every \
          current strand pixel between another head's strands as maximally different, this \
          counts the maximum only outside that head's hair region — the style, not the \
-         strands' registration.",
+         strands' registration. Each p is its own test's, not corrected for the several shown \
+         for one pair of methods (nor for the pairs): at 5 % each, one in twenty comparisons of \
+         alike methods comes out \"significant\" by chance.",
         close = hairloop_perceive::REGION_CLOSE
     )
 }
