@@ -1108,19 +1108,23 @@ fn a_run_records_the_files_its_options_name_and_resume_refuses_one_that_changed(
     let file = tmp.path().join("exp.toml");
     std::fs::copy(repo().join("experiments/quickstart.toml"), &file).unwrap();
     let out = tmp.path().join("out");
-    let o = run(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "-q",
-        "--set",
-        "experiment.trials=2",
-        "--set",
-        "experiment.iterations=1",
-        "--set",
-        r#"orientation={kind = "onnx", model = "m.onnx", input_width = 0, input_height = 0}"#,
-    ]);
+    // the same file and overrides, starting in `out` or resuming a folder
+    let run_in = |place: &str, path: &Path| {
+        run(&[
+            "run",
+            file.to_str().unwrap(),
+            place,
+            path.to_str().unwrap(),
+            "-q",
+            "--set",
+            "experiment.trials=2",
+            "--set",
+            "experiment.iterations=1",
+            "--set",
+            r#"orientation={kind = "onnx", model = "m.onnx", input_width = 0, input_height = 0}"#,
+        ])
+    };
+    let o = run_in("--out", &out);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     let dir = std::fs::read_dir(out.join("quickstart"))
         .unwrap()
@@ -1136,21 +1140,7 @@ fn a_run_records_the_files_its_options_name_and_resume_refuses_one_that_changed(
         prov["inputs"]["orientation.model"]["bytes"], bytes,
         "{prov}"
     );
-    let resume = |dir: &Path| {
-        run(&[
-            "run",
-            file.to_str().unwrap(),
-            "--resume",
-            dir.to_str().unwrap(),
-            "-q",
-            "--set",
-            "experiment.trials=2",
-            "--set",
-            "experiment.iterations=1",
-            "--set",
-            r#"orientation={kind = "onnx", model = "m.onnx", input_width = 0, input_height = 0}"#,
-        ])
-    };
+    let resume = |dir: &Path| run_in("--resume", dir);
     // the same model with a doc string appended (a valid protobuf field): another file
     let original = std::fs::read(&model).unwrap();
     let mut edited = original.clone();
