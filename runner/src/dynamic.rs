@@ -779,7 +779,9 @@ fn bundled_path(library: &str) -> Result<PathBuf, String> {
         std::env::consts::DLL_PREFIX,
         std::env::consts::DLL_SUFFIX
     );
-    let places = [dir.to_path_buf(), dir.join("deps"), dir.join("../deps")];
+    // cargo's own copy first: a file beside the executable may be left from another build
+    let mut places = vec![dir.join("deps"), dir.to_path_buf()];
+    places.extend(dir.parent().map(|p| p.join("deps")));
     places
         .iter()
         .map(|d| d.join(&file))
@@ -813,7 +815,7 @@ pub fn deferred(declared: Vec<Plugin>, library: &'static str) -> Vec<Plugin> {
                 let plugins = loaded
                     .get_or_init(|| load(&bundled_path(library)?))
                     .as_ref()
-                    .map_err(|e| StageError::runtime(format!("{kind} `{name}`: {e}")))?;
+                    .map_err(|e| StageError::runtime(e.clone()))?;
                 plugins
                     .iter()
                     .find(|p| p.info.kind == kind && p.info.name == name)
@@ -859,7 +861,7 @@ pub fn add_to(registry: &mut crate::registry::Registry, path: &Path) -> Result<u
             .any(|q| q.info.kind == kind && &q.info.name == name);
         if registry.get(kind, name).is_some() || twice {
             return Err(format!(
-                "{}: plugin {kind} `{name}` clashes with a {kind} of that name already \
+                "{}: plugin {kind} `{name}` clashes with another {kind} of that name already \
                  registered (built-in or from another library): plugin names must be unique",
                 path.display()
             ));

@@ -83,8 +83,18 @@ fn load_cascade(key: &str, path: &Path) -> Result<CascadeClassifier, StageError>
     let text = path.to_str().ok_or_else(|| {
         StageError::option(key, format!("path {} is not valid UTF-8", path.display()))
     })?;
-    let c = CascadeClassifier::new(text).map_err(cv("load a cascade"))?;
-    if c.empty().map_err(cv("load a cascade"))? {
+    // the file is the option's: its error names it (the stage may be either one using it)
+    let unreadable = |e: opencv::Error| {
+        StageError::option(
+            key,
+            format!(
+                "{}: OpenCV cannot read it as a cascade: {e}",
+                path.display()
+            ),
+        )
+    };
+    let c = CascadeClassifier::new(text).map_err(unreadable)?;
+    if c.empty().map_err(unreadable)? {
         return Err(StageError::option(
             key,
             format!("{} is not a cascade OpenCV can read", path.display()),

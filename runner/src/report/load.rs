@@ -25,6 +25,9 @@ pub struct Run {
     pub open_loop: bool,
     /// `provenance.json` is missing or unreadable (its facts are not shown).
     pub provenance_missing: bool,
+    /// The files its options named, by option key: their fingerprints (provenance `inputs`;
+    /// empty for runs recorded before).
+    pub inputs: BTreeMap<String, String>,
     pub methods: Vec<Method>,
     pub comparisons: Vec<Comparison>,
     /// Empty for a world without ground truth, and for runs written before the table existed.
@@ -448,6 +451,14 @@ pub fn load(dir: &Path) -> Result<Run, String> {
         trials: configured_trials,
         iterations: int("iterations").unwrap_or(0) as u32,
         provenance_missing,
+        inputs: provenance["inputs"]
+            .as_object()
+            .map(|o| {
+                o.iter()
+                    .filter_map(|(k, v)| Some((k.clone(), v["fnv1a64"].as_str()?.to_string())))
+                    .collect()
+            })
+            .unwrap_or_default(),
         open_loop: section
             .and_then(|s| s.get("open_loop"))
             .and_then(|v| v.as_bool())

@@ -539,7 +539,9 @@ fn same_method_warning(runs: &[Run]) -> Option<String> {
 }
 
 /// The settings two runs of one report differ in, beyond their methods and what only names or
-/// reports them (`[experiment]` name, description, threads; `[output]`, `[report]`).
+/// reports them (`[experiment]` name, description, threads, where its file was; `[output]`,
+/// `[report]`), and the seed (runs over seeds replicate; each run's seed is among its facts);
+/// and the files of one option name whose contents differ.
 fn settings_warning(runs: &[Run]) -> Option<String> {
     if runs.len() < 2 {
         return None;
@@ -560,6 +562,8 @@ fn settings_warning(runs: &[Run]) -> Option<String> {
             "experiment.name",
             "experiment.description",
             "experiment.threads",
+            "experiment.base_dir",
+            "experiment.seed",
         ]
         .contains(&k)
             || ["output", "report", "method"]
@@ -579,6 +583,23 @@ fn settings_warning(runs: &[Run]) -> Option<String> {
                 .collect();
             format!("`{k}` ({})", values.join("; "))
         })
+        .collect();
+    // the same option text naming files whose contents differ (a model retrained in place)
+    let files: BTreeSet<&String> = runs.iter().flat_map(|r| r.inputs.keys()).collect();
+    let differing: Vec<String> = differing
+        .into_iter()
+        .chain(files.into_iter().filter_map(|k| {
+            let prints: Vec<Option<&String>> = runs.iter().map(|r| r.inputs.get(k)).collect();
+            let known = prints.iter().all(Option::is_some);
+            (known && prints.iter().any(|p| *p != prints[0])).then(|| {
+                let values: Vec<String> = prints
+                    .iter()
+                    .zip(&ids)
+                    .map(|(p, id)| format!("{id}: {}", p.map_or("", |p| p.as_str())))
+                    .collect();
+                format!("the file of `{k}` (contents differ: {})", values.join("; "))
+            })
+        }))
         .collect();
     (!differing.is_empty()).then(|| {
         format!(

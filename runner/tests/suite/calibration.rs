@@ -300,6 +300,37 @@ fn a_pose_outside_the_safety_rules_refuses_the_whole_collection_before_any_motio
         "{}",
         text(&out)
     );
+    // recorded frames replayed show the same views whatever the arm does: refused before any
+    // motion even when the experiment declares an open loop (a run's notion)
+    let session = dir.path().join("session/000");
+    std::fs::create_dir_all(&session).unwrap();
+    let replay = dir.path().join("replay.toml");
+    std::fs::write(
+        &replay,
+        format!(
+            "[experiment]\nname = \"replay\"\nopen_loop = true\n\n[world]\nkind = \"camera\"\n\
+             frames = \"session\"\ntarget = \"session/000\"\n\n[arm]\nkind = \"mycobot\"\n\
+             port = \"{pty}\"\n\n[[method]]\nname = \"a\"\nselector = \"random\"\n"
+        ),
+    )
+    .unwrap();
+    let out = hairloop(&[
+        "calibrate",
+        "collect",
+        &p(&replay),
+        "--poses",
+        &p(&poses),
+        "--out",
+        &p(&pairs),
+    ]);
+    assert!(!out.status.success());
+    assert!(
+        text(&out).contains("shows no scene the arm moves")
+            && text(&out).contains("nothing was moved"),
+        "{}",
+        text(&out)
+    );
+    assert!(!pairs.exists());
     // an experiment file that does not load is a usage error, as for `check`
     let out = hairloop(&[
         "calibrate",

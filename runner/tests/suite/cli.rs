@@ -1153,6 +1153,30 @@ fn a_run_records_the_files_its_options_name_and_resume_refuses_one_that_changed(
         "{}",
         stderr(&o)
     );
+    // a new run with the edited model: a report of both says the file differs
+    let edited_out = tmp.path().join("edited");
+    let o = run_in("--out", &edited_out);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let edited_dir = std::fs::read_dir(edited_out.join("quickstart"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let both = tmp.path().join("both");
+    let o = run(&[
+        "report",
+        dir.to_str().unwrap(),
+        edited_dir.to_str().unwrap(),
+        "--out",
+        both.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let page = std::fs::read_to_string(both.join("report.md")).unwrap();
+    assert!(
+        page.contains("SETTINGS DIFFER") && page.contains("the file of `orientation.model`"),
+        "{page}"
+    );
     std::fs::write(&model, &original).unwrap();
     let o = resume(&dir);
     assert_eq!(code(&o), 0, "{}", stderr(&o));

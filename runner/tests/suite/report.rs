@@ -705,8 +705,9 @@ fn methods_on_different_scales_and_runs_that_differ_in_settings_are_said_first()
         "{page}"
     );
     assert!(!page.contains("DIFFERENT SCALES"), "{page}");
-    // two runs of the same settings say nothing (another seed would be said: it is a setting)
-    let twin = small_run(&tmp.path().join("twin"), 1);
+    // two runs of the same settings but their seeds replicate: nothing to say (each run's
+    // seed is among its facts)
+    let twin = small_run(&tmp.path().join("twin"), 2);
     let again = tmp.path().join("again");
     ok(&run(&[
         "report",

@@ -7,7 +7,7 @@
 //! transforms, and the arm's own `coords`).
 
 use hairloop::config::Experiment;
-use hairloop_api::{Options, Phase, Pose, StageContext, Trajectory, Waypoint};
+use hairloop_api::{Options, Phase, Pose, StageContext, StageKind, Trajectory, Waypoint};
 use hairloop_calibrate::{CameraCalibration, CameraModel, HandEye, Pair, Target};
 use hairloop_camera::frame;
 use hairloop_mycobot::MyCobotOptions;
@@ -335,6 +335,28 @@ pub fn collect(
             arm_spec.kind
         ));
     }
+    // each pose is paired with a view of the world: a world that shows nothing the arm moves
+    // (a camera replaying recorded frames) would pair poses with unrelated views, whatever
+    // `open_loop` (a run's notion) says
+    let can = |kind, spec: &hairloop::config::StageSpec| {
+        exp.registry
+            .get(kind, &spec.kind)
+            .map(|p| p.capabilities_of(&spec.options))
+            .unwrap_or_default()
+    };
+    let (world_can, arm_can) = (
+        can(StageKind::World, &exp.file.world),
+        can(StageKind::Arm, arm_spec),
+    );
+    if world_can.scene.is_none() || world_can.scene != arm_can.scene {
+        return Err(format!(
+            "{}: calibrate collect pairs each pose of the arm with a view of the world, and \
+             world `{}` shows no scene the arm moves (recorded frames replayed show the same \
+             views whatever it does): capture live views; nothing was moved",
+            file.display(),
+            exp.file.world.kind
+        ));
+    }
     let safety = &exp.settings.safety;
     if safety.person {
         return Err(format!(
@@ -355,8 +377,13 @@ pub fn collect(
     let speed = exp.settings.trajectory.speed_m_s;
     let coords: Vec<[f64; 6]> = poses.pose.iter().map(|p| p.coords).collect();
     for (i, c) in coords.iter().enumerate() {
-        hairloop_mycobot::arm::check_limits(c)
-            .map_err(|m| format!("{}: pose {i}: {m}; nothing was moved", opts.poses.display()))?;
+        hairloop_mycobot::arm::check_limits(c).map_err(|m| {
+            format!(
+                "{}: pose {}: {m}; nothing was moved",
+                opts.poses.display(),
+                i + 1
+            )
+        })?;
     }
     let targets: Vec<Pose> = coords
         .iter()
@@ -422,13 +449,15 @@ pub fn collect(
                 speed,
                 stroke: i,
             };
+            // poses are counted from 1, as the progress lines count them
+            let n = i + 1;
             arm.execute(&trajectory)
-                .map_err(|e| format!("pose {i}: {e}"))?;
+                .map_err(|e| format!("pose {n}: {e}"))?;
             std::thread::sleep(opts.settle);
-            let read = arm.get_coords().map_err(|e| format!("pose {i}: {e}"))?;
+            let read = arm.get_coords().map_err(|e| format!("pose {n}: {e}"))?;
             let obs = world
                 .capture()
-                .map_err(|e| format!("pose {i}: the view: {e}"))?;
+                .map_err(|e| format!("pose {n}: the view: {e}"))?;
             let dir = opts.out.join(format!("{i:03}"));
             std::fs::create_dir_all(&dir)
                 .map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
