@@ -225,9 +225,7 @@ enum SimCommand {
 }
 
 fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
-    set.iter()
-        .map(|s| Override::parse(s).map_err(Failure::usage))
-        .collect()
+    Override::parse_all(set).map_err(Failure::usage)
 }
 
 fn main() -> ExitCode {

@@ -67,6 +67,11 @@ impl Override {
         }
     }
 
+    /// Every `--set` text parsed, or the first one's error.
+    pub fn parse_all(texts: &[String]) -> Result<Vec<Override>, String> {
+        texts.iter().map(|s| Override::parse(s)).collect()
+    }
+
     /// The value as a `toml::Value` (for stage option tables built outside a file).
     pub fn toml_value(&self) -> Result<toml::Value, String> {
         toml::from_str::<toml::Table>(&format!("v = {}", self.value))

@@ -15,6 +15,8 @@ pub struct Run {
     pub experiment: String,
     pub description: String,
     pub config_text: String,
+    /// `config_text` parsed.
+    pub config: toml::Table,
     pub started_utc: Option<String>,
     pub git_commit: Option<String>,
     /// The experiment seed the run used (from provenance; the file may have left the default).
@@ -438,18 +440,26 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             RunFolder::CONFIG
         ));
     }
+    let open_loop = section
+        .and_then(|s| s.get("open_loop"))
+        .and_then(|v| v.as_bool())
+        .unwrap_or(false);
+    let (experiment, description) = (text("name"), text("description"));
+    let iterations = int("iterations").unwrap_or(0) as u32;
+    let seed = provenance["experiment_seed"]
+        .as_u64()
+        .or(int("seed").map(|s| s as u64));
     Ok(Run {
         dir: dir.to_path_buf(),
-        experiment: text("name"),
-        description: text("description"),
+        experiment,
+        description,
         config_text,
+        config,
         started_utc: provenance["started_utc"].as_str().map(str::to_string),
         git_commit: provenance["git_commit"].as_str().map(str::to_string),
-        seed: provenance["experiment_seed"]
-            .as_u64()
-            .or(int("seed").map(|s| s as u64)),
+        seed,
         trials: configured_trials,
-        iterations: int("iterations").unwrap_or(0) as u32,
+        iterations,
         provenance_missing,
         inputs: provenance["inputs"]
             .as_object()
@@ -459,10 +469,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                     .collect()
             })
             .unwrap_or_default(),
-        open_loop: section
-            .and_then(|s| s.get("open_loop"))
-            .and_then(|v| v.as_bool())
-            .unwrap_or(false),
+        open_loop,
         methods,
         comparisons,
         validity,

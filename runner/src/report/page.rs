@@ -329,10 +329,7 @@ fn run_facts(run: &Run) -> Vec<String> {
 /// What each method is: its selector and the stages it has of its own (a name says nothing a
 /// reader can check; `random` may run any selector).
 fn method_facts(run: &Run) -> Vec<String> {
-    let Ok(config) = run.config_text.parse::<toml::Table>() else {
-        return Vec::new();
-    };
-    let Some(methods) = config.get("method").and_then(|m| m.as_array()) else {
+    let Some(methods) = run.config.get("method").and_then(|m| m.as_array()) else {
         return Vec::new();
     };
     let stage = |v: &toml::Value| match v {
@@ -504,10 +501,7 @@ fn same_method_warning(runs: &[Run]) -> Option<String> {
     let ids = super::load::run_ids(runs);
     let mut pairs = Vec::new();
     for (run, id) in runs.iter().zip(&ids) {
-        let Ok(config) = run.config_text.parse::<toml::Table>() else {
-            continue;
-        };
-        let Some(methods) = config.get("method").and_then(|m| m.as_array()) else {
+        let Some(methods) = run.config.get("method").and_then(|m| m.as_array()) else {
             continue;
         };
         let without_name = |m: &toml::Value| {
@@ -551,9 +545,7 @@ fn settings_warning(runs: &[Run]) -> Option<String> {
         .iter()
         .map(|r| {
             let mut out = BTreeMap::new();
-            if let Ok(t) = r.config_text.parse::<toml::Table>() {
-                flatten("", &t, &mut out);
-            }
+            flatten("", &r.config, &mut out);
             out
         })
         .collect();

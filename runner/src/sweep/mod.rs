@@ -50,12 +50,7 @@ pub fn plan(
     overs: &[String],
     registry: &Registry,
 ) -> Result<Planned, SweepError> {
-    let parse = |texts: &[String]| -> Result<Vec<Override>, SweepError> {
-        texts
-            .iter()
-            .map(|s| Override::parse(s).map_err(SweepError::Usage))
-            .collect()
-    };
+    let parse = |texts: &[String]| Override::parse_all(texts).map_err(SweepError::Usage);
     let base_sets = parse(sets)?;
     let axes = overs
         .iter()

@@ -117,7 +117,8 @@ pub fn run(command: CalibrateCommand, registry: &Registry) -> Result<(), Failure
                     "--settle-s must be between 0 and 60 seconds",
                 ));
             }
-            let exp = config::load(&experiment, &parse_overrides(&set)?, registry)
+            let overrides = Override::parse_all(&set).map_err(Failure::usage)?;
+            let exp = config::load(&experiment, &overrides, registry)
                 .map_err(|e| Failure::usage(e.to_string()))?;
             let opts = ops::CollectOptions {
                 poses,
@@ -140,10 +141,4 @@ pub fn run(command: CalibrateCommand, registry: &Registry) -> Result<(), Failure
             Ok(())
         }
     }
-}
-
-fn parse_overrides(set: &[String]) -> Result<Vec<Override>, Failure> {
-    set.iter()
-        .map(|s| Override::parse(s).map_err(Failure::usage))
-        .collect()
 }
