@@ -89,8 +89,9 @@ pub fn run_beside() -> Failure {
     let beside = exe.with_file_name(EXECUTABLE);
     if !beside.is_file() {
         return Failure::runtime(format!(
-            "{} is missing: `hairloop calibrate` runs it, and it is built with hairloop \
-             (`cargo build -p hairloop`)",
+            "{} is missing: `hairloop calibrate` runs it. It links OpenCV and is built with \
+             hairloop's default feature `opencv` (`cargo build --release -p hairloop`; \
+             scripts/main.sh builds without it)",
             beside.display()
         ));
     }

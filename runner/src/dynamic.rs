@@ -789,7 +789,8 @@ fn bundled_path(library: &str) -> Result<PathBuf, String> {
         .ok_or_else(|| {
             format!(
                 "{file}, the library these stages are built from, is not beside {} (looked in \
-                 {}): it is built with hairloop (`cargo build -p hairloop`)",
+                 {}): it is built with hairloop's default feature `opencv` (`cargo build --release -p \
+                 hairloop`; scripts/main.sh builds without it)",
                 exe.display(),
                 places
                     .iter()

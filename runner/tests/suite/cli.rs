@@ -1009,6 +1009,45 @@ fn opencv_is_loaded_only_by_a_command_that_builds_an_opencv_stage() {
 }
 
 #[test]
+fn the_runner_library_builds_without_its_opencv_feature() {
+    // scripts/main.sh builds `hairloop --no-default-features`: the crates of feature `opencv`
+    // are the binaries' (src/bin/), so nothing else may name them. The tests build with the
+    // feature, so only this reading of the sources keeps the lean build compiling.
+    fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() && path.file_name().unwrap() != "bin" {
+                sources(&path, out);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                out.push(path);
+            }
+        }
+    }
+    let mut files = Vec::new();
+    sources(&repo().join("runner/src"), &mut files);
+    assert!(files.len() > 20, "{files:?}");
+    let optional = [
+        "hairloop_opencv::",
+        "hairloop_calibrate",
+        "hairloop_mycobot_sim",
+    ];
+    for file in &files {
+        let text = std::fs::read_to_string(file).unwrap();
+        for name in optional {
+            assert!(
+                !text.contains(name),
+                "{} names `{name}`, a crate of the runner's feature `opencv`",
+                file.display()
+            );
+        }
+    }
+    let manifest = std::fs::read_to_string(repo().join("runner/Cargo.toml")).unwrap();
+    assert!(manifest.contains(
+        r#"opencv = ["dep:hairloop-opencv", "dep:hairloop-calibrate", "dep:hairloop-mycobot-sim"]"#
+    ));
+}
+
+#[test]
 fn photo_commands_work_with_their_defaults_and_usage_errors_exit_2() {
     let tmp = tempfile::tempdir().unwrap();
     // a portrait with no landmarks file beside it: `diff` finds the face itself (haar)
