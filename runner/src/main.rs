@@ -403,8 +403,12 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             } else {
                 None
             };
-            let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref())
-                .map_err(Failure::runtime)?;
+            let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref()).map_err(
+                |e| match e {
+                    hairloop::report::WriteError::Baseline(m) => Failure::usage(m),
+                    hairloop::report::WriteError::Failed(m) => Failure::runtime(m),
+                },
+            )?;
             for dir in &run_dirs {
                 let text = hairloop::report::summary_text(dir).map_err(Failure::runtime)?;
                 println!("{}\n{text}", dir.display());

@@ -30,6 +30,29 @@ pub struct Written {
     pub markdown: PathBuf,
 }
 
+/// Why [`write`] wrote nothing.
+#[derive(Debug)]
+pub enum WriteError {
+    /// The `baseline` asked for names no single method of the runs: the caller's mistake.
+    Baseline(String),
+    /// A folder that cannot be read, a plot or a file that cannot be written.
+    Failed(String),
+}
+
+impl std::fmt::Display for WriteError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            WriteError::Baseline(m) | WriteError::Failed(m) => f.write_str(m),
+        }
+    }
+}
+
+impl From<String> for WriteError {
+    fn from(m: String) -> Self {
+        WriteError::Failed(m)
+    }
+}
+
 /// Writes the report of `run_dirs` into `out_dir` (created if missing). Each run's methods are
 /// compared with its own baseline; with `baseline` (a method of one of the runs, see
 /// `across::find`) every method is also compared with that one, across runs.
@@ -37,16 +60,16 @@ pub fn write(
     run_dirs: &[PathBuf],
     out_dir: &Path,
     baseline: Option<&str>,
-) -> Result<Written, String> {
+) -> Result<Written, WriteError> {
     if run_dirs.is_empty() {
-        return Err("no run folder to report on".into());
+        return Err(WriteError::Failed("no run folder to report on".into()));
     }
     let runs = run_dirs
         .iter()
         .map(|d| load(d))
         .collect::<Result<Vec<_>, _>>()?;
     let labelled = load::label(&runs);
-    let comparisons = comparisons(&runs, &labelled, baseline)?;
+    let comparisons = comparisons(&runs, &labelled, baseline).map_err(WriteError::Baseline)?;
     let plots_dir = out_dir.join(PLOTS_DIR);
     std::fs::create_dir_all(&plots_dir)
         .map_err(|e| format!("cannot create {}: {e}", plots_dir.display()))?;

@@ -455,7 +455,7 @@ fn several_runs_in_one_report_and_bad_folders() {
         "--baseline",
         "nonesuch",
     ]);
-    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(o.status.code(), Some(2), "a usage error");
     assert!(String::from_utf8_lossy(&o.stderr).contains("names no single method"));
     // another run's folder keeps its own report: a report of `one` (or a comparison) there
     // is refused, and that report is left as it was

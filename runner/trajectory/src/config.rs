@@ -8,15 +8,56 @@ use serde::{Deserialize, Serialize};
 /// A rigid transform written either as `xyz` (metres) + `rpy` (degrees; roll about x, then
 /// pitch about y, then yaw about z, all about fixed axes: R = Rz·Ry·Rx), or as a row-major
 /// 4×4 `matrix` (translation in metres in the last column).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Transform {
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub xyz: Option<[f64; 3]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub rpy: Option<[f64; 3]>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(skip_serializing_if = "Option::is_none")]
     pub matrix: Option<[[f64; 4]; 4]>,
+}
+
+/// The keys of [`Transform`]'s table, as written.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TransformKeys {
+    #[serde(default)]
+    xyz: Option<[f64; 3]>,
+    #[serde(default)]
+    rpy: Option<[f64; 3]>,
+    #[serde(default)]
+    matrix: Option<[[f64; 4]; 4]>,
+}
+
+/// A table only: a bare 4×4 array, the form people try first, would otherwise meet the table's
+/// fields as a sequence and be told "invalid length 4, expected fewer elements".
+impl<'de> Deserialize<'de> for Transform {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Table;
+        impl<'de> serde::de::Visitor<'de> for Table {
+            type Value = Transform;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str(
+                    "a table, `{ xyz = [m], rpy = [degrees] }` or `{ matrix = [[…], …] }` \
+                     (a 4×4 array goes inside `matrix`)",
+                )
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                map: A,
+            ) -> Result<Transform, A::Error> {
+                let k =
+                    TransformKeys::deserialize(serde::de::value::MapAccessDeserializer::new(map))?;
+                Ok(Transform {
+                    xyz: k.xyz,
+                    rpy: k.rpy,
+                    matrix: k.matrix,
+                })
+            }
+        }
+        d.deserialize_map(Table)
+    }
 }
 
 /// What a transform with only one of `xyz` and `rpy` is told.

@@ -53,13 +53,14 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
     let Some((verb, rest)) = args.split_first() else {
         return Err(format!("a command is needed\n\n{USAGE}"));
     };
+    // anywhere, as `serve --help`: help, never "--help needs a value"
+    if args.iter().any(|a| a == "-h" || a == "--help") {
+        println!("{USAGE}");
+        return Ok(ExitCode::SUCCESS);
+    }
     let flags = Flags::parse(rest)?;
     let socket = || flags.one("--socket").map(PathBuf::from);
     match verb.as_str() {
-        "-h" | "--help" => {
-            println!("{USAGE}");
-            Ok(ExitCode::SUCCESS)
-        }
         "serve" => serve(&flags, &socket()?),
         "reset" | "capture" | "target" | "board" => {
             let arg = match verb.as_str() {
@@ -256,5 +257,24 @@ impl Flags {
             .iter()
             .filter(move |(f, _)| f == flag)
             .map(|(_, v)| v.as_str())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn help_is_help_after_any_command() {
+        for args in [&["--help"][..], &["serve", "--help"], &["capture", "-h"]] {
+            let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
+            assert_eq!(run(&args), Ok(ExitCode::SUCCESS), "{args:?}");
+        }
+        let flagless = vec!["serve".to_string(), "--seed".to_string()];
+        assert_eq!(
+            run(&flagless).unwrap_err(),
+            "--seed needs a value",
+            "a flag without its value is still refused"
+        );
     }
 }
