@@ -3,12 +3,14 @@
 # scripts/main.sh and scripts/test.sh, so each of the README's two commands stands alone.
 set -euo pipefail
 
-packages=(fonts-dejavu-core)
+# libc6-dev: the C library's headers and start files, which linking needs (clang used to bring
+# it; gcc only recommends it)
+packages=(fonts-dejavu-core libc6-dev)
 # OpenCV and what its crate generates the bindings with (libclang), for what links OpenCV (the
 # runner's feature `opencv`); scripts/main.sh builds without it and sets HAIRLOOP_SETUP_OPENCV=0
 [ "${HAIRLOOP_SETUP_OPENCV:-1}" = 1 ] && packages+=(pkg-config clang libclang-dev libopencv-dev opencv-data)
 # a C compiler for the C libraries every build compiles (zstd, lz4), if there is none
-command -v cc >/dev/null 2>&1 || packages+=(gcc libc6-dev)
+command -v cc >/dev/null 2>&1 || packages+=(gcc)
 # the tests start a real one-node Slurm (munged, slurmctld, slurmd) for the sweep's job arrays
 # (and python3: a test runs scripts/capture-realsense.py's camera-free path; python3-venv: the
 # ONNX Runtime wheel below)

@@ -90,8 +90,9 @@ pub fn run_beside() -> Failure {
     if !beside.is_file() {
         return Failure::runtime(format!(
             "{} is missing: `hairloop calibrate` runs it. It links OpenCV and is built with \
-             hairloop's default feature `opencv` (`cargo build --release -p hairloop`; \
-             scripts/main.sh builds without it)",
+             hairloop's default feature `opencv`, which scripts/main.sh leaves out: \
+             `bash scripts/setup.sh` (installs OpenCV and clang), then `cargo build -p \
+             hairloop` (with `--release` for target/release)",
             beside.display()
         ));
     }

@@ -789,8 +789,9 @@ fn bundled_path(library: &str) -> Result<PathBuf, String> {
         .ok_or_else(|| {
             format!(
                 "{file}, the library these stages are built from, is not beside {} (looked in \
-                 {}): it is built with hairloop's default feature `opencv` (`cargo build --release -p \
-                 hairloop`; scripts/main.sh builds without it)",
+                 {}): it is built with hairloop's default feature `opencv`, which scripts/main.sh \
+                 leaves out: `bash scripts/setup.sh` (installs OpenCV and clang), then `cargo \
+                 build -p hairloop` (with `--release` for target/release)",
                 exe.display(),
                 places
                     .iter()

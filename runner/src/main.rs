@@ -374,14 +374,17 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     )));
                 }
             }
-            let out = match (out, run_dirs.as_slice()) {
-                (Some(o), _) => o,
-                (None, [one]) => one.clone(),
-                (None, _) => hairloop::record::folder::new_timestamped(
-                    &PathBuf::from("reports").join("compare"),
-                    "",
-                )
-                .map_err(Failure::runtime)?,
+            let (out, made) = match (out, run_dirs.as_slice()) {
+                (Some(o), _) => (o, false),
+                (None, [one]) => (one.clone(), false),
+                (None, _) => (
+                    hairloop::record::folder::new_timestamped(
+                        &PathBuf::from("reports").join("compare"),
+                        "",
+                    )
+                    .map_err(Failure::runtime)?,
+                    true,
+                ),
             };
             // into a run folder only its own report (another's would be replaced), and only
             // while no run writes there
@@ -405,7 +408,13 @@ fn dispatch(command: Command) -> Result<(), Failure> {
             };
             let written = hairloop::report::write(&run_dirs, &out, baseline.as_deref()).map_err(
                 |e| match e {
-                    hairloop::report::WriteError::Baseline(m) => Failure::usage(m),
+                    hairloop::report::WriteError::Baseline(m) => {
+                        // the folder made for this report, still empty: not left behind
+                        if made {
+                            let _ = std::fs::remove_dir(&out);
+                        }
+                        Failure::usage(m)
+                    }
                     hairloop::report::WriteError::Failed(m) => Failure::runtime(m),
                 },
             )?;

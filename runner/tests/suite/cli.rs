@@ -1013,32 +1013,41 @@ fn the_runner_library_builds_without_its_opencv_feature() {
     // scripts/main.sh builds `hairloop --no-default-features`: the crates of feature `opencv`
     // are the binaries' (src/bin/), so nothing else may name them. The tests build with the
     // feature, so only this reading of the sources keeps the lean build compiling.
-    fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
+    fn sources(dir: &Path, skip: &Path, out: &mut Vec<PathBuf>) {
         for entry in std::fs::read_dir(dir).unwrap() {
             let path = entry.unwrap().path();
-            if path.is_dir() && path.file_name().unwrap() != "bin" {
-                sources(&path, out);
+            if path.is_dir() && path != skip {
+                sources(&path, skip, out);
             } else if path.extension().is_some_and(|e| e == "rs") {
                 out.push(path);
             }
         }
     }
+    let src = repo().join("runner/src");
     let mut files = Vec::new();
-    sources(&repo().join("runner/src"), &mut files);
+    sources(&src, &src.join("bin"), &mut files);
     assert!(files.len() > 20, "{files:?}");
-    let optional = [
-        "hairloop_opencv::",
-        "hairloop_calibrate",
-        "hairloop_mycobot_sim",
-    ];
+    // each crate's name as a whole word (`hairloop_opencv_options` is another crate), outside
+    // a string (the library's file name is `"hairloop_opencv"`)
+    let ident = |c: Option<char>| c.is_some_and(|c| c.is_alphanumeric() || c == '_');
     for file in &files {
         let text = std::fs::read_to_string(file).unwrap();
-        for name in optional {
-            assert!(
-                !text.contains(name),
-                "{} names `{name}`, a crate of the runner's feature `opencv`",
-                file.display()
-            );
+        for name in [
+            "hairloop_opencv",
+            "hairloop_calibrate",
+            "hairloop_mycobot_sim",
+        ] {
+            for (at, _) in text.match_indices(name) {
+                let before = text[..at].chars().next_back();
+                let after = text[at + name.len()..].chars().next();
+                let word = !ident(before) && !ident(after);
+                let quoted = before == Some('"') && after == Some('"');
+                assert!(
+                    !word || quoted,
+                    "{} names `{name}`, a crate of the runner's feature `opencv`",
+                    file.display()
+                );
+            }
         }
     }
     let manifest = std::fs::read_to_string(repo().join("runner/Cargo.toml")).unwrap();

@@ -457,6 +457,19 @@ fn several_runs_in_one_report_and_bad_folders() {
     ]);
     assert_eq!(o.status.code(), Some(2), "a usage error");
     assert!(String::from_utf8_lossy(&o.stderr).contains("names no single method"));
+    // without --out, the comparison's folder it made is not left behind, empty
+    let cwd = tmp.path().join("cwd");
+    std::fs::create_dir(&cwd).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_hairloop"))
+        .args(["report", one.to_str().unwrap(), two.to_str().unwrap()])
+        .args(["--baseline", "nonesuch"])
+        .current_dir(&cwd)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let compare = cwd.join("reports").join("compare");
+    let left = std::fs::read_dir(&compare).map_or(0, |d| d.count());
+    assert_eq!(left, 0, "{} holds a folder", compare.display());
     // another run's folder keeps its own report: a report of `one` (or a comparison) there
     // is refused, and that report is left as it was
     let own = std::fs::read(two.join("report.md")).unwrap();

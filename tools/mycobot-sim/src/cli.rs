@@ -53,10 +53,17 @@ fn run(args: &[String]) -> Result<ExitCode, String> {
     let Some((verb, rest)) = args.split_first() else {
         return Err(format!("a command is needed\n\n{USAGE}"));
     };
-    // anywhere, as `serve --help`: help, never "--help needs a value"
-    if args.iter().any(|a| a == "-h" || a == "--help") {
+    // in a flag's place too (`serve --help`): help, never "--help needs a value"; a flag's
+    // value may be `-h`
+    let help = |a: &String| a == "-h" || a == "--help";
+    let verbs = ["serve", "reset", "capture", "target", "board"];
+    let known = verbs.contains(&verb.as_str());
+    if help(verb) || (known && rest.iter().step_by(2).any(help)) {
         println!("{USAGE}");
         return Ok(ExitCode::SUCCESS);
+    }
+    if !known {
+        return Err(format!("unknown command `{verb}`\n\n{USAGE}"));
     }
     let flags = Flags::parse(rest)?;
     let socket = || flags.one("--socket").map(PathBuf::from);
@@ -270,11 +277,34 @@ mod tests {
             let args: Vec<String> = args.iter().map(|a| a.to_string()).collect();
             assert_eq!(run(&args), Ok(ExitCode::SUCCESS), "{args:?}");
         }
-        let flagless = vec!["serve".to_string(), "--seed".to_string()];
+        let words = |a: &[&str]| a.iter().map(|a| a.to_string()).collect::<Vec<_>>();
         assert_eq!(
-            run(&flagless).unwrap_err(),
+            run(&words(&["serve", "--seed"])).unwrap_err(),
             "--seed needs a value",
             "a flag without its value is still refused"
         );
+        // a value that reads `-h` is a value; an unknown command stays unknown
+        let e = run(&words(&["serve", "--seed", "-h"])).unwrap_err();
+        assert!(e.contains("--socket is needed"), "{e}");
+        let e = run(&words(&["bogus", "--help"])).unwrap_err();
+        assert!(e.starts_with("unknown command `bogus`"), "{e}");
+    }
+
+    #[test]
+    fn an_experiment_with_include_is_refused_not_read_in_part() {
+        let dir = tempfile::tempdir().unwrap();
+        let fragment = dir.path().join("hand-eye.toml");
+        std::fs::write(
+            &fragment,
+            "[trajectory.camera_to_base]\nxyz = [0.1, 0, 0]\nrpy = [0, 0, 0]\n",
+        )
+        .unwrap();
+        let file = dir.path().join("e.toml");
+        std::fs::write(&file, "include = [\"hand-eye.toml\"]\n").unwrap();
+        let e = HandEye::from_experiment(&file).unwrap_err();
+        assert!(e.contains("`include` is not followed"), "{e}");
+        // the fragment's own table is read
+        let own = HandEye::from_experiment(&fragment).unwrap();
+        assert!((own.camera_to_base.translation.vector.x - 0.1).abs() < 1e-12);
     }
 }

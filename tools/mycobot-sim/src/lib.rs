@@ -66,12 +66,22 @@ impl HandEye {
         })
     }
 
-    /// The `[trajectory]` table of an experiment file.
+    /// The `[trajectory]` table of an experiment file. A file with `include` is refused: its
+    /// fragments (e.g. a calibrated `[trajectory.camera_to_base]`) are merged by the runner's
+    /// configuration, which the emulator does not link, and skipping them would serve another
+    /// hand-eye chain than the file says in silence.
     pub fn from_experiment(path: &Path) -> Result<HandEye, String> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let file: toml::Table =
             toml::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+        if file.contains_key("include") {
+            return Err(format!(
+                "{}: `include` is not followed by the emulator, which reads the file's own \
+                 [trajectory] only: write the transforms there, or give --camera-to-base",
+                path.display()
+            ));
+        }
         let table = match file.get("trajectory") {
             Some(toml::Value::Table(t)) => t.clone(),
             Some(_) => return Err(format!("{}: `trajectory` is not a table", path.display())),
