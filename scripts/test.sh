@@ -13,3 +13,7 @@ export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # --timings: target/cargo-timings/ shows what the build spends its time on
 cargo test --workspace --all-targets --locked --no-run --timings
 cargo test --workspace --locked
+# The main command builds the runner without its feature `opencv` (scripts/main.sh), which no
+# test build does: compile that library too (after the tests, so that the binaries they ran
+# stay the full build's)
+cargo build -p hairloop --no-default-features --lib --locked
