@@ -89,11 +89,9 @@ pub fn run_beside() -> Failure {
     let beside = exe.with_file_name(EXECUTABLE);
     if !beside.is_file() {
         return Failure::runtime(format!(
-            "{} is missing: `hairloop calibrate` runs it. It links OpenCV and is built with \
-             hairloop's default feature `opencv`, which scripts/main.sh leaves out: \
-             `bash scripts/setup.sh` (installs OpenCV and clang), then `cargo build -p \
-             hairloop` (with `--release` for target/release)",
-            beside.display()
+            "{} is missing: `hairloop calibrate` runs it, and it links OpenCV: {}",
+            beside.display(),
+            crate::dynamic::OPENCV_FEATURE_HINT
         ));
     }
     let args: Vec<_> = std::env::args_os().skip(2).collect();

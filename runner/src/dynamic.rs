@@ -768,6 +768,12 @@ fn plugin(info: PluginInfo, capabilities: Capabilities, table: Arc<Table>) -> Pl
 /// The library of `hairloop-opencv`'s stages (`plugins/opencv`), built with the runner.
 pub const OPENCV_LIBRARY: &str = "hairloop_opencv";
 
+/// How what the runner's feature `opencv` builds (that library, `hairloop-calibrate`) is got
+/// when it is missing.
+pub(crate) const OPENCV_FEATURE_HINT: &str = "it is built with hairloop's default feature \
+    `opencv`, which scripts/main.sh leaves out: `bash scripts/setup.sh` (installs OpenCV and \
+    clang), then `cargo build -p hairloop` (with `--release` for target/release)";
+
 /// Where a library built with this executable is: beside it (an installed copy), or in cargo's
 /// `deps/` folder beside it (`target/<profile>/hairloop`) or next to it (test and bench
 /// binaries live in `deps/`, examples in `examples/`).
@@ -789,9 +795,7 @@ fn bundled_path(library: &str) -> Result<PathBuf, String> {
         .ok_or_else(|| {
             format!(
                 "{file}, the library these stages are built from, is not beside {} (looked in \
-                 {}): it is built with hairloop's default feature `opencv`, which scripts/main.sh \
-                 leaves out: `bash scripts/setup.sh` (installs OpenCV and clang), then `cargo \
-                 build -p hairloop` (with `--release` for target/release)",
+                 {}): {OPENCV_FEATURE_HINT}",
                 exe.display(),
                 places
                     .iter()
