@@ -467,6 +467,9 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     "{v:?}: a Slurm option is one line of the job script; this one breaks it"
                 )));
             }
+            if let Some(t) = &time {
+                sweep::slurm::check_time(t).map_err(Failure::usage)?;
+            }
             let slurm = slurm.then(|| -> Result<sweep::slurm::SlurmOptions, Failure> {
                 Ok(sweep::slurm::SlurmOptions {
                     hairloop: match hairloop {

@@ -133,8 +133,24 @@ impl Checker<'_> {
         registry: &Registry,
     ) -> Registry {
         let mut registry = registry.clone();
+        let mut seen: Vec<std::path::PathBuf> = Vec::new();
         for (i, p) in f.plugins.paths.iter().enumerate() {
-            if let Err(message) = crate::dynamic::add_to(&mut registry, &base_dir.join(p)) {
+            let path = base_dir.join(p);
+            // the same file listed twice (perhaps by two spellings) would otherwise be said
+            // to clash with itself
+            let file = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+            if let Some(first) = seen.iter().position(|s| *s == file) {
+                self.report(
+                    KeyPath::root().key("plugins").key("paths").index(i),
+                    format!(
+                        "{} is the library of `plugins.paths[{first}]` again: list it once",
+                        path.display()
+                    ),
+                );
+                continue;
+            }
+            seen.push(file);
+            if let Err(message) = crate::dynamic::add_to(&mut registry, &path) {
                 self.report(
                     KeyPath::root().key("plugins").key("paths").index(i),
                     message,

@@ -169,7 +169,9 @@ impl MethodConfig {
             OptionDoc::new(
                 "segmenter",
                 "the experiment's",
-                "per-method override of that stage, to compare perception choices too",
+                "per-method override of that stage, whole: a name or a table with `kind` and its \
+                 options, none taken from the experiment's section (to compare perception \
+                 choices too)",
             ),
             OptionDoc::new("aligner", "the experiment's", "as `segmenter`"),
             OptionDoc::new("orientation", "the experiment's", "as `segmenter`"),

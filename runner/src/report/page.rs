@@ -399,7 +399,7 @@ fn open_loop_warning(runs: &[Run]) -> Option<String> {
 }
 
 /// The warnings a report opens with: an open loop, methods that combed nothing, methods
-/// measured on different scales, runs whose settings differ.
+/// measured on different scales, runs whose settings differ, comparisons on few trials.
 pub(super) fn warnings(runs: &[Run]) -> Vec<String> {
     [
         open_loop_warning(runs),
@@ -408,10 +408,51 @@ pub(super) fn warnings(runs: &[Run]) -> Vec<String> {
         scale_warning(runs),
         same_method_warning(runs),
         settings_warning(runs),
+        few_trials_warning(runs),
     ]
     .into_iter()
     .flatten()
     .collect()
+}
+
+/// Below this many trials a method's comparison is a pilot: the percentile bootstrap's 95 %
+/// interval covers the true difference far less often than 95 % (it is too narrow: with 3
+/// trials it can exclude 0 beside p = 0.1) and the rank tests have little power.
+pub const FEW_TRIALS: u32 = 10;
+
+/// Compared methods (those of a report with more than one) with fewer than [`FEW_TRIALS`]
+/// trials.
+fn few_trials_warning(runs: &[Run]) -> Option<String> {
+    let ids = super::load::run_ids(runs);
+    let methods: Vec<(String, u32)> = runs
+        .iter()
+        .zip(&ids)
+        .flat_map(|(r, id)| {
+            r.methods.iter().map(move |m| match runs.len() {
+                1 => (format!("`{}`", m.name), m.trials),
+                _ => (format!("`{}` of {id}", m.name), m.trials),
+            })
+        })
+        .collect();
+    few_trials_listed(&methods).map(|few| {
+        format!(
+            "FEW TRIALS: {few} (trials a method). Below {FEW_TRIALS} the 95 % bootstrap \
+             intervals are too narrow (the percentile bootstrap under-covers small samples) and \
+             the rank tests have little power: read the comparison as a pilot, by its p rather \
+             than its interval, and run more trials for a verdict."
+        )
+    })
+}
+
+/// The methods of `(label, trials)` with fewer than [`FEW_TRIALS`], listed, when there are two
+/// methods or more to compare.
+fn few_trials_listed(methods: &[(String, u32)]) -> Option<String> {
+    let few: Vec<String> = methods
+        .iter()
+        .filter(|(_, n)| *n < FEW_TRIALS)
+        .map(|(label, n)| format!("{label} {n}"))
+        .collect();
+    (methods.len() > 1 && !few.is_empty()).then(|| few.join(", "))
 }
 
 /// Methods of one run whose strokes were refused (by the safety rules or the operator) in
@@ -1039,7 +1080,20 @@ fn base64(bytes: &[u8]) -> String {
 
 #[cfg(test)]
 mod tests {
-    use super::{base64, refused_shares_apart};
+    use super::{base64, few_trials_listed, refused_shares_apart};
+
+    #[test]
+    fn methods_with_few_trials_are_listed_when_compared() {
+        let of = |m: &[(&str, u32)]| {
+            let m: Vec<(String, u32)> = m.iter().map(|(l, n)| (l.to_string(), *n)).collect();
+            few_trials_listed(&m)
+        };
+        assert_eq!(of(&[("`a`", 3), ("`b`", 30)]).unwrap(), "`a` 3");
+        assert_eq!(of(&[("`a`", 9), ("`b`", 2)]).unwrap(), "`a` 9, `b` 2");
+        // enough trials, or nothing to compare with
+        assert!(of(&[("`a`", 10), ("`b`", 30)]).is_none());
+        assert!(of(&[("`a`", 3)]).is_none());
+    }
 
     #[test]
     fn refusal_shares_far_apart_are_listed() {

@@ -37,6 +37,32 @@ pub fn task_id() -> Option<String> {
     Some(format!("{job}_{task}"))
 }
 
+/// Refuses a `--time` that is none of Slurm's formats (`minutes`, `minutes:seconds`,
+/// `hours:minutes:seconds`, `days-hours`, `days-hours:minutes`, `days-hours:minutes:seconds`;
+/// `UNLIMITED` or `INFINITE`), so that a typo is said before any script is written rather than
+/// by `sbatch` on submission, or by a task killed at once.
+pub fn check_time(t: &str) -> Result<(), String> {
+    let number = |s: &str| !s.is_empty() && s.bytes().all(|b| b.is_ascii_digit());
+    let fields = |s: &str, most: usize| {
+        let parts: Vec<&str> = s.split(':').collect();
+        parts.len() <= most && parts.iter().all(|p| number(p))
+    };
+    let fine = ["UNLIMITED", "INFINITE"].contains(&t.to_ascii_uppercase().as_str())
+        || match t.split_once('-') {
+            Some((days, rest)) => number(days) && fields(rest, 3),
+            None => fields(t, 3),
+        };
+    if fine {
+        Ok(())
+    } else {
+        Err(format!(
+            "--time {t:?}: not a Slurm time limit (minutes, minutes:seconds, \
+             hours:minutes:seconds, days-hours, days-hours:minutes or \
+             days-hours:minutes:seconds, e.g. 90, 2:00:00, 1-12)"
+        ))
+    }
+}
+
 /// `0-3`, `0,2,5-7`: the indices as Slurm's array ranges, with `%K` when capped.
 pub fn array_spec(indices: &[usize], max_running: u32) -> String {
     let mut parts = Vec::new();
@@ -187,6 +213,27 @@ mod tests {
         assert_eq!(array_spec(&[0, 1, 2, 3], 2), "0-3%2");
         assert_eq!(array_spec(&[0, 2, 5, 6, 7], 0), "0,2,5-7");
         assert_eq!(array_spec(&[4], 1), "4%1");
+    }
+
+    #[test]
+    fn time_limits_follow_slurms_formats() {
+        for t in [
+            "90",
+            "90:30",
+            "2:00:00",
+            "1-12",
+            "1-12:30",
+            "1-12:30:00",
+            "unlimited",
+        ] {
+            assert_eq!(check_time(t), Ok(()), "{t}");
+        }
+        for t in [
+            "", "2h", "1:2:3:4", "1-", "-5", "1-2-3", "2:00:", " 90", "1.5",
+        ] {
+            let e = check_time(t).unwrap_err();
+            assert!(e.contains("not a Slurm time limit"), "{t}: {e}");
+        }
     }
 
     #[test]

@@ -570,6 +570,22 @@ fn a_library_that_cannot_be_loaded_is_a_config_problem_at_its_entry() {
         .registry
         .get(StageKind::Orientation, "structure-tensor")
         .is_some());
+    // the same library listed twice, by two spellings, is said so (not a clash with itself)
+    let twice = dir.path().join("twice.toml");
+    std::fs::write(
+        &twice,
+        "[experiment]\nname = \"x\"\n[plugins]\npaths = [\"ok.so\", \"./ok.so\"]\n[[method]]\nname = \"a\"\nselector = \"random\"\n",
+    )
+    .unwrap();
+    let err = config::load(&twice, &[], &Registry::builtin()).unwrap_err();
+    assert_eq!(err.problems.len(), 1, "{err}");
+    let p = &err.problems[0];
+    assert_eq!(p.key.to_string(), "plugins.paths[1]");
+    assert!(
+        p.message
+            .contains("is the library of `plugins.paths[0]` again: list it once"),
+        "{err}"
+    );
 }
 
 #[test]

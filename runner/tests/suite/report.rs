@@ -580,6 +580,10 @@ fn an_open_loop_run_says_so_first_and_the_header_shows_the_seed_used() {
         stdout.starts_with("OPEN LOOP: nothing was combed"),
         "{stdout}"
     );
+    assert!(
+        stdout.contains("\nFEW TRIALS: `root-centric` 2, `random` 2 (trials a method)."),
+        "{stdout}"
+    );
     // the terminal summary ends with the comparison the report has
     let lines: Vec<&str> = stdout.lines().collect();
     let folder_line = lines

@@ -762,6 +762,25 @@ fn a_sweep_over_one_device_is_one_array_task_at_a_time() {
     ]);
     assert_eq!(code(&o), Some(2), "{}", stderr(&o));
     assert!(!dir.path().join("injected").exists());
+    // a time limit in none of Slurm's formats is refused before anything is written
+    let o = hairloop(&[
+        "sweep",
+        "experiments/quickstart.toml",
+        "--over",
+        "experiment.seed=1,2",
+        "--slurm",
+        "--time",
+        "2h",
+        "--out",
+        dir.path().join("two-hours").to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("--time \"2h\": not a Slurm time limit"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path().join("two-hours").exists());
     let sweep = std::fs::read_dir(out.join("robot-emulated"))
         .unwrap()
         .next()
