@@ -6,7 +6,11 @@ use std::path::Path;
 use std::process::Command;
 
 fn git(args: &[&str]) -> Option<String> {
+    // `--no-optional-locks`: `git status` would otherwise rewrite a stale index (a fresh
+    // clone's, always), which this script watches, so the next cargo command would build the
+    // runner again (CI's test run after its test build did)
     let out = Command::new("git")
+        .arg("--no-optional-locks")
         .arg("-C")
         .arg(env!("CARGO_MANIFEST_DIR"))
         .args(args)
