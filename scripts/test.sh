@@ -12,7 +12,10 @@ export RUSTC_WORKSPACE_WRAPPER="$clippy_driver"
 export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 # --timings: target/cargo-timings/ shows what the build spends its time on
 cargo test --workspace --all-targets --locked --no-run --timings
-cargo test --workspace --locked
+# every test, of the units just built: a plain `cargo test` would build the examples again, as
+# programs (the build above made them test harnesses), and mixes doc tests with no other target
+cargo test --workspace --locked --lib --bins --tests --examples
+cargo test --workspace --locked --doc
 # The main command builds the runner without its feature `opencv` (scripts/main.sh), which no
 # test build does: compile that library too (after the tests, so that the binaries they ran
 # stay the full build's)
