@@ -398,6 +398,14 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     out.display()
                 )));
             }
+            if hairloop::record::sweep::SweepFolder::is_sweep(&out) {
+                return Err(Failure::usage(format!(
+                    "--out {} is a sweep folder: its report is the sweep's own (`hairloop \
+                     report {}`); write this one elsewhere",
+                    out.display(),
+                    out.display()
+                )));
+            }
             let _lock = if folder.config().exists() {
                 Some(folder.lock().map_err(|e| match e {
                     LockError::Held { .. } => Failure::usage(e.to_string()),

@@ -77,6 +77,10 @@ pub(super) fn parse(item: &Item) -> Result<SweepSpec, Vec<(KeyPath, String)>> {
                             )),
                         }
                     }
+                    if let Some((_, again)) = repeated_value(&ok) {
+                        problems
+                            .push((here.clone(), format!("seed {} is listed twice", ok[again])));
+                    }
                     seeds = Some(ok);
                 }
                 _ => problems.push((here, "a non-empty list of seeds, e.g. `[1, 2, 3]`".into())),
@@ -120,18 +124,38 @@ fn axes(
     problems: &mut Vec<(KeyPath, String)>,
 ) {
     let path = setting_path(at);
-    if let Err(e) = KeyPath::parse(&path) {
-        problems.push((at.clone(), format!("not a setting path: {e}")));
-        return;
-    }
+    let parsed = match KeyPath::parse(&path) {
+        Ok(p) if p.is_empty() => {
+            problems.push((at.clone(), "an empty setting path".into()));
+            return;
+        }
+        Ok(p) => p,
+        Err(e) => {
+            problems.push((at.clone(), format!("not a setting path: {e}")));
+            return;
+        }
+    };
     if let Some(values) = value_list(item) {
+        let values: Vec<String> = values.into_iter().map(text).collect();
+        // one setting on two keys (`world.target` and `world = { target }`) would name points
+        // by both and run the last
+        let twice = out
+            .iter()
+            .find(|a| KeyPath::parse(&a.key).is_ok_and(|k| k == parsed));
         if values.is_empty() {
             problems.push((at.clone(), "an empty list sweeps nothing".into()));
+        } else if let Some(first) = twice {
+            problems.push((
+                at.clone(),
+                format!("sweeps the same setting as `{}`: keep one", first.key),
+            ));
+        } else if let Some((i, j)) = repeated_value(&values) {
+            problems.push((
+                at.clone(),
+                format!("{} and {} are the same value", values[i], values[j]),
+            ));
         } else {
-            out.push(Axis {
-                key: path,
-                values: values.into_iter().map(text).collect(),
-            });
+            out.push(Axis { key: path, values });
         }
     } else if let Some(t) = item.as_table_like() {
         for (k, v) in t.iter() {
@@ -146,6 +170,24 @@ fn axes(
             ),
         ));
     }
+}
+
+/// The first pair of values (as TOML text) that are one value written twice: it would run the
+/// same point twice under two names. 0.5 and 0.50 are one value; 1 and 1.0 are not (TOML tells
+/// them apart by type).
+pub fn repeated_value(values: &[String]) -> Option<(usize, usize)> {
+    let parsed: Vec<Option<toml::Value>> = values
+        .iter()
+        .map(|v| {
+            toml::from_str::<toml::Table>(&format!("v = {v}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+        })
+        .collect();
+    parsed.iter().enumerate().find_map(|(i, a)| {
+        let j = (0..i).find(|&j| a.is_some() && parsed[j] == *a)?;
+        Some((j, i))
+    })
 }
 
 fn variants(
@@ -175,6 +217,14 @@ fn variants(
         for (k, v) in t.iter() {
             match k {
                 "name" => match v.as_str() {
+                    // `--point N` takes a number for the point at index N
+                    Some(n) if n.parse::<usize>().is_ok() => problems.push((
+                        here.clone().key("name"),
+                        format!(
+                            "`{n}` is a number, which `sweep --resume … --point` reads as a \
+                             point's index: name the variant with a word"
+                        ),
+                    )),
                     Some(n) => match hairloop_api::options::check_file_name(n) {
                         Ok(()) => name = Some(n.to_string()),
                         Err(e) => problems.push((here.clone().key("name"), e)),
@@ -307,6 +357,8 @@ planning.threshold = []
 set = { a = 1 }
 [[sweep.variants]]
 name = "a b"
+[[sweep.variants]]
+name = "1"
 "#,
         )
         .unwrap_err();
@@ -318,11 +370,42 @@ name = "a b"
                 "sweep.world.target",
                 "sweep.planning.threshold",
                 "sweep.variants[0]",
-                "sweep.variants[1].name"
+                "sweep.variants[1].name",
+                "sweep.variants[2].name"
             ],
             "{problems:?}"
         );
+        assert!(
+            problems[5].1.contains("name the variant with a word"),
+            "{problems:?}"
+        );
         assert!(problems[1].1.contains("list of values"), "{problems:?}");
+        // a setting on two keys, one value twice, an empty path, a seed twice: at their keys
+        let problems = spec(
+            "[sweep]\nworld.target = [\"part-5-5\"]\n\"world.target\" = [\"part-7-3\"]\n\
+             planning.threshold = [0.5, 0.50]\n\"\" = [1]\nseeds = [1, 2, 1]\n",
+        )
+        .unwrap_err();
+        let said: Vec<(String, &str)> = problems
+            .iter()
+            .map(|(k, m)| (k.to_string(), m.as_str()))
+            .collect();
+        assert_eq!(
+            said,
+            [
+                (
+                    "sweep.world.target".to_string(),
+                    "sweeps the same setting as `world.target`: keep one"
+                ),
+                (
+                    "sweep.planning.threshold".to_string(),
+                    "0.5 and 0.50 are the same value"
+                ),
+                ("sweep.".to_string(), "an empty setting path"),
+                ("sweep.seeds".to_string(), "seed 1 is listed twice"),
+            ],
+            "{problems:?}"
+        );
         assert!(spec("[sweep]\n").unwrap_err()[0].1.contains("no points"));
     }
 }

@@ -166,6 +166,83 @@ fn strs(df: &DataFrame, name: &str) -> PolarsResult<Vec<String>> {
         .collect())
 }
 
+/// A run folder's four tables, as read.
+struct Tables<'a> {
+    summary: &'a DataFrame,
+    trials: &'a DataFrame,
+    iterations: &'a DataFrame,
+    comparison: &'a DataFrame,
+}
+
+impl Tables<'_> {
+    /// What shows the tables are not of a run of these methods, trials and iterations (tables
+    /// copied in from another run, or a config edited since): a method the config does not name
+    /// or one it names missing, a trial twice or beyond the count, an iteration beyond it.
+    fn not_of(
+        &self,
+        methods: &[String],
+        trials: u32,
+        iterations: u32,
+    ) -> PolarsResult<Option<String>> {
+        let known = |m: &String| methods.contains(m);
+        let summary = strs(self.summary, "method")?;
+        if let Some(m) = summary.iter().find(|m| !known(m)) {
+            return Ok(Some(format!("the summary table has method `{m}`")));
+        }
+        if let Some(m) = methods.iter().find(|m| !summary.contains(m)) {
+            return Ok(Some(format!("the summary table lacks method `{m}`")));
+        }
+        let (method, trial) = (strs(self.trials, "method")?, u32s(self.trials, "trial")?);
+        let mut seen = std::collections::BTreeSet::new();
+        for (m, t) in method.iter().zip(&trial) {
+            if !known(m) || *t >= trials || !seen.insert((m, t)) {
+                return Ok(Some(format!(
+                    "the trials table has a row of method `{m}`, trial {t}"
+                )));
+            }
+        }
+        if seen.len() != methods.len() * trials as usize {
+            return Ok(Some(format!(
+                "the trials table has {} trials in all",
+                seen.len()
+            )));
+        }
+        let (method, trial, iteration) = (
+            strs(self.iterations, "method")?,
+            u32s(self.iterations, "trial")?,
+            u32s(self.iterations, "iteration")?,
+        );
+        for ((m, t), i) in method.iter().zip(&trial).zip(&iteration) {
+            if !known(m) || *t >= trials || *i > iterations {
+                return Ok(Some(format!(
+                    "the iterations table has a row of method `{m}`, trial {t}, iteration {i}"
+                )));
+            }
+        }
+        let pairs = strs(self.comparison, "method")?
+            .into_iter()
+            .zip(strs(self.comparison, "baseline")?);
+        for (m, b) in pairs {
+            if !known(&m) || !known(&b) {
+                return Ok(Some(format!(
+                    "the comparison table compares `{m}` with `{b}`"
+                )));
+            }
+        }
+        Ok(None)
+    }
+}
+
+/// `a`, `b` and `c`, quoted.
+fn listed(names: &[String]) -> String {
+    let quoted: Vec<String> = names.iter().map(|n| format!("`{n}`")).collect();
+    match quoted.as_slice() {
+        [] => "none".into(),
+        [one] => one.clone(),
+        [rest @ .., last] => format!("{} and {last}", rest.join(", ")),
+    }
+}
+
 /// Loads a finished run folder (one whose tables are written).
 pub fn load(dir: &Path) -> Result<Run, String> {
     let folder = RunFolder::at(dir);
@@ -438,6 +515,38 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             m.name,
             m.trials,
             RunFolder::CONFIG
+        ));
+    }
+    let configured_iterations = int("iterations").unwrap_or(0).max(0) as u32;
+    let configured_methods: Vec<String> = config
+        .get("method")
+        .and_then(|m| m.as_array())
+        .map(|a| {
+            a.iter()
+                .filter_map(|m| Some(m.get("name")?.as_str()?.to_string()))
+                .collect()
+        })
+        .unwrap_or_default();
+    let tables = Tables {
+        summary: &summary,
+        trials: &trials,
+        iterations: &iterations,
+        comparison: &comparison,
+    };
+    if let Some(problem) = tables
+        .not_of(
+            &configured_methods,
+            configured_trials,
+            configured_iterations,
+        )
+        .map_err(|e| column_err(dir, "summary/trials/iterations/comparison", e))?
+    {
+        return Err(format!(
+            "{}: {problem}, but {} names methods {} ({configured_trials} trials, \
+             {configured_iterations} iterations): these tables are not this run's",
+            dir.display(),
+            RunFolder::CONFIG,
+            listed(&configured_methods)
         ));
     }
     let open_loop = section

@@ -44,23 +44,11 @@ pub fn parse_over(text: &str) -> Result<Axis, String> {
             }),
         }
     }
-    // one value written twice (0.5 and 0.50, 1 and 1.0 are not: TOML tells them apart by
-    // type) would run the same point twice under two names
-    let parsed: Vec<Option<toml::Value>> = out
-        .iter()
-        .map(|v| {
-            toml::from_str::<toml::Table>(&format!("v = {v}"))
-                .ok()
-                .and_then(|mut t| t.remove("v"))
-        })
-        .collect();
-    for (i, a) in parsed.iter().enumerate() {
-        if let Some(j) = (0..i).find(|&j| a.is_some() && parsed[j] == *a) {
-            return Err(format!(
-                "`--over {text}`: {} and {} are the same value",
-                out[j], out[i]
-            ));
-        }
+    if let Some((j, i)) = crate::config::repeated_value(&out) {
+        return Err(format!(
+            "`--over {text}`: {} and {} are the same value",
+            out[j], out[i]
+        ));
     }
     Ok(Axis {
         key: path.to_string(),
@@ -116,6 +104,10 @@ pub fn combine(file: Option<&SweepSpec>, overs: &[Axis]) -> SweepSpec {
     spec
 }
 
+/// The most points a sweep may have: each is a run folder, prepared (every stage built) before
+/// any runs, so more would take hours to check and a file system of folders.
+pub const MAX_POINTS: usize = 10_000;
+
 /// Every point: variants × the grid's Cartesian product, the last axis varying fastest.
 pub fn expand(spec: &SweepSpec) -> Result<Vec<Point>, String> {
     // one setting on two axes (spelled two ways) would name points by both and run the last
@@ -139,6 +131,42 @@ pub fn expand(spec: &SweepSpec) -> Result<Vec<Point>, String> {
                 v.name
             ));
         }
+    }
+    // one variant setting a setting twice (spelled two ways) would run the last in silence
+    for v in &spec.variants {
+        for (i, (k, _)) in v.set.iter().enumerate() {
+            if let Some((first, _)) = v.set[..i].iter().find(|(b, _)| same_key(b, k)) {
+                return Err(format!(
+                    "variant `{}` sets `{first}` and `{k}`, the same setting: keep one",
+                    v.name
+                ));
+            }
+        }
+    }
+    // counted before any point is made: a product of long axes would not fit in memory
+    let count = spec
+        .axes
+        .iter()
+        .try_fold(spec.variants.len().max(1), |n, a| {
+            n.checked_mul(a.values.len())
+        })
+        .filter(|&n| n <= MAX_POINTS);
+    if count.is_none() {
+        let variants =
+            (!spec.variants.is_empty()).then(|| format!("{} variants", spec.variants.len()));
+        let factors: Vec<String> = variants
+            .into_iter()
+            .chain(
+                spec.axes
+                    .iter()
+                    .map(|a| format!("{} values of `{}`", a.values.len(), a.key)),
+            )
+            .collect();
+        return Err(format!(
+            "the sweep would have more than {MAX_POINTS} points ({}): sweep fewer values, or \
+             split it into several sweeps",
+            factors.join(" × ")
+        ));
     }
     let variants: Vec<Option<&crate::config::Variant>> = if spec.variants.is_empty() {
         vec![None]
@@ -353,6 +381,32 @@ mod tests {
     }
 
     #[test]
+    fn a_sweep_of_too_many_points_is_refused_before_they_are_made() {
+        // 10⁸ points: counted, not made
+        let spec = SweepSpec {
+            variants: vec![],
+            axes: vec![
+                parse_over("experiment.seed=1..10000").unwrap(),
+                parse_over("experiment.trials=1..10000").unwrap(),
+            ],
+        };
+        let err = expand(&spec).unwrap_err();
+        assert!(
+            err.contains("more than 10000 points (10000 values of `experiment.seed` × 10000 values of `experiment.trials`)"),
+            "{err}"
+        );
+        // at the cap it is made
+        let spec = SweepSpec {
+            variants: vec![],
+            axes: vec![
+                parse_over("experiment.seed=1..100").unwrap(),
+                parse_over("experiment.trials=1..100").unwrap(),
+            ],
+        };
+        assert_eq!(expand(&spec).unwrap().len(), MAX_POINTS);
+    }
+
+    #[test]
     fn a_setting_swept_and_set_by_a_variant_is_refused() {
         let spec = SweepSpec {
             variants: vec![Variant {
@@ -363,6 +417,24 @@ mod tests {
         };
         let err = expand(&spec).unwrap_err();
         assert!(err.contains("variant `other`"), "{err}");
+        // one variant setting one setting twice, spelled two ways
+        let twice_in_one = SweepSpec {
+            variants: vec![Variant {
+                name: "both".into(),
+                set: vec![
+                    ("method[0].selector.eps".into(), "0.1".into()),
+                    ("method.0.selector.eps".into(), "0.2".into()),
+                ],
+            }],
+            axes: vec![],
+        };
+        let err = expand(&twice_in_one).unwrap_err();
+        assert!(
+            err.contains(
+                "variant `both` sets `method[0].selector.eps` and `method.0.selector.eps`"
+            ),
+            "{err}"
+        );
         assert!(same_key("method[0].selector.eps", "method.0.selector.eps"));
         // --over replaces a file axis however it is spelled; two spellings in one spec are refused
         let file = SweepSpec {

@@ -541,6 +541,25 @@ fn several_runs_in_one_report_and_bad_folders() {
         md.contains("provenance.json is missing or unreadable"),
         "{md}"
     );
+    // with one method renamed in its config, every table names a method it does not have
+    std::fs::remove_file(foreign.join("report.md")).unwrap();
+    assert!(config.contains("name = \"random\"\n"), "{config}");
+    std::fs::write(
+        foreign.join("config.toml"),
+        config.replace("name = \"random\"\n", "name = \"zzz\"\n"),
+    )
+    .unwrap();
+    let o = run(&["report", foreign.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(
+            "the summary table has method `random`, but config.toml names methods \
+             `root-centric` and `zzz` (4 trials, 3 iterations): these tables are not this run's"
+        ),
+        "{e}"
+    );
+    assert!(!foreign.join("report.md").exists());
 }
 
 #[test]

@@ -180,6 +180,18 @@ fn a_sweep_runs_every_point_as_a_plain_run_would_and_pools_the_seeds() {
 
     // the report comes again, the same, from the folder alone
     let before = read(sweep.join("report.md"));
+    // a comparison of two of its points is not written over it
+    let other = sweep.join("runs/target-part-7-3_seed-2");
+    let o = hairloop(&[
+        "report",
+        point.to_str().unwrap(),
+        other.to_str().unwrap(),
+        "--out",
+        sweep.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is a sweep folder"), "{}", stderr(&o));
+    assert_eq!(read(sweep.join("report.md")), before);
     let o = hairloop(&["report", sweep.to_str().unwrap()]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert_eq!(read(sweep.join("report.md")), before);
@@ -749,38 +761,29 @@ fn a_sweep_over_one_device_is_one_array_task_at_a_time() {
     ]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert!(stderr(&o).contains("owns one device: the array runs one task at a time"));
-    // a Slurm option with a line break would add a command to the job script: refused
-    let o = hairloop(&[
-        "sweep",
-        "experiments/quickstart.toml",
-        "--over",
-        "experiment.seed=1,2",
-        "--slurm",
-        "--sbatch=--mem=4G\necho injected",
-        "--out",
-        dir.path().join("injected").to_str().unwrap(),
-    ]);
-    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
-    assert!(!dir.path().join("injected").exists());
-    // a time limit in none of Slurm's formats is refused before anything is written
-    let o = hairloop(&[
-        "sweep",
-        "experiments/quickstart.toml",
-        "--over",
-        "experiment.seed=1,2",
-        "--slurm",
-        "--time",
-        "2h",
-        "--out",
-        dir.path().join("two-hours").to_str().unwrap(),
-    ]);
-    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("--time \"2h\": not a Slurm time limit"),
-        "{}",
+    // Slurm options that are refused before anything is written: the usage error's message
+    let refused = |slurm_args: &[&str], folder: &str| -> String {
+        let out = dir.path().join(folder);
+        let mut args = vec![
+            "sweep",
+            "experiments/quickstart.toml",
+            "--over",
+            "experiment.seed=1,2",
+            "--slurm",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend(slurm_args);
+        let o = hairloop(&args);
+        assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+        assert!(!out.exists());
         stderr(&o)
-    );
-    assert!(!dir.path().join("two-hours").exists());
+    };
+    // a line break would add a command to the job script
+    refused(&["--sbatch=--mem=4G\necho injected"], "injected");
+    // a time limit in none of Slurm's formats
+    let e = refused(&["--time", "2h"], "two-hours");
+    assert!(e.contains("--time \"2h\": not a Slurm time limit"), "{e}");
     let sweep = std::fs::read_dir(out.join("robot-emulated"))
         .unwrap()
         .next()
