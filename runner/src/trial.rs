@@ -171,6 +171,19 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
         Err(e) => return vec![(exp.stage_key(0, StageKind::World), e)],
     };
     let mut problems: Vec<(KeyPath, StageError)> = Vec::new();
+    // a trial captures once per iteration and once more at the end
+    let needed = exp.file.experiment.iterations as usize + 1;
+    if let Some(n) = world.captures().filter(|&n| n < needed) {
+        problems.push((
+            exp.stage_key(0, StageKind::World),
+            StageError::input(format!(
+                "the world can give a trial {n} captures (a recorded session's frames), and a \
+                 trial of {} iterations takes {needed}: record more frames or run fewer \
+                 iterations",
+                exp.file.experiment.iterations
+            )),
+        ));
+    }
     for (i, method) in exp.file.methods.iter().enumerate() {
         let seed = trial_seed(exp.file.experiment.seed, &method.name, 0);
         // each method's stages are dropped before the next are built: an arm may own a device

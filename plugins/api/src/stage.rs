@@ -140,6 +140,12 @@ pub trait World: Send {
     fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError>;
     /// Targets this world can show, the experiment's own first (for comparison panels).
     fn target_names(&self) -> Vec<String>;
+    /// How many captures this world can give a trial: `None` (the default) for as many as
+    /// asked; a recorded session replayed gives its frames. `check` refuses an experiment whose
+    /// trials would capture more, rather than the run failing at the capture that runs out.
+    fn captures(&self) -> Option<usize> {
+        None
+    }
     /// State shared with stages acting on this world (see [`StageContext::world_state`]).
     fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
         None

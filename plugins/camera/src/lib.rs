@@ -397,6 +397,13 @@ impl World for Camera {
         Ok(obs)
     }
 
+    fn captures(&self) -> Option<usize> {
+        match &self.source {
+            Source::Recorded(frames) => Some(frames.len()),
+            Source::Command { .. } => None,
+        }
+    }
+
     fn target(&mut self, name: Option<&str>) -> Result<Observation, StageError> {
         match name {
             Some(n) if n != self.target_name => Err(StageError::input(format!(
@@ -497,6 +504,7 @@ mod tests {
         }
         write_frame(&d.path().join("target"), 7, 8, 6);
         let mut cam = camera(d.path(), None, "frames = \"session\"\ntarget = \"target\"").unwrap();
+        assert_eq!(cam.captures(), Some(3));
         for k in 0..3u8 {
             let obs = cam.capture().unwrap();
             assert_eq!(obs.rgb[(0, 0)], [k, 0, 9]);
