@@ -219,9 +219,10 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
     let warning = match last.perception_fidelity {
         Some(f) if f >= FIDELITY_WARNING => None,
         Some(f) => Some(format!(
-            "Perception fidelity at the last iteration is {f:.2} (below {FIDELITY_WARNING}): \
+            "Perception fidelity at the last iteration is {} (below {FIDELITY_WARNING}): \
              the perceived ranking of final states follows orientation perception more than the \
-             hair, so read a perceived verdict together with its ground-truth columns."
+             hair, so read a perceived verdict together with its ground-truth columns.",
+            below(f)
         )),
         None => Some(
             "Perception fidelity at the last iteration cannot be computed (too few trials, or \
@@ -257,6 +258,12 @@ pub(super) fn validity(run: &Run) -> Option<(String, Option<String>, Table)> {
             .collect(),
     };
     Some((summary, warning, table))
+}
+
+/// A value under a threshold, cut (not rounded) to three decimals: 0.8985 rounds to the 0.90
+/// it is said to be below.
+fn below(v: f64) -> String {
+    format!("{:.3}", (v * 1000.0).floor() / 1000.0)
 }
 
 /// One sentence per comparison, saying what it means at the 5 % level.
@@ -1081,6 +1088,13 @@ fn base64(bytes: &[u8]) -> String {
 #[cfg(test)]
 mod tests {
     use super::{base64, few_trials_listed, refused_shares_apart};
+
+    #[test]
+    fn a_value_below_a_threshold_is_never_shown_as_the_threshold() {
+        assert_eq!(super::below(0.8985), "0.898");
+        assert_eq!(super::below(0.89999), "0.899");
+        assert_eq!(super::below(0.42), "0.420");
+    }
 
     #[test]
     fn methods_with_few_trials_are_listed_when_compared() {
