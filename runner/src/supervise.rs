@@ -6,8 +6,8 @@
 use hairloop_api::Trajectory;
 use hairloop_trajectory::{Refusal, SafetyConfig};
 use std::fmt;
-use std::io::{BufRead, Write};
-use std::os::fd::AsFd;
+use std::io::Write;
+use std::os::fd::{AsFd, AsRawFd};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -144,11 +144,19 @@ impl Terminal {
                 Err(_) => return None,
             }
         }
-        let mut line = String::new();
-        match stdin.lock().read_line(&mut line) {
+        // one read of the terminal, not a buffered reader: in canonical mode it returns one
+        // line and leaves any typed after it in the terminal's queue, which the next prompt
+        // discards (a buffered reader would keep a second `y` for the next iteration)
+        let mut buf = [0u8; 1024];
+        match nix::unistd::read(stdin.as_raw_fd(), &mut buf) {
             Ok(0) | Err(_) => None,
-            Ok(_) => Some(line),
+            Ok(n) => Some(String::from_utf8_lossy(&buf[..n]).into_owned()),
         }
+    }
+
+    /// Discards what was typed before the prompt: an answer must be to the strokes shown.
+    fn discard_typed_ahead(&self) {
+        let _ = nix::sys::termios::tcflush(std::io::stdin(), nix::sys::termios::FlushArg::TCIFLUSH);
     }
 }
 
@@ -167,6 +175,7 @@ impl Supervisor for Terminal {
             return Ok(Decision::Execute);
         }
         loop {
+            self.discard_typed_ahead();
             say(
                 &mut err,
                 "execute these strokes? [y]es / [n]o, skip them / [q]uit, stop the arm: ",

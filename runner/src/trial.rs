@@ -334,6 +334,9 @@ fn run_iterations(
         _ => None,
     };
 
+    // the last pose the arm was sent to in this trial (unknown before its first stroke, and
+    // after a resume): the move from there to the next stroke is checked too
+    let mut arm_at: Option<hairloop_api::Pose> = None;
     for i in job.from..=iterations {
         let fail = |stage| fail(Some(i), stage);
         if cancelled() {
@@ -403,7 +406,13 @@ fn run_iterations(
 
             // Every stroke is planned and checked before the arm moves at all.
             let t = Instant::now();
-            let checked = act::trajectories(&plan.strokes, &current, &exp.settings, iteration_seed);
+            let checked = act::trajectories(
+                &plan.strokes,
+                &current,
+                &exp.settings,
+                iteration_seed,
+                arm_at,
+            );
             timing.trajectory_ms = ms(t);
 
             // then the operator (--confirm) and the session's caps: all or none of them moves
@@ -478,6 +487,7 @@ fn run_iterations(
                             return Err(fail("interrupt")(StageError::Interrupted));
                         }
                         stages.arm.execute(trajectory).map_err(fail("arm"))?;
+                        arm_at = act::last_pose(trajectory).or(arm_at);
                         record.strokes_executed += 1;
                     }
                     Err(refusal) => {

@@ -3,7 +3,8 @@
 use crate::config::Settings;
 use crate::{image_io, render};
 use hairloop_api::{
-    derive_seed, Observation, StageError, StrandSelector, Stroke, StrokeTrials, Trajectory, World,
+    derive_seed, Observation, Pose, StageError, StrandSelector, Stroke, StrokeTrials, Trajectory,
+    World,
 };
 use hairloop_perceive::{Perceived, PerceptionConfig};
 use hairloop_plan::{Plan, PlanInput};
@@ -105,27 +106,40 @@ fn trajectory_seed(iteration_seed: u64, index: usize) -> u64 {
 }
 
 /// Every stroke lifted to 3D and checked (paper §III-D), before anything moves: a trajectory,
-/// or the reason it is refused.
+/// or the reason it is refused. `arm_at` is the last pose the arm was sent to, when known: the
+/// move from there to each stroke's first pose, and from each stroke's last pose to the next
+/// one's first, is checked too.
 pub fn trajectories(
     strokes: &[Stroke],
     current: &Observation,
     settings: &Settings,
     seed: u64,
+    mut arm_at: Option<Pose>,
 ) -> Vec<Result<Trajectory, Refusal>> {
     strokes
         .iter()
         .enumerate()
         .map(|(i, s)| {
-            hairloop_trajectory::plan_and_check(
+            let t = hairloop_trajectory::plan_and_check(
                 s,
                 current,
                 &settings.trajectory,
                 &settings.safety,
                 trajectory_seed(seed, i),
                 i,
-            )
+            )?;
+            if let Some(from) = &arm_at {
+                hairloop_trajectory::check_transit(from, &t, &settings.safety)?;
+            }
+            arm_at = last_pose(&t).or(arm_at);
+            Ok(t)
         })
         .collect()
+}
+
+/// Where a trajectory leaves the arm: its last pose.
+pub fn last_pose(t: &Trajectory) -> Option<Pose> {
+    t.waypoints.last().map(|w| w.base)
 }
 
 /// Pictures of one iteration: the current image, the aligned target, the difference heat-map

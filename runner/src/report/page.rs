@@ -28,10 +28,13 @@ pub(super) fn interval(ci: Option<(f64, f64)>) -> String {
 
 pub(super) fn p_value(p: f64) -> String {
     if p < 1e-4 {
-        format!("{p:.2e}")
-    } else {
-        format!("{p:.4}")
+        return format!("{p:.2e}");
     }
+    // enough decimals that a p below the 5 % level is not shown as 0.0500
+    (4..=8)
+        .map(|decimals| format!("{p:.decimals$}"))
+        .find(|shown| shown.parse::<f64>().is_ok_and(|v| (v < 0.05) == (p < 0.05)))
+        .unwrap_or_else(|| format!("{p:e}"))
 }
 
 /// Table I: the final difference of every method.
@@ -1091,6 +1094,10 @@ mod tests {
 
     #[test]
     fn a_value_below_a_threshold_is_never_shown_as_the_threshold() {
+        assert_eq!(super::p_value(0.049996), "0.049996");
+        assert_eq!(super::p_value(0.05), "0.0500");
+        assert_eq!(super::p_value(0.0461), "0.0461");
+        assert_eq!(super::p_value(3e-5), "3.00e-5");
         assert_eq!(super::below(0.8985), "0.898");
         assert_eq!(super::below(0.89999), "0.899");
         assert_eq!(super::below(0.42), "0.420");

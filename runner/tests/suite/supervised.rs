@@ -168,11 +168,19 @@ fn confirm_asks_before_every_motion_y_moves_n_skips_q_stops_and_keeps_the_journa
         .unwrap_or_else(|| panic!("{shown}"));
     assert!(Path::new(overlay.trim()).is_file(), "{overlay}");
     assert!(overlay.trim().ends_with("-plan.png"), "{overlay}");
-    terminal.answer("y");
+    // a double `y` (typed ahead of the next prompt) answers this one only
+    terminal.answer("y\ny");
 
     let no = last_iteration(&terminal.wait_for(prompt, 1, &mut child));
     let after_yes = sends(&emulator);
     assert!(after_yes >= 3, "y moved the arm: {after_yes} SEND_COORDS");
+    std::thread::sleep(Duration::from_millis(700));
+    assert_eq!(
+        sends(&emulator),
+        after_yes,
+        "the typed-ahead y moved nothing"
+    );
+    assert_eq!(terminal.text().matches(prompt).count(), 2, "still asking");
     terminal.answer("maybe"); // asked again
     terminal.wait_for("answer y, n or q", 0, &mut child);
     terminal.answer("n");

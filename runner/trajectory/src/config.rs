@@ -268,8 +268,8 @@ hairloop_api::options! {
         max_speed_m_s: f64 = 0.05, above(0.0, 10.0);
         /// a person sits under the comb: the slower cap `person_max_speed_m_s` applies too
         person: bool = false;
-        /// the speed cap while `person = true`, m/s
-        person_max_speed_m_s: f64 = 0.01, above(0.0, 10.0);
+        /// the speed cap while `person = true`, m/s (at most the 0.05 m/s of `max_speed_m_s`'s default, whatever else a file or fragment sets)
+        person_max_speed_m_s: f64 = 0.01, above(0.0, 0.05);
         /// at most this many strokes move the arm in one session (a `hairloop run`, or one resume of it); 0 = no cap
         max_strokes: usize = 0, within(0.0, 1e9);
         /// at most this much motion in one session, seconds: a stroke whose estimated time (path length / speed) would pass it does not start; 0 = no cap
@@ -291,7 +291,14 @@ hairloop_api::options! {
     }
     check_together = |s: &SafetyConfig| {
         ordered_corners("workspace_min_m", &s.workspace_min_m, "workspace_max_m", &s.workspace_max_m)
-            .map_err(|m| StageError::option("workspace_max_m", m))
+            .map_err(|m| StageError::option("workspace_max_m", m))?;
+        if s.person && !s.face_keep_out {
+            return Err(StageError::option(
+                "face_keep_out",
+                "stays on while `person = true`: the comb is kept out of a person's face and eyes",
+            ));
+        }
+        Ok(())
     };
 }
 

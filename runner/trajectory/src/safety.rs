@@ -79,6 +79,7 @@ pub fn check(
     };
     let max_tilt_cos = safety.max_tilt_deg.to_radians().cos();
     let mut prev: Option<(Phase, Vec3)> = None;
+    let mut prev_flange: Option<Vec3> = None;
     for (i, wp) in trajectory.waypoints.iter().enumerate() {
         let flange = wp.base.translation.vector;
         let tip_cam = wp.camera.translation.vector;
@@ -99,6 +100,18 @@ pub fn check(
         if let Err((rule, why)) = flange_rules(&flange, safety) {
             return Err(refuse(rule, format!("{phase} pose: {why}")).at(i, Frame::Base, flange));
         }
+        // the straight move from the previous pose: a keep-out box can lie between two poses
+        if let Some(from) = prev_flange {
+            if let Some((p, (rule, why))) = crossed(&from, &flange, safety) {
+                let along = (p - from).norm() * 1000.0;
+                return Err(refuse(
+                    rule,
+                    format!("the move to the {phase} pose, {along:.0} mm along it: {why}"),
+                )
+                .at(i, Frame::Base, p));
+            }
+        }
+        prev_flange = Some(flange);
         if tip_cam.z <= 0.0 {
             return Err(refuse(
                 Rule::Tilt,
@@ -203,11 +216,74 @@ fn flange_rules(flange: &Vec3, safety: &SafetyConfig) -> Result<(), (Rule, Strin
 }
 
 /// How finely [`check_moves`] follows a straight move, metres.
-const MOVE_SAMPLE_M: f64 = 0.005;
+/// The first point of the straight move `from` → `to` where the flange breaks a rule, and the
+/// rule; `from` itself is taken as checked. The workspace box and the reach sphere are convex,
+/// so a move between two poses inside them stays inside: only its end is checked against them.
+/// A keep-out box is met exactly, however thin, where the line enters it.
+fn crossed(from: &Vec3, to: &Vec3, safety: &SafetyConfig) -> Option<(Vec3, (Rule, String))> {
+    let boxes = safety.keep_out.iter().filter_map(|b| {
+        let t = entry(from, to, &b.min_m, &b.max_m)?;
+        let why = format!("flange inside keep-out box `{}`", b.name);
+        Some((t, from + (to - from) * t, why))
+    });
+    match boxes.min_by(|a, b| a.0.total_cmp(&b.0)) {
+        Some((_, p, why)) => Some((p, (Rule::KeepOut, why))),
+        None => flange_rules(to, safety).err().map(|e| (*to, e)),
+    }
+}
+
+/// Where along the segment `from` → `to` (0 to 1) it first enters the box, if it does (the
+/// slab method: the overlap of the intervals in which each coordinate is within the box).
+fn entry(from: &Vec3, to: &Vec3, min: &[f64; 3], max: &[f64; 3]) -> Option<f64> {
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for i in 0..3 {
+        let d = to[i] - from[i];
+        if d.abs() < 1e-15 {
+            if from[i] < min[i] || from[i] > max[i] {
+                return None;
+            }
+        } else {
+            let (a, b) = ((min[i] - from[i]) / d, (max[i] - from[i]) / d);
+            t0 = t0.max(a.min(b));
+            t1 = t1.min(a.max(b));
+            if t0 > t1 {
+                return None;
+            }
+        }
+    }
+    Some(t0)
+}
+
+/// The move from where the arm stands (`from`: the last pose it was sent to) to the first
+/// pose of `trajectory`, checked as [`check`] checks the moves between its poses; the
+/// refusal names the stroke.
+pub fn check_transit(
+    from: &Pose,
+    trajectory: &Trajectory,
+    safety: &SafetyConfig,
+) -> Result<(), Refusal> {
+    let Some(first) = trajectory.waypoints.first() else {
+        return Ok(());
+    };
+    let (a, b) = (from.translation.vector, first.base.translation.vector);
+    match crossed(&a, &b, safety) {
+        None => Ok(()),
+        Some((p, (rule, why))) => Err(Refusal::new(
+            trajectory.stroke,
+            rule,
+            format!(
+                "the move from the previous stroke's last pose to this one's first, {:.0} mm \
+                 along it: {why}",
+                (p - a).norm() * 1000.0
+            ),
+        )
+        .at(0, Frame::Base, p)),
+    }
+}
 
 /// Checks free moves of the flange (no comb on the head: e.g. a calibration board carried
 /// between poses) before any motion: the speed cap, and every pose and the straight line to
-/// it from the one before (linear moves, followed every 5 mm) against the workspace box, the
+/// it from the one before (linear moves) against the workspace box, the
 /// reach sphere and the keep-out boxes. `poses[0]` is where the arm starts. The rules about
 /// the comb on the head (tilt, face, steps) do not apply to free moves.
 pub fn check_moves(poses: &[Pose], speed: f64, safety: &SafetyConfig) -> Result<(), Refusal> {
@@ -239,23 +315,21 @@ pub fn check_moves(poses: &[Pose], speed: f64, safety: &SafetyConfig) -> Result<
                 )
             });
         }
-        let from = match i {
-            0 => to,
-            _ => poses[i - 1].translation.vector,
+        let hit = match i {
+            0 => flange_rules(&to, safety).err().map(|e| (to, e)),
+            _ => crossed(&poses[i - 1].translation.vector, &to, safety),
         };
-        let steps = ((to - from).norm() / MOVE_SAMPLE_M).ceil().max(1.0) as usize;
-        for k in 0..=steps {
-            let p = from + (to - from) * (k as f64 / steps as f64);
-            if let Err((rule, why)) = flange_rules(&p, safety) {
-                let at = match k {
-                    k if k == steps => format!("pose {i}"),
-                    _ => format!(
-                        "the move to pose {i}, {:.0} mm along it",
-                        (p - from).norm() * 1000.0
-                    ),
-                };
-                return Err(refuse(rule, format!("{at}: {why}")).at(i, Frame::Base, p));
-            }
+        if let Some((p, (rule, why))) = hit {
+            let at = if p == to {
+                format!("pose {i}")
+            } else {
+                let from = poses[i - 1].translation.vector;
+                format!(
+                    "the move to pose {i}, {:.0} mm along it",
+                    (p - from).norm() * 1000.0
+                )
+            };
+            return Err(refuse(rule, format!("{at}: {why}")).at(i, Frame::Base, p));
         }
     }
     Ok(())

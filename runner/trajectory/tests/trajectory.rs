@@ -5,8 +5,8 @@ use hairloop_api::{
     Vec2, Vec3,
 };
 use hairloop_trajectory::{
-    check, plan_and_check, plan_trajectory, planning_face_margin_px, trim_above_face, KeepOutBox,
-    Rule, SafetyConfig, TrajectoryConfig, Transform,
+    check, check_transit, plan_and_check, plan_trajectory, planning_face_margin_px,
+    trim_above_face, KeepOutBox, Rule, SafetyConfig, TrajectoryConfig, Transform,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -449,4 +449,53 @@ fn the_whole_row_of_tines_is_kept_out_of_the_face() {
         0,
     )
     .unwrap();
+}
+
+#[test]
+fn a_keep_out_box_between_two_poses_or_between_two_strokes_refuses_the_move() {
+    let obs = observation(head_depth());
+    let cfg = TrajectoryConfig::default();
+    let t = plan_trajectory(&stroke(&[(256.0, 150.0), (256.0, 200.0)]), &obs, &cfg, 1, 0).unwrap();
+    let safety = SafetyConfig::default();
+    check(&t, &obs, &safety).unwrap();
+    // a thin box across the middle of the move from the approach pose to the first contact:
+    // neither pose is in it
+    let (a, b) = (
+        t.waypoints[0].base.translation.vector,
+        t.waypoints[1].base.translation.vector,
+    );
+    let mid = (a + b) / 2.0;
+    let thin = |name: &str, at: Vec3| KeepOutBox {
+        name: name.into(),
+        min_m: [at.x - 0.0005, at.y - 0.0005, at.z - 0.0005],
+        max_m: [at.x + 0.0005, at.y + 0.0005, at.z + 0.0005],
+    };
+    let cable = SafetyConfig {
+        keep_out: vec![thin("cable", mid)],
+        ..SafetyConfig::default()
+    };
+    assert!(!cable.keep_out[0].contains(&a) && !cable.keep_out[0].contains(&b));
+    let r = check(&t, &obs, &cable).unwrap_err();
+    assert_eq!((r.rule, r.pose), (Rule::KeepOut, Some(1)));
+    assert!(
+        r.to_string().contains("the move to the") && r.to_string().contains("`cable`"),
+        "{r}"
+    );
+    // between the last pose the arm was sent to and the stroke's first
+    let from = Pose::translation(a.x, a.y + 0.1, a.z);
+    let on_the_way = (from.translation.vector + a) / 2.0;
+    let tripod = SafetyConfig {
+        keep_out: vec![thin("tripod", on_the_way)],
+        ..SafetyConfig::default()
+    };
+    check(&t, &obs, &tripod).unwrap();
+    let r = check_transit(&from, &t, &tripod).unwrap_err();
+    assert_eq!(r.rule, Rule::KeepOut);
+    assert!(
+        r.to_string()
+            .contains("the move from the previous stroke's last pose")
+            && r.to_string().contains("`tripod`"),
+        "{r}"
+    );
+    check_transit(&from, &t, &safety).unwrap();
 }
