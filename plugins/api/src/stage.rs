@@ -248,6 +248,13 @@ pub struct Execution {
 
 /// Executes checked trajectories.
 pub trait Arm: Send {
+    /// Refuses a checked trajectory this arm cannot follow (a pose beyond the robot's own
+    /// limits), asked for every stroke of an iteration before the first of them moves; the
+    /// message says why. The default refuses nothing.
+    fn check(&self, trajectory: &Trajectory) -> Result<(), StageError> {
+        let _ = trajectory;
+        Ok(())
+    }
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError>;
     /// Stops any motion at once. Called on errors and on interrupt; must be safe to call twice.
     fn stop(&mut self) -> Result<(), StageError>;

@@ -412,6 +412,10 @@ pub fn preflight(trajectory: &Trajectory) -> Result<Vec<[f64; 6]>, StageError> {
 }
 
 impl<L: Link> Arm for MyCobot<L> {
+    fn check(&self, trajectory: &Trajectory) -> Result<(), StageError> {
+        preflight(trajectory).map(|_| ())
+    }
+
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
         // defence in depth: the runner checked the trajectory; the robot's own limits again,
         // for every pose, before the first byte

@@ -68,6 +68,11 @@ fn check_port(port: &str) -> Result<(), String> {
 }
 
 impl Arm for OnFirstMotion {
+    /// The robot's limits for every pose, without opening the port.
+    fn check(&self, trajectory: &Trajectory) -> Result<(), StageError> {
+        preflight(trajectory).map(|_| ())
+    }
+
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
         let arm = match &mut self.arm {
             Some(arm) => arm,

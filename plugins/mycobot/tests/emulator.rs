@@ -258,10 +258,20 @@ fn the_plugin_validates_and_builds_without_opening_the_port() {
         toml::from_str(&format!("port = {:?}\npoll_interval_ms = 5", emu.path())).unwrap();
     let mut arm = make(&at_emulator, &StageContext::detached(1)).unwrap();
     arm.stop().unwrap();
+    // the robot's limits are checked for every stroke of an iteration before any moves,
+    // without the port
+    let mut beyond = trajectory(5);
+    beyond.waypoints[3].base.translation.vector.x = 0.35;
+    let e = arm.check(&beyond).unwrap_err().to_string();
+    assert!(
+        e.contains("waypoint 3") && e.contains("x = 350.0 mm"),
+        "{e}"
+    );
+    arm.check(&trajectory(3)).unwrap();
     std::thread::sleep(Duration::from_millis(50));
     assert!(
         emu.snapshot().received.is_empty(),
-        "built and stopped: nothing sent"
+        "built, checked and stopped: nothing sent"
     );
     assert_eq!(arm.execute(&trajectory(3)).unwrap().waypoints_done, 3);
     assert_eq!(emu.snapshot().moves_completed, 3);

@@ -3,8 +3,8 @@
 use crate::config::Settings;
 use crate::{image_io, render};
 use hairloop_api::{
-    derive_seed, Observation, Pose, StageError, StrandSelector, Stroke, StrokeTrials, Trajectory,
-    World,
+    derive_seed, Arm, Observation, Pose, StageError, StrandSelector, Stroke, StrokeTrials,
+    Trajectory, World,
 };
 use hairloop_perceive::{Perceived, PerceptionConfig};
 use hairloop_plan::{Plan, PlanInput};
@@ -105,16 +105,17 @@ fn trajectory_seed(iteration_seed: u64, index: usize) -> u64 {
     derive_seed(iteration_seed, &format!("trajectory/{index}"))
 }
 
-/// Every stroke lifted to 3D and checked (paper §III-D), before anything moves: a trajectory,
-/// or the reason it is refused. `arm_at` is the last pose the arm was sent to, when known: the
-/// move from there to each stroke's first pose, and from each stroke's last pose to the next
-/// one's first, is checked too.
+/// Every stroke lifted to 3D and checked (paper §III-D), and then by the arm itself, before
+/// anything moves: a trajectory, or the reason it is refused. `arm_at` is the last pose the
+/// arm was sent to, when known: the move from there to each stroke's first pose, and from each
+/// stroke's last pose to the next one's first, is checked too.
 pub fn trajectories(
     strokes: &[Stroke],
     current: &Observation,
     settings: &Settings,
     seed: u64,
     mut arm_at: Option<Pose>,
+    arm: &dyn Arm,
 ) -> Vec<Result<Trajectory, Refusal>> {
     strokes
         .iter()
@@ -131,6 +132,8 @@ pub fn trajectories(
             if let Some(from) = &arm_at {
                 hairloop_trajectory::check_transit(from, &t, &settings.safety)?;
             }
+            arm.check(&t)
+                .map_err(|e| Refusal::new(i, hairloop_trajectory::Rule::Robot, e.to_string()))?;
             arm_at = last_pose(&t).or(arm_at);
             Ok(t)
         })

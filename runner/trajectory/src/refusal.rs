@@ -30,6 +30,8 @@ pub enum Rule {
     Tilt,
     /// Consecutive poses too far apart.
     Step,
+    /// Refused by the arm itself (a pose beyond the robot's own limits).
+    Robot,
 }
 
 impl Rule {
@@ -46,6 +48,7 @@ impl Rule {
             Rule::Face => "face-keep-out",
             Rule::Tilt => "tilt",
             Rule::Step => "step",
+            Rule::Robot => "robot",
         }
     }
 }
@@ -77,7 +80,7 @@ pub struct Refusal {
 }
 
 impl Refusal {
-    pub(crate) fn new(stroke: usize, rule: Rule, detail: impl Into<String>) -> Self {
+    pub fn new(stroke: usize, rule: Rule, detail: impl Into<String>) -> Self {
         Refusal {
             stroke,
             pose: None,
