@@ -3,8 +3,8 @@
 //! the stages stop, the arm is sent STOP and the journal keeps every finished iteration.
 //!
 //! A terminal that closes can send SIGHUP twice, so a second signal does not cut the stop
-//! short; the third exits at once — once no arm motion is under way (the arm stops within its
-//! polling interval after the first signal), or after a second at most.
+//! short; the third exits at once — once every trial holding an arm has stopped it (the motion
+//! under way sees the cancel flag within its polling interval), or after a second at most.
 
 use nix::sys::signal::{SigSet, Signal};
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicUsize, Ordering};
@@ -20,7 +20,7 @@ static CANCEL: AtomicPtr<AtomicBool> = AtomicPtr::new(std::ptr::null_mut());
 /// How many signals make the process exit at once, stopping or not.
 const EXIT_AT_ONCE: usize = 3;
 
-/// Trials whose arm may be moving ([`Motion`]): the exit of the third signal waits for them to
+/// Trials whose arm may be moving ([`ArmInUse`]): the exit of the third signal waits for them to
 /// stop it (the motion under way sees the cancel flag within its polling interval, and the
 /// trial sends STOP on its way out).
 static MOVING: AtomicUsize = AtomicUsize::new(0);
@@ -36,12 +36,12 @@ const STOPPING: [Signal; 4] = [
 /// Held by a trial from the moment its arm is built until it is stopped or done. The thread
 /// holding it does not take the stopping signals (the thread [`install`] starts does), so that
 /// the third signal's wait never runs on the thread that has to stop the arm.
-pub struct Motion {
+pub struct ArmInUse {
     mask: Option<SigSet>,
 }
 
-impl Motion {
-    pub fn start() -> Motion {
+impl ArmInUse {
+    pub fn start() -> ArmInUse {
         use nix::sys::signal::{pthread_sigmask, SigmaskHow};
         MOVING.fetch_add(1, Ordering::SeqCst);
         let set: SigSet = STOPPING.into_iter().collect();
@@ -49,11 +49,11 @@ impl Motion {
         let mask = pthread_sigmask(SigmaskHow::SIG_BLOCK, Some(&set), Some(&mut old))
             .ok()
             .map(|_| old);
-        Motion { mask }
+        ArmInUse { mask }
     }
 }
 
-impl Drop for Motion {
+impl Drop for ArmInUse {
     fn drop(&mut self) {
         use nix::sys::signal::{pthread_sigmask, SigmaskHow};
         if let Some(old) = &self.mask {
@@ -99,12 +99,8 @@ extern "C" fn on_signal(_: nix::libc::c_int) {
 pub fn install() -> Arc<AtomicBool> {
     use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler};
     let flag = Arc::new(AtomicBool::new(false));
-    let previous = CANCEL.swap(Arc::into_raw(flag.clone()).cast_mut(), Ordering::SeqCst);
-    if !previous.is_null() {
-        // SAFETY: made by `Arc::into_raw` above in an earlier call; that flag stays set-able
-        // by nobody now, and dropping its count once is what the earlier call leaked
-        drop(unsafe { Arc::from_raw(previous) });
-    }
+    // leaked: a handler may be reading the pointer (an earlier call's flag is leaked too)
+    CANCEL.store(Arc::into_raw(flag.clone()).cast_mut(), Ordering::SeqCst);
     let action = SigAction::new(
         SigHandler::Handler(on_signal),
         SaFlags::SA_RESTART,
@@ -114,7 +110,7 @@ pub fn install() -> Arc<AtomicBool> {
         // SAFETY: the handler only does async-signal-safe work (see `on_signal`)
         let _ = unsafe { sigaction(signal, &action) };
     }
-    // a thread that always takes the signals, whichever others hold a `Motion`
+    // a thread that always takes the signals, whichever others hold an `ArmInUse`
     let _ = std::thread::Builder::new()
         .name("signals".into())
         .spawn(|| loop {
