@@ -124,8 +124,6 @@ pub fn run_trial(
     }
     let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
         .map_err(|(kind, e)| fail(None, kind.name())(e))?;
-    // from here until its arm is stopped or the trial is done, a third signal's exit waits
-    let _arm_in_use = crate::signals::ArmInUse::start();
     // A panic in a stage is an error like any other: the arm must still be stopped.
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_iterations(env, method, job, seed, &mut stages, output_dir, emit)
