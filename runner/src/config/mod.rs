@@ -28,7 +28,7 @@ pub use overrides::Override;
 pub use path::{KeyPath, Seg};
 pub use reference::reference_markdown;
 pub use settings::Settings;
-pub use sweep::{repeated_value, Axis, SweepSpec, Variant, SEED_KEY};
+pub use sweep::{repeated_value, same_key, Axis, SweepSpec, Variant, SEED_KEY};
 
 use crate::registry::Registry;
 use check::Checker;

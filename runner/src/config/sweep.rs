@@ -124,12 +124,12 @@ fn axes(
     problems: &mut Vec<(KeyPath, String)>,
 ) {
     let path = setting_path(at);
-    let parsed = match KeyPath::parse(&path) {
+    match KeyPath::parse(&path) {
         Ok(p) if p.is_empty() => {
             problems.push((at.clone(), "an empty setting path".into()));
             return;
         }
-        Ok(p) => p,
+        Ok(_) => {}
         Err(e) => {
             problems.push((at.clone(), format!("not a setting path: {e}")));
             return;
@@ -139,9 +139,7 @@ fn axes(
         let values: Vec<String> = values.into_iter().map(text).collect();
         // one setting on two keys (`world.target` and `world = { target }`) would name points
         // by both and run the last
-        let twice = out
-            .iter()
-            .find(|a| KeyPath::parse(&a.key).is_ok_and(|k| k == parsed));
+        let twice = out.iter().find(|a| same_key(&a.key, &path));
         if values.is_empty() {
             problems.push((at.clone(), "an empty list sweeps nothing".into()));
         } else if let Some(first) = twice {
@@ -169,6 +167,14 @@ fn axes(
                 item.as_value().map_or("…".into(), text)
             ),
         ));
+    }
+}
+
+/// Whether two setting paths name one setting (`method[0].x` and `method.0.x`).
+pub fn same_key(a: &str, b: &str) -> bool {
+    match (KeyPath::parse(a), KeyPath::parse(b)) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
     }
 }
 

@@ -294,13 +294,7 @@ fn point_name(parts: &[String]) -> String {
     format!("{}-{hash}", &name[..MAX_NAME_LEN - 17])
 }
 
-/// Whether two setting paths name the same setting (`a[0].b` and `a.0.b` do).
-pub fn same_key(a: &str, b: &str) -> bool {
-    match (KeyPath::parse(a), KeyPath::parse(b)) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => a == b,
-    }
-}
+pub use crate::config::same_key;
 
 #[cfg(test)]
 mod tests {

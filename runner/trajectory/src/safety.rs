@@ -101,11 +101,12 @@ pub fn check(
             return Err(refuse(rule, format!("{phase} pose: {why}")).at(i, Frame::Base, flange));
         }
         // the straight move from the previous pose: a keep-out box can lie between two poses
+        // (the pose itself passed above)
         if let Some(from) = prev_flange {
-            if let Some((p, (rule, why))) = crossed(&from, &flange, safety) {
+            if let Some((p, why)) = entered_keep_out(&from, &flange, safety) {
                 let along = (p - from).norm() * 1000.0;
                 return Err(refuse(
-                    rule,
+                    Rule::KeepOut,
                     format!("the move to the {phase} pose, {along:.0} mm along it: {why}"),
                 )
                 .at(i, Frame::Base, p));
@@ -221,15 +222,23 @@ fn flange_rules(flange: &Vec3, safety: &SafetyConfig) -> Result<(), (Rule, Strin
 /// so a move between two poses inside them stays inside: only its end is checked against them.
 /// A keep-out box is met exactly, however thin, where the line enters it.
 fn crossed(from: &Vec3, to: &Vec3, safety: &SafetyConfig) -> Option<(Vec3, (Rule, String))> {
-    let boxes = safety.keep_out.iter().filter_map(|b| {
-        let t = entry(from, to, &b.min_m, &b.max_m)?;
-        let why = format!("flange inside keep-out box `{}`", b.name);
-        Some((t, from + (to - from) * t, why))
-    });
-    match boxes.min_by(|a, b| a.0.total_cmp(&b.0)) {
-        Some((_, p, why)) => Some((p, (Rule::KeepOut, why))),
+    match entered_keep_out(from, to, safety) {
+        Some((p, why)) => Some((p, (Rule::KeepOut, why))),
         None => flange_rules(to, safety).err().map(|e| (*to, e)),
     }
+}
+
+/// Where the straight move `from` → `to` first enters a keep-out box, and which.
+fn entered_keep_out(from: &Vec3, to: &Vec3, safety: &SafetyConfig) -> Option<(Vec3, String)> {
+    safety
+        .keep_out
+        .iter()
+        .filter_map(|b| Some((entry(from, to, &b.min_m, &b.max_m)?, b)))
+        .min_by(|a, b| a.0.total_cmp(&b.0))
+        .map(|(t, b)| {
+            let why = format!("flange inside keep-out box `{}`", b.name);
+            (from + (to - from) * t, why)
+        })
 }
 
 /// Where along the segment `from` → `to` (0 to 1) it first enters the box, if it does (the
