@@ -3,62 +3,154 @@
 //! the stages stop, the arm is sent STOP and the journal keeps every finished iteration.
 //!
 //! A terminal that closes can send SIGHUP twice, so a second signal does not cut the stop
-//! short; the third exits at once.
+//! short; the third quits at once — but only once every trial holding an arm
+//! ([`ArmInUse`]) has stopped it, or after [`STOP_WAIT`] at most.
+//!
+//! The signals are taken by one thread with `sigwait`, not by a handler: [`install`] blocks
+//! them before the run starts any thread, so every later thread inherits the block and the
+//! signal thread is the only one that sees them. It can then do ordinary work — set the flag,
+//! wait for the arms — which a handler, interrupting whichever thread the kernel chose, cannot
+//! (an earlier handler that waited ran on several threads at once, and three signals back to
+//! back quit with the arm moving).
 
+use nix::sys::signal::{SigSet, Signal};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::Arc;
-use std::time::Duration;
+use std::sync::{Arc, OnceLock};
+use std::time::{Duration, Instant};
 
-/// Signals received since [`install`].
-static RECEIVED: AtomicUsize = AtomicUsize::new(0);
+/// The signals that stop a run.
+const STOPPING: [Signal; 4] = [
+    Signal::SIGINT,
+    Signal::SIGTERM,
+    Signal::SIGHUP,
+    Signal::SIGQUIT,
+];
 
-/// How many signals make the process exit at once, stopping or not.
-const EXIT_AT_ONCE: usize = 3;
+/// How many signals make the process quit without the orderly stop.
+const QUIT_AT: usize = 3;
 
-extern "C" fn on_signal(_: nix::libc::c_int) {
-    // only async-signal-safe work here: an atomic, write(2), _exit(2)
-    let n = RECEIVED.fetch_add(1, Ordering::SeqCst) + 1;
-    let message: &[u8] = match n {
-        1 => b"\ninterrupt: stopping the arm and the run after the current stage\n",
-        2 => b"\ninterrupt: still stopping the arm (once more to quit at once)\n",
-        _ => b"\ninterrupt: quitting at once\n",
-    };
-    unsafe {
-        nix::libc::write(2, message.as_ptr().cast(), message.len());
-        if n >= EXIT_AT_ONCE {
-            nix::libc::_exit(130);
+/// The longest the quitting signal waits for the trials holding an arm to stop it: a motion
+/// under way sees the cancel flag within its polling interval, a serial reply within its
+/// timeout, and STOP follows.
+pub const STOP_WAIT: Duration = Duration::from_secs(3);
+
+/// Trials whose arm may be moving (each holds an [`ArmInUse`]).
+static ARMS_IN_USE: AtomicUsize = AtomicUsize::new(0);
+
+/// The signal thread, for [`forward`] (`pthread_t` is an `unsigned long` on Linux); 0 before
+/// it runs.
+static SIGNAL_THREAD: AtomicUsize = AtomicUsize::new(0);
+
+/// Held by a trial from the moment its arm is built until the trial is done (its arm stopped,
+/// on an error or a cancel): the quitting signal waits for none to be held.
+pub struct ArmInUse(());
+
+impl ArmInUse {
+    pub fn start() -> ArmInUse {
+        ARMS_IN_USE.fetch_add(1, Ordering::SeqCst);
+        ArmInUse(())
+    }
+}
+
+impl Drop for ArmInUse {
+    fn drop(&mut self) {
+        ARMS_IN_USE.fetch_sub(1, Ordering::SeqCst);
+    }
+}
+
+/// A handler only for threads that were started before [`install`] and so do not block the
+/// signals: it hands the signal on to the signal thread (`pthread_kill` is async-signal-safe).
+extern "C" fn forward(signal: nix::libc::c_int) {
+    let thread = SIGNAL_THREAD.load(Ordering::SeqCst);
+    if thread != 0 {
+        // SAFETY: the id is the signal thread's, which runs as long as the process
+        unsafe { nix::libc::pthread_kill(thread as nix::libc::pthread_t, signal) };
+    }
+}
+
+/// Blocks the stopping signals in this thread (and so in every thread it starts after), starts
+/// the thread that takes them, and returns the flag it sets. Call it before the run starts any
+/// thread. A second call returns the same flag.
+pub fn install() -> Arc<AtomicBool> {
+    static FLAG: OnceLock<Arc<AtomicBool>> = OnceLock::new();
+    FLAG.get_or_init(|| {
+        let set: SigSet = STOPPING.into_iter().collect();
+        // if blocking fails the signals keep their default action: they end the process
+        let _ = set.thread_block();
+        let flag = Arc::new(AtomicBool::new(false));
+        let cancel = flag.clone();
+        let (started, thread_id) = std::sync::mpsc::channel();
+        let spawned = std::thread::Builder::new()
+            .name("signals".into())
+            .spawn(move || {
+                // SAFETY: pthread_self has no preconditions
+                let _ = started.send(unsafe { nix::libc::pthread_self() } as usize);
+                take_signals(&set, &cancel)
+            });
+        if spawned.is_ok() {
+            if let Ok(id) = thread_id.recv() {
+                SIGNAL_THREAD.store(id, Ordering::SeqCst);
+                install_forwarding();
+            }
+        }
+        flag
+    })
+    .clone()
+}
+
+fn install_forwarding() {
+    use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler};
+    let action = SigAction::new(
+        SigHandler::Handler(forward),
+        SaFlags::SA_RESTART,
+        SigSet::empty(),
+    );
+    for signal in STOPPING {
+        // SAFETY: the handler only calls pthread_kill, which is async-signal-safe
+        let _ = unsafe { sigaction(signal, &action) };
+    }
+}
+
+/// The signal thread's loop: the first signal sets the flag, the third quits once the arms are
+/// stopped.
+fn take_signals(set: &SigSet, cancel: &AtomicBool) -> ! {
+    let mut received = 0;
+    loop {
+        if set.wait().is_err() {
+            continue;
+        }
+        received += 1;
+        cancel.store(true, Ordering::SeqCst);
+        let message = match received {
+            1 => "interrupt: stopping the arm and the run after the current stage",
+            2 => "interrupt: still stopping the arm (once more to quit at once)",
+            _ => "interrupt: quitting as soon as every arm is stopped",
+        };
+        eprintln!("\n{message}");
+        if received >= QUIT_AT {
+            let waited = wait_for_arms(STOP_WAIT);
+            if !waited {
+                eprintln!(
+                    "interrupt: an arm was not seen stopped within {} s: it may still be moving",
+                    STOP_WAIT.as_secs()
+                );
+            }
+            // _exit, not exit: the other threads still run, and exit's destructors would race
+            // them
+            // SAFETY: _exit has no preconditions
+            unsafe { nix::libc::_exit(130) };
         }
     }
 }
 
-/// Installs the handlers and returns the flag they set (a watcher thread carries the count
-/// into it, since a handler may only touch atomics of its own).
-pub fn install() -> Arc<AtomicBool> {
-    use nix::sys::signal::{sigaction, SaFlags, SigAction, SigHandler, SigSet, Signal};
-    let action = SigAction::new(
-        SigHandler::Handler(on_signal),
-        SaFlags::SA_RESTART,
-        SigSet::empty(),
-    );
-    for signal in [
-        Signal::SIGINT,
-        Signal::SIGTERM,
-        Signal::SIGHUP,
-        Signal::SIGQUIT,
-    ] {
-        // SAFETY: the handler only does async-signal-safe work (see `on_signal`)
-        let _ = unsafe { sigaction(signal, &action) };
+/// Waits until no trial holds an arm, or `limit` passes; whether none does.
+fn wait_for_arms(limit: Duration) -> bool {
+    let end = Instant::now() + limit;
+    while ARMS_IN_USE.load(Ordering::SeqCst) > 0 {
+        if Instant::now() >= end {
+            return false;
+        }
+        std::thread::sleep(Duration::from_millis(5));
     }
-    let flag = Arc::new(AtomicBool::new(false));
-    let set = flag.clone();
-    let _ = std::thread::Builder::new()
-        .name("signals".into())
-        .spawn(move || loop {
-            if RECEIVED.load(Ordering::SeqCst) > 0 {
-                set.store(true, Ordering::SeqCst);
-                return;
-            }
-            std::thread::sleep(Duration::from_millis(10));
-        });
-    flag
+    true
 }

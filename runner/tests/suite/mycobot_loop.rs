@@ -98,7 +98,15 @@ fn journaled_iterations(journal: &Path) -> usize {
 fn every_catchable_signal_stops_the_arm_and_keeps_the_journal() {
     // a closed terminal can send SIGHUP twice: the second must not cut the stop short. Each
     // case has its own emulator and run, near real time (mostly waiting), so they run at once.
-    let cases: [&[&str]; 4] = [&["INT"], &["TERM"], &["HUP", "HUP"], &["QUIT"]];
+    // Three quit at once, but not before the arm has stopped (three kinds: a signal sent again
+    // before its handler ran would merge with the pending one).
+    let cases: [&[&str]; 5] = [
+        &["INT"],
+        &["TERM"],
+        &["HUP", "HUP"],
+        &["QUIT"],
+        &["HUP", "INT", "TERM"],
+    ];
     std::thread::scope(|scope| {
         for signals in cases {
             scope.spawn(move || signal_stops_the_arm(signals));
@@ -145,7 +153,15 @@ fn signal_stops_the_arm(signals: &[&str]) {
         );
         std::thread::sleep(Duration::from_millis(10));
     };
+    let at_once = signals.len() >= 3;
     for signal in signals {
+        if at_once {
+            // back to back, well within the arm's polling interval
+            let signal: nix::sys::signal::Signal = format!("SIG{signal}").parse().unwrap();
+            let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+            nix::sys::signal::kill(pid, signal).unwrap();
+            continue;
+        }
         let sent = Command::new("kill")
             .args(["-s", signal, &child.id().to_string()])
             .status()
@@ -157,8 +173,17 @@ fn signal_stops_the_arm(signals: &[&str]) {
     std::thread::sleep(Duration::from_millis(100));
     let s = emulator.snapshot();
     let stderr = String::from_utf8_lossy(&o.stderr);
-    assert_eq!(o.status.code(), Some(1), "SIG{name}: {stderr}");
-    assert!(s.stops >= 1, "SIG{name}: no STOP reached the robot");
+    // three at once: 130 when the third ends it, 1 when the orderly stop is quicker
+    let codes: &[i32] = if at_once { &[1, 130] } else { &[1] };
+    assert!(
+        o.status.code().is_some_and(|c| codes.contains(&c)),
+        "SIG{name}: {:?} {stderr}",
+        o.status
+    );
+    assert!(
+        s.stops >= 1,
+        "SIG{name}: no STOP reached the robot: {stderr}"
+    );
     assert!(
         s.moves_completed < s.moves_received,
         "SIG{name}: the signal came between motions, not during one"
@@ -166,7 +191,8 @@ fn signal_stops_the_arm(signals: &[&str]) {
     assert_eq!(s.moves_after_stop, 0, "SIG{name}: moved after STOP");
     assert!(!s.moving, "SIG{name}: still moving");
     assert!(
-        stderr.contains("interrupted; the arm was stopped") && stderr.contains("--resume"),
+        at_once
+            || stderr.contains("interrupted; the arm was stopped") && stderr.contains("--resume"),
         "SIG{name}: {stderr}"
     );
     let kept = journaled_iterations(&journal);

@@ -423,6 +423,8 @@ pub fn collect(
     arm_opts.validate().map_err(|e| format!("[arm]: {e}"))?;
     arm_opts.resolve_port(&exp.base_dir);
     let mut arm = hairloop_mycobot::open(arm_opts, cancel.clone()).map_err(|e| e.to_string())?;
+    // a third signal quits only once this is dropped, after the STOP below
+    let _arm_in_use = hairloop::signals::ArmInUse::start();
     // the first move starts wherever the arm stands: that line is checked too
     let start = arm.get_coords().map_err(|e| e.to_string())?;
     let mut path = vec![hairloop_mycobot::coords_to_pose(&start)];
