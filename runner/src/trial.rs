@@ -336,8 +336,9 @@ fn run_iterations(
         _ => None,
     };
 
-    // the last pose the arm was sent to in this trial (unknown before its first stroke, and
-    // after a resume): the move from there to the next stroke is checked too
+    // the last pose the arm was sent to in this trial, or where it stood before the first
+    // stroke (or after a resume) when it can tell: the move from there to the next stroke is
+    // checked too
     let mut arm_at: Option<hairloop_api::Pose> = None;
     for i in job.from..=iterations {
         let fail = |stage| fail(Some(i), stage);
@@ -406,8 +407,12 @@ fn run_iterations(
             record.strokes_planned = plan.strokes.len() as u32;
             record.fallbacks = plan.fallbacks() as u32;
 
-            // Every stroke is planned and checked before the arm moves at all.
+            // Every stroke is planned and checked before the arm moves at all, the first move
+            // from where the arm stands when this trial has not moved it yet.
             let t = Instant::now();
+            if arm_at.is_none() && !plan.strokes.is_empty() {
+                arm_at = stages.arm.standing().map_err(fail("arm"))?;
+            }
             let checked = act::trajectories(
                 &plan.strokes,
                 &current,

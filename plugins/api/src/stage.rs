@@ -12,7 +12,7 @@ use crate::options::{OptionDoc, Options, StageError};
 use crate::orientation::OrientationField;
 use crate::strand::Strand;
 use crate::trace::TraceParams;
-use crate::trajectory::Trajectory;
+use crate::trajectory::{Pose, Trajectory};
 use crate::{Similarity, Vec2};
 use serde::{Deserialize, Serialize};
 use std::any::Any;
@@ -256,6 +256,14 @@ pub trait Arm: Send {
         Ok(())
     }
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError>;
+    /// Where the arm stands now — the flange in the base frame, as [`crate::Waypoint::base`] — when it
+    /// can read that back. The first move of a trial (and the first after a resume) starts
+    /// there, and is checked like the moves between strokes. Asked before an iteration's
+    /// strokes are checked, only while the trial has not moved the arm; nothing moves. The
+    /// default cannot tell (`None`).
+    fn standing(&mut self) -> Result<Option<Pose>, StageError> {
+        Ok(None)
+    }
     /// Stops any motion at once. Called on errors and on interrupt; must be safe to call twice.
     fn stop(&mut self) -> Result<(), StageError>;
 }

@@ -442,6 +442,10 @@ impl<L: Link> Arm for MyCobot<L> {
         }
     }
 
+    fn standing(&mut self) -> Result<Option<Pose>, StageError> {
+        self.get_coords().map(|c| Some(coords_to_pose(&c)))
+    }
+
     fn stop(&mut self) -> Result<(), StageError> {
         self.send(&protocol::bare(cmd::STOP))
     }

@@ -15,7 +15,8 @@ pub use arm::{coords_to_pose, open, pose_to_coords, preflight, MyCobot, MyCobotO
 pub use emulator::{Emulator, EmulatorConfig, EmulatorCore, Fault, FaultKind, Snapshot};
 
 use hairloop_api::{
-    Arm, Capabilities, Execution, Factory, Plugin, PluginInfo, StageError, StageKind, Trajectory,
+    Arm, Capabilities, Execution, Factory, Plugin, PluginInfo, Pose, StageError, StageKind,
+    Trajectory,
 };
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
@@ -38,6 +39,14 @@ impl OnFirstMotion {
             cancel,
             arm: None,
         })
+    }
+
+    /// The robot, its port opened on the first call.
+    fn opened(&mut self) -> Result<&mut MyCobot<Box<dyn serialport::SerialPort>>, StageError> {
+        if self.arm.is_none() {
+            self.arm = Some(open(self.opts.clone(), self.cancel.clone())?);
+        }
+        Ok(self.arm.as_mut().expect("opened above"))
     }
 }
 
@@ -74,13 +83,12 @@ impl Arm for OnFirstMotion {
     }
 
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError> {
-        let arm = match &mut self.arm {
-            Some(arm) => arm,
-            None => self
-                .arm
-                .insert(open(self.opts.clone(), self.cancel.clone())?),
-        };
-        arm.execute(trajectory)
+        self.opened()?.execute(trajectory)
+    }
+
+    /// GET_COORDS, opening the port if this is the trial's first question.
+    fn standing(&mut self) -> Result<Option<Pose>, StageError> {
+        self.opened()?.standing()
     }
 
     /// Nothing to stop before the port was opened: this stage has sent nothing.

@@ -107,7 +107,7 @@ fn trajectory_seed(iteration_seed: u64, index: usize) -> u64 {
 
 /// Every stroke lifted to 3D and checked (paper §III-D), and then by the arm itself, before
 /// anything moves: a trajectory, or the reason it is refused. `arm_at` is the last pose the
-/// arm was sent to, when known: the move from there to each stroke's first pose, and from each
+/// arm was sent to, or where it stands, when known: the move from there to each stroke's first pose, and from each
 /// stroke's last pose to the next one's first, is checked too.
 pub fn trajectories(
     strokes: &[Stroke],

@@ -84,6 +84,52 @@ fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
     );
 }
 
+#[test]
+fn the_first_move_from_where_the_robot_stands_is_checked() {
+    // the robot stands 0.2 m below the strokes (which lie about 0.3 m up); a keep-out box
+    // between them is crossed only by the first move, from where it stands
+    let mut emulator = Emulator::spawn(EmulatorConfig {
+        time_scale: 50.0,
+        start_coords: [212.0, -7.0, 100.0, -180.0, 0.0, -90.0],
+        ..Default::default()
+    })
+    .unwrap();
+    let port = emulator.path().display().to_string();
+    let out = tempfile::tempdir().unwrap();
+    let file = experiment(out.path(), &port, 1, 2);
+    let mut text = std::fs::read_to_string(&file).unwrap();
+    text += "\n[[safety.keep_out]]\nname = \"below\"\nmin_m = [0.0, -0.2, 0.15]\n\
+             max_m = [0.4, 0.2, 0.17]\n";
+    std::fs::write(&file, text).unwrap();
+    let opts = RunOptions {
+        out: Some(out.path().to_path_buf()),
+        quiet: true,
+        ..Default::default()
+    };
+    let outcome = run(
+        &file,
+        &opts,
+        &Registry::builtin(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let snapshot = emulator.snapshot();
+    emulator.shutdown();
+    let strokes: Vec<_> = outcome.records.iter().flat_map(|r| &r.strokes).collect();
+    assert!(!strokes.is_empty(), "{:?}", outcome.records);
+    for s in &strokes {
+        let why = s.refused.as_deref().unwrap_or("executed");
+        assert_eq!(s.refused_by.as_deref(), Some("keep-out"), "{why}");
+        assert!(
+            why.contains("where it stood") && why.contains("keep-out box `below`"),
+            "{why}"
+        );
+    }
+    let sent = |cmd| snapshot.received.iter().filter(|f| f.cmd == cmd).count();
+    assert!(sent(0x23) >= 1, "GET_COORDS asked where it stands");
+    assert_eq!(sent(0x25), 0, "no SEND_COORDS: the robot never moved");
+}
+
 fn journaled_iterations(journal: &Path) -> usize {
     std::fs::read_to_string(journal)
         .map(|t| {

@@ -216,7 +216,6 @@ fn flange_rules(flange: &Vec3, safety: &SafetyConfig) -> Result<(), (Rule, Strin
     Ok(())
 }
 
-/// How finely [`check_moves`] follows a straight move, metres.
 /// The first point of the straight move `from` → `to` where the flange breaks a rule, and the
 /// rule; `from` itself is taken as checked. The workspace box and the reach sphere are convex,
 /// so a move between two poses inside them stays inside: only its end is checked against them.
@@ -263,7 +262,8 @@ fn entry(from: &Vec3, to: &Vec3, min: &[f64; 3], max: &[f64; 3]) -> Option<f64> 
     Some(t0)
 }
 
-/// The move from where the arm stands (`from`: the last pose it was sent to) to the first
+/// The move from where the arm is (`from`: the last pose it was sent to, or where it stood before
+/// the trial's first stroke) to the first
 /// pose of `trajectory`, checked as [`check`] checks the moves between its poses; the
 /// refusal names the stroke.
 pub fn check_transit(
@@ -281,8 +281,8 @@ pub fn check_transit(
             trajectory.stroke,
             rule,
             format!(
-                "the move from the previous stroke's last pose to this one's first, {:.0} mm \
-                 along it: {why}",
+                "the move to this stroke's first pose from where the arm was before it (the \
+                 previous stroke's last pose, or where it stood), {:.0} mm along it: {why}",
                 (p - a).norm() * 1000.0
             ),
         )
