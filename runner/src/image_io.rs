@@ -38,19 +38,10 @@ fn save(
         .map_err(|e| format!("cannot write {}: {e}", path.display()))
 }
 
-/// Reads an image (PNG or JPEG, any colour type) as 8-bit RGB.
+/// Reads an image (PNG or JPEG, any colour type) as 8-bit RGB (`hairloop_camera`'s reader, the
+/// frames' own, with its size limit).
 pub fn read_rgb(path: &Path) -> Result<RgbImage, String> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
-        .with_guessed_format()
-        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
-        .decode()
-        .map_err(|e| format!("cannot read image {}: {e}", path.display()))?
-        .into_rgb8();
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    let pixels = img.pixels().map(|p| p.0).collect();
-    Grid::from_vec(w, h, pixels)
-        .ok_or_else(|| format!("cannot read image {}: bad size", path.display()))
+    hairloop_camera::frame::read_rgb(path).map_err(|e| e.to_string())
 }
 
 /// Reads a mask file: non-zero is inside (`hairloop_camera`'s reader, the frames' own).

@@ -28,15 +28,39 @@ fn bad(path: &Path, what: impl std::fmt::Display) -> StageError {
     StageError::input(format!("{}: {what}", path.display()))
 }
 
+/// The most pixels an image read here may have. A camera frame has about one million; past
+/// this, the decoded image and the per-pixel work on it need gigabytes (a 400 MP grey PNG
+/// passes the decoder's own memory limit, then needs more than 6 GB).
+pub const MAX_PIXELS: u64 = 50_000_000;
+
+/// Decodes any format `image` reads (PNG, JPEG), its size checked against [`MAX_PIXELS`]
+/// from the header first; `what` names it in errors ("image", "mask").
+fn decode(path: &Path, what: &str) -> Result<image::DynamicImage, StageError> {
+    let cannot = |e: &dyn std::fmt::Display| bad(path, format!("cannot read {what}: {e}"));
+    let open = || {
+        image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|e| cannot(&e))
+    };
+    let (w, h) = open()?.into_dimensions().map_err(|e| cannot(&e))?;
+    let pixels = w as u64 * h as u64;
+    if pixels > MAX_PIXELS {
+        return Err(bad(
+            path,
+            format!(
+                "the {what} is {w}×{h} pixels ({:.0} MP), past the {} MP hairloop reads (a \
+                 camera frame is about 1 MP): scale it down",
+                pixels as f64 / 1e6,
+                MAX_PIXELS / 1_000_000
+            ),
+        ));
+    }
+    open()?.decode().map_err(|e| cannot(&e))
+}
+
 /// A colour image of any format `image` reads (PNG, JPEG).
 pub fn read_rgb(path: &Path) -> Result<RgbImage, StageError> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
-        .with_guessed_format()
-        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
-        .decode()
-        .map_err(|e| bad(path, format!("cannot read image: {e}")))?
-        .into_rgb8();
+    let img = decode(path, "image")?.into_rgb8();
     let (w, h) = (img.width() as usize, img.height() as usize);
     Grid::from_vec(w, h, img.pixels().map(|p| p.0).collect())
         .ok_or_else(|| bad(path, "cannot read image: bad size"))
@@ -44,12 +68,7 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage, StageError> {
 
 /// A 16-bit depth PNG in millimetres, as metres (0 = no reading).
 pub fn read_depth_mm(path: &Path) -> Result<Grid<f32>, StageError> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?
-        .with_guessed_format()
-        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?
-        .decode()
-        .map_err(|e| bad(path, format!("cannot read depth image: {e}")))?;
+    let img = decode(path, "depth image")?;
     let image::DynamicImage::ImageLuma16(img) = img else {
         return Err(bad(
             path,
@@ -67,11 +86,7 @@ pub fn read_depth_mm(path: &Path) -> Result<Grid<f32>, StageError> {
 /// A mask image: a pixel is inside where its value is not zero (any bit depth; colour masks
 /// by their luma). The one reader of mask files, the CLI's `--mask` included.
 pub fn read_mask(path: &Path) -> Result<hairloop_api::Mask, StageError> {
-    let img = image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
-        .decode()
-        .map_err(|e| bad(path, format!("cannot read mask: {e}")))?
+    let img = decode(path, "mask")?
         // 16 bits, so that a 16-bit mask's small values are not rounded to zero
         .into_luma16();
     let (w, h) = (img.width() as usize, img.height() as usize);

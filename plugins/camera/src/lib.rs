@@ -496,6 +496,60 @@ mod tests {
         Camera::new(options(toml_text), &ctx(base, out))
     }
 
+    /// A PNG of a header that says `w`×`h`, grey, and no pixels.
+    fn png_header(w: u32, h: u32) -> Vec<u8> {
+        fn crc32(bytes: &[u8]) -> u32 {
+            let mut crc = !0u32;
+            for &b in bytes {
+                crc ^= b as u32;
+                for _ in 0..8 {
+                    crc = if crc & 1 == 1 {
+                        (crc >> 1) ^ 0xEDB8_8320
+                    } else {
+                        crc >> 1
+                    };
+                }
+            }
+            !crc
+        }
+        let mut header = b"IHDR".to_vec();
+        header.extend(w.to_be_bytes());
+        header.extend(h.to_be_bytes());
+        header.extend([8, 0, 0, 0, 0]); // 8-bit grey, deflate, no filter, no interlace
+        let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+        // the header, then an empty data chunk: the size is known without a pixel
+        for chunk in [header, b"IDAT".to_vec()] {
+            png.extend((chunk.len() as u32 - 4).to_be_bytes());
+            png.extend(&chunk);
+            png.extend(crc32(&chunk).to_be_bytes());
+        }
+        png
+    }
+
+    #[test]
+    fn an_image_past_the_pixel_limit_is_refused_from_its_header() {
+        let dir = tempfile::tempdir().unwrap();
+        // 400 MP of grey fits the decoder's own memory limit, and then needs gigabytes
+        let huge = dir.path().join("huge.png");
+        std::fs::write(&huge, png_header(20_000, 20_000)).unwrap();
+        for e in [
+            frame::read_rgb(&huge).unwrap_err(),
+            frame::read_mask(&huge).unwrap_err(),
+            frame::read_depth_mm(&huge).unwrap_err(),
+        ] {
+            let e = e.to_string();
+            assert!(
+                e.contains("huge.png") && e.contains("20000×20000 pixels (400 MP), past the 50 MP"),
+                "{e}"
+            );
+        }
+        // a header within the limit gets as far as decoding (and fails there: no pixel data)
+        let small = dir.path().join("small.png");
+        std::fs::write(&small, png_header(64, 48)).unwrap();
+        let e = frame::read_rgb(&small).unwrap_err().to_string();
+        assert!(e.contains("small.png: cannot read image"), "{e}");
+    }
+
     #[test]
     fn a_recorded_session_replays_in_name_order_and_says_when_it_runs_out() {
         let d = tempfile::tempdir().unwrap();

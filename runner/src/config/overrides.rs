@@ -67,9 +67,23 @@ impl Override {
         }
     }
 
-    /// Every `--set` text parsed, or the first one's error.
+    /// Every `--set` text parsed, or the first one's error; one setting given twice, by any
+    /// spelling, is refused (the last would win in silence).
     pub fn parse_all(texts: &[String]) -> Result<Vec<Override>, String> {
-        texts.iter().map(|s| Override::parse(s)).collect()
+        let parsed: Vec<Override> = texts
+            .iter()
+            .map(|s| Override::parse(s))
+            .collect::<Result<_, _>>()?;
+        for (j, later) in parsed.iter().enumerate() {
+            if let Some(first) = parsed[..j].iter().find(|o| o.key == later.key) {
+                return Err(format!(
+                    "{} and {} set one setting twice: give it once",
+                    first.source(),
+                    later.source()
+                ));
+            }
+        }
+        Ok(parsed)
     }
 
     /// The value as a `toml::Value` (for stage option tables built outside a file).
@@ -157,5 +171,17 @@ mod tests {
         // words stay strings
         let word = Override::parse("world.target=part-7-3").unwrap();
         assert_eq!(word.value.as_str(), Some("part-7-3"));
+    }
+
+    #[test]
+    fn one_setting_set_twice_by_any_spelling_is_refused() {
+        let texts = |t: &[&str]| t.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let e = Override::parse_all(&texts(&["method[0].x=1", "a=2", "method.0.x=3"])).unwrap_err();
+        assert!(
+            e.contains("`--set method[0].x=1` and `--set method.0.x=3` set one setting twice"),
+            "{e}"
+        );
+        let ok = Override::parse_all(&texts(&["method.0.x=1", "method.1.x=1"])).unwrap();
+        assert_eq!(ok.len(), 2);
     }
 }
