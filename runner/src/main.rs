@@ -293,13 +293,18 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                     continue;
                 }
                 match run::prepare(f, &overrides, &registry) {
-                    Ok(exp) => println!(
-                        "{}: ok ({} methods × {} trials × {} iterations)",
-                        f.display(),
-                        exp.file.methods.len(),
-                        exp.file.experiment.trials,
-                        exp.file.experiment.iterations
-                    ),
+                    Ok(exp) => {
+                        println!(
+                            "{}: ok ({} methods × {} trials × {} iterations)",
+                            f.display(),
+                            exp.file.methods.len(),
+                            exp.file.experiment.trials,
+                            exp.file.experiment.iterations
+                        );
+                        for note in &exp.included {
+                            println!("  note: {note}");
+                        }
+                    }
                     Err(e) => messages.push(e.to_string()),
                 }
             }

@@ -204,7 +204,7 @@ pub fn run(
         JournalError::Refused(m) => RunError::Usage(m),
         JournalError::Io(m) => failed(m, Some(dir)),
     };
-    let mut notes = Vec::new();
+    let mut notes = exp.included.clone();
 
     let (folder, _lock, mut journal, existing) = match &opts.resume {
         Some(dir) => {

@@ -54,6 +54,8 @@ pub struct Experiment {
     /// The file's `[sweep]`, if it declares one (`crate::sweep` runs it; the table itself is
     /// not part of `effective_toml`: each point's configuration is an ordinary experiment).
     pub sweep: Option<SweepSpec>,
+    /// What each included fragment set, as notes for `check` and the run to show.
+    pub included: Vec<String>,
     /// Where the file came from, to place problems found after loading (see [`Experiment::problems`]).
     source: Source,
 }
@@ -170,7 +172,8 @@ pub fn load_str(
         _ => PathBuf::from("."),
     };
     let mut doc: DocumentMut = text.parse().expect("parsed once already");
-    for (key, message) in include::merge_includes(&mut doc, &file_dir) {
+    let included = include::merge_includes(&mut doc, &file_dir);
+    for (key, message) in included.problems {
         checker.report(key, message);
     }
     for o in overrides {
@@ -230,6 +233,7 @@ pub fn load_str(
         effective_toml,
         registry,
         sweep,
+        included: included.notes,
         source: Source {
             path: path.to_path_buf(),
             text: text.to_string(),

@@ -212,6 +212,10 @@ fn collected_pairs_give_back_the_emulators_camera_pose_and_an_experiment_include
     let body = std::fs::read_to_string(&with).unwrap();
     std::fs::write(&with, format!("include = [\"{name}\"]\n{body}")).unwrap();
     let loaded = hairloop::config::load(&with, &[], &Registry::builtin()).unwrap();
+    assert_eq!(
+        loaded.included,
+        [format!("included `{name}` sets trajectory.camera_to_base")]
+    );
     let (camera_to_base, _) = loaded.settings.trajectory.poses().unwrap();
     let off = pose(TRUTH).inverse() * camera_to_base;
     let (mm, deg) = (
