@@ -35,6 +35,22 @@ pub(crate) fn experiment(
     file
 }
 
+/// `file` run in this process, its run folder under `out`.
+fn run_quietly(file: &Path, out: &Path) -> hairloop::run::RunOutcome {
+    let opts = RunOptions {
+        out: Some(out.to_path_buf()),
+        quiet: true,
+        ..Default::default()
+    };
+    run(
+        file,
+        &opts,
+        &Registry::builtin(),
+        Arc::new(AtomicBool::new(false)),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}
+
 #[test]
 fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
     let mut emulator = Emulator::spawn(EmulatorConfig {
@@ -47,19 +63,7 @@ fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
     let out = tempfile::tempdir().unwrap();
     // two trials with the default `threads = 0`: the one serial port is never shared
     let file = experiment(out.path(), &port, 2, 2);
-    let opts = RunOptions {
-        overrides: Vec::new(),
-        out: Some(out.path().to_path_buf()),
-        quiet: true,
-        ..Default::default()
-    };
-    let outcome = run(
-        &file,
-        &opts,
-        &Registry::builtin(),
-        Arc::new(AtomicBool::new(false)),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let outcome = run_quietly(&file, out.path());
     let executed: u32 = outcome.records.iter().map(|r| r.strokes_executed).sum();
     let snapshot = emulator.snapshot();
     emulator.shutdown();
@@ -101,18 +105,7 @@ fn the_first_move_from_where_the_robot_stands_is_checked() {
     text += "\n[[safety.keep_out]]\nname = \"below\"\nmin_m = [0.0, -0.2, 0.15]\n\
              max_m = [0.4, 0.2, 0.17]\n";
     std::fs::write(&file, text).unwrap();
-    let opts = RunOptions {
-        out: Some(out.path().to_path_buf()),
-        quiet: true,
-        ..Default::default()
-    };
-    let outcome = run(
-        &file,
-        &opts,
-        &Registry::builtin(),
-        Arc::new(AtomicBool::new(false)),
-    )
-    .unwrap_or_else(|e| panic!("{e}"));
+    let outcome = run_quietly(&file, out.path());
     let snapshot = emulator.snapshot();
     emulator.shutdown();
     let strokes: Vec<_> = outcome.records.iter().flat_map(|r| &r.strokes).collect();
