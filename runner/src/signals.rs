@@ -126,14 +126,14 @@ fn take_signals(set: &SigSet, cancel: &AtomicBool) -> ! {
             2 => "interrupt: still stopping the arm (once more to quit at once)",
             _ => "interrupt: quitting as soon as every arm is stopped",
         };
-        eprintln!("\n{message}");
+        say(&format!("\n{message}"));
         if received >= QUIT_AT {
             let waited = wait_for_arms(STOP_WAIT);
             if !waited {
-                eprintln!(
+                say(&format!(
                     "interrupt: an arm was not seen stopped within {} s: it may still be moving",
                     STOP_WAIT.as_secs()
-                );
+                ));
             }
             // _exit, not exit: the other threads still run, and exit's destructors would race
             // them
@@ -141,6 +141,13 @@ fn take_signals(set: &SigSet, cancel: &AtomicBool) -> ! {
             unsafe { nix::libc::_exit(130) };
         }
     }
+}
+
+/// A line on stderr, if it can still be written: a closed terminal (EIO) or a full disk must not
+/// end this thread, which every later signal needs (`eprintln!` would panic).
+fn say(line: &str) {
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "{line}");
 }
 
 /// Waits until no trial holds an arm, or `limit` passes; whether none does.

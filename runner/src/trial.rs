@@ -8,7 +8,8 @@ use crate::record::{IterationRecord, StrokeRecord, Timing};
 use crate::registry::Registry;
 use crate::supervise::{Decision, Review, Session};
 use hairloop_api::{
-    derive_seed, Arm, StageContext, StageError, StageKind, StrandSelector, Trajectory, World,
+    derive_seed, Arm, Observation, StageContext, StageError, StageKind, StrandSelector, Trajectory,
+    World,
 };
 use hairloop_perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
 use std::any::Any;
@@ -93,6 +94,10 @@ struct Stages {
     arm: Box<dyn Arm>,
 }
 
+/// How far the arm may stand from where an iteration's moves were checked from once the
+/// operator (`--confirm`) has said yes: a reading's noise, not a move by hand.
+const MOVED_WHILE_DECIDING_M: f64 = 0.005;
+
 /// Runs one trial from its start, handing each finished iteration to `emit` in order. The loop
 /// is deterministic, so `--resume` re-runs an unfinished trial and drops the iterations its
 /// journal already holds.
@@ -168,13 +173,17 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
     if exp.file.methods.is_empty() {
         return Vec::new();
     }
-    let world = match build_world(&env, 0, None) {
+    let mut world = match build_world(&env, 0, None) {
         Ok(world) => world,
         Err(e) => return vec![(exp.stage_key(0, StageKind::World), e)],
     };
     let mut problems: Vec<(KeyPath, StageError)> = Vec::new();
     // a trial captures once per iteration and once more at the end
     let needed = exp.file.experiment.iterations as usize + 1;
+    let shown = show_world(world.as_mut(), needed);
+    if let Err(e) = &shown {
+        problems.push((exp.stage_key(0, StageKind::World), e.clone()));
+    }
     if let Some(n) = world.captures().filter(|&n| n < needed) {
         problems.push((
             exp.stage_key(0, StageKind::World),
@@ -189,8 +198,13 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
     for (i, method) in exp.file.methods.iter().enumerate() {
         let seed = trial_seed(exp.file.experiment.seed, &method.name, 0);
         // each method's stages are dropped before the next are built: an arm may own a device
-        if let Err((kind, e)) = build_method_stages(&env, method, seed, None, world.shared_state())
-        {
+        let found = build_method_stages(&env, method, seed, None, world.shared_state()).and_then(
+            |(mut perception, _, _)| match &shown {
+                Ok(shown) => shown.perceived_by(&mut perception),
+                Err(_) => Ok(()),
+            },
+        );
+        if let Err((kind, e)) = found {
             let key = exp.stage_key(i, kind);
             if !problems.iter().any(|(k, _)| *k == key) {
                 problems.push((key, e));
@@ -198,6 +212,68 @@ pub fn probe_stages(exp: &Experiment) -> Vec<(KeyPath, StageError)> {
         }
     }
     problems
+}
+
+/// What `check` can look at without acting on anything: the target when the world holds it
+/// (`World::target_is_stored`), and a recorded session's frames, every one a trial reads.
+struct Shown {
+    target: Option<Observation>,
+    first_frame: Option<Observation>,
+}
+
+/// Reads what the world holds (see [`Shown`]), at most `captures` frames; an unreadable frame
+/// is the world's problem, named by its file.
+fn show_world(world: &mut dyn World, captures: usize) -> Result<Shown, StageError> {
+    let target = match world.target_is_stored() {
+        true => Some(world.target(None).map_err(|e| in_what("the target", e))?),
+        false => None,
+    };
+    let mut first_frame = None;
+    for k in 0..world.captures().map_or(0, |n| n.min(captures)) {
+        let frame = world
+            .capture()
+            .map_err(|e| in_what(&format!("recorded frame {k}"), e))?;
+        first_frame.get_or_insert(frame);
+    }
+    Ok(Shown {
+        target,
+        first_frame,
+    })
+}
+
+impl Shown {
+    /// The segmenter and aligner on what was shown, as a trial's first perception uses them.
+    fn perceived_by(&self, stages: &mut PerceptionStages) -> Result<(), (StageKind, StageError)> {
+        let segment = |stages: &mut PerceptionStages, what: &str, obs: &Observation| {
+            Target::new(obs.clone(), stages.segmenter.as_mut())
+                .map(|_| ())
+                .map_err(|e| (StageKind::Segmenter, in_what(what, e)))
+        };
+        if let Some(target) = &self.target {
+            segment(stages, "the target", target)?;
+        }
+        if let Some(frame) = &self.first_frame {
+            segment(stages, "recorded frame 0", frame)?;
+        }
+        if let Some(target) = &self.target {
+            // with no frame to hand, the target against itself: what it must carry is checked
+            let current = self.first_frame.as_ref().unwrap_or(target);
+            stages
+                .aligner
+                .align(target, current)
+                .map_err(|e| (StageKind::Aligner, in_what("the target", e)))?;
+        }
+        Ok(())
+    }
+}
+
+/// `e`, said to be about `what` ("the target"), its kind kept.
+fn in_what(what: &str, e: StageError) -> StageError {
+    match e {
+        StageError::Input(m) => StageError::Input(format!("{what}: {m}")),
+        StageError::Runtime(m) => StageError::Runtime(format!("{what}: {m}")),
+        other => other,
+    }
 }
 
 fn build_stages(
@@ -413,6 +489,7 @@ fn run_iterations(
             if arm_at.is_none() && !plan.strokes.is_empty() {
                 arm_at = stages.arm.standing().map_err(fail("arm"))?;
             }
+            let checked_from = arm_at;
             let checked = act::trajectories(
                 &plan.strokes,
                 &current,
@@ -461,6 +538,25 @@ fn run_iterations(
                     "stopped by the operator before method `{}`, trial {}, iteration {i} moved",
                     method.name, job.trial
                 )));
+            }
+            if decision == Decision::Execute && env.session.supervised() {
+                // the operator's wait is long enough to move the arm by hand (free mode,
+                // jogging): where it stands is read again, and a move since the check stops
+                let now = stages.arm.standing().map_err(fail("arm"))?;
+                if let (Some(then), Some(now)) = (checked_from, now) {
+                    let moved = (now.translation.vector - then.translation.vector).norm();
+                    if moved > MOVED_WHILE_DECIDING_M {
+                        return Err(stop(format!(
+                            "the arm was moved while the operator decided: it stands {:.0} mm \
+                             from where method `{}`, trial {}, iteration {i}'s moves were checked \
+                             from, and nothing was sent (--resume checks them again from where \
+                             it stands)",
+                            moved * 1000.0,
+                            method.name,
+                            job.trial
+                        )));
+                    }
+                }
             }
             if decision == Decision::Execute {
                 let moving: Vec<&Trajectory> = checked.iter().flatten().collect();

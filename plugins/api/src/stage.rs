@@ -146,6 +146,14 @@ pub trait World: Send {
     fn captures(&self) -> Option<usize> {
         None
     }
+    /// Whether [`World::target`] only reads or renders what the world holds, running and moving
+    /// nothing (a photo read when the world was built, a simulator's render; not a capture
+    /// command). `check` then shows the target to each method's segmenter and aligner, as a
+    /// trial's first perception does, so that e.g. a photo without the mask or landmarks they
+    /// need is found before any run folder is made. The default says no.
+    fn target_is_stored(&self) -> bool {
+        false
+    }
     /// State shared with stages acting on this world (see [`StageContext::world_state`]).
     fn shared_state(&self) -> Option<Arc<dyn Any + Send + Sync>> {
         None

@@ -417,6 +417,11 @@ impl World for Camera {
     fn target_names(&self) -> Vec<String> {
         vec![self.target_name.clone()]
     }
+
+    /// A photo or frame folder, read when the world was built (not a `target_capture` command).
+    fn target_is_stored(&self) -> bool {
+        matches!(self.target, TargetSource::Read(_))
+    }
 }
 
 /// A temporary folder for frames when the trial has no folder of its own (a stage built

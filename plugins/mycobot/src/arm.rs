@@ -200,6 +200,11 @@ impl<L: Link> MyCobot<L> {
                     return Ok(f.payload);
                 }
             }
+            // a cancel does not wait out the reply: STOP follows at once (reply_timeout_ms may
+            // be a minute, the quitting signal waits seconds)
+            if self.cancelled() {
+                return Err(StageError::Interrupted);
+            }
             let now = Instant::now();
             if now >= deadline {
                 return Err(StageError::runtime(format!(

@@ -292,6 +292,13 @@ impl EmulatorCore {
         }
     }
 
+    /// Someone moved the arm by hand (free mode, jogging) to `coords`: it stands there, still,
+    /// with no command received.
+    pub fn move_by_hand(&mut self, coords: [f64; 6]) {
+        self.motion = None;
+        self.coords = coords;
+    }
+
     /// The coordinates where coordinate motions ended since the last call, oldest first.
     pub fn take_path(&mut self) -> Vec<[f64; 6]> {
         std::mem::take(&mut self.path)
@@ -560,6 +567,14 @@ impl Emulator {
         match self.core.lock() {
             Ok(c) => c.snapshot(),
             Err(poisoned) => poisoned.into_inner().snapshot(),
+        }
+    }
+
+    /// See [`EmulatorCore::move_by_hand`].
+    pub fn move_by_hand(&self, coords: [f64; 6]) {
+        match self.core.lock() {
+            Ok(mut c) => c.move_by_hand(coords),
+            Err(poisoned) => poisoned.into_inner().move_by_hand(coords),
         }
     }
 

@@ -199,6 +199,34 @@ fn cancel_stops_the_arm_mid_trajectory() {
 }
 
 #[test]
+fn cancel_does_not_wait_out_a_reply() {
+    // the robot stops answering once it moves; a long reply timeout must not hold the STOP
+    let emu = Emulator::spawn(EmulatorConfig {
+        time_scale: 1.0,
+        faults: vec!["no-reply@1".parse().unwrap()],
+        ..EmulatorConfig::default()
+    })
+    .unwrap();
+    let cancel = Arc::new(AtomicBool::new(false));
+    let patient = MyCobotOptions {
+        reply_timeout_ms: 30_000,
+        ..options(&emu)
+    };
+    let mut arm = open(patient, cancel.clone()).unwrap();
+    let flag = cancel.clone();
+    let ctrl_c = std::thread::spawn(move || {
+        std::thread::sleep(Duration::from_millis(300));
+        flag.store(true, Ordering::Relaxed);
+    });
+    // waiting out the reply would end in its timeout's error, not the interrupt
+    let err = arm.execute(&trajectory(2)).unwrap_err();
+    ctrl_c.join().unwrap();
+    assert_eq!(err, StageError::Interrupted);
+    std::thread::sleep(Duration::from_millis(50));
+    assert_eq!(emu.snapshot().stops, 1, "STOP sent");
+}
+
+#[test]
 fn an_unpowered_robot_is_powered_on_or_refused() {
     let emu = Emulator::spawn(EmulatorConfig {
         powered: false,

@@ -358,6 +358,11 @@ impl World for SimWorld {
         Ok(obs)
     }
 
+    /// A render of the target head: nothing runs or moves.
+    fn target_is_stored(&self) -> bool {
+        true
+    }
+
     fn target_names(&self) -> Vec<String> {
         let scene = match self.scene.lock() {
             Ok(s) => s,

@@ -130,7 +130,13 @@ pub fn trajectories(
                 i,
             )?;
             if let Some(from) = &arm_at {
-                hairloop_trajectory::check_transit(from, &t, &settings.safety)?;
+                hairloop_trajectory::check_transit(
+                    from,
+                    &t,
+                    current,
+                    &settings.trajectory,
+                    &settings.safety,
+                )?;
             }
             arm.check(&t)
                 .map_err(|e| Refusal::new(i, hairloop_trajectory::Rule::Robot, e.to_string()))?;

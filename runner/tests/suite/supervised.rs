@@ -230,6 +230,43 @@ fn confirm_asks_before_every_motion_y_moves_n_skips_q_stops_and_keeps_the_journa
 }
 
 #[test]
+fn an_arm_moved_by_hand_while_the_operator_decides_is_not_sent_on() {
+    let mut emulator = fast_emulator();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 2);
+    let (terminal, slave) = Terminal::open();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hairloop"))
+        .arg("run")
+        .arg(&file)
+        .arg("--confirm")
+        .arg("--out")
+        .arg(&out)
+        .current_dir(repo())
+        .stdin(Stdio::from(slave.try_clone().unwrap()))
+        .stdout(Stdio::from(slave.try_clone().unwrap()))
+        .stderr(Stdio::from(slave))
+        .spawn()
+        .unwrap();
+    terminal.wait_for("execute these strokes?", 0, &mut child);
+    // the moves were checked from where the arm stood; it is jogged 10 cm aside meanwhile
+    let mut jogged = emulator.snapshot().coords;
+    jogged[1] += 100.0;
+    emulator.move_by_hand(jogged);
+    terminal.answer("y");
+    let status = child.wait().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let text = terminal.text();
+    emulator.shutdown();
+    assert_eq!(status.code(), Some(1), "{text}");
+    assert!(
+        text.contains("the arm was moved while the operator decided: it stands 100 mm"),
+        "{text}"
+    );
+    assert_eq!(sends(&emulator), 0, "nothing was sent");
+}
+
+#[test]
 fn confirm_without_a_terminal_is_refused_before_anything_starts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");

@@ -1,8 +1,8 @@
 //! Checks a whole trajectory before any motion; the first broken rule refuses it.
 
-use crate::config::SafetyConfig;
+use crate::config::{SafetyConfig, TrajectoryConfig};
 use crate::refusal::{Frame, Refusal, Rule};
-use hairloop_api::{Landmarks, Observation, Phase, Pose, Stroke, Trajectory, Vec2, Vec3};
+use hairloop_api::{FaceLine, Landmarks, Observation, Phase, Pose, Stroke, Trajectory, Vec2, Vec3};
 
 fn phase_name(p: Phase) -> &'static str {
     match p {
@@ -121,30 +121,12 @@ pub fn check(
             .at(i, Frame::Camera, tip_cam));
         }
         if let Some(line) = &face {
-            let half = wp.camera.rotation * Vec3::x() * safety.comb_half_width_m;
-            for (part, p) in [
-                ("centre", tip_cam),
-                ("one end", tip_cam - half),
-                ("the other end", tip_cam + half),
-            ] {
-                if p.z <= 0.0 {
-                    continue;
-                }
-                let px = obs.intrinsics.project(&p);
-                if line.contains(&px) {
-                    return Err(refuse(
-                        Rule::Face,
-                        format!(
-                            "{phase} pose: the comb's {part} at pixel ({:.1}, {:.1}) is below \
-                             the brow line (y {:.1} there, face_margin_px = {})",
-                            px.x,
-                            px.y,
-                            line.y_at(px.x),
-                            safety.face_margin_px
-                        ),
-                    )
-                    .at(i, Frame::Camera, p));
-                }
+            if let Some((why, p)) = in_face(&wp.camera, line, obs, safety) {
+                return Err(refuse(Rule::Face, format!("{phase} pose: {why}")).at(
+                    i,
+                    Frame::Camera,
+                    p,
+                ));
             }
         }
         let tool_z = wp.camera.rotation * Vec3::z();
@@ -187,6 +169,39 @@ pub fn check(
         prev = Some((wp.phase, tip_cam));
     }
     Ok(())
+}
+
+/// Where the comb at `comb` (its tine tips' pose in the camera frame) is in the face zone below
+/// `line`: why (which part, at which pixel), and that point.
+fn in_face(
+    comb: &Pose,
+    line: &FaceLine,
+    obs: &Observation,
+    safety: &SafetyConfig,
+) -> Option<(String, Vec3)> {
+    let tip = comb.translation.vector;
+    let half = comb.rotation * Vec3::x() * safety.comb_half_width_m;
+    [
+        ("centre", tip),
+        ("one end", tip - half),
+        ("the other end", tip + half),
+    ]
+    .into_iter()
+    .filter(|(_, p)| p.z > 0.0)
+    .find_map(|(part, p)| {
+        let px = obs.intrinsics.project(&p);
+        line.contains(&px).then(|| {
+            let why = format!(
+                "the comb's {part} at pixel ({:.1}, {:.1}) is below the brow line (y {:.1} \
+                 there, face_margin_px = {})",
+                px.x,
+                px.y,
+                line.y_at(px.x),
+                safety.face_margin_px
+            );
+            (why, p)
+        })
+    })
 }
 
 /// The rules on where the flange may be: the workspace box, the reach sphere, the keep-out
@@ -262,18 +277,44 @@ fn entry(from: &Vec3, to: &Vec3, min: &[f64; 3], max: &[f64; 3]) -> Option<f64> 
     Some(t0)
 }
 
-/// The move from where the arm is (`from`: the last pose it was sent to, or where it stood before
-/// the trial's first stroke) to the first
-/// pose of `trajectory`, checked as [`check`] checks the moves between its poses; the
-/// refusal names the stroke.
+/// The move from where the arm is (`from`: the flange's pose in the base frame, the last pose it
+/// was sent to or where it stood before the trial's first stroke) to the first pose of
+/// `trajectory`, checked as [`check`] checks the moves between its poses; the refusal names the
+/// stroke. The comb at `from` is held to the face rule too (`cfg`'s transforms place it in the
+/// camera frame): the zone below the brow line is a half-space, so a straight move between two
+/// poses outside it stays outside, but an arm standing in it would cross the face on its way
+/// up. (A checked stroke's last pose passes trivially.)
 pub fn check_transit(
     from: &Pose,
     trajectory: &Trajectory,
+    obs: &Observation,
+    cfg: &TrajectoryConfig,
     safety: &SafetyConfig,
 ) -> Result<(), Refusal> {
     let Some(first) = trajectory.waypoints.first() else {
         return Ok(());
     };
+    let refuse = |rule, detail: String| Refusal::new(trajectory.stroke, rule, detail);
+    let line = match safety.face_keep_out {
+        true => obs
+            .landmarks
+            .as_ref()
+            .and_then(|lm| lm.face_line(safety.face_margin_px)),
+        false => None,
+    };
+    if let Some(line) = line {
+        let (camera_to_base, tool_offset) = cfg
+            .poses()
+            .map_err(|e| refuse(Rule::NonFinite, e.to_string()))?;
+        let comb = camera_to_base.inverse() * from * tool_offset;
+        if let Some((why, p)) = in_face(&comb, &line, obs, safety) {
+            return Err(refuse(
+                Rule::Face,
+                format!("where the arm is before this stroke (it would cross the face): {why}"),
+            )
+            .at(0, Frame::Camera, p));
+        }
+    }
     let (a, b) = (from.translation.vector, first.base.translation.vector);
     match crossed(&a, &b, safety) {
         None => Ok(()),

@@ -489,13 +489,30 @@ fn a_keep_out_box_between_two_poses_or_between_two_strokes_refuses_the_move() {
         ..SafetyConfig::default()
     };
     check(&t, &obs, &tripod).unwrap();
-    let r = check_transit(&from, &t, &tripod).unwrap_err();
+    let r = check_transit(&from, &t, &obs, &cfg, &tripod).unwrap_err();
     assert_eq!(r.rule, Rule::KeepOut);
     assert!(
         r.to_string()
-            .contains("the move from the previous stroke's last pose")
+            .contains("from where the arm was before it (the previous stroke's last pose")
             && r.to_string().contains("`tripod`"),
         "{r}"
     );
-    check_transit(&from, &t, &safety).unwrap();
+    check_transit(&from, &t, &obs, &cfg, &safety).unwrap();
+    // an arm standing with its comb in front of the face (below the brow line, y 262) would
+    // cross the face on its way up: refused, though no box is in the way
+    let low = plan_trajectory(&stroke(&[(256.0, 300.0), (256.0, 320.0)]), &obs, &cfg, 1, 0);
+    let standing = low.unwrap().waypoints[0].base;
+    let r = check_transit(&standing, &t, &obs, &cfg, &safety).unwrap_err();
+    assert_eq!(r.rule, Rule::Face);
+    assert!(
+        r.to_string()
+            .contains("where the arm is before this stroke")
+            && r.to_string().contains("below the brow line"),
+        "{r}"
+    );
+    let unguarded = SafetyConfig {
+        face_keep_out: false,
+        ..SafetyConfig::default()
+    };
+    check_transit(&standing, &t, &obs, &cfg, &unguarded).unwrap();
 }
