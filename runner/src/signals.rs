@@ -1,6 +1,8 @@
 //! Every catchable way of being told to end — SIGINT (Ctrl-C), SIGTERM (`kill`, a scheduler),
-//! SIGHUP (a closed terminal), SIGQUIT — stops a run the same way: the cancel flag is set,
-//! the stages stop, the arm is sent STOP and the journal keeps every finished iteration.
+//! SIGHUP (a closed terminal), SIGQUIT, and the signals whose default action would end the
+//! process without a word (SIGUSR1/2, which schedulers send as a warning, SIGALRM, SIGVTALRM,
+//! SIGXCPU at a CPU-time limit, SIGPWR from a UPS) — stops a run the same way: the cancel flag
+//! is set, the stages stop, the arm is sent STOP and the journal keeps every finished iteration.
 //!
 //! A terminal that closes can send SIGHUP twice, so a second signal does not cut the stop
 //! short; the third quits at once — but only once every trial holding an arm
@@ -19,11 +21,17 @@ use std::sync::{Arc, OnceLock};
 use std::time::{Duration, Instant};
 
 /// The signals that stop a run.
-const STOPPING: [Signal; 4] = [
+const STOPPING: [Signal; 10] = [
     Signal::SIGINT,
     Signal::SIGTERM,
     Signal::SIGHUP,
     Signal::SIGQUIT,
+    Signal::SIGUSR1,
+    Signal::SIGUSR2,
+    Signal::SIGALRM,
+    Signal::SIGVTALRM,
+    Signal::SIGXCPU,
+    Signal::SIGPWR,
 ];
 
 /// How many signals make the process quit without the orderly stop.

@@ -90,11 +90,12 @@ fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
 
 #[test]
 fn the_first_move_from_where_the_robot_stands_is_checked() {
-    // the robot stands 0.2 m below the strokes (which lie about 0.3 m up); a keep-out box
-    // between them is crossed only by the first move, from where it stands
+    // the robot stands 0.2 m above the strokes (which lie 0.26–0.30 m up: below it, it would
+    // stand in front of the face); a keep-out box between them is crossed only by the first
+    // move, from where it stands
     let mut emulator = Emulator::spawn(EmulatorConfig {
         time_scale: 50.0,
-        start_coords: [212.0, -7.0, 100.0, -180.0, 0.0, -90.0],
+        start_coords: [212.0, -7.0, 500.0, -180.0, 0.0, -90.0],
         ..Default::default()
     })
     .unwrap();
@@ -102,8 +103,8 @@ fn the_first_move_from_where_the_robot_stands_is_checked() {
     let out = tempfile::tempdir().unwrap();
     let file = experiment(out.path(), &port, 1, 2);
     let mut text = std::fs::read_to_string(&file).unwrap();
-    text += "\n[[safety.keep_out]]\nname = \"below\"\nmin_m = [0.0, -0.2, 0.15]\n\
-             max_m = [0.4, 0.2, 0.17]\n";
+    text += "\n[[safety.keep_out]]\nname = \"above\"\nmin_m = [0.0, -0.2, 0.40]\n\
+             max_m = [0.4, 0.2, 0.42]\n";
     std::fs::write(&file, text).unwrap();
     let outcome = run_quietly(&file, out.path());
     let snapshot = emulator.snapshot();
@@ -114,7 +115,7 @@ fn the_first_move_from_where_the_robot_stands_is_checked() {
         let why = s.refused.as_deref().unwrap_or("executed");
         assert_eq!(s.refused_by.as_deref(), Some("keep-out"), "{why}");
         assert!(
-            why.contains("where it stood") && why.contains("keep-out box `below`"),
+            why.contains("where it stood") && why.contains("keep-out box `above`"),
             "{why}"
         );
     }
@@ -138,12 +139,14 @@ fn every_catchable_signal_stops_the_arm_and_keeps_the_journal() {
     // a closed terminal can send SIGHUP twice: the second must not cut the stop short. Each
     // case has its own emulator and run, near real time (mostly waiting), so they run at once.
     // Three quit at once, but not before the arm has stopped (three kinds: a signal sent again
-    // before its handler ran would merge with the pending one).
-    let cases: [&[&str]; 5] = [
+    // before it was taken would merge with the pending one). SIGUSR1, a scheduler's warning,
+    // would end the process without STOP by its default action.
+    let cases: [&[&str]; 6] = [
         &["INT"],
         &["TERM"],
         &["HUP", "HUP"],
         &["QUIT"],
+        &["USR1"],
         &["HUP", "INT", "TERM"],
     ];
     std::thread::scope(|scope| {
