@@ -278,13 +278,16 @@ pub fn run(
     };
     let run_dir = folder.root().to_path_buf();
 
-    let prov = Provenance::collect(registry, e.seed, opts.resume.is_some(), input_files(&exp));
+    let mut prov = Provenance::collect(registry, e.seed, opts.resume.is_some(), input_files(&exp));
     let prov_path = if opts.resume.is_some() {
         let original = std::fs::read_to_string(folder.provenance())
             .ok()
             .filter(|t| serde_json::from_str::<serde_json::Value>(t).is_ok());
         match original {
-            Some(text) => notes.extend(provenance::dispatch_differs(&text, &prov.dispatch)),
+            Some(text) => {
+                notes.extend(provenance::build_differs(&text, &prov));
+                notes.extend(provenance::dispatch_differs(&text, &prov.dispatch));
+            }
             None => notes.push(format!(
                 "{} is missing or unreadable: the first start's build and processor are not \
                  known, so whether this machine computes as that one did cannot be checked",
@@ -373,10 +376,26 @@ pub fn run(
         cancel: stop.clone(),
         session: Session::new(&exp.settings.safety, opts.supervisor.clone()),
     };
-    let (errors, journal_error) = passing_on(&cancel, &stop, || {
+    let (errors, journal_error, differs) = passing_on(&cancel, &stop, || {
         execute(&env, &jobs, threads, &mut done, &mut journal, &bar)
     });
     bar.finish_and_clear();
+    if let Some(first) = differs.first() {
+        // told whatever the terminal, and kept in this start's provenance
+        opts.notes.tell(&format!(
+            "warning: {} replayed iteration(s) differ from their journal entries (the first: \
+             {first}); the journal's results were kept, and those trials went on from the \
+             replayed state: this build or processor computes otherwise than the one that began \
+             the run (listed in {})",
+            differs.len(),
+            prov_path.display()
+        ));
+        prov.replay_differs = differs;
+        let _ = std::fs::write(
+            &prov_path,
+            serde_json::to_string_pretty(&prov).expect("serializable"),
+        );
+    }
 
     if let Some(e) = journal_error {
         return Err(failed(
@@ -468,10 +487,11 @@ fn execute(
     done: &mut BTreeMap<(String, u32), BTreeMap<u32, IterationRecord>>,
     journal: &mut Journal,
     bar: &ProgressBar,
-) -> (Vec<TrialError>, Option<std::io::Error>) {
+) -> (Vec<TrialError>, Option<std::io::Error>, Vec<String>) {
     let (tx, rx) = mpsc::channel::<Msg>();
     let mut errors = Vec::new();
     let mut journal_error = None;
+    let mut differs = Vec::new();
     std::thread::scope(|scope| {
         scope.spawn(move || {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -503,8 +523,8 @@ fn execute(
                     match slot.get(&r.iteration) {
                         Some(old) => {
                             if !old.same_result(&r) {
-                                bar.println(format!(
-                                    "warning: method `{}`, trial {}, iteration {} differs from its journal entry; keeping the journal's",
+                                differs.push(format!(
+                                    "method `{}`, trial {}, iteration {}",
                                     r.method, r.trial, r.iteration
                                 ));
                             }
@@ -534,7 +554,7 @@ fn execute(
             }
         }
     });
-    (errors, journal_error)
+    (errors, journal_error, differs)
 }
 
 fn progress_bar(total: u64, quiet: bool) -> ProgressBar {

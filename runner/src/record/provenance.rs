@@ -32,6 +32,11 @@ pub struct Provenance {
     /// by the option's key path: a file edited or replaced under the same name would otherwise
     /// leave no trace, and `--resume` refuses to go on with one that changed.
     pub inputs: BTreeMap<String, InputFile>,
+    /// Iterations a resume replayed (a simulated trial goes back to its state by running again)
+    /// whose results differ from their journal entries, which were kept: this build or
+    /// processor computes otherwise than the one that began the run.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub replay_differs: Vec<String>,
 }
 
 /// A file an option names: its size and a fingerprint of its bytes (FNV-1a, 64 bits: enough
@@ -204,6 +209,7 @@ impl Provenance {
                 .to_string(),
             resumed,
             inputs,
+            replay_differs: Vec::new(),
         }
     }
 }
@@ -218,6 +224,29 @@ pub fn dispatch_differs(original: &str, now: &Dispatch) -> Option<String> {
             "this run began on a processor with {then}; this one has {now}: the trials computed \
              here may differ from what the first machine would have computed (kernels chosen by \
              instruction set round differently, and the closed loop turns that into other strokes)"
+        )
+    })
+}
+
+/// A note when the build resuming a run is not the one that began it (another commit, or
+/// uncommitted changes either side): its trials may compute otherwise.
+pub fn build_differs(original: &str, now: &Provenance) -> Option<String> {
+    let then: serde_json::Value = serde_json::from_str(original).ok()?;
+    let commit = then.get("git_commit").and_then(|c| c.as_str());
+    let dirty = then.get("git_dirty").and_then(|d| d.as_bool());
+    let named = |commit: Option<&str>, dirty: Option<bool>| match (commit, dirty) {
+        (Some(c), Some(true)) => format!("commit {c} with uncommitted changes"),
+        (Some(c), _) => format!("commit {c}"),
+        (None, _) => "a build outside a git checkout".to_string(),
+    };
+    let same =
+        commit == now.git_commit.as_deref() && dirty != Some(true) && now.git_dirty != Some(true);
+    (!same).then(|| {
+        format!(
+            "this run began with hairloop {}; this is {}: the trials computed here may differ \
+             from what that build would have computed (the report names the first build only)",
+            named(commit, dirty),
+            named(now.git_commit.as_deref(), now.git_dirty)
         )
     })
 }
@@ -308,6 +337,31 @@ mod tests {
             instruction_sets: sets.iter().map(|s| s.to_string()).collect(),
             tract_cpu_isa: tract.map(str::to_string),
         }
+    }
+
+    #[test]
+    fn a_resume_by_another_build_is_told_apart() {
+        let mut now = Provenance::collect(
+            &crate::registry::Registry::empty(),
+            1,
+            true,
+            BTreeMap::new(),
+        );
+        now.git_commit = Some("abc1234".into());
+        now.git_dirty = Some(false);
+        let first = |commit: &str, dirty: bool| {
+            serde_json::json!({"git_commit": commit, "git_dirty": dirty}).to_string()
+        };
+        assert_eq!(build_differs(&first("abc1234", false), &now), None);
+        let why = build_differs(&first("0ff1ce5", false), &now).unwrap();
+        assert!(
+            why.contains("began with hairloop commit 0ff1ce5; this is commit abc1234"),
+            "{why}"
+        );
+        // uncommitted changes on either side cannot be shown to be the same build
+        assert!(build_differs(&first("abc1234", true), &now).is_some());
+        now.git_dirty = Some(true);
+        assert!(build_differs(&first("abc1234", false), &now).is_some());
     }
 
     #[test]

@@ -767,6 +767,49 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
     );
     drop(held);
     assert_eq!(code(&resume(&dir)), 0);
+
+    // a replayed iteration that differs from its journal entry (another build or processor
+    // computes otherwise; here an edited score) is said whatever the terminal, and recorded
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let entries: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let method = entries.iter().find(|v| v["type"] == "iteration").unwrap()["method"].clone();
+    let of_it = |v: &serde_json::Value, i: u64| {
+        v["type"] == "iteration" && v["method"] == method && v["iteration"] == i
+    };
+    let cut: Vec<String> = entries
+        .iter()
+        .filter(|v| !of_it(v, 1))
+        .map(|v| {
+            let mut v = v.clone();
+            if of_it(&v, 0) {
+                v["score"] = serde_json::json!(0.123);
+            }
+            serde_json::to_string(&v).unwrap()
+        })
+        .collect();
+    std::fs::write(&journal, cut.join("\n") + "\n").unwrap();
+    let o = resume(&dir);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let said = format!("method {method}, trial 0, iteration 0").replace('"', "`");
+    assert!(
+        stderr(&o).contains("1 replayed iteration(s) differ from their journal entries")
+            && stderr(&o).contains(&said),
+        "{}",
+        stderr(&o)
+    );
+    let recorded: String = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().contains("provenance.resume-"))
+        .map(|p| std::fs::read_to_string(p).unwrap())
+        .collect();
+    assert!(
+        recorded.contains("replay_differs") && recorded.contains(&said),
+        "{recorded}"
+    );
 }
 
 #[test]

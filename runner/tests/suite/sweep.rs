@@ -198,6 +198,33 @@ fn a_sweep_runs_every_point_as_a_plain_run_would_and_pools_the_seeds() {
 }
 
 #[test]
+fn a_sweep_report_copied_without_its_runs_is_left_as_it_is() {
+    // the shipped example is such a copy: `report` on it would rewrite it as nothing started
+    let example =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../reports/examples/paper-robustness");
+    let dir = tempfile::tempdir().unwrap();
+    let copy = dir.path().join("paper-robustness");
+    for rel in ["", "tables", "plots"] {
+        std::fs::create_dir_all(copy.join(rel)).unwrap();
+        for e in std::fs::read_dir(example.join(rel)).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), copy.join(rel).join(e.file_name())).unwrap();
+            }
+        }
+    }
+    let before = read(copy.join("tables/points.csv"));
+    let o = hairloop(&["report", copy.to_str().unwrap()]);
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("has tables but neither runs/ nor status/"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(read(copy.join("tables/points.csv")), before);
+}
+
+#[test]
 fn every_bad_point_is_reported_before_anything_runs() {
     let dir = tempfile::tempdir().unwrap();
     let file = experiment(
