@@ -340,6 +340,22 @@ pub fn run(
                 < per_trial
         })
         .collect();
+    // A trial replayed from its start writes its folder again (arm `dry-run` appends the poses
+    // it is sent): what the interrupted start left there goes first, or those strokes would be
+    // recorded twice. A trial on a real head keeps its folder: it goes on, nothing is replayed.
+    if physical.is_none() {
+        for j in jobs.iter().filter(|j| j.from == 0) {
+            let dir = folder.trial(&methods[j.method], j.trial);
+            if dir.exists() {
+                std::fs::remove_dir_all(&dir).map_err(|e| {
+                    failed(
+                        format!("clearing {} for its replay: {e}", dir.display()),
+                        Some(&run_dir),
+                    )
+                })?;
+            }
+        }
+    }
     if let Some(stage) = physical.filter(|_| jobs.iter().any(|j| j.from > 0)) {
         notes.push(format!(
             "{stage} acts on a real head: resumed trials go on from the iteration after the \

@@ -813,6 +813,54 @@ fn the_journal_is_verified_on_resume_and_a_folder_has_one_writer() {
 }
 
 #[test]
+fn a_replayed_trial_records_its_dry_run_poses_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dry = |extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "experiments/quickstart.toml",
+            "--quiet",
+            "--set",
+            "experiment.trials=1",
+            "--set",
+            "experiment.iterations=2",
+            "--set",
+            "report.panels=false",
+            "--set",
+            "arm.kind=\"dry-run\"",
+            // a recorder does not move the simulator's hair
+            "--set",
+            "experiment.open_loop=true",
+        ];
+        args.extend_from_slice(extra);
+        run(&args)
+    };
+    let out = tmp.path().join("out");
+    let o = dry(&["--out", out.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let dir = only_run_dir(&out);
+    let poses = dir.join("trials/root-centric/000/poses.csv");
+    let whole = std::fs::read_to_string(&poses).unwrap();
+    assert!(whole.lines().count() > 1, "{whole}");
+    // the trial's last iteration lost: the resume replays it from its start
+    let journal = dir.join("journal.jsonl");
+    let kept: Vec<String> = std::fs::read_to_string(&journal)
+        .unwrap()
+        .lines()
+        .filter(|l| !(l.contains("\"method\":\"root-centric\"") && l.contains("\"iteration\":2")))
+        .map(str::to_string)
+        .collect();
+    std::fs::write(&journal, kept.join("\n") + "\n").unwrap();
+    let o = dry(&["--resume", dir.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(&poses).unwrap(),
+        whole,
+        "each stroke once"
+    );
+}
+
+#[test]
 fn provenance_names_the_build_not_the_working_directory_and_stays_small() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("out");
