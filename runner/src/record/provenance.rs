@@ -2,6 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
+use std::path::PathBuf;
 use std::time::{SystemTime, UNIX_EPOCH};
 
 #[derive(Clone, Debug, Serialize)]
@@ -49,22 +50,77 @@ pub struct InputFile {
 }
 
 impl InputFile {
-    /// The record of the file at `path`, if it is a readable file.
+    /// The record of the file at `path`, if it is a readable file — or of the frames in it, if
+    /// it is a camera frame folder or a recorded session of them (world `camera`'s `target`
+    /// and `frames`): every file of each frame, by its path inside `path`. Other folders are
+    /// left out (a capture command's argument may name one it writes into).
     pub fn of(path: &std::path::Path) -> Option<InputFile> {
-        if !path.is_file() {
+        let files: Vec<(String, PathBuf)> = if path.is_file() {
+            vec![(String::new(), path.to_path_buf())]
+        } else if path.join(hairloop_camera::frame::RGB).is_file() {
+            files_in(path, "")
+        } else if path.is_dir() {
+            let mut frames: Vec<PathBuf> = std::fs::read_dir(path)
+                .ok()?
+                .filter_map(|e| Some(e.ok()?.path()))
+                .filter(|p| p.join(hairloop_camera::frame::RGB).is_file())
+                .collect();
+            frames.sort();
+            let files: Vec<_> = frames
+                .iter()
+                .flat_map(|f| {
+                    let name = f.file_name().map(|n| n.to_string_lossy().into_owned());
+                    files_in(f, &name.unwrap_or_default())
+                })
+                .collect();
+            if files.is_empty() {
+                return None;
+            }
+            files
+        } else {
             return None;
-        }
-        let bytes = std::fs::read(path).ok()?;
+        };
         let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        for b in &bytes {
-            h = (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        let mut fold = |bytes: &[u8]| {
+            for b in bytes {
+                h = (h ^ *b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        let mut total = 0;
+        for (name, file) in &files {
+            let bytes = std::fs::read(file).ok()?;
+            // a file's name goes in too (a frame renamed is another session), with a separator
+            if !name.is_empty() {
+                fold(name.as_bytes());
+                fold(&[0]);
+            }
+            fold(&bytes);
+            total += bytes.len() as u64;
         }
         Some(InputFile {
             path: path.display().to_string(),
-            bytes: bytes.len() as u64,
+            bytes: total,
             fnv1a64: format!("{h:016x}"),
         })
     }
+}
+
+/// The files directly in `dir`, sorted, each named `prefix/name`.
+fn files_in(dir: &std::path::Path, prefix: &str) -> Vec<(String, PathBuf)> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| Some(e.ok()?.path()))
+        .filter(|p| p.is_file())
+        .collect();
+    files.sort();
+    files
+        .into_iter()
+        .map(|p| {
+            let name = p.file_name().map(|n| n.to_string_lossy().into_owned());
+            (format!("{prefix}/{}", name.unwrap_or_default()), p)
+        })
+        .collect()
 }
 
 /// The files named by the string values (and lists of strings) of `tables` — each a key path
@@ -337,6 +393,36 @@ mod tests {
             instruction_sets: sets.iter().map(|s| s.to_string()).collect(),
             tract_cpu_isa: tract.map(str::to_string),
         }
+    }
+
+    #[test]
+    fn a_recorded_session_is_fingerprinted_frame_by_frame() {
+        let dir = tempfile::tempdir().unwrap();
+        let session = dir.path().join("session");
+        for (frame, byte) in [("000", 1u8), ("001", 2)] {
+            std::fs::create_dir_all(session.join(frame)).unwrap();
+            std::fs::write(session.join(frame).join("rgb.png"), [byte; 8]).unwrap();
+            std::fs::write(session.join(frame).join("depth.png"), [byte; 4]).unwrap();
+        }
+        let before = InputFile::of(&session).unwrap();
+        assert_eq!(before.bytes, 24);
+        // a frame folder alone, and a file as before (its bytes' FNV-1a)
+        assert_eq!(InputFile::of(&session.join("001")).unwrap().bytes, 12);
+        let file = InputFile::of(&session.join("000/rgb.png")).unwrap();
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in [1u8; 8] {
+            h = (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        assert_eq!(file.fnv1a64, format!("{h:016x}"));
+        // another frame's contents, or a frame renamed, is another session
+        std::fs::write(session.join("001/depth.png"), [9u8; 4]).unwrap();
+        let edited = InputFile::of(&session).unwrap();
+        assert_ne!(edited.fnv1a64, before.fnv1a64);
+        std::fs::rename(session.join("001"), session.join("002")).unwrap();
+        assert_ne!(InputFile::of(&session).unwrap().fnv1a64, edited.fnv1a64);
+        // a folder of no frames (only a session in it) is no input: a capture command's
+        // argument may name a folder it writes into
+        assert_eq!(InputFile::of(dir.path()), None);
     }
 
     #[test]
