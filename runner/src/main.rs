@@ -562,8 +562,8 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 } else {
                     println!(
                         "submit with: jid=$(sbatch --parsable {}) && sbatch --dependency=afterany:$jid {}",
-                        scripts.array.display(),
-                        scripts.report.display()
+                        sweep::slurm::quote(&scripts.array.display().to_string()),
+                        sweep::slurm::quote(&scripts.report.display().to_string())
                     );
                 }
                 println!("sweep folder: {}", folder.root().display());

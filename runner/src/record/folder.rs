@@ -136,12 +136,16 @@ impl RunLock {
 
     /// The lock of the lock file `path`, which guards the folder `run_dir` (for messages).
     pub(crate) fn acquire_file(path: PathBuf, run_dir: &Path) -> Result<RunLock, LockError> {
+        use std::os::unix::fs::OpenOptionsExt;
         let io = |e: std::io::Error| LockError::Io(format!("{}: {e}", path.display()));
         let mut file = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
             .truncate(false)
+            // a lock file that is a symbolic link is refused (ELOOP), never written through: the
+            // holder's pid would overwrite whatever it points at
+            .custom_flags(nix::libc::O_NOFOLLOW)
             .open(&path)
             .map_err(io)?;
         match file.try_lock() {
@@ -277,5 +281,20 @@ mod tests {
         }
         drop(first);
         folder.lock().unwrap();
+    }
+
+    #[test]
+    fn a_lock_file_that_is_a_link_is_refused_not_written_through() {
+        let dir = tempfile::tempdir().unwrap();
+        let precious = dir.path().join("precious.txt");
+        std::fs::write(&precious, "results").unwrap();
+        let run = dir.path().join("run");
+        std::fs::create_dir(&run).unwrap();
+        std::os::unix::fs::symlink(&precious, run.join(RunFolder::LOCK)).unwrap();
+        match RunFolder::at(&run).lock() {
+            Err(LockError::Io(m)) => assert!(m.contains("run.lock"), "{m}"),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(std::fs::read_to_string(&precious).unwrap(), "results");
     }
 }

@@ -87,7 +87,7 @@ pub fn array_spec(indices: &[usize], max_running: u32) -> String {
 }
 
 /// A word quoted for bash.
-fn quote(s: &str) -> String {
+pub fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', "'\\''"))
 }
 
@@ -102,10 +102,18 @@ pub fn write_scripts(
     if indices.is_empty() {
         return Err("no point to submit".into());
     }
-    let dir = sweep.slurm();
-    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let root = std::path::absolute(sweep.root()).map_err(|e| e.to_string())?;
     let root_text = root.display().to_string();
+    // `#SBATCH --output=` takes the path as one unquoted word, and `%` starts a pattern there
+    if root_text.contains(|c: char| c.is_whitespace() || c == '%') {
+        return Err(format!(
+            "the sweep folder `{root_text}` has a space or `%` in its path, which an `#SBATCH \
+             --output=` line cannot carry (Slurm splits the line at spaces and expands `%`): \
+             give --out a path without them"
+        ));
+    }
+    let dir = sweep.slurm();
+    std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let hairloop = opts.hairloop.display().to_string();
     let mut common = Vec::new();
     if let Some(p) = &opts.partition {
@@ -240,5 +248,27 @@ mod tests {
     fn quoting_survives_spaces_and_quotes() {
         assert_eq!(quote("a b"), "'a b'");
         assert_eq!(quote("it's"), "'it'\\''s'");
+    }
+
+    #[test]
+    fn a_sweep_folder_an_sbatch_line_cannot_carry_is_refused_before_any_script() {
+        let dir = tempfile::tempdir().unwrap();
+        let opts = SlurmOptions {
+            hairloop: PathBuf::from("hairloop"),
+            partition: None,
+            time: None,
+            cpus_per_task: 1,
+            max_running: 0,
+            extra: Vec::new(),
+        };
+        for name in ["my sweep", "100%"] {
+            let sweep = SweepFolder::at(dir.path().join(name));
+            let e = write_scripts(&sweep, "x", &[0], &opts).unwrap_err();
+            assert!(e.contains("space or `%`"), "{e}");
+            assert!(!sweep.slurm().exists(), "nothing written");
+        }
+        let plain = SweepFolder::at(dir.path().join("plain"));
+        write_scripts(&plain, "x", &[0], &opts).unwrap();
+        assert!(plain.slurm().is_dir());
     }
 }
