@@ -217,11 +217,16 @@ pub fn run(
                 ))
             })?;
             if saved != exp.effective_toml {
+                let with = match opts.overrides.is_empty() {
+                    true => "",
+                    false => " with these --set overrides",
+                };
                 return Err(RunError::Usage(format!(
-                    "{} was started with a different configuration than {} (with these --set overrides) gives; \
+                    "{} was started with a different configuration than {}{with} gives ({}); \
                      resume with the same file and overrides, or run {} itself",
                     dir.display(),
                     file.display(),
+                    first_difference(&saved, &exp.effective_toml),
                     folder.config().display()
                 )));
             }
@@ -470,6 +475,24 @@ fn lock(folder: &RunFolder) -> Result<RunLock, RunError> {
             resumable: true,
         },
     })
+}
+
+/// Where two configurations' texts first differ, as a message says it: the line of the run's
+/// `config.toml` and what the file gives there now (byte for byte: comments count too).
+fn first_difference(saved: &str, now: &str) -> String {
+    let (mut a, mut b) = (saved.lines(), now.lines());
+    for n in 1.. {
+        match (a.next(), b.next()) {
+            (Some(x), Some(y)) if x == y => continue,
+            (Some(x), Some(y)) => {
+                return format!("line {n} of its config.toml is `{x}`, now `{y}`")
+            }
+            (Some(x), None) => return format!("its config.toml goes on at line {n} with `{x}`"),
+            (None, Some(y)) => return format!("line {n}, `{y}`, is new"),
+            (None, None) => break,
+        }
+    }
+    "the same lines, other line endings".into()
 }
 
 /// Runs `work` while a watcher sets `to` whenever `from` is set.

@@ -212,7 +212,14 @@ fn resume_refuses_a_different_configuration() {
     let mut o = opts(dir.path(), &["experiment.trials=4"]);
     o.resume = Some(first.run_dir.clone());
     match run(&file, &o, &registry, no_cancel()) {
-        Err(RunError::Usage(m)) => assert!(m.contains("different configuration"), "{m}"),
+        // the message shows where: the saved line and what the file gives now
+        Err(RunError::Usage(m)) => assert!(
+            m.contains("different configuration")
+                && m.contains("of its config.toml is `trials = ")
+                && m.contains("now `trials = 4`")
+                && m.contains("with these --set overrides"),
+            "{m}"
+        ),
         other => panic!("{other:?}"),
     }
     // resuming a complete run with the same file runs nothing and rewrites equal tables
