@@ -200,6 +200,19 @@ pub fn run(
         iterations: e.iterations,
         seed: &seed_of,
     };
+    // a new run folder that could not be set up holds nothing to resume: it goes, and so does
+    // the advice to resume it (a half-written config.toml would refuse every resume)
+    let unmade = |message: String, dir: &Path| {
+        let _ = std::fs::remove_dir_all(dir);
+        RunError::Failed {
+            message: format!(
+                "{message}; nothing had run, so the new run folder {} was removed",
+                dir.display()
+            ),
+            run_dir: None,
+            resumable: false,
+        }
+    };
     let journal_failure = |err: JournalError, dir: &Path| match err {
         JournalError::Refused(m) => RunError::Usage(m),
         JournalError::Io(m) => failed(m, Some(dir)),
@@ -264,18 +277,18 @@ pub fn run(
             let dir = folder.root();
             let write = |path: PathBuf, text: &str| {
                 std::fs::write(&path, text)
-                    .map_err(|e| failed(format!("{}: {e}", path.display()), Some(dir)))
+                    .map_err(|e| unmade(format!("{}: {e}", path.display()), dir))
             };
             write(folder.config(), &exp.effective_toml)?;
             write(folder.resolved(), &resolved_toml(&exp))?;
             let journal = Journal::create(&folder.journal(), &exp.file.experiment.name, &hash)
                 .map_err(|e| {
-                    failed(
+                    unmade(
                         format!(
                             "cannot create the journal {}: {e}",
                             folder.journal().display()
                         ),
-                        Some(dir),
+                        dir,
                     )
                 })?;
             (folder, lock, journal, Vec::new())
@@ -308,10 +321,11 @@ pub fn run(
         serde_json::to_string_pretty(&prov).expect("serializable"),
     )
     .map_err(|e| {
-        failed(
-            format!("writing {}: {e}", prov_path.display()),
-            Some(&run_dir),
-        )
+        let message = format!("writing {}: {e}", prov_path.display());
+        match opts.resume {
+            Some(_) => failed(message, Some(&run_dir)),
+            None => unmade(message, &run_dir),
+        }
     })?;
 
     // What is done already, by (method, trial).

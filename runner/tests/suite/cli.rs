@@ -1047,6 +1047,27 @@ fn a_full_disk_names_the_file_keeps_the_journal_and_resumes_once_space_is_back()
     let o = run(&again);
     assert_eq!(code(&o), 0, "{}", stderr(&o));
     assert_eq!(table_without_timing(&run_dir, "iterations"), tables);
+
+    // a new run whose folder cannot be set up (a page to spare) leaves no half-written folder
+    // to resume, and does not advise it
+    std::fs::write(disk.0.join("spare"), vec![0u8; 4096]).unwrap();
+    disk.fill("filler");
+    std::fs::remove_file(disk.0.join("spare")).unwrap();
+    let fresh = disk.0.join("fresh");
+    let mut args = vec!["run", "experiments/quickstart.toml", "--quiet", "--out"];
+    args.push(fresh.to_str().unwrap());
+    args.extend(sets);
+    let o = run(&args);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("No space left on device") && !e.contains("--resume"),
+        "{e}"
+    );
+    let left: Vec<_> = std::fs::read_dir(fresh.join("quickstart"))
+        .map(|d| d.map(|e| e.unwrap().path()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{left:?}: {e}");
 }
 
 /// The shared objects a command loads, as the dynamic loader reports them.
