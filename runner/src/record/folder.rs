@@ -222,6 +222,23 @@ pub fn new_timestamped(parent: &Path, prefix: &str) -> Result<PathBuf, String> {
     ))
 }
 
+/// Writes `bytes` as `path` through a temporary file of this process beside it, renamed into
+/// place (and flushed to the disk first): a reader never sees half a file, two writers never
+/// share a temporary, and a failure (a full disk) leaves the old file and no temporary.
+pub fn replace_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path
+        .file_name()
+        .map_or("file".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
+    let written = File::create(&tmp)
+        .and_then(|mut f| f.write_all(bytes).and_then(|()| f.sync_all()))
+        .and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -142,13 +142,10 @@ impl SweepFolder {
 
     /// Replaces a point's status file in one rename, so a reader never sees half of it.
     pub fn write_status(&self, name: &str, status: &PointStatus) -> Result<(), String> {
-        // the pid in the temporary name: two writers never share one
         let path = self.status(name);
-        let tmp = path.with_extension(format!("json.{}.tmp", std::process::id()));
         let text = serde_json::to_string_pretty(status).expect("serializable");
         std::fs::create_dir_all(path.parent().expect("status/"))
-            .and_then(|_| std::fs::write(&tmp, text))
-            .and_then(|_| std::fs::rename(&tmp, &path))
+            .and_then(|_| super::folder::replace_file(&path, text.as_bytes()))
             .map_err(|e| format!("writing {}: {e}", path.display()))
     }
 }

@@ -5,7 +5,6 @@ use super::IterationRecord;
 use crate::stats;
 use polars::prelude::*;
 use std::fs::File;
-use std::io::Write;
 use std::path::Path;
 
 pub const NAMES: [&str; 5] = ["iterations", "trials", "summary", "comparison", "validity"];
@@ -531,7 +530,6 @@ pub fn write_all(
 pub fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), String> {
     let write = |ext: &str, df: &mut DataFrame| -> Result<(), String> {
         let path = dir.join(format!("{name}.{ext}"));
-        let tmp = dir.join(format!(".{name}.{ext}.{}.tmp", std::process::id()));
         let err = |e: &dyn std::fmt::Display| format!("writing {}: {e}", path.display());
         let mut bytes = Vec::new();
         match ext {
@@ -544,13 +542,7 @@ pub fn write_frame(dir: &Path, name: &str, df: &mut DataFrame) -> Result<(), Str
                     .map_err(|e| format!("encoding table {name} as Parquet: {e}"))?;
             }
         }
-        let mut file = File::create(&tmp).map_err(|e| err(&e))?;
-        let written = file.write_all(&bytes).and_then(|()| file.sync_all());
-        if let Err(e) = written {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(err(&e));
-        }
-        std::fs::rename(&tmp, &path).map_err(|e| err(&e))
+        super::folder::replace_file(&path, &bytes).map_err(|e| err(&e))
     };
     write("parquet", df)?;
     write("csv", df)

@@ -120,13 +120,7 @@ fn comparisons(
 
 /// Through a temporary file renamed into place: an interrupted write never leaves half a report.
 fn write_atomically(path: &Path, text: &str) -> Result<(), String> {
-    // its own temporary name (two writers, or report.html and report.md, never share one)
-    let name = path
-        .file_name()
-        .map_or("report".into(), |n| n.to_string_lossy().to_string());
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-    std::fs::write(&tmp, text)
-        .and_then(|_| std::fs::rename(&tmp, path))
+    crate::record::folder::replace_file(path, text.as_bytes())
         .map_err(|e| format!("writing {}: {e}", path.display()))
 }
 

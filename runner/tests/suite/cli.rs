@@ -1038,6 +1038,12 @@ fn a_full_disk_names_the_file_keeps_the_journal_and_resumes_once_space_is_back()
         "the failing table is named: {e}"
     );
     assert!(!e.contains("thrift"), "{e}");
+    let temporaries: Vec<_> = std::fs::read_dir(run_dir.join("tables"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tmp"))
+        .collect();
+    assert!(temporaries.is_empty(), "left behind: {temporaries:?}");
     assert_eq!(
         journal_iterations(&run_dir),
         2 * 2 * 7,
