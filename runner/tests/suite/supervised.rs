@@ -136,25 +136,31 @@ fn sends(emulator: &Emulator) -> usize {
     s.received.iter().filter(|f| f.cmd == SEND_COORDS).count()
 }
 
-#[test]
-fn confirm_asks_before_every_motion_y_moves_n_skips_q_stops_and_keeps_the_journal() {
-    let mut emulator = fast_emulator();
-    let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("out");
-    let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 6);
+/// `hairloop run FILE --confirm --out OUT` on a terminal of its own.
+fn confirming(file: &Path, out: &Path) -> (Terminal, Child) {
     let (terminal, slave) = Terminal::open();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hairloop"))
+    let child = Command::new(env!("CARGO_BIN_EXE_hairloop"))
         .arg("run")
-        .arg(&file)
+        .arg(file)
         .arg("--confirm")
         .arg("--out")
-        .arg(&out)
+        .arg(out)
         .current_dir(repo())
         .stdin(Stdio::from(slave.try_clone().unwrap()))
         .stdout(Stdio::from(slave.try_clone().unwrap()))
         .stderr(Stdio::from(slave))
         .spawn()
         .unwrap();
+    (terminal, child)
+}
+
+#[test]
+fn confirm_asks_before_every_motion_y_moves_n_skips_q_stops_and_keeps_the_journal() {
+    let mut emulator = fast_emulator();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 6);
+    let (terminal, mut child) = confirming(&file, &out);
     let prompt = "execute these strokes?";
 
     let shown = terminal.wait_for(prompt, 0, &mut child);
@@ -235,19 +241,7 @@ fn an_arm_moved_by_hand_while_the_operator_decides_is_not_sent_on() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
     let file = experiment(dir.path(), &emulator.path().display().to_string(), 1, 2);
-    let (terminal, slave) = Terminal::open();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_hairloop"))
-        .arg("run")
-        .arg(&file)
-        .arg("--confirm")
-        .arg("--out")
-        .arg(&out)
-        .current_dir(repo())
-        .stdin(Stdio::from(slave.try_clone().unwrap()))
-        .stdout(Stdio::from(slave.try_clone().unwrap()))
-        .stderr(Stdio::from(slave))
-        .spawn()
-        .unwrap();
+    let (terminal, mut child) = confirming(&file, &out);
     terminal.wait_for("execute these strokes?", 0, &mut child);
     // the moves were checked from where the arm stood; it is jogged 10 cm aside meanwhile
     let mut jogged = emulator.snapshot().coords;
