@@ -222,17 +222,16 @@ struct Shown {
 }
 
 /// Reads what the world holds (see [`Shown`]), at most `captures` frames; an unreadable frame
-/// is the world's problem, named by its file.
+/// is the world's problem.
 fn show_world(world: &mut dyn World, captures: usize) -> Result<Shown, StageError> {
     let target = match world.target_is_stored() {
         true => Some(world.target(None).map_err(|e| in_what("the target", e))?),
         false => None,
     };
     let mut first_frame = None;
-    for k in 0..world.captures().map_or(0, |n| n.min(captures)) {
-        let frame = world
-            .capture()
-            .map_err(|e| in_what(&format!("recorded frame {k}"), e))?;
+    for _ in 0..world.captures().map_or(0, |n| n.min(captures)) {
+        // the world's own error names the capture and its file
+        let frame = world.capture()?;
         first_frame.get_or_insert(frame);
     }
     Ok(Shown {
@@ -251,17 +250,15 @@ impl Shown {
         };
         if let Some(target) = &self.target {
             segment(stages, "the target", target)?;
-        }
-        if let Some(frame) = &self.first_frame {
-            segment(stages, "recorded frame 0", frame)?;
-        }
-        if let Some(target) = &self.target {
             // with no frame to hand, the target against itself: what it must carry is checked
             let current = self.first_frame.as_ref().unwrap_or(target);
             stages
                 .aligner
                 .align(target, current)
                 .map_err(|e| (StageKind::Aligner, in_what("the target", e)))?;
+        }
+        if let Some(frame) = &self.first_frame {
+            segment(stages, "the first recorded frame", frame)?;
         }
         Ok(())
     }
