@@ -12,6 +12,7 @@ use hairloop_api::{
     World,
 };
 use hairloop_perceive::{ground_truth_scores, perceive, PerceptionStages, Target};
+use hairloop_trajectory::ArmAt;
 use std::any::Any;
 use std::fmt;
 use std::path::PathBuf;
@@ -94,9 +95,11 @@ struct Stages {
     arm: Box<dyn Arm>,
 }
 
-/// How far the arm may stand from where an iteration's moves were checked from once the
-/// operator (`--confirm`) has said yes: a reading's noise, not a move by hand.
+/// How far the arm may stand, and turn, from where an iteration's moves were checked from once
+/// the operator (`--confirm`) has said yes (two readings of the standing arm): a reading's
+/// noise, not a move by hand.
 const MOVED_WHILE_DECIDING_M: f64 = 0.005;
+const TURNED_WHILE_DECIDING_DEG: f64 = 3.0;
 
 /// Runs one trial from its start, handing each finished iteration to `emit` in order. The loop
 /// is deterministic, so `--resume` re-runs an unfinished trial and drops the iterations its
@@ -409,10 +412,9 @@ fn run_iterations(
         _ => None,
     };
 
-    // the last pose the arm was sent to in this trial, or where it stood before the first
-    // stroke (or after a resume) when it can tell: the move from there to the next stroke is
-    // checked too
-    let mut arm_at: Option<hairloop_api::Pose> = None;
+    // the last pose the arm was sent to in this trial: where an iteration's first move starts
+    // when the arm cannot tell where it stands
+    let mut sent_to: Option<hairloop_api::Pose> = None;
     for i in job.from..=iterations {
         let fail = |stage| fail(Some(i), stage);
         if cancelled() {
@@ -481,21 +483,33 @@ fn run_iterations(
             record.fallbacks = plan.fallbacks() as u32;
 
             // Every stroke is planned and checked before the arm moves at all, the first move
-            // from where the arm stands when this trial has not moved it yet.
+            // from where the arm stands (read back, when it can tell) or was last sent.
             let t = Instant::now();
-            if arm_at.is_none() && !plan.strokes.is_empty() {
-                arm_at = stages.arm.standing().map_err(fail("arm"))?;
-            }
-            let checked_from = arm_at;
-            let checked = act::trajectories(
+            let standing = match plan.strokes.is_empty() {
+                true => None,
+                false => stages.arm.standing().map_err(fail("arm"))?,
+            };
+            let start = standing
+                .map(ArmAt::Standing)
+                .or(sent_to.map(ArmAt::AfterStroke));
+            let act::Checked {
+                outcomes: checked,
+                stranded,
+            } = act::trajectories(
                 &plan.strokes,
                 &current,
                 &exp.settings,
                 iteration_seed,
-                arm_at,
+                start,
                 stages.arm.as_ref(),
             );
             timing.trajectory_ms = ms(t);
+            if let Some(refusal) = stranded {
+                return Err(fail("arm")(StageError::runtime(format!(
+                    "no stroke of this iteration can be reached from where the arm stands \
+                     ({refusal}); nothing was sent: move the arm clear, then --resume"
+                ))));
+            }
 
             // then the operator (--confirm) and the session's caps: all or none of them moves
             let stop = |reason: String| {
@@ -539,15 +553,19 @@ fn run_iterations(
             if decision == Decision::Execute && env.session.supervised() {
                 // the operator's wait is long enough to move the arm by hand (free mode,
                 // jogging): where it stands is read again, and a move since the check stops
-                let now = stages.arm.standing().map_err(fail("arm"))?;
-                if let (Some(then), Some(now)) = (checked_from, now) {
+                let now = match standing {
+                    Some(_) => stages.arm.standing().map_err(fail("arm"))?,
+                    None => None,
+                };
+                if let (Some(then), Some(now)) = (standing, now) {
                     let moved = (now.translation.vector - then.translation.vector).norm();
-                    if moved > MOVED_WHILE_DECIDING_M {
+                    let turned = then.rotation.angle_to(&now.rotation).to_degrees();
+                    if moved > MOVED_WHILE_DECIDING_M || turned > TURNED_WHILE_DECIDING_DEG {
                         return Err(stop(format!(
                             "the arm was moved while the operator decided: it stands {:.0} mm \
-                             from where method `{}`, trial {}, iteration {i}'s moves were checked \
-                             from, and nothing was sent (--resume checks them again from where \
-                             it stands)",
+                             and {turned:.0}° from where method `{}`, trial {}, iteration {i}'s \
+                             moves were checked from, and nothing was sent (--resume checks them \
+                             again from where it stands)",
                             moved * 1000.0,
                             method.name,
                             job.trial
@@ -588,7 +606,7 @@ fn run_iterations(
                             return Err(fail("interrupt")(StageError::Interrupted));
                         }
                         stages.arm.execute(trajectory).map_err(fail("arm"))?;
-                        arm_at = act::last_pose(trajectory).or(arm_at);
+                        sent_to = act::last_pose(trajectory).or(sent_to);
                         record.strokes_executed += 1;
                     }
                     Err(refusal) => {

@@ -265,10 +265,10 @@ pub trait Arm: Send {
     }
     fn execute(&mut self, trajectory: &Trajectory) -> Result<Execution, StageError>;
     /// Where the arm stands now — the flange in the base frame, as [`crate::Waypoint::base`] — when it
-    /// can read that back. The first move of a trial (and the first after a resume) starts
-    /// there, and is checked like the moves between strokes. Asked before an iteration's
-    /// strokes are checked, only while the trial has not moved the arm; nothing moves. The
-    /// default cannot tell (`None`).
+    /// can read that back. Asked before each iteration's strokes are checked (and again after
+    /// `--confirm`'s yes): the iteration's first move starts there and is checked like the
+    /// moves between strokes. Nothing moves. The default cannot tell (`None`): the first move
+    /// is then checked from the last pose the trial sent, and a trial's very first not at all.
     fn standing(&mut self) -> Result<Option<Pose>, StageError> {
         Ok(None)
     }

@@ -8,7 +8,7 @@ use hairloop_api::{
 };
 use hairloop_perceive::{Perceived, PerceptionConfig};
 use hairloop_plan::{Plan, PlanInput};
-use hairloop_trajectory::Refusal;
+use hairloop_trajectory::{ArmAt, Refusal};
 use std::path::Path;
 
 /// The strokes for this iteration (paper §III-C). Strokes are cut where they would enter the
@@ -105,22 +105,33 @@ fn trajectory_seed(iteration_seed: u64, index: usize) -> u64 {
     derive_seed(iteration_seed, &format!("trajectory/{index}"))
 }
 
+/// An iteration's strokes, checked before anything moves.
+pub struct Checked {
+    /// Per stroke, its trajectory or the reason it is refused.
+    pub outcomes: Vec<Result<Trajectory, Refusal>>,
+    /// Set when every stroke was refused for the move from where the arm stands: while it
+    /// stands there no later iteration's stroke would be reached either, so the trial stops
+    /// rather than record iterations that comb nothing.
+    pub stranded: Option<Refusal>,
+}
+
 /// Every stroke lifted to 3D and checked (paper §III-D), and then by the arm itself, before
-/// anything moves: a trajectory, or the reason it is refused. `arm_at` is the last pose the
-/// arm was sent to, or where it stands, when known: the move from there to each stroke's first pose, and from each
-/// stroke's last pose to the next one's first, is checked too.
+/// anything moves. `start` is where the arm is, when known: the move from there to each
+/// stroke's first pose, and from each stroke's last pose to the next one's first, is checked
+/// too.
 pub fn trajectories(
     strokes: &[Stroke],
     current: &Observation,
     settings: &Settings,
     seed: u64,
-    mut arm_at: Option<Pose>,
+    start: Option<ArmAt>,
     arm: &dyn Arm,
-) -> Vec<Result<Trajectory, Refusal>> {
-    strokes
-        .iter()
-        .enumerate()
-        .map(|(i, s)| {
+) -> Checked {
+    let mut arm_at = start;
+    let mut from_standing = Vec::new();
+    let mut outcomes = Vec::with_capacity(strokes.len());
+    for (i, s) in strokes.iter().enumerate() {
+        let checked = (|| {
             let t = hairloop_trajectory::plan_and_check(
                 s,
                 current,
@@ -136,14 +147,25 @@ pub fn trajectories(
                     current,
                     &settings.trajectory,
                     &settings.safety,
-                )?;
+                )
+                .inspect_err(|r| {
+                    if matches!(from, ArmAt::Standing(_)) {
+                        from_standing.push(r.clone());
+                    }
+                })?;
             }
             arm.check(&t)
                 .map_err(|e| Refusal::new(i, hairloop_trajectory::Rule::Robot, e.to_string()))?;
-            arm_at = last_pose(&t).or(arm_at);
             Ok(t)
-        })
-        .collect()
+        })();
+        if let Ok(t) = &checked {
+            arm_at = last_pose(t).map(ArmAt::AfterStroke).or(arm_at);
+        }
+        outcomes.push(checked);
+    }
+    let stranded = (!outcomes.is_empty() && from_standing.len() == outcomes.len())
+        .then(|| from_standing.swap_remove(0));
+    Checked { outcomes, stranded }
 }
 
 /// Where a trajectory leaves the arm: its last pose.

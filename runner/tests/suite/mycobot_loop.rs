@@ -3,7 +3,7 @@
 //! stops the arm.
 
 use hairloop::registry::Registry;
-use hairloop::run::{run, RunOptions};
+use hairloop::run::{run, RunError, RunOptions};
 use hairloop_mycobot::{Emulator, EmulatorConfig};
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -92,7 +92,9 @@ fn a_run_drives_the_emulated_robot_one_trial_at_a_time() {
 fn the_first_move_from_where_the_robot_stands_is_checked() {
     // the robot stands 0.2 m above the strokes (which lie 0.26–0.30 m up: below it, it would
     // stand in front of the face); a keep-out box between them is crossed only by the first
-    // move, from where it stands
+    // move, from where it stands: every stroke is refused, and since none will be reachable
+    // while it stands there, the trial stops (resumable once it is moved) rather than record
+    // iterations that comb nothing
     let mut emulator = Emulator::spawn(EmulatorConfig {
         time_scale: 50.0,
         start_coords: [212.0, -7.0, 500.0, -180.0, 0.0, -90.0],
@@ -106,18 +108,33 @@ fn the_first_move_from_where_the_robot_stands_is_checked() {
     text += "\n[[safety.keep_out]]\nname = \"above\"\nmin_m = [0.0, -0.2, 0.40]\n\
              max_m = [0.4, 0.2, 0.42]\n";
     std::fs::write(&file, text).unwrap();
-    let outcome = run_quietly(&file, out.path());
+    let opts = RunOptions {
+        out: Some(out.path().to_path_buf()),
+        quiet: true,
+        ..Default::default()
+    };
+    let outcome = run(
+        &file,
+        &opts,
+        &Registry::builtin(),
+        Arc::new(AtomicBool::new(false)),
+    );
     let snapshot = emulator.snapshot();
     emulator.shutdown();
-    let strokes: Vec<_> = outcome.records.iter().flat_map(|r| &r.strokes).collect();
-    assert!(!strokes.is_empty(), "{:?}", outcome.records);
-    for s in &strokes {
-        let why = s.refused.as_deref().unwrap_or("executed");
-        assert_eq!(s.refused_by.as_deref(), Some("keep-out"), "{why}");
-        assert!(
-            why.contains("where it stood") && why.contains("keep-out box `above`"),
-            "{why}"
-        );
+    match outcome {
+        Err(RunError::Failed {
+            message, resumable, ..
+        }) => {
+            assert!(resumable, "{message}");
+            assert!(
+                message.contains(
+                    "no stroke of this iteration can be reached from where the arm stands"
+                ) && message.contains("first pose from where the arm stands")
+                    && message.contains("keep-out box `above`"),
+                "{message}"
+            );
+        }
+        other => panic!("{other:?}"),
     }
     let sent = |cmd| snapshot.received.iter().filter(|f| f.cmd == cmd).count();
     assert!(sent(0x23) >= 1, "GET_COORDS asked where it stands");

@@ -32,7 +32,9 @@ pub use config::{KeepOutBox, SafetyConfig, TrajectoryConfig, Transform};
 pub use plan::plan_trajectory;
 pub use plane::{Plane, PlaneFit};
 pub use refusal::{Frame, Refusal, Rule};
-pub use safety::{check, check_moves, check_transit, planning_face_margin_px, trim_above_face};
+pub use safety::{
+    check, check_moves, check_transit, planning_face_margin_px, trim_above_face, ArmAt,
+};
 
 use hairloop_api::{Observation, Stroke, Trajectory};
 

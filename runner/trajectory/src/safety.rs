@@ -277,15 +277,41 @@ fn entry(from: &Vec3, to: &Vec3, min: &[f64; 3], max: &[f64; 3]) -> Option<f64> 
     Some(t0)
 }
 
-/// The move from where the arm is (`from`: the flange's pose in the base frame, the last pose it
-/// was sent to or where it stood before the trial's first stroke) to the first pose of
-/// `trajectory`, checked as [`check`] checks the moves between its poses; the refusal names the
-/// stroke. The comb at `from` is held to the face rule too (`cfg`'s transforms place it in the
-/// camera frame): the zone below the brow line is a half-space, so a straight move between two
-/// poses outside it stays outside, but an arm standing in it would cross the face on its way
-/// up. (A checked stroke's last pose passes trivially.)
+/// Where a move to a stroke starts: where the arm stands (read back from it) or the last pose
+/// of the stroke it was sent before (within the iteration).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ArmAt {
+    Standing(Pose),
+    AfterStroke(Pose),
+}
+
+impl ArmAt {
+    /// The flange's pose in the base frame.
+    pub fn pose(&self) -> &Pose {
+        match self {
+            ArmAt::Standing(p) | ArmAt::AfterStroke(p) => p,
+        }
+    }
+
+    fn said(&self) -> &'static str {
+        match self {
+            ArmAt::Standing(_) => "from where the arm stands",
+            ArmAt::AfterStroke(_) => "from the previous stroke's last pose",
+        }
+    }
+}
+
+/// How finely [`check_transit`] follows the comb along a move, metres of the flange's path.
+const TRANSIT_STEP_M: f64 = 0.005;
+
+/// The move from `from` to the first pose of `trajectory`, checked as [`check`] checks the
+/// moves between its poses (the keep-out boxes, exactly), and the comb along it held to the
+/// face rule: the flange goes straight while the wrist turns from one orientation to the other,
+/// so the comb's tines are followed every 5 mm (orientation interpolated, `cfg`'s transforms
+/// placing them in the camera frame) from the start itself — an arm standing with its comb in
+/// front of the face would cross it on its way up. The refusal names the stroke.
 pub fn check_transit(
-    from: &Pose,
+    from: &ArmAt,
     trajectory: &Trajectory,
     obs: &Observation,
     cfg: &TrajectoryConfig,
@@ -295,6 +321,8 @@ pub fn check_transit(
         return Ok(());
     };
     let refuse = |rule, detail: String| Refusal::new(trajectory.stroke, rule, detail);
+    let start = from.pose();
+    let (a, b) = (start.translation.vector, first.base.translation.vector);
     let line = match safety.face_keep_out {
         true => obs
             .landmarks
@@ -306,24 +334,34 @@ pub fn check_transit(
         let (camera_to_base, tool_offset) = cfg
             .poses()
             .map_err(|e| refuse(Rule::NonFinite, e.to_string()))?;
-        let comb = camera_to_base.inverse() * from * tool_offset;
-        if let Some((why, p)) = in_face(&comb, &line, obs, safety) {
-            return Err(refuse(
-                Rule::Face,
-                format!("where the arm is before this stroke (it would cross the face): {why}"),
-            )
-            .at(0, Frame::Camera, p));
+        let steps = ((b - a).norm() / TRANSIT_STEP_M).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f64 / steps as f64;
+            let flange = Pose::from_parts(
+                (a + (b - a) * t).into(),
+                start.rotation.slerp(&first.base.rotation, t),
+            );
+            let comb = camera_to_base.inverse() * flange * tool_offset;
+            if let Some((why, p)) = in_face(&comb, &line, obs, safety) {
+                let along = (b - a).norm() * t * 1000.0;
+                return Err(refuse(
+                    Rule::Face,
+                    format!(
+                        "the move to this stroke's first pose {}, {along:.0} mm along it: {why}",
+                        from.said()
+                    ),
+                )
+                .at(0, Frame::Camera, p));
+            }
         }
     }
-    let (a, b) = (from.translation.vector, first.base.translation.vector);
     match crossed(&a, &b, safety) {
         None => Ok(()),
-        Some((p, (rule, why))) => Err(Refusal::new(
-            trajectory.stroke,
+        Some((p, (rule, why))) => Err(refuse(
             rule,
             format!(
-                "the move to this stroke's first pose from where the arm was before it (the \
-                 previous stroke's last pose, or where it stood), {:.0} mm along it: {why}",
+                "the move to this stroke's first pose {}, {:.0} mm along it: {why}",
+                from.said(),
                 (p - a).norm() * 1000.0
             ),
         )

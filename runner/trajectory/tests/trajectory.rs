@@ -6,7 +6,7 @@ use hairloop_api::{
 };
 use hairloop_trajectory::{
     check, check_transit, plan_and_check, plan_trajectory, planning_face_margin_px,
-    trim_above_face, KeepOutBox, Rule, SafetyConfig, TrajectoryConfig, Transform,
+    trim_above_face, ArmAt, KeepOutBox, Rule, SafetyConfig, TrajectoryConfig, Transform,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -489,24 +489,24 @@ fn a_keep_out_box_between_two_poses_or_between_two_strokes_refuses_the_move() {
         ..SafetyConfig::default()
     };
     check(&t, &obs, &tripod).unwrap();
-    let r = check_transit(&from, &t, &obs, &cfg, &tripod).unwrap_err();
+    let r = check_transit(&ArmAt::AfterStroke(from), &t, &obs, &cfg, &tripod).unwrap_err();
     assert_eq!(r.rule, Rule::KeepOut);
     assert!(
         r.to_string()
-            .contains("from where the arm was before it (the previous stroke's last pose")
+            .contains("first pose from the previous stroke's last pose")
             && r.to_string().contains("`tripod`"),
         "{r}"
     );
-    check_transit(&from, &t, &obs, &cfg, &safety).unwrap();
+    check_transit(&ArmAt::AfterStroke(from), &t, &obs, &cfg, &safety).unwrap();
     // an arm standing with its comb in front of the face (below the brow line, y 262) would
     // cross the face on its way up: refused, though no box is in the way
     let low = plan_trajectory(&stroke(&[(256.0, 300.0), (256.0, 320.0)]), &obs, &cfg, 1, 0);
     let standing = low.unwrap().waypoints[0].base;
-    let r = check_transit(&standing, &t, &obs, &cfg, &safety).unwrap_err();
+    let r = check_transit(&ArmAt::Standing(standing), &t, &obs, &cfg, &safety).unwrap_err();
     assert_eq!(r.rule, Rule::Face);
     assert!(
         r.to_string()
-            .contains("where the arm is before this stroke")
+            .contains("first pose from where the arm stands, 0 mm along it")
             && r.to_string().contains("below the brow line"),
         "{r}"
     );
@@ -514,5 +514,5 @@ fn a_keep_out_box_between_two_poses_or_between_two_strokes_refuses_the_move() {
         face_keep_out: false,
         ..SafetyConfig::default()
     };
-    check_transit(&standing, &t, &obs, &cfg, &unguarded).unwrap();
+    check_transit(&ArmAt::Standing(standing), &t, &obs, &cfg, &unguarded).unwrap();
 }
