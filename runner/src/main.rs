@@ -517,6 +517,12 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 (None, Some(file)) => {
                     let planned =
                         sweep::plan(file, &set, &over, &registry).map_err(sweep_failure)?;
+                    if slurm.is_some() {
+                        // before the folder is made: a refused path leaves none behind
+                        let parent = out.clone().unwrap_or_else(|| planned.output_dir.clone());
+                        sweep::slurm::check_folder(&parent.join(&planned.experiment))
+                            .map_err(Failure::usage)?;
+                    }
                     let folder = sweep::create(&planned, out.as_deref(), &registry)
                         .map_err(sweep_failure)?;
                     eprintln!(

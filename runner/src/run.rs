@@ -218,6 +218,8 @@ pub fn run(
         JournalError::Io(m) => failed(m, Some(dir)),
     };
     let mut notes = exp.included.clone();
+    // read once: a recorded session's every frame is in it
+    let inputs = input_files(&exp);
 
     let (folder, _lock, mut journal, existing) = match &opts.resume {
         Some(dir) => {
@@ -245,7 +247,7 @@ pub fn run(
             }
             // a model or photo replaced under the same name would mix two experiments
             if let Ok(original) = std::fs::read_to_string(folder.provenance()) {
-                let changed = provenance::inputs_changed(&original, &input_files(&exp));
+                let changed = provenance::inputs_changed(&original, &inputs);
                 if !changed.is_empty() {
                     return Err(RunError::Usage(format!(
                         "{} was started with other files than those its options name now: {}; \
@@ -296,7 +298,7 @@ pub fn run(
     };
     let run_dir = folder.root().to_path_buf();
 
-    let mut prov = Provenance::collect(registry, e.seed, opts.resume.is_some(), input_files(&exp));
+    let mut prov = Provenance::collect(registry, e.seed, opts.resume.is_some(), inputs);
     let prov_path = if opts.resume.is_some() {
         let original = std::fs::read_to_string(folder.provenance())
             .ok()
@@ -426,10 +428,14 @@ pub fn run(
             prov_path.display()
         ));
         prov.replay_differs = differs;
-        let _ = std::fs::write(
-            &prov_path,
-            serde_json::to_string_pretty(&prov).expect("serializable"),
-        );
+        let text = serde_json::to_string_pretty(&prov).expect("serializable");
+        if let Err(e) = crate::record::folder::replace_file(&prov_path, text.as_bytes()) {
+            opts.notes.tell(&format!(
+                "warning: the list could not be added to {} ({e}); it holds this start's \
+                 provenance without it",
+                prov_path.display()
+            ));
+        }
     }
 
     if let Some(e) = journal_error {

@@ -95,10 +95,14 @@ pub fn install() -> Arc<AtomicBool> {
                 let _ = started.send(unsafe { nix::libc::pthread_self() } as usize);
                 take_signals(&set, &cancel)
             });
-        if spawned.is_ok() {
-            if let Ok(id) = thread_id.recv() {
+        match spawned.ok().and_then(|_| thread_id.recv().ok()) {
+            Some(id) => {
                 SIGNAL_THREAD.store(id, Ordering::SeqCst);
                 install_forwarding();
+            }
+            // nothing would take them: back to their default action, which ends the process
+            None => {
+                let _ = set.thread_unblock();
             }
         }
         flag
@@ -131,7 +135,7 @@ fn take_signals(set: &SigSet, cancel: &AtomicBool) -> ! {
         cancel.store(true, Ordering::SeqCst);
         let message = match received {
             1 => "interrupt: stopping the arm and the run after the current stage",
-            2 => "interrupt: still stopping the arm (once more to quit at once)",
+            2 => "interrupt: still stopping the arm (once more to quit, as soon as the arms are stopped)",
             _ => "interrupt: quitting as soon as every arm is stopped",
         };
         say(&format!("\n{message}"));
@@ -139,7 +143,8 @@ fn take_signals(set: &SigSet, cancel: &AtomicBool) -> ! {
             let waited = wait_for_arms(STOP_WAIT);
             if !waited {
                 say(&format!(
-                    "interrupt: an arm was not seen stopped within {} s: it may still be moving",
+                    "interrupt: a trial holding an arm did not end within {} s: its arm may \
+                     still be moving",
                     STOP_WAIT.as_secs()
                 ));
             }

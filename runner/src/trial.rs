@@ -132,8 +132,11 @@ pub fn run_trial(
     }
     let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
         .map_err(|(kind, e)| fail(None, kind.name())(e))?;
-    // a third signal quits only once this is dropped, after the STOP below
-    let _arm_in_use = crate::signals::ArmInUse::start();
+    // a third signal quits only once this is dropped, after the STOP below (a simulator's arm
+    // or a recorder has nothing to wait for)
+    let real =
+        crate::run::physical_stage(exp).is_some() || crate::run::exclusive_stage(exp).is_some();
+    let _arm_in_use = real.then(crate::signals::ArmInUse::start);
     // A panic in a stage is an error like any other: the arm must still be stopped.
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_iterations(env, method, job, seed, &mut stages, output_dir, emit)
@@ -255,10 +258,14 @@ impl Shown {
             segment(stages, "the target", target)?;
             // with no frame to hand, the target against itself: what it must carry is checked
             let current = self.first_frame.as_ref().unwrap_or(target);
+            let what = match &self.first_frame {
+                Some(_) => "the target against the first recorded frame",
+                None => "the target",
+            };
             stages
                 .aligner
                 .align(target, current)
-                .map_err(|e| (StageKind::Aligner, in_what("the target", e)))?;
+                .map_err(|e| (StageKind::Aligner, in_what(what, e)))?;
         }
         if let Some(frame) = &self.first_frame {
             segment(stages, "the first recorded frame", frame)?;

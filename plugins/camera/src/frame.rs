@@ -58,6 +58,16 @@ fn decode(path: &Path, what: &str) -> Result<image::DynamicImage, StageError> {
     open()?.decode().map_err(|e| cannot(&e))
 }
 
+/// The frame folders of a recorded session: every sub-folder of `dir`, in name order.
+pub fn session_frames(dir: &Path) -> std::io::Result<Vec<std::path::PathBuf>> {
+    let mut frames: Vec<std::path::PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    frames.sort();
+    Ok(frames)
+}
+
 /// A colour image of any format `image` reads (PNG, JPEG).
 pub fn read_rgb(path: &Path) -> Result<RgbImage, StageError> {
     let img = decode(path, "image")?.into_rgb8();

@@ -342,17 +342,12 @@ fn resolve_program(program: &str, base_dir: &Path) -> PathBuf {
 
 /// The frame folders of a recorded session, in name order.
 fn recorded_frames(dir: &Path) -> Result<Vec<PathBuf>, StageError> {
-    let entries = std::fs::read_dir(dir).map_err(|e| {
+    let frames = frame::session_frames(dir).map_err(|e| {
         StageError::input(format!(
             "world `camera`: frames folder {}: {e}",
             dir.display()
         ))
     })?;
-    let mut frames: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.is_dir())
-        .collect();
-    frames.sort();
     if frames.is_empty() {
         return Err(StageError::input(format!(
             "world `camera`: frames folder {} holds no frame folders (one sub-folder per \

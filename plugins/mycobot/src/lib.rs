@@ -23,18 +23,19 @@ use std::sync::Arc;
 
 /// The arm as a run builds it: the port is checked to exist when the stage is built (so
 /// `hairloop check` finds a wrong port without touching the robot — opening a serial port can
-/// reset the M5's controller) and opened at the first motion.
-struct OnFirstMotion {
+/// reset the M5's controller) and opened when first used: the first question of where the arm
+/// stands (before an iteration's strokes are checked) or the first motion.
+struct OpenedOnFirstUse {
     opts: MyCobotOptions,
     cancel: Arc<AtomicBool>,
     arm: Option<MyCobot<Box<dyn serialport::SerialPort>>>,
 }
 
-impl OnFirstMotion {
+impl OpenedOnFirstUse {
     fn new(opts: MyCobotOptions, cancel: Arc<AtomicBool>) -> Result<Self, StageError> {
         hairloop_api::Options::validate(&opts)?;
         check_port(&opts.port).map_err(|m| StageError::option("port", m))?;
-        Ok(OnFirstMotion {
+        Ok(OpenedOnFirstUse {
             opts,
             cancel,
             arm: None,
@@ -76,7 +77,7 @@ fn check_port(port: &str) -> Result<(), String> {
     })
 }
 
-impl Arm for OnFirstMotion {
+impl Arm for OpenedOnFirstUse {
     /// The robot's limits for every pose, without opening the port.
     fn check(&self, trajectory: &Trajectory) -> Result<(), StageError> {
         preflight(trajectory).map(|_| ())
@@ -110,7 +111,7 @@ pub fn plugins() -> Vec<Plugin> {
     );
     let plugin = Plugin::new(info, Factory::Arm, |mut opts: MyCobotOptions, ctx| {
         opts.resolve_port(&ctx.base_dir);
-        let arm = OnFirstMotion::new(opts, ctx.cancel.clone())?;
+        let arm = OpenedOnFirstUse::new(opts, ctx.cancel.clone())?;
         Ok(Box::new(arm) as Box<dyn Arm>)
     });
     // a real arm in front of a real camera, on one serial port

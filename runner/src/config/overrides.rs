@@ -74,10 +74,17 @@ impl Override {
             .iter()
             .map(|s| Override::parse(s))
             .collect::<Result<_, _>>()?;
+        // one inside the other (`arm=…` and `arm.port=…`) too: whichever comes last would
+        // replace or drop the other in silence
+        let within = |a: &KeyPath, b: &KeyPath| b.0.starts_with(&a.0) || a.0.starts_with(&b.0);
         for (j, later) in parsed.iter().enumerate() {
-            if let Some(first) = parsed[..j].iter().find(|o| o.key == later.key) {
+            if let Some(first) = parsed[..j].iter().find(|o| within(&o.key, &later.key)) {
+                let what = match first.key == later.key {
+                    true => "set one setting twice",
+                    false => "overlap (one sets a table the other sets a key of)",
+                };
                 return Err(format!(
-                    "{} and {} set one setting twice: give it once",
+                    "{} and {} {what}: give it once",
                     first.source(),
                     later.source()
                 ));
@@ -181,7 +188,11 @@ mod tests {
             e.contains("`--set method[0].x=1` and `--set method.0.x=3` set one setting twice"),
             "{e}"
         );
-        let ok = Override::parse_all(&texts(&["method.0.x=1", "method.1.x=1"])).unwrap();
-        assert_eq!(ok.len(), 2);
+        let e =
+            Override::parse_all(&texts(&["arm.port=x", "arm={ kind = \"mycobot\" }"])).unwrap_err();
+        assert!(e.contains("overlap"), "{e}");
+        let ok =
+            Override::parse_all(&texts(&["method.0.x=1", "method.1.x=1", "arm.port=x"])).unwrap();
+        assert_eq!(ok.len(), 3);
     }
 }

@@ -223,8 +223,9 @@ pub fn new_timestamped(parent: &Path, prefix: &str) -> Result<PathBuf, String> {
 }
 
 /// Writes `bytes` as `path` through a temporary file of this process beside it, renamed into
-/// place (and flushed to the disk first): a reader never sees half a file, two writers never
-/// share a temporary, and a failure (a full disk) leaves the old file and no temporary.
+/// place (and flushed to the disk first): a reader never sees half a file, two processes never
+/// share a temporary (its name holds the pid), and a failure (a full disk) leaves the old file
+/// and no temporary.
 pub fn replace_file(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     let name = path
         .file_name()

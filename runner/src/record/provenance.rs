@@ -60,12 +60,14 @@ impl InputFile {
         } else if path.join(hairloop_camera::frame::RGB).is_file() {
             files_in(path, "")
         } else if path.is_dir() {
-            let mut frames: Vec<PathBuf> = std::fs::read_dir(path)
-                .ok()?
-                .filter_map(|e| Some(e.ok()?.path()))
-                .filter(|p| p.join(hairloop_camera::frame::RGB).is_file())
-                .collect();
-            frames.sort();
+            // a session as world `camera` reads one, each of its frames with its colour image
+            let frames = hairloop_camera::frame::session_frames(path).ok()?;
+            if !frames
+                .iter()
+                .all(|f| f.join(hairloop_camera::frame::RGB).is_file())
+            {
+                return None;
+            }
             let files: Vec<_> = frames
                 .iter()
                 .flat_map(|f| {

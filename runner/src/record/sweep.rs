@@ -61,6 +61,12 @@ impl SweepFolder {
         self.root.join("points").join(format!("{name}.toml"))
     }
 
+    /// Whether the folder keeps any record of its points' runs (`runs/`, `status/`): a copy of
+    /// a sweep's report alone (e.g. `reports/examples/`) keeps neither.
+    pub fn has_point_records(&self) -> bool {
+        self.root.join("runs").exists() || self.root.join("status").exists()
+    }
+
     pub fn status(&self, name: &str) -> PathBuf {
         self.root.join("status").join(format!("{name}.json"))
     }

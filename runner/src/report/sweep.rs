@@ -82,12 +82,13 @@ pub fn write(dir: &Path) -> Result<Written, String> {
     let sweep = SweepFolder::at(dir);
     let def = sweep.read_definition()?;
     // a report copied without its runs (reports/examples/, an archive) would be rewritten as
-    // every point "not started", its tables emptied
-    let (runs, status) = (dir.join("runs"), dir.join("status"));
-    if sweep.tables().is_dir() && !runs.exists() && !status.exists() {
+    // every point "not started", its finished points' results gone
+    let stored = std::fs::read_to_string(sweep.tables().join("points.csv")).unwrap_or_default();
+    if !sweep.has_point_records() && stored.contains(",finished,") {
         return Err(format!(
-            "{} has tables but neither runs/ nor status/: a copy of a sweep's report without its \
-             point runs? There is nothing to report from, and its tables are left as they are",
+            "{} has tables of finished points but neither runs/ nor status/: a copy of a sweep's \
+             report without its point runs? There is nothing to report from, and its tables are \
+             left as they are",
             dir.display()
         ));
     }

@@ -86,6 +86,24 @@ pub fn array_spec(indices: &[usize], max_running: u32) -> String {
     spec
 }
 
+/// Refuses a sweep folder (or the folder it will be made in) whose absolute path an `#SBATCH
+/// --output=` line cannot carry: Slurm takes it as one unquoted word, and `%` starts a file name
+/// pattern there.
+pub fn check_folder(path: &Path) -> Result<(), String> {
+    let text = std::path::absolute(path)
+        .map_err(|e| e.to_string())?
+        .display()
+        .to_string();
+    match text.contains(|c: char| c.is_whitespace() || c == '%') {
+        true => Err(format!(
+            "the sweep folder's path `{text}` has a space or `%`, which an `#SBATCH --output=` \
+             line cannot carry (Slurm splits the line at spaces and expands `%`): give --out a \
+             path without them"
+        )),
+        false => Ok(()),
+    }
+}
+
 /// A word quoted for bash.
 pub fn quote(s: &str) -> String {
     format!("'{}'", s.replace('\'', "'\\''"))
@@ -104,14 +122,7 @@ pub fn write_scripts(
     }
     let root = std::path::absolute(sweep.root()).map_err(|e| e.to_string())?;
     let root_text = root.display().to_string();
-    // `#SBATCH --output=` takes the path as one unquoted word, and `%` starts a pattern there
-    if root_text.contains(|c: char| c.is_whitespace() || c == '%') {
-        return Err(format!(
-            "the sweep folder `{root_text}` has a space or `%` in its path, which an `#SBATCH \
-             --output=` line cannot carry (Slurm splits the line at spaces and expands `%`): \
-             give --out a path without them"
-        ));
-    }
+    check_folder(&root)?;
     let dir = sweep.slurm();
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let hairloop = opts.hairloop.display().to_string();
@@ -265,6 +276,7 @@ mod tests {
             let sweep = SweepFolder::at(dir.path().join(name));
             let e = write_scripts(&sweep, "x", &[0], &opts).unwrap_err();
             assert!(e.contains("space or `%`"), "{e}");
+            assert_eq!(check_folder(sweep.root()).unwrap_err(), e);
             assert!(!sweep.slurm().exists(), "nothing written");
         }
         let plain = SweepFolder::at(dir.path().join("plain"));

@@ -217,7 +217,7 @@ fn a_sweep_report_copied_without_its_runs_is_left_as_it_is() {
     let o = hairloop(&["report", copy.to_str().unwrap()]);
     assert_eq!(code(&o), Some(1), "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("has tables but neither runs/ nor status/"),
+        stderr(&o).contains("has tables of finished points but neither runs/ nor status/"),
         "{}",
         stderr(&o)
     );
