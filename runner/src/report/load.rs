@@ -134,8 +134,12 @@ pub struct Validity {
 }
 
 fn column_err(dir: &Path, table: &str, e: impl std::fmt::Display) -> String {
+    let file = match table.contains('/') {
+        true => String::new(),
+        false => format!(" (tables/{table}.parquet)"),
+    };
     format!(
-        "{}: table `{table}` is not what this version writes: {e}",
+        "{}: table `{table}`{file} is not what this version writes: {e}",
         dir.display()
     )
 }
@@ -280,10 +284,12 @@ pub fn load(dir: &Path) -> Result<Run, String> {
     let iterations = read("iterations")?;
     let comparison = read("comparison")?;
 
-    let methods = (|| -> PolarsResult<Vec<Method>> {
-        let names = strs(&summary, "method")?;
-        let n = u32s(&summary, "trials")?;
-        let get = |c: &str| f64s(&summary, c);
+    // a column missing or of another type is said with its table's name
+    let of = |table: &'static str| move |e: PolarsError| (table, e);
+    let methods = (|| -> Result<Vec<Method>, (&'static str, PolarsError)> {
+        let names = strs(&summary, "method").map_err(of("summary"))?;
+        let n = u32s(&summary, "trials").map_err(of("summary"))?;
+        let get = |c: &str| f64s(&summary, c).map_err(of("summary"));
         let (mean, std, median, q1, q3, initial, gt_mean, gt_std) = (
             get("final_mean")?,
             get("final_std")?,
@@ -294,9 +300,9 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             get("final_gt_mean")?,
             get("final_gt_std")?,
         );
-        let trial_method = strs(&trials, "method")?;
-        let trial_final = f64s(&trials, "final_score")?;
-        let trial_gt = f64s(&trials, "final_gt_score")?;
+        let trial_method = strs(&trials, "method").map_err(of("trials"))?;
+        let trial_final = f64s(&trials, "final_score").map_err(of("trials"))?;
+        let trial_gt = f64s(&trials, "final_gt_score").map_err(of("trials"))?;
         let trial_optional =
             |name: &str| f64s(&trials, name).unwrap_or_else(|_| vec![None; trial_method.len()]);
         let trial_gt_view = trial_optional("final_gt_view_score");
@@ -330,10 +336,10 @@ pub fn load(dir: &Path) -> Result<Run, String> {
                 .collect();
             v.filter(|v| !v.is_empty())
         };
-        let it_method = strs(&iterations, "method")?;
-        let it_iteration = u32s(&iterations, "iteration")?;
-        let it_score = f64s(&iterations, "score")?;
-        let it_directed = bools(&iterations, "directed")?;
+        let it_method = strs(&iterations, "method").map_err(of("iterations"))?;
+        let it_iteration = u32s(&iterations, "iteration").map_err(of("iterations"))?;
+        let it_score = f64s(&iterations, "score").map_err(of("iterations"))?;
+        let it_directed = bools(&iterations, "directed").map_err(of("iterations"))?;
         Ok(names
             .iter()
             .enumerate()
@@ -402,7 +408,7 @@ pub fn load(dir: &Path) -> Result<Run, String> {
             })
             .collect())
     })()
-    .map_err(|e| column_err(dir, "summary/trials/iterations", e))?;
+    .map_err(|(table, e)| column_err(dir, table, e))?;
     let mut methods = methods;
     for m in &mut methods {
         m.panels = panels::read(&m.panels_dir)?;

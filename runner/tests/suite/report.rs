@@ -527,8 +527,22 @@ fn several_runs_in_one_report_and_bad_folders() {
         "{e}"
     );
     assert!(!foreign.join("report.md").exists());
-    // the same tables with their own config but no provenance: reported, and said so
+    // one table copied over another: the message names the table and its file
     std::fs::write(foreign.join("config.toml"), &config).unwrap();
+    let iterations = foreign.join("tables/iterations.parquet");
+    let kept = std::fs::read(&iterations).unwrap();
+    std::fs::copy(foreign.join("tables/summary.parquet"), &iterations).unwrap();
+    let o = run(&["report", foreign.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains(
+            "table `iterations` (tables/iterations.parquet) is not what this version writes"
+        ),
+        "{e}"
+    );
+    std::fs::write(&iterations, kept).unwrap();
+    // the same tables with their own config but no provenance: reported, and said so
     let o = run(&["report", foreign.to_str().unwrap()]);
     assert_eq!(
         o.status.code(),
