@@ -551,6 +551,9 @@ fn execute(
     let mut errors = Vec::new();
     let mut journal_error = None;
     let mut differs = Vec::new();
+    // a simulator's arm or a recorder has nothing for a quitting signal to wait for
+    let real_arm =
+        physical_stage(env.experiment).is_some() || exclusive_stage(env.experiment).is_some();
     std::thread::scope(|scope| {
         scope.spawn(move || {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -561,6 +564,8 @@ fn execute(
                 if env.cancel.load(Ordering::Relaxed) {
                     return;
                 }
+                // a third signal quits only once this is dropped: run_trial has stopped the arm
+                let _arm_in_use = real_arm.then(crate::signals::ArmInUse::start);
                 let result = run_trial(env, job, &mut |r| {
                     tx.send(Msg::Record(r)).map_err(|e| e.to_string())
                 });

@@ -132,11 +132,6 @@ pub fn run_trial(
     }
     let mut stages = build_stages(env, method, job.trial, seed, output_dir.clone())
         .map_err(|(kind, e)| fail(None, kind.name())(e))?;
-    // a third signal quits only once this is dropped, after the STOP below (a simulator's arm
-    // or a recorder has nothing to wait for)
-    let real =
-        crate::run::physical_stage(exp).is_some() || crate::run::exclusive_stage(exp).is_some();
-    let _arm_in_use = real.then(crate::signals::ArmInUse::start);
     // A panic in a stage is an error like any other: the arm must still be stopped.
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_iterations(env, method, job, seed, &mut stages, output_dir, emit)

@@ -563,27 +563,25 @@ impl Emulator {
         &self.path
     }
 
+    /// The emulated robot, whether or not its serving thread panicked holding it.
+    fn core(&self) -> std::sync::MutexGuard<'_, EmulatorCore> {
+        self.core
+            .lock()
+            .unwrap_or_else(|poisoned| poisoned.into_inner())
+    }
+
     pub fn snapshot(&self) -> Snapshot {
-        match self.core.lock() {
-            Ok(c) => c.snapshot(),
-            Err(poisoned) => poisoned.into_inner().snapshot(),
-        }
+        self.core().snapshot()
     }
 
     /// See [`EmulatorCore::move_by_hand`].
     pub fn move_by_hand(&self, coords: [f64; 6]) {
-        match self.core.lock() {
-            Ok(mut c) => c.move_by_hand(coords),
-            Err(poisoned) => poisoned.into_inner().move_by_hand(coords),
-        }
+        self.core().move_by_hand(coords)
     }
 
     /// Where coordinate motions ended since the last call ([`EmulatorCore::take_path`]).
     pub fn take_path(&self) -> Vec<[f64; 6]> {
-        match self.core.lock() {
-            Ok(mut c) => c.take_path(),
-            Err(poisoned) => poisoned.into_inner().take_path(),
-        }
+        self.core().take_path()
     }
 
     /// Stops serving and waits for the thread.

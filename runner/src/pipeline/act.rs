@@ -128,7 +128,8 @@ pub fn trajectories(
     arm: &dyn Arm,
 ) -> Checked {
     let mut arm_at = start;
-    let mut from_standing = Vec::new();
+    // refusals for the move from where the arm stands: how many, and the first
+    let (mut from_standing, mut first_from_standing) = (0, None);
     let mut outcomes = Vec::with_capacity(strokes.len());
     for (i, s) in strokes.iter().enumerate() {
         let checked = (|| {
@@ -150,7 +151,8 @@ pub fn trajectories(
                 )
                 .inspect_err(|r| {
                     if matches!(from, ArmAt::Standing(_)) {
-                        from_standing.push(r.clone());
+                        from_standing += 1;
+                        first_from_standing.get_or_insert_with(|| r.clone());
                     }
                 })?;
             }
@@ -163,8 +165,7 @@ pub fn trajectories(
         }
         outcomes.push(checked);
     }
-    let stranded = (!outcomes.is_empty() && from_standing.len() == outcomes.len())
-        .then(|| from_standing.swap_remove(0));
+    let stranded = first_from_standing.filter(|_| from_standing == outcomes.len());
     Checked { outcomes, stranded }
 }
 

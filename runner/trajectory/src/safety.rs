@@ -334,6 +334,7 @@ pub fn check_transit(
         let (camera_to_base, tool_offset) = cfg
             .poses()
             .map_err(|e| refuse(Rule::NonFinite, e.to_string()))?;
+        let base_to_camera = camera_to_base.inverse();
         let steps = ((b - a).norm() / TRANSIT_STEP_M).ceil().max(1.0) as usize;
         for k in 0..=steps {
             let t = k as f64 / steps as f64;
@@ -341,7 +342,7 @@ pub fn check_transit(
                 (a + (b - a) * t).into(),
                 start.rotation.slerp(&first.base.rotation, t),
             );
-            let comb = camera_to_base.inverse() * flange * tool_offset;
+            let comb = base_to_camera * flange * tool_offset;
             if let Some((why, p)) = in_face(&comb, &line, obs, safety) {
                 let along = (b - a).norm() * t * 1000.0;
                 return Err(refuse(
