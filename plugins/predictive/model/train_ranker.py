@@ -7,20 +7,22 @@ and the ground truth before and after rehearsing it), in rounds (ROUNDS below): 
 effect model's choice or a random candidate, each later round the choice of the ranker fitted
 on the rounds before it, so the fit also sees the better-combed states its own choices lead to. In every round trials 0-15 fit and 16-23 are held out.
 
-The label is the candidate's change of the ground-truth difference minus the mean change of
-its iteration's candidates: a planner only ranks the candidates of one step, so what differs
-between steps (how much any stroke can still gain) is left out. The model: gradient-boosted
-regression trees (scikit-learn, squared error, from zero).
+The label: the candidate's change of the ground-truth difference, as its rank among its
+step's candidates (LambdaRank, LightGBM: it learns the top of each step's order, the part a
+planner choosing one stroke uses); or, with STROKE_RANKER_OBJECTIVE=regression (the ranker
+before), the change minus the mean change of its step's candidates under squared error
+(scikit-learn). Either way a planner only ranks the candidates of one step, so what differs
+between steps (how much any stroke can still gain) is left out.
 
     E="cargo run --release -p hairloop --example fit_predictive -- ranker-data"
     $E r1.csv 24 1000 effect 0.5
-    python3 plugins/predictive/model/train_ranker.py r1.csv                  # rebuild, then
-    $E r2.csv 24 1001 ranker 0.5
+    git show 5e33435:plugins/predictive/model/stroke_ranker.json > plugins/predictive/model/stroke_ranker.json
+    $E r2.csv 24 1002 ranker 0           # the regression ranker before this one
     python3 plugins/predictive/model/train_ranker.py r1.csv r2.csv           # rebuild, then
-    $E r3.csv 24 1002 ranker 0
+    $E r3.csv 24 1003 ranker 0
     python3 plugins/predictive/model/train_ranker.py r1.csv r2.csv r3.csv    # the committed one
 
-Needs numpy, scipy and scikit-learn (PyPI).
+Needs numpy, scipy, scikit-learn and lightgbm (PyPI).
 """
 import json
 import os
@@ -35,11 +37,91 @@ FEATURES = ["turned", "vacated", "cover", "lack", "diff", "head_target", "head_c
 FEATURES += [f"heading{a}_diff{d}" for a in range(4) for d in range(3)] + ["tail", "tail_wrong"]
 FIT_TRIALS = 16
 TREES, DEPTH, RATE = 200, 4, 0.05
+# STROKE_RANKER_OBJECTIVE: "lambdarank" (the committed ranker's) or "regression"
+OBJECTIVE = os.environ.get("STROKE_RANKER_OBJECTIVE", "lambdarank")
+assert OBJECTIVE in ("lambdarank", "regression"), f"STROKE_RANKER_OBJECTIVE={OBJECTIVE}"
+RANK_TREES, GRADES = 400, 20
+MODELS = {
+    "regression": f"{TREES} regression trees of depth {DEPTH}, learning rate {RATE}, subsample "
+                  "0.8, squared error (scikit-learn GradientBoostingRegressor, random_state 0)",
+    "lambdarank": f"{RANK_TREES} trees of depth {DEPTH} (at most {2 ** DEPTH - 1} leaves), "
+                  f"learning rate {RATE}, bagging 0.8, LambdaRank over each step's candidates in "
+                  f"{GRADES} grades, truncation 20, NDCG at 3 (LightGBM, seed 0, one thread); "
+                  "leaves negated: the lowest sum ranks first",
+}
 ROUNDS = [
     "seed 1000: the effect model's choice or a random candidate, half the iterations each",
-    "seed 1001: round 1's ranker's choice or a random candidate, half the iterations each",
-    "seed 1002: round 2's ranker's choice in every iteration",
+    "seed 1002: the choice of the regression ranker committed before this one (commit 5e33435's "
+    "stroke_ranker.json, fitted on three rounds of its own) in every iteration",
+    "seed 1003: round 2's ranker's choice in every iteration",
 ]
+
+
+def fit_regression(x, centred, fit):
+    """Squared error on the centred change (scikit-learn); the trees' sum predicts it."""
+    model = GradientBoostingRegressor(n_estimators=TREES, max_depth=DEPTH, learning_rate=RATE,
+                                      subsample=0.8, init="zero", random_state=0)
+    model.fit(x[fit], centred[fit])
+    trees = []
+    for (tree,) in model.estimators_:
+        t = tree.tree_
+        leaf = t.children_left < 0
+        trees.append({
+            "feature": [-1 if l else int(f) for f, l in zip(t.feature, leaf)],
+            "threshold": [0.0 if l else float(v) for v, l in zip(t.threshold, leaf)],
+            "left": [0 if l else int(c) for c, l in zip(t.children_left, leaf)],
+            "right": [0 if l else int(c) for c, l in zip(t.children_right, leaf)],
+            "value": [float(RATE * v) for v in t.value[:, 0, 0]],
+        })
+    return trees, model.predict(x)
+
+
+def fit_lambdarank(x, change, state, fit):
+    """LightGBM's LambdaRank on each step's candidates, graded by their rank in the step's true
+    change: it learns the top of each step's order, which is all a planner choosing one
+    candidate uses, where squared error spends itself on the many strokes no planner would
+    choose. The trees are written with their leaves negated, so that, as with the regression,
+    the lowest sum is the best candidate."""
+    import lightgbm
+
+    grade = np.zeros(len(change), int)
+    for s in np.unique(state):
+        m = np.flatnonzero(state == s)
+        place = np.argsort(np.argsort(-change[m]))  # 0: the step's worst ... n - 1: its best
+        grade[m] = place * GRADES // len(m)
+    rows = np.flatnonzero(fit)
+    rows = rows[np.argsort(state[rows], kind="stable")]
+    _, group = np.unique(state[rows], return_counts=True)
+    params = dict(objective="lambdarank", learning_rate=RATE, num_leaves=2 ** DEPTH - 1,
+                  max_depth=DEPTH, min_data_in_leaf=20, bagging_fraction=0.8, bagging_freq=1,
+                  seed=0, deterministic=True, num_threads=1, verbose=-1,
+                  lambdarank_truncation_level=20, eval_at=[3], label_gain=list(range(GRADES)))
+    booster = lightgbm.train(params, lightgbm.Dataset(x[rows], grade[rows], group=group),
+                             num_boost_round=RANK_TREES)
+    trees = [flatten(t["tree_structure"]) for t in booster.dump_model()["tree_info"]]
+    return trees, -booster.predict(x)
+
+
+def flatten(node):
+    """A LightGBM tree (nested nodes) as rank.rs reads one: nodes in preorder, so every inner
+    node's children come after it; `x <= threshold` goes left, as in LightGBM."""
+    tree = {"feature": [], "threshold": [], "left": [], "right": [], "value": []}
+
+    def visit(n):
+        i = len(tree["feature"])
+        for k in tree:
+            tree[k].append(0)
+        if "leaf_value" in n:
+            tree["feature"][i], tree["value"][i] = -1, -float(n["leaf_value"])
+            return i
+        assert n["decision_type"] == "<=", n["decision_type"]
+        tree["feature"][i], tree["threshold"][i] = int(n["split_feature"]), float(n["threshold"])
+        tree["left"][i] = visit(n["left_child"])
+        tree["right"][i] = visit(n["right_child"])
+        return i
+
+    visit(node)
+    return tree
 
 
 def main():
@@ -56,10 +138,10 @@ def main():
         centred[m] -= change[m].mean()
     fit = trial < FIT_TRIALS
     held = ~fit
-    model = GradientBoostingRegressor(n_estimators=TREES, max_depth=DEPTH, learning_rate=RATE,
-                                      subsample=0.8, init="zero", random_state=0)
-    model.fit(x[fit], centred[fit])
-    ranker = model.predict(x)
+    if OBJECTIVE == "lambdarank":
+        trees, ranker = fit_lambdarank(x, change, state, fit)
+    else:
+        trees, ranker = fit_regression(x, centred, fit)
     effect = x[:, 0] + x[:, 1]
 
     def figures(mask):
@@ -93,29 +175,22 @@ def main():
         out["mean_candidate_true_change"] = round(mean["mean_candidate"], 5)
         return out
 
-    trees = []
-    for (tree,) in model.estimators_:
-        t = tree.tree_
-        leaf = t.children_left < 0
-        trees.append({
-            "feature": [-1 if l else int(f) for f, l in zip(t.feature, leaf)],
-            "threshold": [0.0 if l else float(v) for v, l in zip(t.threshold, leaf)],
-            "left": [0 if l else int(c) for c, l in zip(t.children_left, leaf)],
-            "right": [0 if l else int(c) for c, l in zip(t.children_right, leaf)],
-            "value": [float(RATE * v) for v in t.value[:, 0, 0]],
-        })
     rows = np.flatnonzero(held)[:: max(1, held.sum() // 24)][:24]
     out = {
         "features": FEATURES,
         "base": 0.0,
+        # LightGBM's trees compare the features as they are, scikit-learn's rounded to single
+        # precision (rank.rs rounds them when this is false)
+        "full_precision": OBJECTIVE == "lambdarank",
         "fitted_by": "plugins/predictive/model/train_ranker.py",
         "data": "fit_predictive ranker-data (runner/examples/fit_predictive.rs), paper-table1's "
                 f"setting, 24 trials a round; trials 0-{FIT_TRIALS - 1} of each fit, "
                 f"{FIT_TRIALS}-23 held out; label: the rehearsed change of the ground-truth "
-                "difference minus its step's mean",
+                "difference minus its step's mean" if OBJECTIVE == "regression" else "the rehearsed "
+                "change of the ground-truth difference, as its rank among its step's candidates "
+                f"in {GRADES} grades (the largest reduction highest)",
         "rounds": ROUNDS[:len(rounds)],
-        "model": f"{TREES} regression trees of depth {DEPTH}, learning rate {RATE}, "
-                 "subsample 0.8 (scikit-learn GradientBoostingRegressor, random_state 0)",
+        "model": MODELS[OBJECTIVE],
         "fit": figures(fit),
         "held_out": figures(held),
         "held_out_per_round": [figures(held & (state // 1_000_000 == r)) for r in range(len(rounds))],

@@ -4,10 +4,10 @@
 //! the target's and the current hair's orientation there; the stroke's length; how much of it
 //! runs off the hair; how much of its sweep the previous stroke swept already; how its sweep
 //! falls by the heading's angle to the target and the difference there, and past its end), and
-//! a small ensemble of regression trees fitted to the change of the *ground-truth* difference
-//! that rehearsing the stroke on the simulator produced (`model/train_ranker.py`, on data from
-//! `runner/examples/fit_predictive.rs ranker-data`; model/README.md has the recipe and the
-//! held-out figures). The trees are read from `model/stroke_ranker.json` at build time — never
+//! a small ensemble of trees fitted (LambdaRank) to the order of the *ground-truth* difference's
+//! change that rehearsing each of a step's candidates on the simulator produced
+//! (`model/train_ranker.py`, on data from `runner/examples/fit_predictive.rs ranker-data`;
+//! model/README.md has the recipe and the held-out figures). The trees are read from `model/stroke_ranker.json` at build time — never
 //! anything from the simulator at run time. They were fitted on features worked out with the
 //! committed effect parameters: other `effect.*` options change what they read.
 
@@ -167,13 +167,18 @@ pub fn features(
     x.try_into().expect("one value per feature")
 }
 
-/// Regression trees, summed: the predicted change of the ground-truth difference (lower is
-/// better).
+/// Trees, summed: a score whose order is the predicted order of the candidates' change of the
+/// ground-truth difference (lower is better). LambdaRank trees (the committed ranker's) score
+/// the order alone; regression trees predict the change itself.
 #[derive(Clone, Debug, serde::Deserialize)]
 pub struct Ranker {
     pub features: Vec<String>,
     /// The prediction before any tree.
     pub base: f64,
+    /// The thresholds compare the features as they are (LightGBM's trees); when false (absent,
+    /// as in the earlier files), rounded to single precision as scikit-learn fitted its trees.
+    #[serde(default)]
+    pub full_precision: bool,
     pub trees: Vec<Tree>,
 }
 
@@ -189,11 +194,11 @@ pub struct Tree {
 }
 
 impl Tree {
-    fn value_at(&self, x: &Features) -> f64 {
+    fn value_at(&self, x: &Features, full_precision: bool) -> f64 {
         let mut n = 0usize;
         while self.feature[n] >= 0 {
-            // the trees were fitted on single-precision features (scikit-learn's trees)
-            let v = x[self.feature[n] as usize] as f32 as f64;
+            let v = x[self.feature[n] as usize];
+            let v = if full_precision { v } else { v as f32 as f64 };
             n = if v <= self.threshold[n] {
                 self.left[n]
             } else {
@@ -217,7 +222,7 @@ impl Ranker {
     pub fn predict(&self, x: &Features) -> f64 {
         self.trees
             .iter()
-            .fold(self.base, |sum, t| sum + t.value_at(x))
+            .fold(self.base, |sum, t| sum + t.value_at(x, self.full_precision))
     }
 
     /// The committed ranker, `model/stroke_ranker.json`.
@@ -241,7 +246,7 @@ mod tests {
         y: f64,
     }
 
-    /// The committed trees give what scikit-learn gave on the held-out rows the training
+    /// The committed trees give what the training library gave on the held-out rows the training
     /// script stored beside them, and read the features in this module's order.
     #[test]
     fn the_committed_ranker_predicts_what_it_was_fitted_to_predict() {
@@ -254,7 +259,11 @@ mod tests {
         for c in &checks {
             let x: Features = c.x.clone().try_into().unwrap();
             let got = ranker.predict(&x);
-            assert!((got - c.y).abs() < 1e-9, "{got} vs scikit-learn's {}", c.y);
+            assert!(
+                (got - c.y).abs() < 1e-9,
+                "{got} vs the training library's {}",
+                c.y
+            );
         }
         // the trees are consistent: one entry per node in every list, and every inner node's
         // children come after it (so a walk from the root ends at a leaf)
