@@ -4,8 +4,11 @@
 Data: the CSVs of `fit_predictive ranker-data` (runner/examples/fit_predictive.rs: every
 candidate of predictive's pool at every iteration of paper-table1's setting, with its features
 and the ground truth before and after rehearsing it), in rounds (ROUNDS below): round 1 combs the
-effect model's choice or a random candidate, each later round the choice of the ranker fitted
-on the rounds before it, so the fit also sees the better-combed states its own choices lead to. In every round trials 0-15 fit and 16-23 are held out.
+effect model's choice or a random candidate, round 2 the choice of the regression ranker this
+one replaced, round 3 that of the ranker fitted on rounds 1-2, so the fit also sees the
+better-combed states a ranker's choices lead to. In every round trials 0-15 fit and 16-23 are
+held out. Each `ranker` round combs with the stroke_ranker.json the examples were built with, so
+rebuild after writing it.
 
 The label: the candidate's change of the ground-truth difference, as its rank among its
 step's candidates (LambdaRank, LightGBM: it learns the top of each step's order, the part a
@@ -17,7 +20,7 @@ between steps (how much any stroke can still gain) is left out.
     E="cargo run --release -p hairloop --example fit_predictive -- ranker-data"
     $E r1.csv 24 1000 effect 0.5
     git show 5e33435:plugins/predictive/model/stroke_ranker.json > plugins/predictive/model/stroke_ranker.json
-    $E r2.csv 24 1002 ranker 0           # the regression ranker before this one
+    $E r2.csv 24 1002 ranker 0           # (rebuilt) the regression ranker before this one
     python3 plugins/predictive/model/train_ranker.py r1.csv r2.csv           # rebuild, then
     $E r3.csv 24 1003 ranker 0
     python3 plugins/predictive/model/train_ranker.py r1.csv r2.csv r3.csv    # the committed one
@@ -53,7 +56,7 @@ ROUNDS = [
     "seed 1000: the effect model's choice or a random candidate, half the iterations each",
     "seed 1002: the choice of the regression ranker committed before this one (commit 5e33435's "
     "stroke_ranker.json, fitted on three rounds of its own) in every iteration",
-    "seed 1003: round 2's ranker's choice in every iteration",
+    "seed 1003: the choice of the LambdaRank ranker fitted on rounds 1-2, in every iteration",
 ]
 
 
