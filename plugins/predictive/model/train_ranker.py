@@ -60,8 +60,12 @@ ROUNDS = [
 ]
 
 
-def fit_regression(x, centred, fit):
-    """Squared error on the centred change (scikit-learn); the trees' sum predicts it."""
+def fit_regression(x, change, steps, fit):
+    """Squared error on the change minus its step's mean (scikit-learn); the trees' sum
+    predicts it."""
+    centred = change.copy()
+    for m in steps.values():
+        centred[m] -= change[m].mean()
     model = GradientBoostingRegressor(n_estimators=TREES, max_depth=DEPTH, learning_rate=RATE,
                                       subsample=0.8, init="zero", random_state=0)
     model.fit(x[fit], centred[fit])
@@ -79,7 +83,7 @@ def fit_regression(x, centred, fit):
     return trees, model.predict(x)
 
 
-def fit_lambdarank(x, change, state, fit):
+def fit_lambdarank(x, change, state, steps, fit):
     """LightGBM's LambdaRank on each step's candidates, graded by their rank in the step's true
     change: it learns the top of each step's order, which is all a planner choosing one
     candidate uses, where squared error spends itself on the many strokes no planner would
@@ -88,8 +92,7 @@ def fit_lambdarank(x, change, state, fit):
     import lightgbm
 
     grade = np.zeros(len(change), int)
-    for s in np.unique(state):
-        m = np.flatnonzero(state == s)
+    for m in steps.values():
         place = np.argsort(np.argsort(-change[m]))  # 0: the step's worst ... n - 1: its best
         grade[m] = place * GRADES // len(m)
     rows = np.flatnonzero(fit)
@@ -132,19 +135,16 @@ def main():
     x = np.vstack([np.column_stack([d[f] for f in FEATURES]) for d in rounds])
     change = np.concatenate([d["gt_after"] - d["gt_before"] for d in rounds])
     trial = np.concatenate([d["trial"] for d in rounds])
-    # a step: one iteration of one trial of one round
+    # a step: one iteration of one trial of one round; `steps` holds each one's rows
     state = np.concatenate([(r * 1000 + d["trial"]) * 1000 + d["iteration"]
                             for r, d in enumerate(rounds)])
-    centred = change.copy()
-    for s in np.unique(state):
-        m = state == s
-        centred[m] -= change[m].mean()
+    steps = {s: np.flatnonzero(state == s) for s in np.unique(state)}
     fit = trial < FIT_TRIALS
     held = ~fit
     if OBJECTIVE == "lambdarank":
-        trees, ranker = fit_lambdarank(x, change, state, fit)
+        trees, ranker = fit_lambdarank(x, change, state, steps, fit)
     else:
-        trees, ranker = fit_regression(x, centred, fit)
+        trees, ranker = fit_regression(x, change, steps, fit)
     effect = x[:, 0] + x[:, 1]
 
     def figures(mask):
@@ -155,8 +155,8 @@ def main():
         rho = {"ranker": [], "effect_model": []}
         pick = {"ranker": [], "effect_model": [], "oracle": [], "mean_candidate": []}
         for s in np.unique(state[mask]):
-            m = state == s
-            if m.sum() < 2:
+            m = steps[s]
+            if len(m) < 2:
                 continue
             out["steps"] += 1
             for name, score in (("ranker", ranker), ("effect_model", effect)):
