@@ -24,6 +24,8 @@ hairloop_api::options! {
         truth_orientation: bool = false;
         /// `true`: perfect orientation perception as `truth_orientation` gives it, with the truth's root → tip direction kept (differences in [0, π], the scale of a directed extractor such as strand_net, where `truth_orientation` alone folds it to an axis: [0, π/2], the Gabor bank's)
         truth_directed: bool = false;
+        /// `true`: the orientation extractor's field keeps its axes and takes the world's true root → tip sign (world `sim` and a directed extractor such as `onnx` only): how much of perception's error is the sign alone. Both maps, the current and the aligned target; gaps between strands go by their neighbours' truth
+        truth_sign: bool = false;
         /// fewest pixels, as a fraction of the image, a score may be the mean over: an iteration whose scored region is smaller (an image too small for the erosion, no hair found in it or in the target) stops the run with an error naming the cause; nothing is ever scored 0 for want of pixels
         min_scored_fraction: f64 = 0.01, within(0.0, 1.0);
     }

@@ -3,9 +3,11 @@
 
 use crate::scoring::{check_scored, scored_region, GAP_FILL_SIGMA};
 use crate::PerceptionConfig;
+use hairloop_api::orientation::wrap;
 use hairloop_api::{
-    Aligner, CurrentAndTarget, DifferenceMap, HairView, Mask, Observation, OrientationExtractor,
-    OrientationField, RgbImage, RootHint, Segmenter, Similarity, StageError,
+    angular_distance, Aligner, CurrentAndTarget, DifferenceMap, GroundTruth, HairView, Mask,
+    Observation, OrientationExtractor, OrientationField, RgbImage, RootHint, Segmenter, Similarity,
+    StageError, TargetTruth,
 };
 
 /// The three swappable perception stages of one method.
@@ -121,9 +123,13 @@ pub fn perceive(
         let (current_field, target_field) = truth_fields(current, cfg.truth_directed)?;
         (current_field, Some(target_field))
     } else {
-        let field = stages.orientation.extract(&current.rgb, &current_mask)?;
+        let mut field = stages.orientation.extract(&current.rgb, &current_mask)?;
         check_size("orientation extractor", &field.angle, &current.rgb)?;
         check_size("orientation extractor", &field.confidence, &current.rgb)?;
+        if cfg.truth_sign {
+            let (truth, _) = world_truth(current, "truth_sign")?;
+            take_true_signs(&mut field, &truth.orientation, &current_mask)?;
+        }
         (field, None)
     };
 
@@ -140,8 +146,13 @@ pub fn perceive(
             m.at(hairloop_api::Vec2::new(x, y)).copied()
         });
         let aligned_mask = aligned_hair.erode(cfg.erosion as usize);
-        let field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
+        let mut field = stages.orientation.extract(&aligned_rgb, &aligned_mask)?;
         check_size("orientation extractor (target)", &field.angle, &aligned_rgb)?;
+        if cfg.truth_sign {
+            // the world's target truth is already in the current frame
+            let (_, truth) = world_truth(current, "truth_sign")?;
+            take_true_signs(&mut field, &truth.orientation, &aligned_mask)?;
+        }
         let root_hint = aligned_root_hint(&target.observation.root_hint, &alignment, w, h);
         target.cached = Some(Aligned {
             alignment,
@@ -203,6 +214,20 @@ fn truth_fields(
     } else {
         "truth_orientation"
     };
+    let (gt, target) = world_truth(current, key)?;
+    Ok(if directed {
+        (gt.orientation.clone(), target.orientation.clone())
+    } else {
+        (gt.orientation.undirected(), target.orientation.undirected())
+    })
+}
+
+/// The world's ground truth of the current hair and of the target in the current frame, which
+/// the option `perception.{key}` needs.
+fn world_truth<'a>(
+    current: &'a Observation,
+    key: &str,
+) -> Result<(&'a GroundTruth, &'a TargetTruth), StageError> {
     let refused = |what: &str| {
         StageError::input(format!(
             "perception.{key}: the world gives no {what} (world `sim` does)"
@@ -216,11 +241,38 @@ fn truth_fields(
         .target
         .as_ref()
         .ok_or_else(|| refused("target ground truth"))?;
-    Ok(if directed {
-        (gt.orientation.clone(), target.orientation.clone())
-    } else {
-        (gt.orientation.undirected(), target.orientation.undirected())
-    })
+    Ok((gt, target))
+}
+
+/// `perception.truth_sign`: `field` keeps its axes and takes the true root → tip sign on
+/// `mask` — a direction more than π/2 from the truth's turns by π — so that a run tells how
+/// much of perception's error is the sign alone. Pixels where the truth has no orientation
+/// (gaps between strands) go by their neighbours' truth, as `gt_view_score`'s do.
+fn take_true_signs(
+    field: &mut OrientationField,
+    truth: &OrientationField,
+    mask: &Mask,
+) -> Result<(), StageError> {
+    if !field.directed {
+        return Err(StageError::input(
+            "perception.truth_sign: the orientation extractor gives an undirected field (an \
+             axis has no root → tip sign to correct); use a directed one such as `onnx`",
+        ));
+    }
+    let truth = truth.filled(mask, GAP_FILL_SIGMA);
+    let half_turn = std::f32::consts::PI;
+    for i in 0..mask.len() {
+        // NaN confidence counts as none
+        let known = truth.confidence.data()[i] > 0.0;
+        let angle = field.angle.data()[i];
+        if mask.data()[i]
+            && known
+            && angular_distance(angle, truth.angle.data()[i], true) > half_turn / 2.0
+        {
+            field.angle.data_mut()[i] = wrap(angle + half_turn, 2.0 * half_turn);
+        }
+    }
+    Ok(())
 }
 
 /// `hint` (in the target's frame) carried into the current frame by `alignment`: a root map is
@@ -313,16 +365,93 @@ mod tests {
     }
 
     /// The same orientation everywhere, so only the masks decide the score.
-    struct Uniform;
+    struct Uniform {
+        angle: f32,
+        directed: bool,
+    }
+
+    const AXIS: Uniform = Uniform {
+        angle: 0.5,
+        directed: false,
+    };
 
     impl OrientationExtractor for Uniform {
         fn extract(&mut self, rgb: &RgbImage, _: &Mask) -> Result<OrientationField, StageError> {
             Ok(OrientationField {
-                angle: Grid::new(rgb.width(), rgb.height(), 0.5),
+                angle: Grid::new(rgb.width(), rgb.height(), self.angle),
                 confidence: Grid::new(rgb.width(), rgb.height(), 1.0),
-                directed: false,
+                directed: self.directed,
             })
         }
+    }
+
+    #[test]
+    fn truth_sign_turns_the_extractors_directions_the_truths_way() {
+        let options =
+            <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
+                .unwrap();
+        let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
+        let obs = hairloop_api::World::capture(&mut world).unwrap();
+        let gt = obs.ground_truth.clone().unwrap();
+        let target_truth = gt.target.clone().unwrap();
+        let cfg = PerceptionConfig {
+            erosion: 1,
+            truth_sign: true,
+            ..PerceptionConfig::default()
+        };
+        let perceived = |directed: bool| {
+            let mut stages = PerceptionStages {
+                segmenter: Box::new(GivenMasks(vec![
+                    target_truth.hair_mask.clone(),
+                    gt.hair_mask.clone(),
+                ])),
+                aligner: Box::new(hairloop_align::IdentityAligner),
+                // right and a little down, or its reverse
+                orientation: Box::new(Uniform {
+                    angle: 0.3,
+                    directed,
+                }),
+            };
+            let mut target = Target::new(obs.clone(), stages.segmenter.as_mut()).unwrap();
+            perceive(&obs, &mut target, &mut stages, &cfg)
+        };
+        let seen = perceived(true).unwrap();
+        let pi = std::f32::consts::PI;
+        for (field, truth, mask) in [
+            (&seen.current_field, &gt.orientation, &seen.current_mask),
+            (
+                &seen.target_field,
+                &target_truth.orientation,
+                &seen.target_mask,
+            ),
+        ] {
+            let truth = truth.filled(mask, GAP_FILL_SIGMA);
+            let (mut kept, mut turned) = (0, 0);
+            for i in 0..mask.len() {
+                let a = field.angle.data()[i];
+                // NaN confidence counts as none
+                let known = truth.confidence.data()[i] > 0.0;
+                if !mask.data()[i] || !known {
+                    assert_eq!(a, 0.3, "no truth to go by: as extracted");
+                    continue;
+                }
+                // the axis stays the extractor's; the direction is the truth's side of it
+                assert!(a == 0.3 || (a - (0.3 + pi)).abs() < 1e-6, "{a}");
+                assert!(angular_distance(a, truth.angle.data()[i], true) <= pi / 2.0);
+                if a == 0.3 {
+                    kept += 1;
+                } else {
+                    turned += 1;
+                }
+            }
+            assert!(kept > 1000 && turned > 1000, "{kept} kept, {turned} turned");
+        }
+        // an axis has no sign to correct
+        let e = perceived(false).err().unwrap().to_string();
+        assert!(
+            e.contains("perception.truth_sign") && e.contains("undirected"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -343,7 +472,7 @@ mod tests {
         let mut stages = PerceptionStages {
             segmenter: Box::new(GivenMasks(vec![target_hair, current_hair])),
             aligner: Box::new(hairloop_align::IdentityAligner),
-            orientation: Box::new(Uniform),
+            orientation: Box::new(AXIS),
         };
         let mut target = Target::new(obs.clone(), stages.segmenter.as_mut()).unwrap();
         let cfg = PerceptionConfig {

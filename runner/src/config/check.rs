@@ -207,6 +207,14 @@ impl Checker<'_> {
         // perfect orientation perception replaces every extractor: a method's own would be
         // ignored, and a comparison of extractors would measure seed noise
         let truth = f.perception.truth_orientation || f.perception.truth_directed;
+        if truth && f.perception.truth_sign {
+            self.report(
+                KeyPath::root().key("perception").key("truth_sign"),
+                "`perception.truth_orientation`/`truth_directed` give both maps the world's \
+                 true orientation already: the truth's sign would change nothing"
+                    .into(),
+            );
+        }
         for (i, m) in f.methods.iter().enumerate() {
             if truth && m.orientation.is_some() {
                 self.report(
