@@ -12,8 +12,9 @@
 STRAND_NET_TRAIN names the training folders, comma-separated (default `train`, the committed
 network's; frames are drawn uniformly over all of them: `train,train-loop` adds the loop's
 states, measured and not kept, see README.md), STRAND_NET_STEPS the steps (3000),
-STRAND_NET_WIDTHS the channels per level (12,24,40,64; wider ones measured and not kept, see
-README.md), STRAND_NET_OUT where the two files go.
+STRAND_NET_WIDTHS the channels per level (12,24,40,64; wider ones and a fifth level measured and
+not kept, see README.md), STRAND_NET_CROP and STRAND_NET_BATCH the training crops' side (96) and
+their number per step (8), STRAND_NET_OUT where the two files go.
 
 Contract (the `onnx` extractor's): input `image` 1x3xHxW, RGB in [0, 1] multiplied by the hair
 mask the pipeline gives the extractor (segmented, closed, eroded); output `strand_map` 1x2xHxW in
@@ -39,8 +40,8 @@ import jax.numpy as jnp
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-CROP = 96
-BATCH = 8
+CROP = int(os.environ.get("STRAND_NET_CROP", "96"))
+BATCH = int(os.environ.get("STRAND_NET_BATCH", "8"))
 STEPS = int(os.environ.get("STRAND_NET_STEPS", "3000"))
 LR_MAX, LR_MIN = 2e-3, 5e-5
 WIDTHS = [int(w) for w in os.environ.get("STRAND_NET_WIDTHS", "12,24,40,64").split(",")]
