@@ -229,12 +229,14 @@ fn run_loop(root: &Path, l: &Loop) -> Outcome {
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: loop_orientation_data train|held-out LOOPS DIR";
-    let (split, loops, dir) = match args.as_slice() {
-        [s, n, d] if ["train", "held-out"].contains(&s.as_str()) => (
+    let usage = "usage: loop_orientation_data train|held-out LOOPS DIR [CUTICLE_TILT_DEG]";
+    let (split, loops, dir, tilt) = match args.as_slice() {
+        [s, n, d, tilt @ ..] if ["train", "held-out"].contains(&s.as_str()) && tilt.len() <= 1 => (
             s.clone(),
             n.parse::<usize>().expect(usage),
             PathBuf::from(d),
+            // every loop's `hair.cuticle_tilt_deg` (0, the worlds' default, unless given)
+            tilt.first().map_or(0.0, |t| t.parse::<f64>().expect(usage)),
         ),
         _ => panic!("{usage}"),
     };
@@ -242,7 +244,10 @@ fn main() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     // streams of their own: no loop repeats a frame of `orientation_data`'s splits
     let mut rng = ChaCha8Rng::seed_from_u64(if held_out { 12 } else { 11 });
-    let settings: Vec<Loop> = (0..loops).map(|_| draw(&mut rng, held_out)).collect();
+    let mut settings: Vec<Loop> = (0..loops).map(|_| draw(&mut rng, held_out)).collect();
+    for l in &mut settings {
+        l.world.hair.cuticle_tilt_deg = tilt;
+    }
     let done = std::sync::atomic::AtomicUsize::new(0);
     let outcomes: Vec<Outcome> = settings
         .par_iter()

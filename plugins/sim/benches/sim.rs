@@ -59,6 +59,7 @@ fn main() {
         skin: [228.0, 186.0, 158.0],
         light: hairloop_api::Vec3::new(-0.35, -0.6, -1.0).normalize(),
         hairline: 0.0,
+        cuticle_tilt: 0.0,
     };
     let (hair, pose) = {
         let scene = world.scene();

@@ -53,13 +53,19 @@ fn options(rng: &mut ChaCha8Rng, held_out: bool, combed: bool) -> (WorldOptions,
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let usage = "usage: orientation_data train|held-out|combed COUNT DIR";
-    let (split, count, dir) = match args.as_slice() {
-        [s, n, d] if ["train", "held-out", "combed"].contains(&s.as_str()) => (
-            s.clone(),
-            n.parse::<usize>().expect(usage),
-            PathBuf::from(d),
-        ),
+    let usage = "usage: orientation_data train|held-out|combed COUNT DIR [CUTICLE_TILT_DEG]";
+    let (split, count, dir, tilt) = match args.as_slice() {
+        [s, n, d, tilt @ ..]
+            if ["train", "held-out", "combed"].contains(&s.as_str()) && tilt.len() <= 1 =>
+        {
+            (
+                s.clone(),
+                n.parse::<usize>().expect(usage),
+                PathBuf::from(d),
+                // every frame's `hair.cuticle_tilt_deg` (0, the worlds' default, unless given)
+                tilt.first().map_or(0.0, |t| t.parse::<f64>().expect(usage)),
+            )
+        }
         _ => panic!("{usage}"),
     };
     let combed = split == "combed";
@@ -72,7 +78,8 @@ fn main() {
         _ => 3,
     });
     for i in 0..count {
-        let (o, strokes) = options(&mut rng, held_out, combed);
+        let (mut o, strokes) = options(&mut rng, held_out, combed);
+        o.hair.cuticle_tilt_deg = tilt;
         let mut note = format!(
             "initial {} combed {strokes} strokes towards {}",
             o.initial, o.target

@@ -58,6 +58,8 @@ hairloop_api::options! {
         color_variation: f64 = 0.25, within(0.0, 0.9);
         /// hairline raised (positive) or lowered from the mannequin's, radians of elevation
         hairline: f64 = 0.0, within(-0.15, 0.15);
+        /// tilt of the fibres' cuticle scales, degrees: 0 shades a strand the same both ways along it (one highlight lobe, Kajiya–Kay); real hair's 2.5–5° shift its white reflection towards the root by twice the tilt and add a hair-coloured one, wider and fainter, three times the tilt towards the tip (Marschner et al. 2003's R and TRT lobes): the one cue in a render of which way a strand runs
+        cuticle_tilt_deg: f64 = 0.0, within(0.0, 10.0);
     }
     check_together = |h: &HairOptions| {
         not_below("length_max", h.length_max, "length_min", h.length_min)

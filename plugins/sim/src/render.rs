@@ -20,6 +20,8 @@ pub struct Appearance {
     /// The painted scalp's edge, raised from [`head::hairline`] by this (the head's own
     /// `hair.hairline`), radians of elevation.
     pub hairline: f64,
+    /// The fibres' cuticle tilt, radians (`hair.cuticle_tilt_deg`).
+    pub cuticle_tilt: f64,
 }
 
 /// The head without hair, as seen from the camera: shaded RGB and depth (∞ where empty).
@@ -319,6 +321,7 @@ pub fn render_hair_into(
                     &light,
                     base,
                     tone,
+                    look.cuticle_tilt,
                 )
             } else {
                 [0.0; 3]
@@ -402,8 +405,12 @@ pub fn render_hair_into(
     }
 }
 
-/// Kajiya–Kay-like colour of a segment from camera-frame `a` to `b`; `local_b` (head frame) gives
-/// the height above the scalp for a little self-shadowing of the under layers.
+/// Kajiya–Kay-like colour of a segment from camera-frame `a` (nearer the root) to `b`; `local_b`
+/// (head frame) gives the height above the scalp for a little self-shadowing of the under
+/// layers. With a cuticle `tilt` the white lobe peaks where the half vector leans 2 × `tilt`
+/// towards the root and a hair-coloured one (light through the fibre and back) where it leans
+/// 3 × `tilt` towards the tip, wider and fainter (Marschner et al. 2003's R and TRT lobes).
+#[allow(clippy::too_many_arguments)]
 fn strand_colour(
     a: &Vec3,
     b: &Vec3,
@@ -412,14 +419,24 @@ fn strand_colour(
     light: &Vec3,
     base: [f32; 3],
     tone: f32,
+    tilt: f64,
 ) -> [f32; 3] {
     let t = (b - a).normalize();
     let view = (-(a + b) * 0.5).normalize();
     let tl = t.dot(light);
     let diffuse = (1.0 - tl * tl).max(0.0).sqrt();
     let half = (light + view).normalize();
+    // sine and cosine of the half vector's lean along the strand, towards the tip
     let th = t.dot(&half);
-    let spec = (1.0 - th * th).max(0.0).sqrt().powi(48);
+    let cos_lean = (1.0 - th * th).max(0.0).sqrt();
+    // cos(lean - shift); at tilt 0 exactly Kajiya-Kay's cos(lean)
+    let lobe = |shift: f64| (cos_lean * shift.cos() + th * shift.sin()).max(0.0);
+    let spec = lobe(-2.0 * tilt).powi(48);
+    let coloured = if tilt == 0.0 {
+        0.0
+    } else {
+        0.5 * lobe(3.0 * tilt).powi(12)
+    };
     // light reaching the hair also depends on which way the head surface faces
     let n = pose.dir_to_camera(&head::normal(local_b));
     let facing = 0.35 + 0.65 * n.dot(light).max(0.0);
@@ -427,10 +444,11 @@ fn strand_colour(
     let occlusion = 0.62 + 0.38 * (height / 0.004).clamp(0.0, 1.0);
     let k = ((0.28 + 0.72 * diffuse * facing) * occlusion) as f32 * tone;
     let s = (spec * facing * occlusion) as f32 * 70.0;
+    let c = (coloured * facing * occlusion) as f32 * 70.0 / 255.0;
     [
-        base[0] * k + s,
-        base[1] * k + s * 0.95,
-        base[2] * k + s * 0.85,
+        base[0] * (k + c) + s,
+        base[1] * (k + c) + s * 0.95,
+        base[2] * (k + c) + s * 0.85,
     ]
 }
 
@@ -519,4 +537,43 @@ pub fn finish(
         });
     }
     (rgb, depth)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A strand's colour seen from its root's end and from its tip's, over segments of every
+    /// direction in the image plane and a few depths: the largest difference, 8-bit levels.
+    fn largest_change_on_reversal(tilt: f64) -> f32 {
+        let pose = HeadPose::new([0.0; 3], [0.0; 3], 1.0);
+        let light = Vec3::new(-0.35, -0.6, -1.0).normalize();
+        let base = [92.0, 62.0, 40.0];
+        let on_scalp = Vec3::new(0.0, 0.09, 0.02);
+        let mut largest = 0.0f32;
+        for i in 0..72 {
+            let turn = i as f64 * 5f64.to_radians();
+            for lean in [-0.6, -0.2, 0.0, 0.3, 0.7] {
+                let a = Vec3::new(0.0, -0.05, 0.40);
+                let b = a + Vec3::new(turn.cos(), turn.sin(), lean) * 0.004;
+                let forth = strand_colour(&a, &b, &on_scalp, &pose, &light, base, 1.0, tilt);
+                let back = strand_colour(&b, &a, &on_scalp, &pose, &light, base, 1.0, tilt);
+                for c in 0..3 {
+                    largest = largest.max((forth[c] - back[c]).abs());
+                }
+            }
+        }
+        largest
+    }
+
+    #[test]
+    fn only_a_cuticle_tilt_shades_a_strand_differently_from_its_root_and_its_tip() {
+        assert_eq!(
+            largest_change_on_reversal(0.0),
+            0.0,
+            "Kajiya–Kay: no way along"
+        );
+        let tilted = largest_change_on_reversal(3.5f64.to_radians());
+        assert!(tilted > 10.0, "{tilted} levels");
+    }
 }

@@ -35,12 +35,19 @@ fn view_pose(v: &ViewOptions) -> HeadPose {
     HeadPose::new(v.shift, v.rotation_deg, v.scale)
 }
 
-fn appearance(hair: [u8; 3], skin: [u8; 3], light: [f64; 3], hairline: f64) -> Appearance {
+fn appearance(
+    hair: [u8; 3],
+    skin: [u8; 3],
+    light: [f64; 3],
+    hairline: f64,
+    cuticle_tilt_deg: f64,
+) -> Appearance {
     Appearance {
         hair: hair.map(|c| c as f32),
         skin: skin.map(|c| c as f32),
         light: Vec3::from(light).normalize(),
         hairline,
+        cuticle_tilt: cuticle_tilt_deg.to_radians(),
     }
 }
 
@@ -53,10 +60,18 @@ fn target_look(o: &WorldOptions) -> (HeadPose, Appearance) {
     };
     // the painted scalp follows the target head's hairline
     let hairline = o.target_hair().hairline;
+    // the other head's fibres are hair too
+    let tilt = o.hair.cuticle_tilt_deg;
     let look = if t.same_appearance {
-        appearance(o.view.hair_color, o.view.skin_color, o.view.light, hairline)
+        appearance(
+            o.view.hair_color,
+            o.view.skin_color,
+            o.view.light,
+            hairline,
+            tilt,
+        )
     } else {
-        appearance(t.hair_color, t.skin_color, t.light, hairline)
+        appearance(t.hair_color, t.skin_color, t.light, hairline, tilt)
     };
     (pose, look)
 }
@@ -215,6 +230,7 @@ impl SimWorld {
             o.view.skin_color,
             o.view.light,
             o.hair.hairline,
+            o.hair.cuticle_tilt_deg,
         );
         let face = render::render_face(&camera, &scene.pose, &look);
         let (target_pose, target_look) = target_look(&o);
