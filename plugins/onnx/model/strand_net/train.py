@@ -14,7 +14,8 @@ network's; frames are drawn uniformly over all of them: `train,train-loop` adds 
 states, measured and not kept, see README.md), STRAND_NET_STEPS the steps (3000),
 STRAND_NET_WIDTHS the channels per level (12,24,40,64; wider ones and a fifth level measured and
 not kept, see README.md), STRAND_NET_CROP and STRAND_NET_BATCH the training crops' side (96) and
-their number per step (8), STRAND_NET_OUT where the two files go.
+their number per step (8), STRAND_NET_UP_WEIGHT the loss weight of hair pointing up in the image
+(1; 5 measured and not kept), STRAND_NET_OUT where the two files go.
 
 Contract (the `onnx` extractor's): input `image` 1x3xHxW, RGB in [0, 1] multiplied by the hair
 mask the pipeline gives the extractor (segmented, closed, eroded); output `strand_map` 1x2xHxW in
@@ -44,6 +45,7 @@ CROP = int(os.environ.get("STRAND_NET_CROP", "96"))
 BATCH = int(os.environ.get("STRAND_NET_BATCH", "8"))
 STEPS = int(os.environ.get("STRAND_NET_STEPS", "3000"))
 LR_MAX, LR_MIN = 2e-3, 5e-5
+UP_WEIGHT = float(os.environ.get("STRAND_NET_UP_WEIGHT", "1"))
 WIDTHS = [int(w) for w in os.environ.get("STRAND_NET_WIDTHS", "12,24,40,64").split(",")]
 
 
@@ -119,7 +121,8 @@ def batch(sets, rng):
         a = angle[i][sl]
         xs.append(img.transpose(2, 0, 1))
         ts.append(np.stack([np.cos(a), np.sin(a)]))
-        ws.append((mi & (mask[i][sl] > 0)).astype(np.float32))
+        up = np.sin(a) < 0  # hair pointing up in the image: its root below its tip
+        ws.append((mi & (mask[i][sl] > 0)).astype(np.float32) * np.where(up, UP_WEIGHT, 1.0).astype(np.float32))
     return np.stack(xs), np.stack(ts).astype(np.float32), np.stack(ws)
 
 
