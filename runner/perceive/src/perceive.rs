@@ -324,13 +324,18 @@ mod tests {
         ));
     }
 
-    #[test]
-    fn truth_orientation_needs_the_worlds_ground_truth() {
+    /// A first capture of world `sim` with its default options, seed 1.
+    fn sim_capture() -> Observation {
         let options =
             <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
                 .unwrap();
         let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
-        let mut obs = hairloop_api::World::capture(&mut world).unwrap();
+        hairloop_api::World::capture(&mut world).unwrap()
+    }
+
+    #[test]
+    fn truth_orientation_needs_the_worlds_ground_truth() {
+        let mut obs = sim_capture();
         let (current, target) = truth_fields(&obs, false).unwrap();
         assert!(!current.directed && !target.directed);
         assert!(current.angle.same_size(&obs.rgb));
@@ -387,11 +392,7 @@ mod tests {
 
     #[test]
     fn truth_sign_turns_the_extractors_directions_the_truths_way() {
-        let options =
-            <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
-                .unwrap();
-        let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
-        let obs = hairloop_api::World::capture(&mut world).unwrap();
+        let obs = sim_capture();
         let gt = obs.ground_truth.clone().unwrap();
         let target_truth = gt.target.clone().unwrap();
         let cfg = PerceptionConfig {
@@ -456,11 +457,7 @@ mod tests {
 
     #[test]
     fn target_hair_whose_orientation_was_eroded_is_not_scored_as_missing() {
-        let options =
-            <hairloop_sim::WorldOptions as hairloop_api::Options>::parse(&toml::Table::new())
-                .unwrap();
-        let mut world = hairloop_sim::SimWorld::new(options, 1).unwrap();
-        let obs = hairloop_api::World::capture(&mut world).unwrap();
+        let obs = sim_capture();
         let (w, h) = (obs.rgb.width(), obs.rgb.height());
         let rows = |top: usize, bottom: usize| {
             Grid::from_fn(w, h, |x, y| {
