@@ -284,9 +284,9 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 if declares_sweep(f) {
                     match hairloop::sweep::plan(f, &set, &[], &registry) {
                         Ok(planned) => println!(
-                            "{}: ok (a sweep of {} points, every one checked)",
+                            "{}: ok (a sweep of {}, every one checked)",
                             f.display(),
-                            planned.definition.points.len()
+                            counted(planned.definition.points.len(), "point")
                         ),
                         Err(e) => messages.push(e.to_string()),
                     }
@@ -295,11 +295,11 @@ fn dispatch(command: Command) -> Result<(), Failure> {
                 match run::prepare(f, &overrides, &registry) {
                     Ok(exp) => {
                         println!(
-                            "{}: ok ({} methods × {} trials × {} iterations)",
+                            "{}: ok ({} × {} × {})",
                             f.display(),
-                            exp.file.methods.len(),
-                            exp.file.experiment.trials,
-                            exp.file.experiment.iterations
+                            counted(exp.file.methods.len(), "method"),
+                            counted(exp.file.experiment.trials as usize, "trial"),
+                            counted(exp.file.experiment.iterations as usize, "iteration")
                         );
                         for note in &exp.included {
                             println!("  note: {note}");
@@ -854,4 +854,9 @@ fn run_failure(file: &std::path::Path, opts: &RunOptions, e: RunError) -> Failur
             resume_hint(&run_dir)
         )),
     }
+}
+
+/// `n` and its noun, plural unless one: "1 trial", "3 trials".
+fn counted(n: usize, noun: &str) -> String {
+    format!("{n} {noun}{}", if n == 1 { "" } else { "s" })
 }

@@ -76,6 +76,21 @@ pub(super) struct Pooled {
     pub gt_ci: Option<(f64, f64)>,
 }
 
+/// Whether a stored `points.csv` has a point whose `state` is `finished` (false when there is
+/// none to read).
+fn lists_finished_points(csv: &Path) -> bool {
+    let table = CsvReadOptions::default()
+        .with_has_header(true)
+        .try_into_reader_with_file_path(Some(csv.to_path_buf()))
+        .and_then(|reader| reader.finish());
+    let Ok(table) = table else { return false };
+    let states = table
+        .column("state")
+        .ok()
+        .and_then(|c| c.str().ok().cloned());
+    states.is_some_and(|s| s.into_iter().any(|state| state == Some("finished")))
+}
+
 /// Writes the sweep report into the sweep folder: `report.html`, `report.md`, `plots/`, and
 /// the tables `points` and `pooled`.
 pub fn write(dir: &Path) -> Result<Written, String> {
@@ -83,8 +98,7 @@ pub fn write(dir: &Path) -> Result<Written, String> {
     let def = sweep.read_definition()?;
     // a report copied without its runs (reports/examples/, an archive) would be rewritten as
     // every point "not started", its finished points' results gone
-    let stored = std::fs::read_to_string(sweep.tables().join("points.csv")).unwrap_or_default();
-    if !sweep.has_point_records() && stored.contains(",finished,") {
+    if !sweep.has_point_records() && lists_finished_points(&sweep.tables().join("points.csv")) {
         return Err(format!(
             "{} has tables of finished points but neither runs/ nor status/: a copy of a sweep's \
              report without its point runs? There is nothing to report from, and its tables are \
@@ -704,4 +718,29 @@ fn write_tables(
     ]);
     let mut df = DataFrame::new(columns).map_err(|e| format!("building table pooled: {e}"))?;
     write_frame(&dir, "pooled", &mut df)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn only_the_state_column_tells_a_finished_point() {
+        let dir = tempfile::tempdir().unwrap();
+        let csv = dir.path().join("points.csv");
+        assert!(!lists_finished_points(&csv), "no table: nothing finished");
+        // an axis value spelt like the state is no finished point
+        std::fs::write(
+            &csv,
+            "point,variant,state,method\nfinished,finished,not started,a\n",
+        )
+        .unwrap();
+        assert!(!lists_finished_points(&csv));
+        std::fs::write(
+            &csv,
+            "point,variant,state,method\nx,finished,not started,a\ny,v,finished,a\n",
+        )
+        .unwrap();
+        assert!(lists_finished_points(&csv));
+    }
 }

@@ -84,6 +84,24 @@ fn exit_codes() {
         "experiments/paper-table1.toml",
     ]);
     assert_eq!(code(&ok), 0, "{}", stderr(&ok));
+    assert!(
+        stdout(&ok).contains("quickstart.toml: ok (2 methods × 3 trials × 5 iterations)"),
+        "{}",
+        stdout(&ok)
+    );
+    let one = run(&[
+        "check",
+        "experiments/quickstart.toml",
+        "--set",
+        "experiment.trials=1",
+        "--set",
+        "experiment.iterations=1",
+    ]);
+    assert!(
+        stdout(&one).contains("ok (2 methods × 1 trial × 1 iteration)"),
+        "{}",
+        stdout(&one)
+    );
 
     // a run that cannot create its folder is a runtime failure
     let blocked = tempfile::tempdir().unwrap();
