@@ -52,6 +52,11 @@ MODELS = {
                   f"{GRADES} grades, truncation 20, NDCG at 3 (LightGBM, seed 0, one thread); "
                   "leaves negated: the lowest sum ranks first",
 }
+LABELS = {
+    "regression": "the rehearsed change of the ground-truth difference minus its step's mean",
+    "lambdarank": "the rehearsed change of the ground-truth difference, as its rank among its "
+                  f"step's candidates in {GRADES} grades (the largest reduction highest)",
+}
 ROUNDS = [
     "seed 1000: the effect model's choice or a random candidate, half the iterations each",
     "seed 1002: the choice of the regression ranker committed before this one (commit 5e33435's "
@@ -83,7 +88,7 @@ def fit_regression(x, change, steps, fit):
     return trees, model.predict(x)
 
 
-def fit_lambdarank(x, change, state, steps, fit):
+def fit_lambdarank(x, change, steps, fit):
     """LightGBM's LambdaRank on each step's candidates, graded by their rank in the step's true
     change: it learns the top of each step's order, which is all a planner choosing one
     candidate uses, where squared error spends itself on the many strokes no planner would
@@ -95,9 +100,9 @@ def fit_lambdarank(x, change, state, steps, fit):
     for m in steps.values():
         place = np.argsort(np.argsort(-change[m]))  # 0: the step's worst ... n - 1: its best
         grade[m] = place * GRADES // len(m)
-    rows = np.flatnonzero(fit)
-    rows = rows[np.argsort(state[rows], kind="stable")]
-    _, group = np.unique(state[rows], return_counts=True)
+    # a step's rows are all fitted or all held out (one trial's); LightGBM wants them together
+    fitted = [m for m in steps.values() if fit[m[0]]]
+    rows, group = np.concatenate(fitted), [len(m) for m in fitted]
     params = dict(objective="lambdarank", learning_rate=RATE, num_leaves=2 ** DEPTH - 1,
                   max_depth=DEPTH, min_data_in_leaf=20, bagging_fraction=0.8, bagging_freq=1,
                   seed=0, deterministic=True, num_threads=1, verbose=-1,
@@ -142,7 +147,7 @@ def main():
     fit = trial < FIT_TRIALS
     held = ~fit
     if OBJECTIVE == "lambdarank":
-        trees, ranker = fit_lambdarank(x, change, state, steps, fit)
+        trees, ranker = fit_lambdarank(x, change, steps, fit)
     else:
         trees, ranker = fit_regression(x, change, steps, fit)
     effect = x[:, 0] + x[:, 1]
@@ -188,10 +193,7 @@ def main():
         "fitted_by": "plugins/predictive/model/train_ranker.py",
         "data": "fit_predictive ranker-data (runner/examples/fit_predictive.rs), paper-table1's "
                 f"setting, 24 trials a round; trials 0-{FIT_TRIALS - 1} of each fit, "
-                f"{FIT_TRIALS}-23 held out; label: the rehearsed change of the ground-truth "
-                "difference minus its step's mean" if OBJECTIVE == "regression" else "the rehearsed "
-                "change of the ground-truth difference, as its rank among its step's candidates "
-                f"in {GRADES} grades (the largest reduction highest)",
+                f"{FIT_TRIALS}-23 held out; label: {LABELS[OBJECTIVE]}",
         "rounds": ROUNDS[:len(rounds)],
         "model": MODELS[OBJECTIVE],
         "fit": figures(fit),

@@ -7,8 +7,8 @@
 //! a small ensemble of trees fitted (LambdaRank) to the order of the *ground-truth* difference's
 //! change that rehearsing each of a step's candidates on the simulator produced
 //! (`model/train_ranker.py`, on data from `runner/examples/fit_predictive.rs ranker-data`;
-//! model/README.md has the recipe and the held-out figures). The trees are read from `model/stroke_ranker.json` at build time — never
-//! anything from the simulator at run time. They were fitted on features worked out with the
+//! model/README.md has the recipe and the held-out figures). The trees are read from
+//! `model/stroke_ranker.json` at build time — never anything from the simulator at run time. They were fitted on features worked out with the
 //! committed effect parameters: other `effect.*` options change what they read.
 
 use crate::effect::{EffectParams, Touch};

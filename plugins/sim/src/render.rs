@@ -285,6 +285,7 @@ pub fn render_hair_into(
     let inv_hw = 1.0 / hw.max(0.5);
     let light = look.light;
     let base = look.hair;
+    let lobes = Lobes::of(look.cuticle_tilt);
     let mut pts: Vec<(f32, f32, f32)> = Vec::with_capacity(n);
     let mut cam: Vec<Vec3> = Vec::with_capacity(n);
     for i in 0..hair.strands {
@@ -321,7 +322,7 @@ pub fn render_hair_into(
                     &light,
                     base,
                     tone,
-                    look.cuticle_tilt,
+                    &lobes,
                 )
             } else {
                 [0.0; 3]
@@ -405,11 +406,29 @@ pub fn render_hair_into(
     }
 }
 
-/// Kajiya–Kay-like colour of a segment from camera-frame `a` (nearer the root) to `b`; `local_b`
-/// (head frame) gives the height above the scalp for a little self-shadowing of the under
-/// layers. With a cuticle `tilt` the white lobe peaks where the half vector leans 2 × `tilt`
-/// towards the root and a hair-coloured one (light through the fibre and back) where it leans
-/// 3 × `tilt` towards the tip, wider and fainter (Marschner et al. 2003's R and TRT lobes).
+/// The highlight lobes of [`strand_colour`] for a cuticle tilt (radians): the cosine and sine of
+/// each lobe's shift, worked out once a render. The white lobe peaks where the half vector leans
+/// 2 × the tilt towards the root; with a tilt, a hair-coloured one (light through the fibre and
+/// back) where it leans 3 × the tilt towards the tip, wider and fainter (Marschner et al. 2003's
+/// R and TRT lobes). At tilt 0: Kajiya–Kay's single lobe, exactly.
+struct Lobes {
+    white: (f64, f64),
+    coloured: Option<(f64, f64)>,
+}
+
+impl Lobes {
+    fn of(tilt: f64) -> Lobes {
+        let shift = |a: f64| (a.cos(), a.sin());
+        Lobes {
+            white: shift(-2.0 * tilt),
+            coloured: (tilt != 0.0).then(|| shift(3.0 * tilt)),
+        }
+    }
+}
+
+/// Kajiya–Kay-like colour of a segment from camera-frame `a` (nearer the root) to `b`, with the
+/// highlight `lobes`; `local_b` (head frame) gives the height above the scalp for a little
+/// self-shadowing of the under layers.
 #[allow(clippy::too_many_arguments)]
 fn strand_colour(
     a: &Vec3,
@@ -419,7 +438,7 @@ fn strand_colour(
     light: &Vec3,
     base: [f32; 3],
     tone: f32,
-    tilt: f64,
+    lobes: &Lobes,
 ) -> [f32; 3] {
     let t = (b - a).normalize();
     let view = (-(a + b) * 0.5).normalize();
@@ -429,14 +448,10 @@ fn strand_colour(
     // sine and cosine of the half vector's lean along the strand, towards the tip
     let th = t.dot(&half);
     let cos_lean = (1.0 - th * th).max(0.0).sqrt();
-    // cos(lean - shift); at tilt 0 exactly Kajiya-Kay's cos(lean)
-    let lobe = |shift: f64| (cos_lean * shift.cos() + th * shift.sin()).max(0.0);
-    let spec = lobe(-2.0 * tilt).powi(48);
-    let coloured = if tilt == 0.0 {
-        0.0
-    } else {
-        0.5 * lobe(3.0 * tilt).powi(12)
-    };
+    // cos(lean - shift)
+    let lobe = |(cos, sin): (f64, f64)| (cos_lean * cos + th * sin).max(0.0);
+    let spec = lobe(lobes.white).powi(48);
+    let coloured = lobes.coloured.map_or(0.0, |l| 0.5 * lobe(l).powi(12));
     // light reaching the hair also depends on which way the head surface faces
     let n = pose.dir_to_camera(&head::normal(local_b));
     let facing = 0.35 + 0.65 * n.dot(light).max(0.0);
@@ -550,14 +565,15 @@ mod tests {
         let light = Vec3::new(-0.35, -0.6, -1.0).normalize();
         let base = [92.0, 62.0, 40.0];
         let on_scalp = Vec3::new(0.0, 0.09, 0.02);
+        let lobes = Lobes::of(tilt);
         let mut largest = 0.0f32;
         for i in 0..72 {
             let turn = i as f64 * 5f64.to_radians();
             for lean in [-0.6, -0.2, 0.0, 0.3, 0.7] {
                 let a = Vec3::new(0.0, -0.05, 0.40);
                 let b = a + Vec3::new(turn.cos(), turn.sin(), lean) * 0.004;
-                let forth = strand_colour(&a, &b, &on_scalp, &pose, &light, base, 1.0, tilt);
-                let back = strand_colour(&b, &a, &on_scalp, &pose, &light, base, 1.0, tilt);
+                let forth = strand_colour(&a, &b, &on_scalp, &pose, &light, base, 1.0, &lobes);
+                let back = strand_colour(&b, &a, &on_scalp, &pose, &light, base, 1.0, &lobes);
                 for c in 0..3 {
                     largest = largest.max((forth[c] - back[c]).abs());
                 }

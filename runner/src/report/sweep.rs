@@ -88,7 +88,8 @@ fn lists_finished_points(csv: &Path) -> bool {
         .column("state")
         .ok()
         .and_then(|c| c.str().ok().cloned());
-    states.is_some_and(|s| s.into_iter().any(|state| state == Some("finished")))
+    let finished = Some(PointState::Finished.name());
+    states.is_some_and(|s| s.into_iter().any(|state| state == finished))
 }
 
 /// Writes the sweep report into the sweep folder: `report.html`, `report.md`, `plots/`, and

@@ -44,8 +44,7 @@ def main():
         # scripted frames count strokes, a loop's frames iterations
         kind = "combed " if "combed " in f["what"] else "looped "
         strokes = int(f["what"].split(kind)[1].split()[0])
-        m_in = train.pipeline_mask(mask[i], 9, 15)
-        x = (rgb[i].astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
+        m_in, x = train.network_input(rgb[i], mask[i])
         d = 2.0 * session.run(None, {"image": x})[0][0] - 1.0
         field = np.arctan2(d[1], d[0])
         hair = mask[i] > 0

@@ -67,8 +67,7 @@ def main():
     session = onnxruntime.InferenceSession(model)
     rows = []
     for i in range(meta["count"]):
-        m_in = train.pipeline_mask(mask[i], 9, 15)
-        x = (rgb[i].astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
+        m_in, x = train.network_input(rgb[i], mask[i])
         d = 2.0 * session.run(None, {"image": x})[0][0] - 1.0
         sel = m_in & (mask[i] > 0)
         tx, ty = np.cos(angle[i][sel]), np.sin(angle[i][sel])

@@ -94,6 +94,13 @@ def pipeline_mask(mask, close_px, erode_px):
     return erode(close(mask.astype(bool), close_px), erode_px)
 
 
+def network_input(rgb, mask):
+    """A frame as the pipeline hands it to the network: the eroded hair mask (the truth closed 9,
+    eroded 15) and the masked image, 1x3xHxW."""
+    m_in = pipeline_mask(mask, 9, 15)
+    return m_in, (rgb.astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
+
+
 def batch(sets, rng):
     """BATCH crops centred on hair, frames drawn uniformly over all training sets (each a
     (data, boxes) pair); the pipeline's mask is computed on the crop plus a margin wider than
@@ -217,8 +224,7 @@ predict = jax.jit(forward)
 def frame_errors(params, rgb, mask, angle, run=None):
     """Mean undirected and directed error (degrees) over the pipeline's eroded hair pixels
     (closed 9, eroded 15, where the ground truth has hair)."""
-    m_in = pipeline_mask(mask, 9, 15)
-    x = (rgb.astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
+    m_in, x = network_input(rgb, mask)
     out = run(x) if run else np.asarray(predict(params, jnp.asarray(x)))
     d = 2.0 * out[0] - 1.0
     sel = m_in & (mask > 0)
@@ -291,8 +297,7 @@ def check_export(params, path, data):
     import onnxruntime
 
     _, rgb, mask, _ = data
-    m_in = pipeline_mask(mask[0], 9, 15)
-    x = (rgb[0].astype(np.float32) / 255.0 * m_in[..., None]).transpose(2, 0, 1)[None]
+    _, x = network_input(rgb[0], mask[0])
     ours = np.asarray(predict(params, jnp.asarray(x)))
     theirs = onnxruntime.InferenceSession(path).run(None, {"image": x})[0]
     diff = float(np.abs(ours - theirs).max())
